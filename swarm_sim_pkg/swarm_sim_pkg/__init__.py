@@ -1,0 +1,1 @@
+"""Simulator, radio channel, recorder and experiment runner for the swarm stack."""
