@@ -139,8 +139,15 @@ def test_random_ring_radius_graph_rejects_bad_radius() -> None:
 
 @pytest.mark.parametrize(
     ("seq", "ok"),
-    [([2, 2, 2], True), ([3, 3, 3, 3], True), ([3, 3, 3, 1], False), ([1, 1, 1], False),
-     ([4, 1, 1, 1, 1], True), ([3, 3, 1, 1], False), ([0, 0], True)],
+    [
+        ([2, 2, 2], True),
+        ([3, 3, 3, 3], True),
+        ([3, 3, 3, 1], False),
+        ([1, 1, 1], False),
+        ([4, 1, 1, 1, 1], True),
+        ([3, 3, 1, 1], False),
+        ([0, 0], True),
+    ],
 )
 def test_is_graphical(seq: list[int], ok: bool) -> None:
     assert is_graphical(seq) is ok
