@@ -265,9 +265,10 @@ def triangular_degree_histogram(n: int, mean: int, peak: float) -> DegreeHistogr
       the area stays ``n``; ``peak`` near ``n / (2 mean - 1)`` (5.05 for the thesis) is almost
       uniform.
 
-    The real-valued shape is rounded to integer counts (largest remainder) keeping it exactly
-    symmetric, so the mean degree is exactly ``mean``; symmetry forces the count at the peak to
-    have the parity of ``n``, so it may differ from ``peak`` by one.
+    Integer counts: the peak gets ``peak`` nodes rounded to the parity of ``n`` (symmetry forces
+    it, so it may differ from ``peak`` by one); the flanks share the remaining nodes in proportion
+    to the shape (largest-remainder rounding), exactly symmetric, so the mean degree is exactly
+    ``mean``.
 
     Args:
         n: number of nodes, ``n >= 2``.
@@ -303,13 +304,11 @@ def triangular_degree_histogram(n: int, mean: int, peak: float) -> DegreeHistogr
         b = (n - h * tri_area) / (ones_area - tri_area)
         shape = b + (h - b) * tri
     shape = np.maximum(shape, 0.0)
-    # counts c_0 (at the peak) and c_t = c_{-t}: c_0 + 2 sum c_t = n with c_0 = 2 a + n % 2
+    # counts: c_0 at the peak (the requested height, rounded to the parity of n) and
+    # c_t = c_{-t} on the flanks, proportional to the shape, with c_0 + 2 sum c_t = n
     odd = n % 2
-    targets = shape.copy()
-    targets[0] = max(shape[0] - odd, 0.0) / 2.0
-    halves = _round_to_total(targets, (n - odd) // 2)
-    c0 = 2 * int(halves[0]) + odd
-    side = halves[1:]
+    c0 = n if half == 0 else min(n, 2 * math.floor((h - odd) / 2.0 + 0.5) + odd)
+    side = _round_to_total(shape[1:], (n - c0) // 2) if half > 0 else np.zeros(0, dtype=np.int64)
     deg = np.concatenate([mean - np.arange(half, 0, -1), [mean], mean + np.arange(1, half + 1)])
     cnt = np.concatenate([side[::-1], [c0], side]).astype(np.int64)
     keep = cnt > 0
