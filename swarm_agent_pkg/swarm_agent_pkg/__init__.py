@@ -1,1 +1,1 @@
-"""Per-robot agent node and the ROS-free estimation and control core (consensus estimators, graph tools, consensus weights)."""
+"""Per-robot agent node and the ROS-free estimation and control core."""

@@ -55,7 +55,10 @@ def as_array(
         raise CoreValueError(f"{name}: expected {ndim} dimensions, got shape {arr.shape}")
     if shape is not None:
         want = tuple(shape)
-        if arr.ndim != len(want) or any(w is not None and w != a for w, a in zip(want, arr.shape)):
+        mismatch = arr.ndim != len(want) or any(
+            w is not None and w != a for w, a in zip(want, arr.shape, strict=True)
+        )
+        if mismatch:
             pretty = "(" + ", ".join("any" if w is None else str(w) for w in want) + ")"
             raise CoreValueError(f"{name}: expected shape {pretty}, got {arr.shape}")
     if finite and not np.all(np.isfinite(arr)):

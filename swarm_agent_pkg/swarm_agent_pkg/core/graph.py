@@ -105,14 +105,15 @@ def edges_of(adjacency: object) -> list[tuple[int, int]]:
     """The edges ``(i, j)``, ``i < j``, of a symmetric adjacency (nonzero entries)."""
     a = as_symmetric("adjacency", adjacency)
     iu, ju = np.nonzero(np.triu(a != 0.0, k=1))
-    return [(int(i), int(j)) for i, j in zip(iu, ju)]
+    return [(int(i), int(j)) for i, j in zip(iu, ju, strict=True)]
 
 
 def degrees(adjacency: object) -> npt.NDArray[np.int64]:
     """Number of neighbours of every node (nonzero off-diagonal entries per row)."""
     a = as_symmetric("adjacency", adjacency).copy()
     np.fill_diagonal(a, 0.0)
-    return np.count_nonzero(a, axis=1).astype(np.int64)
+    counts: npt.NDArray[np.int64] = np.count_nonzero(a, axis=1).astype(np.int64)
+    return counts
 
 
 def is_connected(adjacency: object) -> bool:
@@ -143,7 +144,7 @@ def radius_graph(positions: object, radius: float) -> FloatArray:
     p = as_array("positions", positions, ndim=2)
     r = check_positive("radius", radius)
     d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
-    a = (d <= r).astype(np.float64)
+    a: FloatArray = (d <= r).astype(np.float64)
     np.fill_diagonal(a, 0.0)
     return a
 
@@ -165,5 +166,5 @@ def gaussian_weights(positions: object, radius: float, epsilon: float) -> FloatA
     p = as_array("positions", positions, ndim=2)
     sigma = gaussian_sigma(radius, epsilon)
     d2 = np.sum((p[:, None, :] - p[None, :, :]) ** 2, axis=-1)
-    a = np.exp(-d2 / (2.0 * sigma**2)) * radius_graph(p, radius)
+    a: FloatArray = np.exp(-d2 / (2.0 * sigma**2)) * radius_graph(p, radius)
     return a

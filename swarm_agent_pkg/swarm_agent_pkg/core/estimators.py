@@ -1,0 +1,396 @@
+"""Dynamic average-consensus estimators (thesis Ch. 2.2, 5.3-5.4), in discrete time.
+
+Continuous-time models (per agent ``i``, vector input ``r_i``, weights ``a_ij = a_ji``):
+
+* **P** (high-pass, 2.8-2.9 / 5.13-5.14)::
+
+      w_i' = -gamma w_i - sum_j a_ij (x_i - x_j),      x_i = w_i + r_i
+
+* **PI** (2.19-2.20 / 5.25-5.27)::
+
+      v_i' = -gamma v_i - sum_j a_ij (v_i - v_j) + sum_j b_ij (w_i - w_j) + gamma r_i
+      w_i' = -sum_j b_ij (v_i - v_j),                   y_i = v_i
+
+  In matrix form ``[v; w]' = [[-gamma I - L_P, L_I], [-L_I, 0]] [v; w] + [gamma r; 0]``:
+  the integral coupling is skew, which makes the pair stable (the thesis's 2.21 with
+  symmetric ``L_I``).
+
+Discretization (ours; the thesis gives only continuous time). An agent updates once per
+period ``dt`` (its packet / control rate) from its own state and the last packet of every
+current neighbour:
+
+1. The forgetting term is integrated exactly: over one step the local ``-gamma`` dynamics
+   with a held input give ``exp(-gamma dt)``; the same exact factor
+   ``h = (1 - exp(-gamma dt)) / gamma`` (``h = dt`` for ``gamma = 0``) scales the
+   coupling terms, so a fixed point of the discrete update is a fixed point of the ODE.
+2. Every coupling term is an *edge flux* computed from the two ends' broadcast values,
+   ``c_ij (x_i - x_j)``, with the same ``c_ij`` at both ends. Fluxes cancel in sums over
+   agents, so on a symmetric graph the network averages evolve *exactly* as in continuous
+   time at any rate: ``mean(w)`` of P decays by ``exp(-gamma dt)`` (is conserved for
+   ``gamma = 0``), ``mean(v)`` of PI relaxes to ``mean(r)`` by ``exp(-gamma dt)``, and
+   ``mean(w)`` of PI is conserved.
+3. Edge gains are limited for stability: ``c_ij = min(h a_ij, cap_ij)`` with
+   ``cap_ij = (1 + exp(-gamma dt)) / (2 (1 + max(d_i, d_j)))`` (``d`` = current neighbour
+   counts, carried in packets). By Gershgorin the capped consensus matrix ``W`` then has
+   ``0 <= lambda(W) < 1 + exp(-gamma dt)``, so ``exp(-gamma dt) I - W`` has spectral radius
+   below one at any gains and rate (for ``gamma = 0`` this is the Metropolis bound). The
+   integral coupling uses ``min(dt b_ij, cap_ij / 2)`` and ``min(h b_ij, cap_ij / 2)`` (see
+   4 for the factor 1/2). The cap is
+   inactive for the e-puck gain set at 2.5 Hz (``h a_ij = 0.092 < 0.125``); it engages for
+   the thesis's stiff simulation gains (``a0 = 20``) at any rate below about
+   ``a0 (1 + d_max)`` Hz, where a sampled-data estimator cannot realise the continuous gain.
+   PI and P(gamma = 0) still reach the exact steady state then (their fixed points do not
+   depend on the gains); P(gamma > 0) has a larger steady-state error than in continuous
+   time, ``gamma / (gamma + eps_eff)`` with ``eps_eff`` set by the cap.
+4. The PI integral coupling is skew (an undamped rotation in every mode), which explicit
+   steps amplify; the damping ``a`` and ``gamma`` must outweigh it. Per Laplacian mode the
+   step is stable iff ``beta^2 < alpha + 1 - exp(-gamma dt)`` (``alpha``, ``beta`` the
+   mode's eigenvalues of the capped ``a`` and ``b`` gain matrices). For the usual choice
+   ``b_ij = rho a_ij`` on one graph this holds for every rate when ``rho <= 0.7`` (both
+   thesis gain sets have ``rho = b0 / a0 <= 0.13``); the tests check it on random graphs.
+   Larger ``rho`` needs ``dt < (a lambda + gamma) / (b lambda)^2``.
+
+Neighbours can appear and disappear between steps: a step only sums over the neighbours
+given to it. Weights may change every step.
+
+Array convention: an agent's input, output and each state block are length-``d``
+vectors; neighbour messages are ``k x s`` arrays (one row per neighbour).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from swarm_agent_pkg.core._validate import (
+    CoreValueError,
+    as_array,
+    as_symmetric,
+    check_nonnegative,
+    check_positive,
+)
+
+__all__ = [
+    "ConsensusEstimator",
+    "EstimatorState",
+    "NetworkRun",
+    "exact_factors",
+    "stability_cap",
+    "simulate_network",
+]
+
+FloatArray = npt.NDArray[np.float64]
+Kind = Literal["P", "PI"]
+
+
+def exact_factors(gamma: float, dt: float) -> tuple[float, float]:
+    """``(exp(-gamma dt), h)`` with ``h = (1 - exp(-gamma dt)) / gamma`` (``dt`` if gamma = 0).
+
+    ``h`` is the step length that integrates ``x' = -gamma x + u`` exactly for a held ``u``.
+    """
+    decay = math.exp(-gamma * dt)
+    h = dt if gamma * dt < 1e-12 else -math.expm1(-gamma * dt) / gamma
+    return decay, h
+
+
+def stability_cap(degree: int, neighbor_degrees: FloatArray, decay: float) -> FloatArray:
+    """Per-edge gain cap ``(1 + decay) / (2 (1 + max(d_i, d_j)))`` (shape ``(k,)``).
+
+    ``decay = exp(-gamma dt)``; for ``decay = 1`` this is the Metropolis weight.
+    """
+    return (1.0 + decay) / (2.0 * (1.0 + np.maximum(float(degree), neighbor_degrees)))
+
+
+@dataclass
+class EstimatorState:
+    """Internal state of one agent's estimator.
+
+    Attributes:
+        w: P: the high-pass state ``w_i``; PI: the integral state ``w_i``. Shape ``(d,)``.
+        v: PI only: the proportional state ``v_i`` (= the output). Shape ``(d,)``; empty for P.
+        limited_edges: number of edges whose gain the stability cap reduced at the last step.
+    """
+
+    w: FloatArray
+    v: FloatArray = field(default_factory=lambda: np.zeros(0))
+    limited_edges: int = 0
+
+
+@dataclass(frozen=True)
+class ConsensusEstimator:
+    """One agent's P or PI dynamic average-consensus estimator.
+
+    Attributes:
+        kind: ``"P"`` or ``"PI"``.
+        gamma: forgetting factor (1/s), >= 0 for P, > 0 for PI.
+        dim: length ``d`` of the input vector.
+        cap: apply the stability cap to edge gains (see module docstring).
+    """
+
+    kind: Kind
+    gamma: float
+    dim: int
+    cap: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("P", "PI"):
+            raise CoreValueError(f"kind: expected 'P' or 'PI', got {self.kind!r}")
+        if self.kind == "PI":
+            check_positive("gamma", self.gamma)
+        else:
+            check_nonnegative("gamma", self.gamma)
+        if not isinstance(self.dim, int) or self.dim < 1:
+            raise CoreValueError(f"dim: expected an integer >= 1, got {self.dim!r}")
+
+    # -- layout -------------------------------------------------------------------------
+    @property
+    def message_size(self) -> int:
+        """Length of the broadcast vector: ``d`` for P (``x_i``), ``2d`` for PI (``[v_i, w_i]``)."""
+        return self.dim if self.kind == "P" else 2 * self.dim
+
+    @property
+    def layout(self) -> list[tuple[str, int]]:
+        """Named blocks of the broadcast vector, for packing into radio packets."""
+        return [("x", self.dim)] if self.kind == "P" else [("v", self.dim), ("w", self.dim)]
+
+    # -- state ----------------------------------------------------------------------------
+    def init(
+        self, r: object | None = None, *, w0: object | None = None, v0: object | None = None
+    ) -> EstimatorState:
+        """A fresh state.
+
+        Args:
+            r: current input ``(d,)``; PI starts with ``v = r`` when ``v0`` is not given.
+            w0: initial ``w`` (default zeros: the correct initialisation of P).
+            v0: PI only, initial ``v``.
+        """
+        d = self.dim
+        w = np.zeros(d) if w0 is None else as_array("w0", w0, shape=(d,)).copy()
+        if self.kind == "P":
+            return EstimatorState(w=w)
+        if v0 is not None:
+            v = as_array("v0", v0, shape=(d,)).copy()
+        elif r is not None:
+            v = as_array("r", r, shape=(d,)).copy()
+        else:
+            v = np.zeros(d)
+        return EstimatorState(w=w, v=v)
+
+    def output(self, state: EstimatorState, r: object) -> FloatArray:
+        """The agent's estimate ``y_i`` of the network average of the inputs, shape ``(d,)``."""
+        if self.kind == "P":
+            return state.w + as_array("r", r, shape=(self.dim,))
+        return state.v.copy()
+
+    def message(self, state: EstimatorState, r: object) -> FloatArray:
+        """The vector this agent broadcasts, shape ``(message_size,)``."""
+        if self.kind == "P":
+            return state.w + as_array("r", r, shape=(self.dim,))
+        return np.concatenate([state.v, state.w])
+
+    # -- update ---------------------------------------------------------------------------
+    def step(
+        self,
+        state: EstimatorState,
+        r: object,
+        neighbor_messages: object,
+        a: object,
+        dt: float,
+        *,
+        b: object | None = None,
+        degree: int | None = None,
+        neighbor_degrees: object | None = None,
+    ) -> EstimatorState:
+        """Advance one agent by ``dt`` seconds.
+
+        Args:
+            state: this agent's current state (not modified).
+            r: this agent's input ``(d,)`` over the step (held).
+            neighbor_messages: ``(k, message_size)`` last messages of the ``k`` current neighbours.
+            a: ``(k,)`` proportional weights ``a_ij`` (1/s), >= 0.
+            dt: step length (s), > 0.
+            b: PI only: ``(k,)`` integral weights ``b_ij`` (1/s), >= 0.
+            degree: this agent's neighbour count for the cap (default ``k``).
+            neighbor_degrees: ``(k,)`` the neighbours' neighbour counts (default ``k`` each).
+
+        Returns:
+            The new state.
+        """
+        d = self.dim
+        r_arr = as_array("r", r, shape=(d,))
+        msgs = as_array("neighbor_messages", neighbor_messages)
+        if msgs.size == 0:
+            msgs = np.zeros((0, self.message_size))
+        elif msgs.ndim != 2:
+            raise CoreValueError(f"neighbor_messages: expected 2 dimensions, got shape {msgs.shape}")
+        k = msgs.shape[0]
+        if msgs.shape[1] != self.message_size:
+            raise CoreValueError(
+                f"neighbor_messages: expected shape ({k}, {self.message_size}), got {msgs.shape}"
+            )
+        a_arr = self._weights("a", a, k)
+        step = check_positive("dt", dt)
+        deg = k if degree is None else int(degree)
+        if deg < 0:
+            raise CoreValueError(f"degree: expected >= 0, got {degree!r}")
+        nd = (
+            np.full(k, float(k))
+            if neighbor_degrees is None
+            else as_array("neighbor_degrees", neighbor_degrees, shape=(k,))
+        )
+        decay, h = exact_factors(self.gamma, step)
+        cap = stability_cap(deg, nd, decay) if self.cap else np.full(k, np.inf)
+        ca = np.minimum(h * a_arr, cap)
+        limited = int(np.count_nonzero(h * a_arr > cap))
+
+        if self.kind == "P":
+            x_i = state.w + r_arr
+            flux = ca @ (x_i[None, :] - msgs) if k else np.zeros(d)
+            return EstimatorState(w=decay * state.w - flux, limited_edges=limited)
+
+        if b is None:
+            raise CoreValueError("b: the PI estimator needs integral weights b (shape (k,)), got None")
+        b_arr = self._weights("b", b, k)
+        cb_h = np.minimum(h * b_arr, 0.5 * cap)
+        cb_dt = np.minimum(step * b_arr, 0.5 * cap)
+        limited += int(np.count_nonzero(step * b_arr > 0.5 * cap))
+        v_j, w_j = msgs[:, :d], msgs[:, d:]
+        dv = state.v[None, :] - v_j
+        dw = state.w[None, :] - w_j
+        if k:
+            v_new = decay * state.v + (1.0 - decay) * r_arr - ca @ dv + cb_h @ dw
+            w_new = state.w - cb_dt @ dv
+        else:
+            v_new = decay * state.v + (1.0 - decay) * r_arr
+            w_new = state.w.copy()
+        return EstimatorState(w=w_new, v=v_new, limited_edges=limited)
+
+    @staticmethod
+    def _weights(name: str, value: object, k: int) -> FloatArray:
+        arr = as_array(name, value, shape=(k,)) if k else np.zeros(0)
+        if np.any(arr < 0.0):
+            raise CoreValueError(f"{name}: expected weights >= 0, got {arr!r}")
+        return arr
+
+
+@dataclass(frozen=True)
+class NetworkRun:
+    """Result of :func:`simulate_network`.
+
+    Attributes:
+        t: ``(T,)`` sample times (s), the first is 0.
+        y: ``(T, n, d)`` every agent's output at those times (NaN for inactive agents).
+        r: ``(T, n, d)`` the inputs used.
+        active: ``(T, n)`` which agents took part.
+        limited_edges: ``(T,)`` number of capped edge gains summed over agents at each step.
+    """
+
+    t: FloatArray
+    y: FloatArray
+    r: FloatArray
+    active: npt.NDArray[np.bool_]
+    limited_edges: npt.NDArray[np.int64]
+
+
+Signal = Callable[[float], object]
+
+
+def simulate_network(
+    estimator: ConsensusEstimator,
+    *,
+    n: int,
+    inputs: Signal,
+    a_weights: Signal,
+    dt: float,
+    t_end: float,
+    b_weights: Signal | None = None,
+    active: Signal | None = None,
+    w0: object | None = None,
+    v0: object | None = None,
+) -> NetworkRun:
+    """Run ``n`` copies of one estimator in lock step, as if every packet arrived each step.
+
+    Each agent updates from its own state and its neighbours' messages of the previous
+    step (a synchronous round). This is the vectorised network form of
+    :meth:`ConsensusEstimator.step` (the tests check that the two agree); an agent process
+    does the same step with the packets it actually received.
+
+    Args:
+        estimator: the per-agent estimator (all agents share it).
+        n: number of agents.
+        inputs: ``t -> (n, d)`` inputs.
+        a_weights: ``t -> (n, n)`` symmetric proportional weights (1/s); edges are nonzeros.
+        dt: step (s).
+        t_end: duration (s).
+        b_weights: PI only: ``t -> (n, n)`` integral weights (1/s).
+        active: ``t -> (n,)`` bools; an inactive agent neither talks nor updates.
+        w0: ``(n, d)`` initial ``w`` (default zeros).
+        v0: ``(n, d)`` initial PI ``v`` (default: the inputs at t = 0).
+    """
+    d = estimator.dim
+    step = check_positive("dt", dt)
+    steps = round(check_positive("t_end", t_end) / step)
+    if estimator.kind == "PI" and b_weights is None:
+        raise CoreValueError("b_weights: the PI estimator needs integral weights, got None")
+    r0 = as_array("inputs(0)", inputs(0.0), shape=(n, d))
+    w = np.zeros((n, d)) if w0 is None else as_array("w0", w0, shape=(n, d)).copy()
+    v = r0.copy() if v0 is None else as_array("v0", v0, shape=(n, d)).copy()
+    decay, h = exact_factors(estimator.gamma, step)
+    ts: FloatArray = np.arange(steps + 1, dtype=np.float64) * step
+    ys = np.full((steps + 1, n, d), np.nan)
+    rs = np.zeros((steps + 1, n, d))
+    acts = np.zeros((steps + 1, n), dtype=bool)
+    lim = np.zeros(steps + 1, dtype=np.int64)
+    cache_key: tuple[int, int, bytes] | None = None
+    la = lbh = lbd = np.zeros((n, n))
+    n_lim = 0
+    for s in range(steps + 1):
+        t = float(ts[s])
+        r_t = as_array("inputs(t)", inputs(t), shape=(n, d))
+        act = np.ones(n, dtype=bool) if active is None else np.asarray(active(t), dtype=bool)
+        rs[s], acts[s] = r_t, act
+        ys[s, act] = (w + r_t)[act] if estimator.kind == "P" else v[act]
+        if s == steps:
+            break
+        a_raw = a_weights(t)
+        b_raw = None if b_weights is None else b_weights(t)
+        key = (id(a_raw), id(b_raw), act.tobytes())
+        if key != cache_key:  # weights or membership changed: rebuild the edge gains
+            cache_key = key
+            a_t = as_symmetric("a_weights(t)", a_raw, n)
+            b_t = np.zeros((n, n)) if b_raw is None else as_symmetric("b_weights(t)", b_raw, n)
+            if np.any(a_t < 0.0) or np.any(b_t < 0.0):
+                raise CoreValueError("a_weights/b_weights: expected weights >= 0, got a negative entry")
+            link = ((a_t != 0.0) | (b_t != 0.0)) & act[:, None] & act[None, :]
+            np.fill_diagonal(link, False)
+            deg = link.sum(axis=1).astype(np.float64)
+            if estimator.cap:
+                cap = (1.0 + decay) / (2.0 * (1.0 + np.maximum(deg[:, None], deg[None, :])))
+            else:
+                cap = np.full((n, n), np.inf)
+            la = _lap(np.where(link, np.minimum(h * a_t, cap), 0.0))
+            lbh = _lap(np.where(link, np.minimum(h * b_t, 0.5 * cap), 0.0))
+            lbd = _lap(np.where(link, np.minimum(step * b_t, 0.5 * cap), 0.0))
+            n_lim = int(np.count_nonzero(link & (h * a_t > cap)))
+            if estimator.kind == "PI":
+                n_lim += int(np.count_nonzero(link & (step * b_t > 0.5 * cap)))
+        lim[s] = n_lim
+        frozen = ~act
+        if estimator.kind == "P":
+            w_new = decay * w - la @ (w + r_t)
+            w = np.where(frozen[:, None], w, w_new)
+        else:
+            v_new = decay * v + (1.0 - decay) * r_t - la @ v + lbh @ w
+            w_new = w - lbd @ v
+            v = np.where(frozen[:, None], v, v_new)
+            w = np.where(frozen[:, None], w, w_new)
+    return NetworkRun(t=ts, y=ys, r=rs, active=acts, limited_edges=lim)
+
+
+def _lap(c: FloatArray) -> FloatArray:
+    return np.diag(c.sum(axis=1)) - c

@@ -1,0 +1,45 @@
+"""The algorithm core must never import rclpy (nor any ROS message package)."""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+CORE = pathlib.Path(__file__).resolve().parents[1] / "swarm_agent_pkg" / "swarm_agent_pkg" / "core"
+MODULES = sorted(p for p in CORE.glob("*.py"))
+FORBIDDEN = ("rclpy", "std_msgs", "geometry_msgs", "nav_msgs", "swarm_msgs", "rosgraph_msgs")
+
+
+def test_core_has_modules():
+    names = {p.stem for p in MODULES}
+    assert {"estimators", "graph", "_validate"} <= names
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: p.stem)
+def test_no_ros_import_statements(path):
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            names = [node.module or ""]
+        else:
+            continue
+        for name in names:
+            assert name.split(".")[0] not in FORBIDDEN, f"{path.name}:{node.lineno} imports {name}"
+
+
+def test_importing_every_core_module_loads_no_ros():
+    mods = ", ".join(f"swarm_agent_pkg.core.{p.stem}" for p in MODULES if p.stem != "__init__")
+    code = (
+        f"import sys, importlib\n"
+        f"for m in '{mods}'.split(', '): importlib.import_module(m)\n"
+        f"bad = [m for m in sys.modules if m.split('.')[0] in {FORBIDDEN!r}]\n"
+        f"print(bad); sys.exit(1 if bad else 0)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
