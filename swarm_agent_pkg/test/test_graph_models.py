@@ -234,3 +234,18 @@ def test_degree_sequence_graph_rejects_non_graphical() -> None:
         degree_sequence_graph([3, 3, 1, 1], np.random.default_rng(0))
     with pytest.raises(CoreValueError, match="degrees: expected nonnegative integers"):
         degree_sequence_graph([1.5, 1.5], np.random.default_rng(0))
+
+
+def test_is_graphical_matches_the_textbook_loop_exhaustively() -> None:
+    import itertools
+
+    def slow(seq: tuple[int, ...]) -> bool:
+        d = np.sort(np.asarray(seq))[::-1]
+        if d.sum() % 2:
+            return False
+        cs = np.cumsum(d)
+        return all(cs[r - 1] <= r * (r - 1) + np.minimum(d[r:], r).sum() for r in range(1, d.size + 1))
+
+    for n in range(1, 6):
+        for seq in itertools.product(range(n), repeat=n):
+            assert is_graphical(seq) is slow(seq), seq

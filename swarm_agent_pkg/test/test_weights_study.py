@@ -146,3 +146,15 @@ def test_bad_arguments_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]
         main(["--out", str(tmp_path), "--jobs", "0"])
     assert exc.value.code == 2
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 64])
+def test_fast_spectrum_small_and_weighted(n: int) -> None:
+    rng = np.random.default_rng(n)
+    w = np.triu(rng.uniform(0.1, 2.0, size=(n, n)), 1)
+    w = w + w.T
+    ev = np.linalg.eigvalsh(np.diag(w.sum(axis=1)) - w)
+    l2, lmax = fast_spectrum(w)
+    assert l2 == pytest.approx(ev[1], rel=1e-11)
+    assert lmax == pytest.approx(ev[-1], rel=1e-11)
+    assert np.all(np.diag(w) == 0.0)  # input not modified

@@ -325,12 +325,13 @@ def is_graphical(degrees: object) -> bool:
     n = d.size
     if int(d.sum()) % 2:
         return False
-    csum = np.cumsum(d)
-    for r in range(1, n + 1):
-        rhs = r * (r - 1) + int(np.minimum(d[r:], r).sum())
-        if csum[r - 1] > rhs:
-            return False
-    return True
+    # sum_{i<r} d_i <= r (r - 1) + sum_{i>=r} min(d_i, r) for r = 1..n (d descending), in O(n):
+    # the first k(r) = #{d_i >= r} entries are >= r, the rest contribute d_i themselves
+    r = np.arange(1, n + 1, dtype=np.int64)
+    k = np.searchsorted(-d, -r, side="right")
+    suffix = np.concatenate([np.cumsum(d[::-1])[::-1], [0]])
+    rhs = r * (r - 1) + r * np.maximum(k - r, 0) + suffix[np.maximum(r, k)]
+    return bool(np.all(np.cumsum(d) <= rhs))
 
 
 def _as_degrees(degrees: object) -> IntArray:
@@ -446,13 +447,13 @@ def degree_sequence_graph(
     if m == 0:
         return np.zeros((n, n))
     stubs = gen.permutation(np.repeat(np.arange(n, dtype=np.int64), d))
-    eu = stubs[0::2].tolist()
-    ev = stubs[1::2].tolist()
-    count: dict[int, int] = {}
-    for x, y in zip(eu, ev, strict=True):
-        key = min(x, y) * n + max(x, y)
-        count[key] = count.get(key, 0) + 1
-    queue = [e for e in range(m) if eu[e] == ev[e] or count[min(eu[e], ev[e]) * n + max(eu[e], ev[e])] > 1]
+    su, sv = stubs[0::2], stubs[1::2]
+    keys = np.minimum(su, sv) * n + np.maximum(su, sv)
+    uniq, inv, cnt = np.unique(keys, return_inverse=True, return_counts=True)
+    count: dict[int, int] = dict(zip(uniq.tolist(), cnt.tolist(), strict=True))
+    queue: list[int] = np.nonzero((su == sv) | (cnt[inv] > 1))[0].tolist()
+    eu: list[int] = su.tolist()
+    ev: list[int] = sv.tolist()
     budget = max_attempts_per_defect * max(1, len(queue))
     attempts = 0
     stuck = False
