@@ -1,0 +1,86 @@
+"""Benchmarks (not tests): estimator cost per agent-update and the weights-study wall time.
+
+Run with ``./scripts/swarm bench [--study full|quick|none] [--out DIR]``. Prints a JSON report
+and writes it to ``DIR/bench.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, simulate_network
+
+
+def time_per_call(fn, min_seconds: float = 1.0) -> float:
+    n, t0 = 0, time.perf_counter()
+    while True:
+        fn()
+        n += 1
+        el = time.perf_counter() - t0
+        if el >= min_seconds:
+            return el / n
+
+
+def bench_estimator(kind: str, neighbours: int, dim: int = 5) -> dict[str, float]:
+    rng = np.random.default_rng(0)
+    est = ConsensusEstimator(kind, 0.02 if kind == "PI" else 0.0, dim)
+    state = est.init(rng.normal(size=dim))
+    r = rng.normal(size=dim)
+    msgs = rng.normal(size=(neighbours, est.message_size))
+    a = np.full(neighbours, 0.23)
+    b = np.full(neighbours, 0.03)
+    nd = np.full(neighbours, float(neighbours))
+
+    def one() -> None:
+        est.step(state, r, msgs, a, 0.4, b=b if kind == "PI" else None, degree=neighbours,
+                 neighbor_degrees=nd)
+
+    return {"kind": kind, "neighbours": neighbours, "dim": dim, "us_per_agent_update": time_per_call(one) * 1e6}
+
+
+def bench_network(n: int, dim: int = 5) -> dict[str, float]:
+    rng = np.random.default_rng(1)
+    a = np.ones((n, n)) - np.eye(n)
+    r = rng.normal(size=(n, dim))
+    est = ConsensusEstimator("PI", 0.02, dim)
+    steps = 2000
+    t0 = time.perf_counter()
+    simulate_network(est, n=n, inputs=lambda t: r, a_weights=lambda t: 0.23 * a, b_weights=lambda t: 0.03 * a,
+                     dt=0.4, t_end=steps * 0.4)
+    el = time.perf_counter() - t0
+    return {"n": n, "us_per_agent_update_vectorised": el / steps / n * 1e6}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--study", choices=["full", "quick", "none"], default="full")
+    ap.add_argument("--out", type=Path, default=Path("out") / "bench")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    report: dict[str, object] = {}
+    print("[bench] estimator step cost ...", file=sys.stderr)
+    report["estimator"] = [bench_estimator(k, nb) for k in ("P", "PI") for nb in (1, 7, 20)]
+    report["network"] = [bench_network(n) for n in (8, 50)]
+    if args.study != "none":
+        print(f"[bench] weights study ({args.study}) ...", file=sys.stderr)
+        cmd = [sys.executable, "-m", "swarm_agent_pkg.tools.weights_study", "--out", str(args.out / "study")]
+        if args.study == "quick":
+            cmd.append("--quick")
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True)
+        report["weights_study"] = {"mode": args.study, "wall_s": time.perf_counter() - t0}
+    text = json.dumps(report, indent=2)
+    (args.out / "bench.json").write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
