@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.graph_models import (
     angular_distance,
@@ -249,3 +250,14 @@ def test_is_graphical_matches_the_textbook_loop_exhaustively() -> None:
     for n in range(1, 6):
         for seq in itertools.product(range(n), repeat=n):
             assert is_graphical(seq) is slow(seq), seq
+
+
+def test_ring_distances_any_angles() -> None:
+    rng = np.random.default_rng(1)
+    th = rng.uniform(-10.0, 10.0, size=30)
+    d = ring_distances(th)
+    for i in range(30):
+        for j in range(30):
+            assert d[i, j] == pytest.approx(angular_distance(th[i], th[j]), abs=1e-12)
+    g = random_ring_radius_graph(50, 30.0, rng)
+    np.testing.assert_array_equal(g.distances, ring_distances(g.angles))

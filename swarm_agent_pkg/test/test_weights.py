@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.weights import (
     EDGE_SCHEMES,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from swarm_agent_pkg.tools.weights_cli import main
 
 DATA = Path(__file__).parent / "data"

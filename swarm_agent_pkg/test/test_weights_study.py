@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from swarm_agent_pkg.core.graph import laplacian, spectrum
 from swarm_agent_pkg.core.graph_models import random_ring_radius_graph, ring_distances, ring_lattice
 from swarm_agent_pkg.core.weights import inverse_degree

@@ -99,7 +99,9 @@ def ring_distances(angles: object) -> FloatArray:
         ``n x n`` symmetric matrix of arc distances in ``[0, pi]`` (radians), zero diagonal.
     """
     th = as_array("angles", angles, ndim=1)
-    d = np.mod(np.abs(th[:, None] - th[None, :]), 2.0 * np.pi)
+    d = np.abs(th[:, None] - th[None, :])
+    if th.size and (th.min() < 0.0 or th.max() >= 2.0 * np.pi):
+        d = np.mod(d, 2.0 * np.pi)
     out: FloatArray = np.minimum(d, 2.0 * np.pi - d)
     np.fill_diagonal(out, 0.0)
     return out
@@ -189,10 +191,12 @@ class RingGraph(NamedTuple):
     Attributes:
         adjacency: ``n x n`` 0/1 adjacency.
         angles: ``(n,)`` node angles, radians in ``[0, 2 pi)``, sorted ascending.
+        distances: ``n x n`` arc distances between the nodes, radians (:func:`ring_distances`).
     """
 
     adjacency: FloatArray
     angles: FloatArray
+    distances: FloatArray
 
 
 def random_ring_radius_graph(n: int, radius_deg: float, rng: np.random.Generator) -> RingGraph:
@@ -207,7 +211,7 @@ def random_ring_radius_graph(n: int, radius_deg: float, rng: np.random.Generator
         rng: source of randomness.
 
     Returns:
-        The adjacency and the node angles (radians).
+        The adjacency, the node angles and their arc distances (radians).
     """
     n = _check_int("n", n, minimum=2)
     r = float(radius_deg)
@@ -218,7 +222,7 @@ def random_ring_radius_graph(n: int, radius_deg: float, rng: np.random.Generator
     d = ring_distances(angles)
     a = (d <= np.deg2rad(r)).astype(np.float64)
     np.fill_diagonal(a, 0.0)
-    return RingGraph(a, angles)
+    return RingGraph(a, angles, d)
 
 
 # --------------------------------------------------------------------------- degree sequences

@@ -25,7 +25,6 @@ from scipy.linalg import lapack
 from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.graph_models import (
     random_ring_radius_graph,
-    ring_distances,
     triangular_degree_graph,
     triangular_degree_histogram,
     watts_strogatz,
@@ -235,7 +234,7 @@ def _radius_point(n: int, radius: float, samples: int, seed: np.random.SeedSeque
                 raise CoreValueError(f"radius_deg: expected connected graphs at {radius} deg, got none")
             continue
         te.append(lmax / l2)
-        td.append(_tau(a * ring_distances(g.angles)))
+        td.append(_tau(a * g.distances))
         ti.append(_tau(_inverse_degree_fast(a)))
         deg.append(float(a.sum()) / n)
     e, d, i = np.asarray(te), np.asarray(td), np.asarray(ti)
