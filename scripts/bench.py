@@ -42,7 +42,8 @@ def bench_estimator(kind: str, neighbours: int, dim: int = 5) -> dict[str, float
         est.step(state, r, msgs, a, 0.4, b=b if kind == "PI" else None, degree=neighbours,
                  neighbor_degrees=nd)
 
-    return {"kind": kind, "neighbours": neighbours, "dim": dim, "us_per_agent_update": time_per_call(one) * 1e6}
+    us = time_per_call(one) * 1e6
+    return {"kind": kind, "neighbours": neighbours, "dim": dim, "us_per_agent_update": us}
 
 
 def bench_network(n: int, dim: int = 5) -> dict[str, float]:

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
+
 from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, exact_factors, simulate_network
 

@@ -60,8 +60,8 @@ vectors; neighbour messages are ``k x s`` arrays (one row per neighbour).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -80,8 +80,8 @@ __all__ = [
     "EstimatorState",
     "NetworkRun",
     "exact_factors",
-    "stability_cap",
     "simulate_network",
+    "stability_cap",
 ]
 
 FloatArray = npt.NDArray[np.float64]

@@ -7,8 +7,8 @@ edge. Positions are ``n x d`` arrays, one row per agent (metres on topics).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 import numpy as np
 import numpy.typing as npt
