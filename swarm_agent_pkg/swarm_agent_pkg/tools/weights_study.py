@@ -72,19 +72,19 @@ def plot_table(table: StudyTable, path: Path) -> None:
     ax, ax2 = axes[0], axes[1]
     if t.name == "fig3_2c":
         x = t.column("k_half")
-        for col, label, fmt in (
-            ("tau_equal", "equal", "-"),
-            ("tau_distance", "distance", "--"),
-            ("tau_optimal", "optimal (LP)", "-"),
-            ("tau_optimal_nonnegative", "optimal, nonnegative (LP)", ":"),
+        for col, label, fmt, lw in (
+            ("tau_equal", "equal", "-", 1.5),
+            ("tau_distance", "distance", "--", 1.5),
+            ("tau_optimal", "optimal (LP)", "-", 3.0),
+            ("tau_optimal_nonnegative", "optimal, nonnegative (LP)", ":", 1.5),
         ):
-            ax.plot(x, t.column(col), fmt, label=label)
-        for col, label in (
-            ("speedup_distance", "distance"),
-            ("speedup_optimal", "optimal"),
-            ("speedup_optimal_nonnegative", "optimal, nonnegative"),
+            ax.plot(x, t.column(col), fmt, label=label, lw=lw)
+        for col, label, fmt, lw in (
+            ("speedup_distance", "distance", "--", 1.5),
+            ("speedup_optimal", "optimal", "-", 3.0),
+            ("speedup_optimal_nonnegative", "optimal, nonnegative", ":", 1.5),
         ):
-            ax2.plot(x, t.column(col), label=label)
+            ax2.plot(x, t.column(col), fmt, label=label, lw=lw)
         ax.set_xlabel("k/2")
         ax2.set_xlabel("k/2")
     elif t.name == "fig3_3":
