@@ -14,6 +14,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>swarm_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- cvxpy (LMI-optimal weights) has no rosdep key: ./scripts/swarm installs it from requirements.lock -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -6,7 +6,7 @@ component, i.e. an ``N x d`` float64 array. Weight / Laplacian matrices are ``N 
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
