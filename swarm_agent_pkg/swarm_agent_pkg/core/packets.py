@@ -1,0 +1,120 @@
+"""Radio packet payloads and the neighbour table, ROS-free.
+
+A packet carries named blocks of floats (``layout_names`` / ``layout_sizes`` / ``data`` in
+``swarm_msgs/RadioPacket``) so one packet type serves every task. Receivers check a packet
+against the layout they expect before any of it reaches an estimator: wrong names or sizes,
+NaN or inf make it invalid (dropped and counted by the caller).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from swarm_agent_pkg.core._validate import CoreValueError, check_positive
+
+__all__ = [
+    "NeighborTable",
+    "PacketError",
+    "Received",
+    "pack_blocks",
+    "unpack_blocks",
+]
+
+FloatArray = npt.NDArray[np.float64]
+Layout = Sequence[tuple[str, int]]
+
+
+class PacketError(CoreValueError):
+    """A received packet that does not match the expected layout or holds non-finite values."""
+
+
+def pack_blocks(blocks: Sequence[tuple[str, object]]) -> tuple[list[str], list[int], list[float]]:
+    """Flatten named blocks into ``(names, sizes, data)`` for a RadioPacket."""
+    names: list[str] = []
+    sizes: list[int] = []
+    data: list[float] = []
+    for name, value in blocks:
+        arr = np.asarray(value, dtype=np.float64).ravel()
+        names.append(name)
+        sizes.append(int(arr.size))
+        data.extend(float(v) for v in arr)
+    return names, sizes, data
+
+
+def unpack_blocks(
+    names: Sequence[str], sizes: Sequence[int], data: Sequence[float], expected: Layout
+) -> dict[str, FloatArray]:
+    """Check a packet's blocks against ``expected`` and split them.
+
+    Raises:
+        PacketError: naming what was expected and what came.
+    """
+    got = list(zip(list(names), [int(s) for s in sizes], strict=False))
+    if len(names) != len(sizes):
+        raise PacketError(f"layout: {len(names)} names but {len(sizes)} sizes")
+    want = [(n, int(s)) for n, s in expected]
+    if got != want:
+        raise PacketError(f"layout: expected {want}, got {got}")
+    arr = np.asarray(data, dtype=np.float64)
+    total = sum(s for _, s in want)
+    if arr.shape != (total,):
+        raise PacketError(f"data: expected {total} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise PacketError("data: expected finite values, got NaN or inf")
+    out: dict[str, FloatArray] = {}
+    k = 0
+    for name, size in want:
+        out[name] = arr[k : k + size].copy()
+        k += size
+    return out
+
+
+@dataclass(frozen=True)
+class Received:
+    """One neighbour's last valid packet.
+
+    Attributes:
+        sender: the sender id set by the radio.
+        t: receive time (s, node clock).
+        ref: ``(2,)`` the sender's reference-point position (m).
+        degree: the sender's neighbour count.
+        blocks: the checked payload blocks.
+    """
+
+    sender: int
+    t: float
+    ref: FloatArray
+    degree: int
+    blocks: dict[str, FloatArray]
+
+
+class NeighborTable:
+    """Holds each neighbour's last packet until ``timeout`` seconds pass without a new one."""
+
+    def __init__(self, timeout: float) -> None:
+        self.timeout = check_positive("timeout", timeout)
+        self._last: dict[int, Received] = {}
+
+    def update(self, packet: Received) -> None:
+        """Store ``packet`` as the sender's latest (an older packet never replaces a newer one)."""
+        old = self._last.get(packet.sender)
+        if old is None or packet.t >= old.t:
+            self._last[packet.sender] = packet
+
+    def expire(self, t: float) -> list[int]:
+        """Drop neighbours silent for longer than the timeout at time ``t``; returns their ids."""
+        gone = [s for s, p in self._last.items() if t - p.t > self.timeout]
+        for s in gone:
+            del self._last[s]
+        return sorted(gone)
+
+    def current(self) -> list[Received]:
+        """The held packets, ordered by sender id."""
+        return [self._last[s] for s in sorted(self._last)]
+
+    def __len__(self) -> int:
+        return len(self._last)
