@@ -22,6 +22,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "agent_node = swarm_agent_pkg.agent_node:main",
             "weights_tool = swarm_agent_pkg.tools.weights_cli:main",
             "weights_study = swarm_agent_pkg.tools.weights_study:main",
         ],

@@ -1,0 +1,243 @@
+"""One robot's agent: pose fusion, consensus estimation of the formation statistics, control.
+
+Runs under the robot's namespace (``/epuck_<k>``). Topics (relative): ``odom`` and
+``camera_pose`` in, ``radio/rx`` in, ``radio/tx`` out, ``cmd_vel`` out, ``estimate`` out;
+``/swarm/goal`` (latched) in; with ``estimator:=central`` also ``/sim/ground_truth`` in
+(perfect global knowledge, for measuring the cost of decentralization).
+
+All mathematics lives in ``swarm_agent_pkg.core``; this node converts messages and calls it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseWithCovarianceStamped, Quaternion, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from swarm_agent_pkg import qos
+from swarm_agent_pkg.core import avoidance, formation, motion
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
+from swarm_agent_pkg.core.packets import NeighborTable, PacketError, Received, pack_blocks, unpack_blocks
+from swarm_agent_pkg.core.pose_filter import PoseFilter
+from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weight
+from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
+
+ESTIMATORS = ("PI", "P", "central")
+CONTROLLERS = ("first_order",)
+
+
+def _yaw(q: Quaternion) -> float:  # geometry_msgs/Quaternion -> yaw (message conversion, not mathematics)
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=desc, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+    )
+
+
+class AgentNode(Node):
+    """The per-robot estimator + controller."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("agent", **kwargs)
+        d = self.declare_parameter
+        d("robot_id", 0, ParameterDescriptor(
+            description="this robot's id k (namespace /epuck_<k>)", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=100000, step=1)]))
+        d("rate_hz", 2.5, _num("control, estimation and broadcast rate (Hz)", 0.1, 200.0, True))
+        d("estimator", "PI", ParameterDescriptor(
+            description="PI | P | central (true f from /sim/ground_truth)", read_only=True))
+        d("gamma", 0.02, _num("estimator forgetting factor gamma (1/s)", 0.0, 1000.0, True))
+        d("a0", 0.23, _num("proportional consensus gain a0 (1/s)", 0.0, 1000.0, True))
+        d("b0", 0.03, _num("integral consensus gain b0 (1/s)", 0.0, 1000.0, True))
+        d("weight_scheme", "equal", ParameterDescriptor(
+            description="edge weights: " + " | ".join(EDGE_SCHEMES), read_only=True))
+        d("neighbor_timeout", 2.0, _num("drop a neighbour silent for this long (s)", 0.01, 3600.0))
+        d("controller", "first_order", ParameterDescriptor(
+            description="first_order (5.32, the e-puck law)", read_only=True))
+        d("lambda_diag", [1e-3] * 5, ParameterDescriptor(
+            description="nonlinear damping Lambda diagonal, SI units (overridden by the goal's)"))
+        d("ref_offset", 0.035, _num("reference point ahead of the axle h (m)", 0.001, 1.0, True))
+        d("avoidance", True, ParameterDescriptor(description="obstacle avoidance (5.42-5.43)"))
+        d("safe_dist", 0.2, _num("avoidance SAFEDIST between reference points (m)", 0.121, 5.0))
+        d("alpha_wt", 0.5, _num("avoidance turning exponent alpha_wt", 0.01, 1.0))
+        d("max_wheel_steps", 1000.0, _num("wheel speed limit (steps/s)", 1.0, 5000.0, True))
+        self.add_on_set_parameters_callback(self._check_params)
+
+        g = self.get_parameter
+        self.robot_id = int(g("robot_id").value)
+        self.dt = 1.0 / float(g("rate_hz").value)
+        self.mode = str(g("estimator").value)
+        self.scheme = str(g("weight_scheme").value)
+        self.a0, self.b0 = float(g("a0").value), float(g("b0").value)
+        for name, value, allowed in (("estimator", self.mode, ESTIMATORS),
+                                     ("weight_scheme", self.scheme, EDGE_SCHEMES),
+                                     ("controller", str(g("controller").value), CONTROLLERS)):
+            if value not in allowed:
+                raise ValueError(f"parameter {name}: expected one of {', '.join(allowed)}, got {value!r}")
+        self.est = ConsensusEstimator("P" if self.mode == "P" else "PI", float(g("gamma").value), 5)
+        self.state: EstimatorState | None = None
+        self.layout = self.est.layout
+        self.h = float(g("ref_offset").value)
+        self.drive = motion.DiffDrive(max_steps_per_s=float(g("max_wheel_steps").value))
+
+        self.pose = PoseFilter()
+        self.have_fix = False
+        self.neighbors = NeighborTable(float(g("neighbor_timeout").value))
+        self.goal: FormationGoal | None = None
+        self.true_f: np.ndarray | None = None
+        self.seq = 0
+        self.rejected = 0
+
+        self.pub_cmd = self.create_publisher(Twist, "cmd_vel", qos.COMMAND)
+        self.pub_tx = self.create_publisher(RadioPacket, "radio/tx", qos.RADIO)
+        self.pub_est = self.create_publisher(AgentEstimate, "estimate", qos.COMMAND)
+        self.create_subscription(Odometry, "odom", self._on_odom, qos.SENSOR)
+        self.create_subscription(PoseWithCovarianceStamped, "camera_pose", self._on_fix, qos.SENSOR)
+        self.create_subscription(RadioPacket, "radio/rx", self._on_packet, qos.RADIO)
+        self.create_subscription(FormationGoal, "/swarm/goal", self._on_goal, qos.LATCHED)
+        if self.mode == "central":
+            self.create_subscription(SwarmState, "/sim/ground_truth", self._on_truth, qos.SENSOR)
+        self.create_timer(self.dt, self._tick)
+        self.get_logger().info(
+            f"agent {self.robot_id}: {self.mode} estimator, {self.scheme} weights, {1 / self.dt:g} Hz")
+
+    # -- parameters ---------------------------------------------------------------------
+    def _check_params(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name == "lambda_diag" and (len(p.value) != 5 or any(v < 0 for v in p.value)):
+                return SetParametersResult(successful=False,
+                                           reason="lambda_diag: expected 5 values >= 0")
+            if p.name == "safe_dist" and p.value <= 0.12:
+                return SetParametersResult(successful=False,
+                                           reason="safe_dist: must exceed the 0.12 m collision distance")
+        return SetParametersResult(successful=True)
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose
+        self.pose.predict_odom([p.position.x, p.position.y, _yaw(p.orientation)])
+
+    def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
+        p, c = msg.pose.pose, msg.pose.covariance
+        cov = np.array([[c[0], c[1], c[5]], [c[6], c[7], c[11]], [c[30], c[31], c[35]]])
+        try:
+            self.pose.update_fix([p.position.x, p.position.y, _yaw(p.orientation)], cov)
+            self.have_fix = True
+        except ValueError as exc:
+            self.get_logger().warning(f"camera fix ignored: {exc}", throttle_duration_sec=5.0)
+
+    def _on_packet(self, msg: RadioPacket) -> None:
+        if msg.sender == self.robot_id:
+            return
+        try:
+            blocks = unpack_blocks(msg.layout_names, msg.layout_sizes, msg.data, self.layout)
+            ref = np.array([msg.x, msg.y], dtype=float)
+            if not np.all(np.isfinite(ref)):
+                raise PacketError("x/y: expected finite reference-point coordinates")
+        except PacketError as exc:
+            self.rejected += 1
+            self.get_logger().warning(f"packet from {msg.sender} dropped: {exc}", throttle_duration_sec=5.0)
+            return
+        self.neighbors.update(Received(sender=int(msg.sender), t=self._now(), ref=ref,
+                                       degree=int(msg.degree), blocks=blocks))
+
+    def _on_goal(self, msg: FormationGoal) -> None:
+        if len(msg.f_star) != 5 or len(msg.gamma_diag) != 5 or len(msg.lambda_diag) not in (0, 5):
+            self.get_logger().error("goal ignored: expected 5 f_star, 5 gamma_diag, 0 or 5 lambda_diag")
+            return
+        self.goal = msg
+        self.get_logger().info(f"goal {msg.goal_id}: f* = {list(msg.f_star)}")
+
+    def _on_truth(self, msg: SwarmState) -> None:
+        poses = [[x, y, th] for x, y, th, a in zip(msg.x, msg.y, msg.theta, msg.active, strict=False) if a]
+        if poses:
+            self.true_f = formation.statistics(motion.reference_point(np.array(poses), offset=self.h))
+
+    # -- the loop ---------------------------------------------------------------------------
+    def _tick(self) -> None:
+        now = self._now()
+        self.neighbors.expire(now)
+        if not self.have_fix:
+            return  # no absolute position yet: stay still, say nothing
+        pose = self.pose.pose()
+        ref = motion.reference_point(pose, offset=self.h)
+        r = formation.moments(ref)
+        nbrs = self.neighbors.current()
+        if self.state is None:
+            self.state = self.est.init(r)
+        k = len(nbrs)
+        msgs = np.array([np.concatenate([p.blocks[n] for n, _ in self.layout]) for p in nbrs]).reshape(
+            k, self.est.message_size)
+        nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
+        base = np.array([edge_weight(self.scheme, max(k, 1), int(dj), float(np.hypot(*(p.ref - ref))))
+                         for p, dj in zip(nbrs, nd, strict=True)])
+        self.state = self.est.step(self.state, r, msgs, self.a0 * base, self.dt,
+                                   b=self.b0 * base if self.est.kind == "PI" else None,
+                                   degree=k, neighbor_degrees=nd)
+        y = self.est.output(self.state, r)
+        if self.mode == "central" and self.true_f is not None:
+            y = self.true_f
+
+        twist = Twist()
+        if self.goal is not None:
+            lam = list(self.goal.lambda_diag) or list(self.get_parameter("lambda_diag").value)
+            vel = formation.first_order_velocity(ref, y, np.array(self.goal.f_star),
+                                                 np.array(self.goal.gamma_diag), np.array(lam))
+            if bool(self.get_parameter("avoidance").value) and nbrs:
+                cfg = avoidance.AvoidanceConfig(safe_dist=float(self.get_parameter("safe_dist").value),
+                                                alpha_wt=float(self.get_parameter("alpha_wt").value))
+                vel, _ = avoidance.avoid(ref, vel, np.array([p.ref for p in nbrs]), config=cfg)
+            v, w = motion.reference_velocity_to_unicycle(float(pose[2]), vel, offset=self.h)
+            v, w = motion.saturate_unicycle(v, w, drive=self.drive)
+            twist.linear.x, twist.angular.z = float(v), float(w)
+        self.pub_cmd.publish(twist)
+
+        pkt = RadioPacket()
+        pkt.header.stamp = self.get_clock().now().to_msg()
+        pkt.sender, pkt.seq = self.robot_id, self.seq
+        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), k
+        names, sizes, data = pack_blocks(
+            list(zip([n for n, _ in self.layout],
+                     np.split(self.est.message(self.state, r), len(self.layout)), strict=True)))
+        pkt.layout_names, pkt.layout_sizes, pkt.data = names, sizes, data
+        self.pub_tx.publish(pkt)
+        self.seq += 1
+
+        est = AgentEstimate()
+        est.header.stamp = pkt.header.stamp
+        est.id, est.f_hat = self.robot_id, [float(v) for v in y]
+        est.x, est.y, est.theta = (float(v) for v in pose)
+        est.ref_x, est.ref_y = float(ref[0]), float(ref[1])
+        est.neighbor_count, est.rejected_packets = k, self.rejected
+        self.pub_est.publish(est)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = AgentNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

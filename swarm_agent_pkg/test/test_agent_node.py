@@ -1,0 +1,116 @@
+"""The agent node spun in-process with real rclpy: inputs in, packets / commands / estimates out."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from swarm_agent_pkg import qos  # noqa: E402
+from swarm_agent_pkg.agent_node import AgentNode  # noqa: E402
+from swarm_agent_pkg.core import formation, motion  # noqa: E402
+from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket  # noqa: E402
+
+NS = "/epuck_3"
+
+
+@pytest.fixture
+def ctx():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+def spin_until(ex, cond, timeout=20.0):
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.02)
+    return cond()
+
+
+def packet(sender, data, names=("v", "w"), sizes=(5, 5), x=0.5, y=0.5):
+    p = RadioPacket()
+    p.sender, p.x, p.y, p.degree = sender, x, y, 1
+    p.layout_names, p.layout_sizes, p.data = list(names), list(sizes), [float(v) for v in data]
+    return p
+
+
+def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
+    agent = AgentNode(namespace=NS, parameter_overrides=[
+        Parameter("robot_id", value=3), Parameter("rate_hz", value=20.0), Parameter("avoidance", value=False)])
+    io = rclpy.create_node("io")
+    got = {"cmd": [], "tx": [], "est": []}
+    io.create_subscription(Twist, NS + "/cmd_vel", got["cmd"].append, qos.COMMAND)
+    io.create_subscription(RadioPacket, NS + "/radio/tx", got["tx"].append, qos.RADIO)
+    io.create_subscription(AgentEstimate, NS + "/estimate", got["est"].append, qos.COMMAND)
+    pub_fix = io.create_publisher(PoseWithCovarianceStamped, NS + "/camera_pose", qos.SENSOR)
+    pub_rx = io.create_publisher(RadioPacket, NS + "/radio/rx", qos.RADIO)
+    pub_goal = io.create_publisher(FormationGoal, "/swarm/goal", qos.LATCHED)
+    ex = SingleThreadedExecutor()
+    ex.add_node(agent)
+    ex.add_node(io)
+    try:
+        # robot centre at the origin facing +x: reference point (0.035, 0)
+        fix = PoseWithCovarianceStamped()
+        cov = np.zeros(36)
+        cov[0] = cov[7] = 4e-4
+        cov[14] = cov[21] = cov[28] = 1e6
+        cov[35] = 2.5e-3
+        fix.pose.covariance = cov.tolist()
+        fix.pose.pose.orientation.w = 1.0
+        goal = FormationGoal()
+        goal.f_star = [1.0, 0.0, 1.0, 0.0, 0.0]  # a goal to the right: move +x
+        goal.gamma_diag = [1.0, 1.0, 0.0, 0.0, 0.0]
+        goal.lambda_diag = [0.0] * 5
+        pub_goal.publish(goal)
+        assert spin_until(ex, lambda: agent.goal is not None)
+        pub_fix.publish(fix)
+        assert spin_until(ex, lambda: len(got["tx"]) >= 2 and len(got["cmd"]) >= 2)
+        tx = got["tx"][-1]
+        assert tx.sender == 3 and list(tx.layout_names) == ["v", "w"] and list(tx.layout_sizes) == [5, 5]
+        assert tx.x == pytest.approx(0.035) and tx.y == pytest.approx(0.0)
+        # expected command: first-order law at the reference point, facing +x -> pure forward
+        y = np.asarray(tx.data[:5])
+        vel = formation.first_order_velocity([0.035, 0.0], y, goal.f_star, goal.gamma_diag, [0.0] * 5)
+        assert vel[0] > 0
+        v, w = motion.saturate_unicycle(*motion.reference_velocity_to_unicycle(0.0, vel))
+        cmd = got["cmd"][-1]
+        # the estimate moves between the packet and the command by at most one step; allow 5 %
+        assert cmd.linear.x == pytest.approx(v, rel=0.05)
+        assert cmd.angular.z == pytest.approx(w, abs=1e-9)
+        assert abs(v) <= 0.0205 * 2 * math.pi + 1e-9  # wheel limit: 1000 steps/s = 1 rev/s
+
+        # neighbours: one valid, one NaN, one wrong size -> 1 neighbour, 2 rejected
+        pub_rx.publish(packet(5, np.arange(10.0) * 0.01))
+        pub_rx.publish(packet(6, [math.nan] + [0.0] * 9))
+        pub_rx.publish(packet(7, [0.0] * 8, sizes=(4, 4)))
+        assert spin_until(ex, lambda: agent.rejected == 2 and len(agent.neighbors) == 1)
+        n0 = len(got["est"])
+        assert spin_until(ex, lambda: len(got["est"]) > n0 + 1)
+        est = got["est"][-1]
+        assert est.neighbor_count == 1 and est.rejected_packets == 2 and len(est.f_hat) == 5
+    finally:
+        ex.shutdown()
+        agent.destroy_node()
+        io.destroy_node()
+
+
+def test_invalid_parameter_is_refused_with_reason(ctx):
+    agent = AgentNode(namespace="/epuck_9", parameter_overrides=[Parameter("robot_id", value=9)])
+    try:
+        res = agent.set_parameters([Parameter("safe_dist", value=0.05)])
+        assert not res[0].successful and "safe_dist" in res[0].reason
+        res = agent.set_parameters([Parameter("lambda_diag", value=[1.0, 2.0])])
+        assert not res[0].successful and "lambda_diag" in res[0].reason
+        with pytest.raises(ValueError, match="weight_scheme"):
+            AgentNode(namespace="/epuck_8", parameter_overrides=[Parameter("weight_scheme", value="bogus")])
+    finally:
+        agent.destroy_node()
