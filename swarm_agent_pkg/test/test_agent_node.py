@@ -45,7 +45,8 @@ def packet(sender, data, names=("v", "w"), sizes=(5, 5), x=0.5, y=0.5):
 
 def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
     agent = AgentNode(namespace=NS, parameter_overrides=[
-        Parameter("robot_id", value=3), Parameter("rate_hz", value=20.0), Parameter("avoidance", value=False)])
+        Parameter("robot_id", value=3), Parameter("rate_hz", value=20.0),
+        Parameter("avoidance", value=False)])
     io = rclpy.create_node("io")
     got = {"cmd": [], "tx": [], "est": []}
     io.create_subscription(Twist, NS + "/cmd_vel", got["cmd"].append, qos.COMMAND)
