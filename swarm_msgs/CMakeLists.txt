@@ -11,6 +11,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RadioPacket.msg"
   "msg/AgentEstimate.msg"
   "msg/RadioStats.msg"
+  "msg/SimCommand.msg"
+  "msg/RadioConfig.msg"
   DEPENDENCIES std_msgs
 )
 

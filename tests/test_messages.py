@@ -11,7 +11,15 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: E402
 
-from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, RadioStats, SwarmState  # noqa: E402
+from swarm_msgs.msg import (  # noqa: E402
+    AgentEstimate,
+    FormationGoal,
+    RadioConfig,
+    RadioPacket,
+    RadioStats,
+    SimCommand,
+    SwarmState,
+)
 
 
 def filled_messages():
@@ -39,7 +47,12 @@ def filled_messages():
     stats = RadioStats()
     stats.sent, stats.delivered, stats.dropped_loss = 10, 7, 2
     stats.dropped_range, stats.dropped_invalid = 1, 0
-    return [st, goal, pkt, est, stats]
+    cmd = SimCommand()
+    cmd.action, cmd.robot_id, cmd.x, cmd.y, cmd.theta = "add", 9, 1.0, -1.0, 0.5
+
+    radio = RadioConfig()
+    radio.range_m, radio.loss_prob, radio.latency_s, radio.jitter_s = 2.5, 0.2, 0.01, 0.002
+    return [st, goal, pkt, est, stats, cmd, radio]
 
 
 def fields(msg):
