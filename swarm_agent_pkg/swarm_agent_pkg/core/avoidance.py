@@ -30,9 +30,13 @@ once ``dist <= neighbour_radius``). Then
 * a heading outside the cone already clears the disc: ``th0 = th``, no change.
 
 At ``wt = 1`` the heading is set to the tangent, which lies on the cone's edge and is
-left alone afterwards. Setting ``neighbour_radius >= safe_dist`` gives the simpler rule
-"``th0`` = bearing - 90 deg whenever the heading points toward the neighbour". A neighbour
-exactly at our reference point (no bearing) is treated as straight ahead.
+left alone afterwards. In a head-on encounter the two reference points therefore pass about
+``neighbour_radius`` apart (tested): with Fig. 5.11's 70 mm the body centres also pass about
+70 mm apart, i.e. two 35 mm-radius e-pucks just graze; ``neighbour_radius = 0.105``
+(disc plus one body radius) leaves about 35 mm between the bodies. Setting
+``neighbour_radius >= safe_dist`` gives the simpler rule "``th0`` = bearing - 90 deg whenever
+the heading points toward the neighbour". A neighbour exactly at our reference point (no
+bearing) is treated as straight ahead.
 
 Array convention: points and velocities are ``(2,)`` (m, m/s, world frame); neighbours are
 ``k x 2`` (one row per neighbour, ``k >= 0``, never the robot itself).
@@ -140,12 +144,19 @@ def safe_heading(
     into the blocked cone, else ``heading`` itself. See the module docstring.
     """
     th = wrap_angle(heading)
-    d = check_nonnegative("dist", dist)
-    beta = th if d == 0.0 else wrap_angle(bearing)
-    delta = math.pi / 2.0 if d <= config.neighbour_radius else math.asin(config.neighbour_radius / d)
+    tangent = _right_tangent(th, wrap_angle(bearing), check_nonnegative("dist", dist), config)
+    return th if tangent is None else tangent
+
+
+def _right_tangent(th: float, beta: float, dist: float, config: AvoidanceConfig) -> float | None:
+    """The right-hand tangent heading if ``th`` points into the blocked cone, else ``None``."""
+    if dist == 0.0:
+        beta = th
+    r = config.neighbour_radius
+    delta = math.pi / 2.0 if dist <= r else math.asin(r / dist)
     if abs(wrap_angle(th - beta)) < delta:
         return wrap_angle(beta - delta)
-    return th
+    return None
 
 
 def avoid(
@@ -185,6 +196,8 @@ def avoid(
         return Avoidance(vel.copy(), wt)
     th = math.atan2(vel[1], vel[0])
     bearing = math.atan2(offsets[j, 1], offsets[j, 0])
-    th0 = safe_heading(th, bearing, dist, config=config)
+    th0 = _right_tangent(th, bearing, dist, config)
+    if th0 is None:  # the heading already clears the neighbour's disc
+        return Avoidance(vel.copy(), wt)
     new = th - wrap_angle(th - th0) * wt**config.alpha_wt
     return Avoidance(np.array([speed * math.cos(new), speed * math.sin(new)]), wt)
