@@ -1,0 +1,326 @@
+"""Scenario files: load, validate, fill defaults, convert units. ROS-free.
+
+A scenario is a YAML mapping. Every key is checked: an unknown or misspelt key is an error
+that names the key, where it is, and the file. All values end up in SI units: with
+``units.length_scale: s`` (metres per scenario length unit, e.g. 0.001 for the thesis's
+millimetres) the goal moments and the gains ``Gamma`` / ``Lambda`` are converted so that
+the closed loop is the same trajectory scaled by ``s`` (see ``scale_moments`` /
+``scale_gains``); positions, ranges and noise are always given in metres.
+
+See ``swarm_sim_pkg/scenarios/*.yaml`` for complete examples.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import yaml
+
+__all__ = [
+    "SCHEMA",
+    "Event",
+    "Scenario",
+    "ScenarioError",
+    "initial_poses",
+    "load_scenario",
+    "parse_scenario",
+    "scale_gains",
+    "scale_moments",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+#: degree of each moment of phi = [x, y, x^2, xy, y^2]
+DEGREES = np.array([1, 1, 2, 2, 2])
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the file and the key."""
+
+
+def scale_moments(f: object, length_scale: float) -> FloatArray:
+    """Moments from scenario length units to metres: degree ``q`` scales by ``s^q``."""
+    return np.asarray(f, dtype=np.float64) * length_scale ** DEGREES.astype(np.float64)
+
+
+def scale_gains(g: object, length_scale: float) -> FloatArray:
+    """Diagonal gains (Gamma, Lambda) so that ``p_m(t) = s p_unit(t)``: scales by ``s^(2 - 2q)``.
+
+    For ``s = 1e-3`` this is ``swarm_agent_pkg.core.formation.gains_mm_to_m`` (the e-puck
+    Gamma diag(8, 8, 0.01, 0.01, 0.01) in mm becomes diag(8, 8, 1e4, 1e4, 1e4) in m).
+    """
+    return np.asarray(g, dtype=np.float64) * length_scale ** (2.0 - 2.0 * DEGREES.astype(np.float64))
+
+
+# ------------------------------------------------------------------ schema and defaults
+_INF = math.inf
+#: every accepted key with its default (None: required or optional without default)
+SCHEMA: dict[str, Any] = {
+    "name": None,
+    "description": "",
+    "duration": None,
+    "seed": 1,
+    "robot_model": "epuck",
+    "units": {"length_scale": 1.0},
+    "robots": {
+        "count": None,
+        "placement": "random",
+        "area": [-1.0, 1.0, -1.0, 1.0],
+        "min_separation": 0.15,
+        "poses": None,
+    },
+    "arena": {"width": 3.0, "height": 3.0},
+    "sim": {"step": 0.02, "odom_rate": 10.0, "ground_truth_rate": 10.0, "point_order": 1,
+            "point_damping": 0.0, "point_max_speed": 0.0},
+    "drift": {"wheel_radius_std": 0.01, "axle_std": 0.02, "slip_std": 0.02},
+    "agent": {
+        "rate_hz": 2.5,
+        "estimator": "PI",
+        "gamma": 0.02,
+        "a0": 0.23,
+        "b0": 0.03,
+        "weight_scheme": "equal",
+        "neighbor_timeout": 2.0,
+        "controller": "first_order",
+        "avoidance": True,
+        "safe_dist": 0.2,
+        "alpha_wt": 0.5,
+        "ref_offset": 0.035,
+        "damping": 0.0,
+        "zeta_gain": 0.0,
+    },
+    "goal": {"f_star": None, "gamma_diag": None, "lambda_diag": [0.0, 0.0, 0.0, 0.0, 0.0]},
+    "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
+    "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
+    "events": [],
+    "metrics": {"settle_threshold": 0.02, "pass_threshold": 0.03},
+}
+EVENT_KEYS = {"t", "goal", "robots_off", "robots_on", "radio", "add_robot", "label"}
+ROBOT_MODELS = ("epuck", "point")
+
+
+@dataclass(frozen=True)
+class Event:
+    """One time-line entry (sim time ``t``, seconds); exactly one action is set."""
+
+    t: float
+    kind: str  # goal | robots_off | robots_on | radio | add_robot
+    value: Any
+    label: str = ""
+
+
+@dataclass
+class Scenario:
+    """A validated scenario in SI units. ``raw`` keeps the merged mapping (for the record)."""
+
+    name: str
+    path: str
+    duration: float
+    seed: int
+    robot_model: str
+    n_robots: int
+    f_star: FloatArray
+    gamma_diag: FloatArray
+    lambda_diag: FloatArray
+    events: list[Event]
+    raw: dict[str, Any] = field(repr=False)
+
+    def section(self, key: str) -> dict[str, Any]:
+        """A defaults-filled section (``agent``, ``radio``, ``camera``, ``sim`` ...)."""
+        value = self.raw[key]
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{self.path}: '{key}' is not a mapping")
+        return value
+
+
+def _merge(defaults: Any, given: Any, where: str, path: str) -> Any:
+    if isinstance(defaults, dict):
+        if given is None:
+            given = {}
+        if not isinstance(given, dict):
+            raise ScenarioError(f"{path}: '{where}' must be a mapping, got {given!r}")
+        unknown = sorted(set(given) - set(defaults))
+        if unknown:
+            known = ", ".join(sorted(defaults))
+            raise ScenarioError(
+                f"{path}: unknown key '{_join(where, unknown[0])}' (known keys here: {known})"
+            )
+        return {k: _merge(v, given.get(k), _join(where, k), path) for k, v in defaults.items()}
+    return copy.deepcopy(defaults) if given is None else given
+
+
+def _join(where: str, key: str) -> str:
+    return f"{where}.{key}" if where else key
+
+
+def _num(
+    path: str, where: str, value: Any, *, lo: float = -_INF, hi: float = _INF, inclusive: bool = True
+) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{path}: '{where}' must be a number, got {value!r}")
+    v = float(value)
+    ok = (lo <= v <= hi) if inclusive else (lo < v < hi)
+    if math.isnan(v) or not ok:
+        raise ScenarioError(f"{path}: '{where}' must be in [{lo}, {hi}], got {value!r}")
+    return v
+
+
+def _vec5(path: str, where: str, value: Any) -> FloatArray:
+    if not isinstance(value, (list, tuple)) or len(value) != 5:
+        raise ScenarioError(f"{path}: '{where}' must be a list of 5 numbers, got {value!r}")
+    return np.array([_num(path, f"{where}[{i}]", v) for i, v in enumerate(value)])
+
+
+def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
+    """Validate a loaded YAML mapping and convert it to SI units.
+
+    Raises:
+        ScenarioError: naming the file (``path``) and the offending key.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    raw = _merge(SCHEMA, data, "", path)
+    for req in ("name", "duration"):
+        if raw[req] is None:
+            raise ScenarioError(f"{path}: missing required key '{req}'")
+    duration = _num(path, "duration", raw["duration"], lo=0.0, inclusive=False) if raw["duration"] else 0.0
+    if not duration > 0:
+        raise ScenarioError(f"{path}: 'duration' must be > 0, got {raw['duration']!r}")
+    model = raw["robot_model"]
+    if model not in ROBOT_MODELS:
+        raise ScenarioError(f"{path}: 'robot_model' must be one of {', '.join(ROBOT_MODELS)}, got {model!r}")
+    robots = raw["robots"]
+    if robots["placement"] not in ("random", "list"):
+        raise ScenarioError(f"{path}: 'robots.placement' must be random or list, got {robots['placement']!r}")
+    if robots["placement"] == "list":
+        poses = robots["poses"]
+        if not isinstance(poses, list) or not poses:
+            raise ScenarioError(f"{path}: 'robots.poses' must be a non-empty list of [x, y, theta]")
+        for i, p in enumerate(poses):
+            if not isinstance(p, list) or len(p) != 3:
+                raise ScenarioError(f"{path}: 'robots.poses[{i}]' must be [x, y, theta], got {p!r}")
+            for j, v in enumerate(p):
+                _num(path, f"robots.poses[{i}][{j}]", v)
+        n = len(poses)
+        if robots["count"] is not None and int(robots["count"]) != n:
+            raise ScenarioError(f"{path}: 'robots.count' is {robots['count']} but {n} poses are listed")
+    else:
+        if robots["count"] is None:
+            raise ScenarioError(f"{path}: missing required key 'robots.count'")
+        n = int(_num(path, "robots.count", robots["count"], lo=1, hi=1000))
+        area = robots["area"]
+        if not isinstance(area, list) or len(area) != 4:
+            raise ScenarioError(f"{path}: 'robots.area' must be [xmin, xmax, ymin, ymax], got {area!r}")
+    s = _num(path, "units.length_scale", raw["units"]["length_scale"], lo=0.0, inclusive=False)
+    goal = raw["goal"]
+    for k in ("f_star", "gamma_diag"):
+        if goal[k] is None:
+            raise ScenarioError(f"{path}: missing required key 'goal.{k}'")
+    f_star = scale_moments(_vec5(path, "goal.f_star", goal["f_star"]), s)
+    gamma_diag = scale_gains(_vec5(path, "goal.gamma_diag", goal["gamma_diag"]), s)
+    lambda_diag = scale_gains(_vec5(path, "goal.lambda_diag", goal["lambda_diag"]), s)
+    if np.any(gamma_diag < 0) or np.any(lambda_diag < 0):
+        raise ScenarioError(f"{path}: 'goal.gamma_diag' and 'goal.lambda_diag' must be >= 0")
+    agent = raw["agent"]
+    for k in ("gamma", "a0", "b0", "neighbor_timeout", "safe_dist", "alpha_wt", "ref_offset", "damping",
+              "zeta_gain"):
+        _num(path, f"agent.{k}", agent[k], lo=0.0)
+    _num(path, "agent.rate_hz", agent["rate_hz"], lo=0.0, inclusive=False)
+    radio = raw["radio"]
+    _num(path, "radio.loss", radio["loss"], lo=0.0, hi=1.0)
+    for k in ("latency", "jitter"):
+        _num(path, f"radio.{k}", radio[k], lo=0.0)
+    cam = raw["camera"]
+    _num(path, "camera.rate", cam["rate"], lo=0.0, inclusive=False)
+    _num(path, "camera.dropout", cam["dropout"], lo=0.0, hi=1.0)
+    events = _events(raw["events"], path, s, n, duration)
+    return Scenario(name=str(raw["name"]), path=path, duration=duration, seed=int(raw["seed"]),
+                    robot_model=model, n_robots=n, f_star=f_star, gamma_diag=gamma_diag,
+                    lambda_diag=lambda_diag, events=events, raw=raw)
+
+
+def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Event]:
+    if not isinstance(items, list):
+        raise ScenarioError(f"{path}: 'events' must be a list, got {items!r}")
+    out: list[Event] = []
+    for i, ev in enumerate(items):
+        where = f"events[{i}]"
+        if not isinstance(ev, dict):
+            raise ScenarioError(f"{path}: '{where}' must be a mapping, got {ev!r}")
+        unknown = sorted(set(ev) - EVENT_KEYS)
+        if unknown:
+            known = ", ".join(sorted(EVENT_KEYS))
+            raise ScenarioError(f"{path}: unknown key '{where}.{unknown[0]}' (known: {known})")
+        if "t" not in ev:
+            raise ScenarioError(f"{path}: missing key '{where}.t'")
+        t = _num(path, f"{where}.t", ev["t"], lo=0.0, hi=duration)
+        actions = [k for k in ev if k not in ("t", "label")]
+        if len(actions) != 1:
+            raise ScenarioError(f"{path}: '{where}' needs exactly one action, got {actions}")
+        kind = actions[0]
+        value = ev[kind]
+        if kind == "goal":
+            merged = _merge(
+                {"f_star": None, "gamma_diag": None, "lambda_diag": None}, value, f"{where}.goal", path
+            )
+            if merged["f_star"] is None:
+                raise ScenarioError(f"{path}: missing key '{where}.goal.f_star'")
+            value = {"f_star": scale_moments(_vec5(path, f"{where}.goal.f_star", merged["f_star"]), s)}
+            for k in ("gamma_diag", "lambda_diag"):
+                if merged[k] is not None:
+                    value[k] = scale_gains(_vec5(path, f"{where}.goal.{k}", merged[k]), s)
+        elif kind in ("robots_off", "robots_on"):
+            if not isinstance(value, list) or not all(isinstance(k, int) and 0 <= k < 10000 for k in value):
+                raise ScenarioError(f"{path}: '{where}.{kind}' must be a list of robot ids, got {value!r}")
+        elif kind == "radio":
+            value = _merge({"range": None, "loss": None, "latency": None, "jitter": None}, value,
+                           f"{where}.radio", path)
+            if value["loss"] is not None:
+                _num(path, f"{where}.radio.loss", value["loss"], lo=0.0, hi=1.0)
+        elif kind == "add_robot":
+            value = _merge({"id": None, "pose": None}, value, f"{where}.add_robot", path)
+            if not isinstance(value["id"], int) or not isinstance(value["pose"], list) or len(value["pose"]) != 3:
+                raise ScenarioError(f"{path}: '{where}.add_robot' needs id (int) and pose [x, y, theta]")
+        out.append(Event(t=t, kind=kind, value=value, label=str(ev.get("label", ""))))
+    return sorted(out, key=lambda e: e.t)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read scenario file: {exc.strerror}") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{p}: not valid YAML: {exc}") from exc
+    return parse_scenario(data, path=str(p))
+
+
+def initial_poses(sc: Scenario, rng: np.random.Generator) -> FloatArray:
+    """``n x 3`` start poses: the listed ones, or a seeded random placement with min separation."""
+    robots = sc.section("robots")
+    if robots["placement"] == "list":
+        return np.array(robots["poses"], dtype=np.float64)
+    xmin, xmax, ymin, ymax = (float(v) for v in robots["area"])
+    sep = float(robots["min_separation"])
+    poses: list[list[float]] = []
+    for _ in range(200000):
+        if len(poses) == sc.n_robots:
+            break
+        x, y = rng.uniform(xmin, xmax), rng.uniform(ymin, ymax)
+        if all(math.hypot(x - q[0], y - q[1]) >= sep for q in poses):
+            poses.append([x, y, rng.uniform(-math.pi, math.pi)])
+    if len(poses) < sc.n_robots:
+        raise ScenarioError(
+            f"{sc.path}: cannot place {sc.n_robots} robots {sep} m apart in robots.area {robots['area']}"
+        )
+    return np.array(poses)

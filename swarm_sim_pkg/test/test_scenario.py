@@ -1,0 +1,102 @@
+"""Scenario loading: shipped files validate, unit conversion, clear errors for bad keys."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from swarm_agent_pkg.core import formation
+from swarm_sim_pkg.core.scenario import (
+    ScenarioError,
+    initial_poses,
+    load_scenario,
+    parse_scenario,
+    scale_gains,
+    scale_moments,
+)
+
+SHIPPED = sorted((Path(__file__).resolve().parents[1] / "scenarios").glob("*.yaml"))
+
+
+def minimal(**over):
+    d = {"name": "t", "duration": 10.0, "robots": {"count": 3},
+         "goal": {"f_star": [0, 0, 1, 0, 1], "gamma_diag": [1, 1, 1, 1, 1]}}
+    d.update(over)
+    return d
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_scenarios_validate(path):
+    sc = load_scenario(path)
+    assert sc.name == path.stem
+    assert sc.n_robots >= 2 and sc.duration > 0
+    poses = initial_poses(sc, np.random.default_rng(sc.seed))
+    assert poses.shape == (sc.n_robots, 3)
+
+
+def test_epuck_goal_and_gains_are_converted_from_mm():
+    sc = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment"))
+    assert np.allclose(sc.f_star, [0.1, 0.3, 0.13, 0.06, 0.12])
+    assert np.allclose(sc.gamma_diag, [8, 8, 1e4, 1e4, 1e4])
+    # the same conversion as the formation module's mm -> m helper
+    assert np.allclose(sc.gamma_diag, formation.gains_mm_to_m([8, 8, 0.01, 0.01, 0.01]))
+    assert np.allclose(sc.events[0].value["f_star"], [0.1, -0.2, 0.13, 0.02, 0.08])
+    assert [e.kind for e in sc.events] == ["goal", "robots_off"]
+
+
+def test_scaling_preserves_the_first_order_trajectory():
+    """p_m(t) = s p_u(t) for the first-order law with scaled f*, Gamma, Lambda (Euler, same steps)."""
+    s = 0.05
+    rng = np.random.default_rng(0)
+    p_u = rng.uniform(-10, 10, (6, 2))
+    f_u, g_u, l_u = np.array([0, 0, 50, 0, 50.0]), np.array([80, 80, 8, 8, 8.0]), np.full(5, 0.01)
+    f_m, g_m, l_m = scale_moments(f_u, s), scale_gains(g_u, s), scale_gains(l_u, s)
+    p_m = s * p_u
+    for _ in range(200):
+        y_u, y_m = formation.statistics(p_u), formation.statistics(p_m)
+        p_u = p_u + 1e-4 * np.array([formation.first_order_velocity(p, y_u, f_u, g_u, l_u) for p in p_u])
+        p_m = p_m + 1e-4 * np.array([formation.first_order_velocity(p, y_m, f_m, g_m, l_m) for p in p_m])
+    assert np.allclose(p_m, s * p_u, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        (minimal(duraton=5), r"unknown key 'duraton'"),
+        (minimal(agent={"gama": 1.0}), r"unknown key 'agent.gama'"),
+        (minimal(radio={"loss": 1.5}), r"'radio.loss' must be in \[0.0, 1.0\]"),
+        (minimal(robot_model="tank"), r"'robot_model' must be one of epuck, point"),
+        (minimal(events=[{"t": 1.0, "robot_off": [1]}]), r"unknown key 'events\[0\].robot_off'"),
+        (minimal(events=[{"t": 99.0, "robots_off": [1]}]), r"'events\[0\].t' must be in"),
+        (minimal(goal={"f_star": [1, 2], "gamma_diag": [1] * 5}), r"'goal.f_star' must be a list of 5"),
+        ({"name": "x", "robots": {"count": 2}}, r"missing required key 'duration'"),
+    ],
+)
+def test_bad_scenarios_name_the_key_and_the_file(data, match):
+    with pytest.raises(ScenarioError, match=match) as info:
+        parse_scenario(data, path="my.yaml")
+    assert str(info.value).startswith("my.yaml: ")
+
+
+def test_load_reports_the_file(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(minimal(sim={"stepp": 1})))
+    with pytest.raises(ScenarioError, match=rf"{p}: unknown key 'sim.stepp'"):
+        load_scenario(p)
+    with pytest.raises(ScenarioError, match="cannot read scenario file"):
+        load_scenario(tmp_path / "missing.yaml")
+
+
+def test_random_placement_respects_separation_and_area():
+    sc = parse_scenario(minimal(robots={"count": 20, "area": [-1, 1, -1, 1], "min_separation": 0.2}))
+    p = initial_poses(sc, np.random.default_rng(5))
+    d = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1) + np.eye(20) * 9
+    assert d.min() >= 0.2
+    assert np.all(np.abs(p[:, :2]) <= 1) and np.all(np.abs(p[:, 2]) <= math.pi)
+    with pytest.raises(ScenarioError, match="cannot place"):
+        initial_poses(parse_scenario(minimal(robots={"count": 50, "area": [0, 0.1, 0, 0.1]})),
+                      np.random.default_rng(0))
