@@ -285,7 +285,8 @@ def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Ev
                 _num(path, f"{where}.radio.loss", value["loss"], lo=0.0, hi=1.0)
         elif kind == "add_robot":
             value = _merge({"id": None, "pose": None}, value, f"{where}.add_robot", path)
-            if not isinstance(value["id"], int) or not isinstance(value["pose"], list) or len(value["pose"]) != 3:
+            pose = value["pose"]
+            if not isinstance(value["id"], int) or not isinstance(pose, list) or len(pose) != 3:
                 raise ScenarioError(f"{path}: '{where}.add_robot' needs id (int) and pose [x, y, theta]")
         out.append(Event(t=t, kind=kind, value=value, label=str(ev.get("label", ""))))
     return sorted(out, key=lambda e: e.t)
