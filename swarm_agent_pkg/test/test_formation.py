@@ -7,6 +7,8 @@ closed loops, hand-computed small-gain thresholds.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -30,6 +32,7 @@ from swarm_agent_pkg.core.formation import (
     small_gain_margin,
     small_gain_ok,
     statistics,
+    theorem7_gamma,
     zeta,
     zeta_class_k,
 )
@@ -417,6 +420,81 @@ def test_small_gain_uses_largest_eigenvalue_of_full_gamma():
     assert small_gain_margin(gamma, np.full(5, 2.0), 1.0, 2) == pytest.approx(4.0 - 3.0, rel=1e-12)
 
 
+# -- Theorem 7 (Appendix B) ----------------------------------------------------------------
+
+
+def principal_frame(f_star):
+    mu = f_star[:2]
+    cov = np.array([[f_star[2] - mu[0] ** 2, f_star[3] - mu[0] * mu[1]],
+                    [f_star[3] - mu[0] * mu[1], f_star[4] - mu[1] ** 2]])
+    c, u = np.linalg.eigh(cov)
+    return mu, u, c
+
+
+def fd_hessian(fun, x, h=1e-4):
+    n = x.size
+    hess = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            ea, eb = np.zeros(n), np.zeros(n)
+            ea[a], eb[b] = h, h
+            quad = fun(x + ea + eb) - fun(x + ea - eb) - fun(x - ea + eb) + fun(x - ea - eb)
+            hess[a, b] = quad / (4 * h * h)
+    return 0.5 * (hess + hess.T)
+
+
+GAMMA0S = [np.ones(5), np.array([1.0, 2.0, 3.0, 4.0, 5.0]), GAMMA_M]
+
+
+@pytest.mark.parametrize("g0", GAMMA0S, ids=["ones", "ramp", "epuck"])
+def test_theorem7_cost_is_the_principal_frame_cost(g0):
+    gamma = theorem7_gamma(GOAL_M, gamma0_diag=g0)
+    assert np.allclose(gamma, gamma.T, rtol=0, atol=1e-12 * np.abs(gamma).max())
+    assert np.linalg.eigvalsh(gamma)[0] > 0.0
+    mu, u, c = principal_frame(GOAL_M)
+    special = np.array([0.0, 0.0, c[0], 0.0, c[1]])
+    rng = np.random.default_rng(12)
+    for n in (3, 5, 8):
+        pts = rng.uniform(-1.5, 1.5, size=(n, 2))
+        q = (pts - mu) @ u  # rows U^T (p_i - mu)
+        d0 = phi_ref(q).mean(axis=0) - special
+        d = statistics(pts) - GOAL_M
+        assert float(d @ gamma @ d) == pytest.approx(float(d0 @ np.diag(g0) @ d0), rel=1e-10)
+
+
+def test_theorem7_special_form_goal_keeps_diagonal_gain():
+    g0 = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    np.testing.assert_allclose(theorem7_gamma([0.0, 0.0, 0.2, 0.0, 0.5], gamma0_diag=g0), np.diag(g0),
+                               rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("g0", GAMMA0S, ids=["ones", "ramp", "epuck"])
+@pytest.mark.parametrize("config", ["line", "clump"])
+def test_theorem7_bad_critical_points_are_saddles(g0, config):
+    # bad critical points built in the principal frame: all agents on the minor axis with the
+    # right spread (y'^2 moment 0 instead of c_2), or all agents at the goal centroid
+    mu, u, c = principal_frame(GOAL_M)
+    n = 5
+    if config == "line":
+        q = np.column_stack([math.sqrt(c[0] / 2.0) * np.arange(-2.0, 3.0), np.zeros(n)])
+    else:
+        q = np.zeros((n, 2))
+    pts = mu + q @ u.T
+    gamma = theorem7_gamma(GOAL_M, gamma0_diag=g0)
+
+    def j(z):
+        d = phi_ref(z.reshape(n, 2)).mean(axis=0) - GOAL_M
+        return float(d @ gamma @ d)
+
+    assert rel_err_ref(pts, GOAL_M) > 0.1  # bad
+    grad = np.array([(j(pts.ravel() + e) - j(pts.ravel() - e)) / 2e-6 for e in np.eye(2 * n) * 1e-6])
+    assert np.abs(grad).max() < 1e-7 * max(1.0, np.abs(gamma).max())  # critical
+    low = np.linalg.eigvalsh(fd_hessian(j, pts.ravel()))[0]
+    # (B.10): v^T H v = (4 / n^2) gamma0_k |u|^2 (q_k^T q_k - n c_k) < 0 along u _|_ [1 Q]
+    deficit = n * c[1] if config == "line" else n * c[0]
+    assert low <= -0.9 * 4.0 / n**2 * min(g0[2], g0[4]) * deficit
+
+
 # -- validation -----------------------------------------------------------------------------
 
 
@@ -442,6 +520,8 @@ def test_small_gain_uses_largest_eigenvalue_of_full_gamma():
          "c: expected a finite value >= 0"),
         (lambda: gains_mm_to_m(np.ones(3)), "gain_mm: expected shape"),
         (lambda: moments_mm_to_m(np.ones(4)), "f_mm: expected shape"),
+        (lambda: theorem7_gamma([0.0, 0.0, 1.0, 2.0, 1.0]), "f_star: expected realisable moments"),
+        (lambda: theorem7_gamma(GOAL_M, gamma0_diag=np.zeros(5)), "gamma0_diag: expected entries > 0"),
     ],
 )
 def test_validation_errors_name_the_argument(call, match):

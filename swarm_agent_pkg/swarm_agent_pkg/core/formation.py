@@ -17,6 +17,9 @@ estimate ``y_i`` of ``f(p)`` (from a consensus estimator, see ``estimators``):
 
 * second-order with the PI estimator (5.28): (5.15) plus ``-c zeta(p_i) p_i'``.
 
+``theorem7_gamma`` builds the thesis's Theorem 7 gain ``Gamma = A^T Gamma0 A`` under which no
+bad critical point of ``J`` is a local minimum (for ``n >= 3`` agents).
+
 With ``y_i = f(p)`` (exact global knowledge) and ``Lambda = 0`` the first-order law is
 ``p_i' = -(n / 2) dJ/dp_i``, a gradient flow of ``J``; ``Lambda`` with
 ``Lambda + Lambda^T >= 0`` keeps it a descent direction.
@@ -77,6 +80,7 @@ __all__ = [
     "small_gain_margin",
     "small_gain_ok",
     "statistics",
+    "theorem7_gamma",
     "zeta",
     "zeta_class_k",
 ]
@@ -494,3 +498,52 @@ def gains_m_to_mm(gain_m: npt.ArrayLike) -> FloatArray:
         full: FloatArray = arr / (_D_MM_TO_M[:, None] * _D_MM_TO_M[None, :])
         return full
     raise CoreValueError(f"gain_m: expected shape (5,) or (5, 5), got {arr.shape}")
+
+
+def theorem7_gamma(
+    f_star: npt.ArrayLike, *, gamma0_diag: npt.ArrayLike = (1.0, 1.0, 1.0, 1.0, 1.0)
+) -> FloatArray:
+    """Theorem 7 gain (Appendix B, B.14-B.24): ``Gamma = A^T diag(gamma0) A``.
+
+    With ``mu = f*[:2]`` and the goal covariance ``C = [[f*_3 - mu_x^2, f*_4 - mu_x mu_y],
+    [f*_4 - mu_x mu_y, f*_5 - mu_y^2]] = U diag(c) U^T`` (``numpy.linalg.eigh``: ascending
+    ``c``, principal axes in the columns of ``U``), the change of coordinates
+    ``p_i' = U^T (p_i - mu)`` maps the moments by the affine ``W(f) = A f + b`` with
+    ``W(f*) = [0, 0, c_1, 0, c_2]`` (the special form B.2, in our moment order). For that form
+    any diagonal gain works, so ``J`` with ``Gamma = A^T diag(gamma0) A`` equals the
+    special-form cost of the transformed swarm, and at every bad critical point of ``J``
+    (``f != f*``) with at least ``n >= 3`` agents the Hessian has a negative eigenvalue.
+    ``A`` does not depend on ``n``.
+
+    Args:
+        f_star: a realisable goal (``C >= 0``), shape ``(5,)``, any length unit.
+        gamma0_diag: the diagonal gain ``> 0`` in the principal frame, shape ``(5,)``
+            (same order ``[x', y', x'^2, x'y', y'^2]``).
+
+    Returns:
+        Symmetric positive definite ``5 x 5`` ``Gamma`` (for use as ``gamma_diag``).
+    """
+    fs = as_array("f_star", f_star, shape=(N_MOMENTS,))
+    g0 = as_array("gamma0_diag", gamma0_diag, shape=(N_MOMENTS,))
+    if np.any(g0 <= 0.0):
+        raise CoreValueError(f"gamma0_diag: expected entries > 0, got {g0.tolist()}")
+    mu = fs[:2]
+    cov = np.array([[fs[2] - mu[0] ** 2, fs[3] - mu[0] * mu[1]], [fs[3] - mu[0] * mu[1], fs[4] - mu[1] ** 2]])
+    scale = max(1.0, float(np.max(np.abs(fs[2:]))))
+    c, u = np.linalg.eigh(cov)
+    if c[0] < -1e-12 * scale:
+        raise CoreValueError(
+            f"f_star: expected realisable moments (goal covariance >= 0), got eigenvalue {c[0]:.3g}"
+        )
+
+    def linear_w(df: FloatArray) -> FloatArray:
+        # linear part of W: dx -> U^T dx, (dx, dX) -> U^T (dX - mu dx^T - dx mu^T) U
+        dx = df[:2]
+        dxx = np.array([[df[2], df[3]], [df[3], df[4]]])
+        t1 = u.T @ dx
+        t2 = u.T @ (dxx - np.outer(mu, dx) - np.outer(dx, mu)) @ u
+        return np.array([t1[0], t1[1], t2[0, 0], t2[0, 1], t2[1, 1]])
+
+    a = np.column_stack([linear_w(e) for e in np.eye(N_MOMENTS)])
+    gamma: FloatArray = a.T @ np.diag(g0) @ a
+    return 0.5 * (gamma + gamma.T)
