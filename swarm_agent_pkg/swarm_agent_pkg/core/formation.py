@@ -31,7 +31,7 @@ Units. The module works in whatever length unit its inputs use, but the gains ca
 
 so gains given in millimetres (the thesis's e-puck run) must be converted before they are
 used with metres (REP 103, everywhere in this stack). With ``s = 1000`` mm per m, a moment of
-degree ``q`` scales as ``f_m = f_mm / s^q`` and ``Jphi_m = S Jphi_mm / s`` (``S = diag(s^q)``).
+degree ``q`` scales as ``f_m = f_mm / s^q`` and ``Jphi_mm = S Jphi_m / s`` (``S = diag(s^q)``).
 Two conversions are conceivable:
 
 * keep the *value* of ``J``: ``Gamma_m = Gamma_mm s^(2 q)``. The gradient then has the same
