@@ -23,6 +23,7 @@ from rclpy.parameter import Parameter
 
 from swarm_agent_pkg import qos
 from swarm_agent_pkg.core import avoidance, formation, motion
+from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
 from swarm_agent_pkg.core.packets import NeighborTable, PacketError, Received, pack_blocks, unpack_blocks
 from swarm_agent_pkg.core.pose_filter import PoseFilter
@@ -30,7 +31,7 @@ from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weight
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 ESTIMATORS = ("PI", "P", "central")
-CONTROLLERS = ("first_order",)
+ROBOT_MODELS = ("epuck", "point")
 
 
 def _yaw(q: Quaternion) -> float:  # geometry_msgs/Quaternion -> yaw (message conversion, not mathematics)
@@ -63,7 +64,13 @@ class AgentNode(Node):
             description="edge weights: " + " | ".join(EDGE_SCHEMES), read_only=True))
         d("neighbor_timeout", 2.0, _num("drop a neighbour silent for this long (s)", 0.01, 3600.0))
         d("controller", "first_order", ParameterDescriptor(
-            description="first_order (5.32, the e-puck law)", read_only=True))
+            description="first_order (5.32, the e-puck law) | second_order_p (5.15) | second_order_pi (5.28)",
+            read_only=True))
+        d("robot_model", "epuck", ParameterDescriptor(
+            description="epuck: unicycle cmd_vel for the reference point; point: holonomic world-frame "
+                        "cmd_vel (linear.x, linear.y) of the robot position", read_only=True))
+        d("damping", 0.0, _num("second-order damping B = b I (1/s)", 0.0, 10000.0, True))
+        d("zeta_gain", 0.0, _num("second-order PI nonlinear damping c (5.28)", 0.0, 10000.0, True))
         d("lambda_diag", [1e-3] * 5, ParameterDescriptor(
             description="nonlinear damping Lambda diagonal, SI units (overridden by the goal's)"))
         d("ref_offset", 0.035, _num("reference point ahead of the axle h (m)", 0.001, 1.0, True))
@@ -81,13 +88,18 @@ class AgentNode(Node):
         self.a0, self.b0 = float(g("a0").value), float(g("b0").value)
         for name, value, allowed in (("estimator", self.mode, ESTIMATORS),
                                      ("weight_scheme", self.scheme, EDGE_SCHEMES),
-                                     ("controller", str(g("controller").value), CONTROLLERS)):
+                                     ("controller", str(g("controller").value), CONTROLLERS),
+                                     ("robot_model", str(g("robot_model").value), ROBOT_MODELS)):
             if value not in allowed:
                 raise ValueError(f"parameter {name}: expected one of {', '.join(allowed)}, got {value!r}")
         self.est = ConsensusEstimator("P" if self.mode == "P" else "PI", float(g("gamma").value), 5)
         self.state: EstimatorState | None = None
         self.layout = self.est.layout
-        self.h = float(g("ref_offset").value)
+        self.controller = str(g("controller").value)
+        self.point = str(g("robot_model").value) == "point"
+        self.h = 0.0 if self.point else float(g("ref_offset").value)
+        self.damping, self.zeta_gain = float(g("damping").value), float(g("zeta_gain").value)
+        self.vel = np.zeros(2)
         self.drive = motion.DiffDrive(max_steps_per_s=float(g("max_wheel_steps").value))
 
         self.pose = PoseFilter()
@@ -164,7 +176,11 @@ class AgentNode(Node):
     def _on_truth(self, msg: SwarmState) -> None:
         poses = [[x, y, th] for x, y, th, a in zip(msg.x, msg.y, msg.theta, msg.active, strict=False) if a]
         if poses:
-            self.true_f = formation.statistics(motion.reference_point(np.array(poses), offset=self.h))
+            self.true_f = formation.statistics(self._ref(np.array(poses)))
+
+    def _ref(self, pose: np.ndarray) -> np.ndarray:
+        """Controlled point: the e-puck's reference point h ahead of the axle, a point robot itself."""
+        return np.asarray(pose)[..., :2].copy() if self.point else motion.reference_point(pose, offset=self.h)
 
     # -- the loop ---------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -173,7 +189,7 @@ class AgentNode(Node):
         if not self.have_fix:
             return  # no absolute position yet: stay still, say nothing
         pose = self.pose.pose()
-        ref = motion.reference_point(pose, offset=self.h)
+        ref = self._ref(pose)
         r = formation.moments(ref)
         nbrs = self.neighbors.current()
         if self.state is None:
@@ -194,15 +210,20 @@ class AgentNode(Node):
         twist = Twist()
         if self.goal is not None:
             lam = list(self.goal.lambda_diag) or list(self.get_parameter("lambda_diag").value)
-            vel = formation.first_order_velocity(ref, y, np.array(self.goal.f_star),
-                                                 np.array(self.goal.gamma_diag), np.array(lam))
+            vel = commanded_velocity(self.controller, ref, self.vel, y, np.array(self.goal.f_star),
+                                     gamma_diag=np.array(self.goal.gamma_diag), lambda_diag=np.array(lam),
+                                     dt=self.dt, damping=self.damping, zeta_gain=self.zeta_gain)
+            self.vel = vel
             if bool(self.get_parameter("avoidance").value) and nbrs:
                 cfg = avoidance.AvoidanceConfig(safe_dist=float(self.get_parameter("safe_dist").value),
                                                 alpha_wt=float(self.get_parameter("alpha_wt").value))
                 vel, _ = avoidance.avoid(ref, vel, np.array([p.ref for p in nbrs]), config=cfg)
-            v, w = motion.reference_velocity_to_unicycle(float(pose[2]), vel, offset=self.h)
-            v, w = motion.saturate_unicycle(v, w, drive=self.drive)
-            twist.linear.x, twist.angular.z = float(v), float(w)
+            if self.point:
+                twist.linear.x, twist.linear.y = float(vel[0]), float(vel[1])
+            else:
+                v, w = motion.reference_velocity_to_unicycle(float(pose[2]), vel, offset=self.h)
+                v, w = motion.saturate_unicycle(v, w, drive=self.drive)
+                twist.linear.x, twist.angular.z = float(v), float(w)
         self.pub_cmd.publish(twist)
 
         pkt = RadioPacket()
