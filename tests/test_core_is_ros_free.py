@@ -9,17 +9,21 @@ import sys
 
 import pytest
 
-CORE = pathlib.Path(__file__).resolve().parents[1] / "swarm_agent_pkg" / "swarm_agent_pkg" / "core"
-MODULES = sorted(p for p in CORE.glob("*.py"))
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CORES = {
+    "swarm_agent_pkg.core": ROOT / "swarm_agent_pkg" / "swarm_agent_pkg" / "core",
+    "swarm_sim_pkg.core": ROOT / "swarm_sim_pkg" / "swarm_sim_pkg" / "core",
+}
+MODULES = sorted(p for d in CORES.values() for p in d.glob("*.py"))
 FORBIDDEN = ("rclpy", "std_msgs", "geometry_msgs", "nav_msgs", "swarm_msgs", "rosgraph_msgs")
 
 
 def test_core_has_modules():
     names = {p.stem for p in MODULES}
-    assert {"estimators", "graph", "_validate"} <= names
+    assert {"estimators", "graph", "_validate", "formation", "epuck", "radio", "scenario"} <= names
 
 
-@pytest.mark.parametrize("path", MODULES, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: f"{p.parent.parent.name}.{p.stem}")
 def test_no_ros_import_statements(path):
     tree = ast.parse(path.read_text(), filename=str(path))
     for node in ast.walk(tree):
@@ -34,7 +38,8 @@ def test_no_ros_import_statements(path):
 
 
 def test_importing_every_core_module_loads_no_ros():
-    mods = ", ".join(f"swarm_agent_pkg.core.{p.stem}" for p in MODULES if p.stem != "__init__")
+    mods = ", ".join(f"{pkg}.{p.stem}" for pkg, d in CORES.items() for p in sorted(d.glob("*.py"))
+                     if p.stem != "__init__")
     code = (
         f"import sys, importlib\n"
         f"for m in '{mods}'.split(', '): importlib.import_module(m)\n"
