@@ -535,10 +535,7 @@ class PointModel:
     def init_state(self, positions: npt.ArrayLike, *, velocities: npt.ArrayLike | None = None) -> PointState:
         """Points at ``positions`` (``(N, d)``, m) with ``velocities`` (``(N, d)``, default 0)."""
         p = _as_rows("positions", positions, self.dim).copy()
-        if velocities is None:
-            v = np.zeros_like(p)
-        else:
-            v = as_array("velocities", velocities, shape=p.shape).copy()
+        v = np.zeros_like(p) if velocities is None else as_array("velocities", velocities, shape=p.shape).copy()
         return PointState(position=p, velocity=v)
 
     def step(self, state: PointState, u: npt.ArrayLike, dt: float) -> PointState:

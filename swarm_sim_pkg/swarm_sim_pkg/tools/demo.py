@@ -1,7 +1,8 @@
-"""``./scripts/swarm demo``: the project's main job.
+"""``./scripts/swarm demo``: the project's main job - the thesis's e-puck formation experiment.
 
-Until the e-puck formation experiment lands (issue 3) the main job is the quick version of
-the Ch. 3 consensus-weights study. The output directory is printed on the last line.
+Runs the installed ``epuck_experiment`` scenario (8 simulated e-pucks, every robot its own
+agent process, radio with 20 % loss, 1 Hz camera) through the runner, writes the bag,
+``metrics.json`` and plots, and prints the output directory on its last line.
 """
 
 from __future__ import annotations
@@ -11,21 +12,19 @@ import sys
 import time
 from pathlib import Path
 
-from swarm_agent_pkg.tools import weights_study
+from swarm_sim_pkg.tools import runner
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="swarm demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out") / time.strftime("demo-%Y%m%d-%H%M%S"),
-                        help="output directory (default: out/demo-<time>)")
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=None, help="output directory (default out/demo-<time>)")
+    parser.add_argument("--speed", type=float, default=8.0, help="sim seconds per wall second (default 8)")
+    parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    parser.add_argument("--scenario", default="epuck_experiment", help="scenario to run (default epuck_experiment)")
     args = parser.parse_args(argv)
-    rc = weights_study.main(["--quick", "--out", str(args.out), "--seed", str(args.seed)])
-    if rc:
-        return int(rc)
-    print(f"plots (PNG) and data (CSV, JSON) of the quick Ch. 3 weights study are in {args.out}")
-    print(args.out.resolve())
-    return 0
+    out = args.out or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
+    extra = ["--seed", str(args.seed)] if args.seed is not None else []
+    return runner.main([args.scenario, "--out", str(out), "--speed", str(args.speed), *extra])
 
 
 if __name__ == "__main__":
