@@ -20,5 +20,10 @@ setup(
     maintainer_email="swarm@example.org",
     description="Simulator, radio channel, recorder and experiment runner for the swarm stack.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "simulator_node = swarm_sim_pkg.simulator_node:main",
+            "radio_node = swarm_sim_pkg.radio_node:main",
+        ]
+    },
 )

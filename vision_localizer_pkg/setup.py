@@ -19,5 +19,9 @@ setup(
     maintainer_email="swarm@example.org",
     description="Overhead-camera stand-in: noisy 1 Hz pose fixes from ground truth.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "localizer_node = vision_localizer_pkg.localizer_node:main",
+        ]
+    },
 )

@@ -1,0 +1,243 @@
+"""The radio: relays every robot's broadcast to the robots that can hear it.
+
+Learns the robots and their true centre positions from ``/sim/ground_truth`` (in a real
+deployment the same node would gate on camera positions instead) and, for every id it sees,
+subscribes ``/epuck_<k>/radio/tx`` and publishes ``/epuck_<k>/radio/rx`` (swarm_msgs/RadioPacket,
+reliable: losses are the channel model's, not the transport's). Robots marked inactive in the
+latest ground truth neither send nor receive.
+
+A packet on ``/epuck_<k>/radio/tx`` gets ``sender = k`` (whatever it said: no agent can speak
+for another). Packets whose arrays are inconsistent (``len(layout_names) != len(layout_sizes)``,
+``sum(layout_sizes) != len(data)``) or that hold non-finite ``x``, ``y`` or ``data`` are dropped
+and counted as ``dropped_invalid``. Valid packets go to the channel
+(``swarm_sim_pkg.core.radio``: range between true positions at send time, independent loss
+per copy, latency plus jitter per copy); copies due now are delivered at once, later ones on a
+sim-time timer every ``delivery_period`` (so delivery times are also rounded up to the next
+``/clock`` update).
+
+``/radio/stats`` (swarm_msgs/RadioStats, 1 Hz on the node clock): cumulative ``sent`` (valid
+packets handed to the channel), ``delivered`` (copies published), ``dropped_loss``,
+``dropped_range`` (copies to active robots out of range, plus the rare copy whose receiver was
+switched off while it was in flight) and ``dropped_invalid``. Once nothing is in flight,
+``delivered + dropped_loss + dropped_range`` = the copies, one per other active robot per packet.
+
+``/radio/config`` (swarm_msgs/RadioConfig, in, reliable) changes the model at run time
+(radio degradation): a field that is NaN or < 0 keeps its value; ``range_m`` 0 or inf means
+all-to-all. Copies already in flight keep their delivery times.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+
+from swarm_agent_pkg import qos
+from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState
+from swarm_sim_pkg.core.radio import RadioChannel, RadioModel
+
+__all__ = ["RadioNode", "check_packet", "main"]
+
+JITTER_MODELS = ("normal", "uniform")
+
+
+def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=desc, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+    )
+
+
+def check_packet(msg: RadioPacket) -> str | None:
+    """Why a packet is malformed, or None when its arrays are consistent and finite."""
+    names, sizes, data = msg.layout_names, msg.layout_sizes, msg.data
+    if len(names) != len(sizes):
+        return f"{len(names)} layout_names but {len(sizes)} layout_sizes"
+    if sum(int(s) for s in sizes) != len(data):
+        return f"layout_sizes add up to {sum(int(s) for s in sizes)} but data has {len(data)} values"
+    if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
+        return f"x/y: expected finite values, got ({msg.x}, {msg.y})"
+    if len(data) and not np.all(np.isfinite(np.asarray(data, dtype=float))):
+        return "data: expected finite values, got NaN or inf"
+    return None
+
+
+def _keep(value: float) -> bool:
+    return math.isnan(value) or value < 0.0
+
+
+class RadioNode(Node):
+    """Range-limited, lossy, delayed broadcast between the robots' agents."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("radio", **kwargs)
+        d = self.declare_parameter
+        d("range", math.inf, _num("communication range between true centres (m); 0 or inf: all-to-all",
+                                  0.0, math.inf, True))
+        d("loss", 0.0, _num("probability that one copy of a packet is lost", 0.0, 1.0, True))
+        d("latency", 0.0, _num("fixed delay of every copy (s)", 0.0, 60.0, True))
+        d("jitter", 0.0, _num("jitter scale (s): std of the half-normal, or width of the uniform", 0.0, 60.0, True))
+        d("jitter_model", "normal", ParameterDescriptor(
+            description="normal (half-normal jitter of std `jitter`) | uniform (on [0, jitter])",
+            read_only=True))
+        d("seed", 1, ParameterDescriptor(
+            description="seed of the loss and jitter draws", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
+        d("delivery_period", 0.005, _num("period of the delivery timer (s, node clock)", 1e-4, 1.0, True))
+        d("stats_period", 1.0, _num("period of /radio/stats (s, node clock)", 0.01, 3600.0, True))
+
+        g = self.get_parameter
+        jitter_model = str(g("jitter_model").value)
+        if jitter_model not in JITTER_MODELS:
+            raise ValueError(f"parameter jitter_model: expected one of {', '.join(JITTER_MODELS)}, "
+                             f"got {jitter_model!r}")
+        rng_m = float(g("range").value)
+        model = RadioModel(range_m=math.inf if rng_m == 0.0 else rng_m, loss_prob=float(g("loss").value),
+                           latency_s=float(g("latency").value), jitter_s=float(g("jitter").value),
+                           jitter="normal" if jitter_model == "normal" else "uniform")
+        self.channel = RadioChannel(model, np.random.default_rng(int(g("seed").value)))
+
+        self.ids: list[int] = []  # robot ids in channel index order (never reordered)
+        self.index: dict[int, int] = {}
+        self.positions = np.zeros((0, 2))
+        self.active = np.zeros(0, dtype=bool)
+        self.pub_rx: dict[int, Publisher] = {}
+        self.in_flight: dict[int, list[Any]] = {}  # payload id -> [packet, copies left]
+        self.next_payload = 0
+        self.dropped_invalid = 0
+        self.dropped_off = 0  # copies whose receiver was switched off while in flight
+        self.delivered = 0
+        self.ignored_inactive = 0  # packets from switched-off senders (not counted as sent)
+
+        self.pub_stats = self.create_publisher(RadioStats, "radio/stats", qos.COMMAND)
+        self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
+        self.create_subscription(RadioConfig, "radio/config", self._on_config, qos.COMMAND)
+        self.create_timer(float(g("delivery_period").value), self._deliver)
+        self.create_timer(float(g("stats_period").value), self._publish_stats)
+        self.get_logger().info(f"radio: {self._describe(model)}")
+
+    @staticmethod
+    def _describe(m: RadioModel) -> str:
+        return (f"range {m.range_m:g} m, loss {m.loss_prob:g}, latency {m.latency_s:g} s, "
+                f"jitter {m.jitter_s:g} s ({m.jitter})")
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- robots -----------------------------------------------------------------------------------
+    def _on_truth(self, msg: SwarmState) -> None:
+        n = len(msg.ids)
+        if not (len(msg.active) == len(msg.x) == len(msg.y) == n):
+            self.get_logger().error("ground truth ignored: ids, active, x and y differ in length",
+                                    throttle_duration_sec=5.0)
+            return
+        for k in msg.ids:
+            if int(k) not in self.index:
+                self._add_robot(int(k))
+        active = np.zeros(len(self.ids), dtype=bool)
+        pos = self.positions.copy()
+        for k, a, x, y in zip(msg.ids, msg.active, msg.x, msg.y, strict=True):
+            i = self.index[int(k)]
+            if math.isfinite(x) and math.isfinite(y):
+                pos[i] = (x, y)
+                active[i] = bool(a)
+        self.positions, self.active = pos, active
+
+    def _add_robot(self, k: int) -> None:
+        self.index[k] = len(self.ids)
+        self.ids.append(k)
+        self.positions = np.vstack([self.positions, np.zeros((1, 2))])
+        self.active = np.append(self.active, False)
+        self.pub_rx[k] = self.create_publisher(RadioPacket, f"epuck_{k}/radio/rx", qos.RADIO)
+        self.create_subscription(RadioPacket, f"epuck_{k}/radio/tx", lambda m, k=k: self._on_tx(k, m),
+                                 qos.RADIO)
+        self.get_logger().info(f"robot {k} joined the radio")
+
+    # -- traffic ----------------------------------------------------------------------------------
+    def _on_tx(self, k: int, msg: RadioPacket) -> None:
+        i = self.index[k]
+        if not self.active[i]:
+            self.ignored_inactive += 1
+            return
+        reason = check_packet(msg)
+        if reason is not None:
+            self.dropped_invalid += 1
+            self.get_logger().warning(f"packet from epuck_{k} dropped: {reason}", throttle_duration_sec=5.0)
+            return
+        msg.sender = k
+        pid = self.next_payload
+        self.next_payload += 1
+        now = self._now()
+        copies = self.channel.send(now, i, pid, self.positions, active=self.active)
+        if copies:
+            self.in_flight[pid] = [msg, len(copies)]
+        self._deliver_due(now)
+
+    def _deliver(self) -> None:
+        self._deliver_due(self._now())
+
+    def _deliver_due(self, now: float) -> None:
+        for c in self.channel.pop_due(now):
+            entry = self.in_flight[c.payload_id]
+            entry[1] -= 1
+            if entry[1] == 0:
+                del self.in_flight[c.payload_id]
+            if self.active[c.receiver]:
+                self.pub_rx[self.ids[c.receiver]].publish(entry[0])
+                self.delivered += 1
+            else:
+                self.dropped_off += 1
+
+    def _on_config(self, msg: RadioConfig) -> None:
+        m = self.channel.model
+        r = float(msg.range_m)
+        new_range = m.range_m if _keep(r) else (math.inf if r == 0.0 else r)
+        loss = m.loss_prob if _keep(msg.loss_prob) else float(msg.loss_prob)
+        latency = m.latency_s if _keep(msg.latency_s) else float(msg.latency_s)
+        jitter = m.jitter_s if _keep(msg.jitter_s) else float(msg.jitter_s)
+        try:
+            model = self.channel.update(range_m=new_range, loss_prob=loss, latency_s=latency, jitter_s=jitter)
+        except ValueError as exc:
+            self.get_logger().error(f"radio/config ignored: {exc}")
+            return
+        self.get_logger().info(f"radio now: {self._describe(model)}")
+
+    # -- stats ------------------------------------------------------------------------------------
+    def stats(self) -> RadioStats:
+        """The cumulative counters as a message (stamped now)."""
+        c = self.channel.counters
+        s = RadioStats()
+        s.header.stamp = self.get_clock().now().to_msg()
+        s.sent = c.sent
+        s.delivered = self.delivered
+        s.dropped_loss = c.dropped_loss
+        s.dropped_range = c.dropped_range + self.dropped_off
+        s.dropped_invalid = self.dropped_invalid
+        return s
+
+    def _publish_stats(self) -> None:
+        self.pub_stats.publish(self.stats())
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = RadioNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

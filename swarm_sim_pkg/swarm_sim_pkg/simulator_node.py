@@ -1,0 +1,375 @@
+"""The simulator: e-pucks (or ideal points) in a walled arena, the owner of sim time.
+
+Loads a scenario (``swarm_sim_pkg.core.scenario``), puts robots ``0 .. n-1`` at
+``initial_poses(sc, default_rng(seed))`` and draws each e-puck's calibration errors from the
+same seeded generator (``sc.section('drift')``). A **wall-clock** (steady) timer advances the
+simulation by whole steps of ``step`` sim seconds so that sim time / wall time = ``speed``; a
+callback that finds itself behind catches up by at most a few steps beyond its share and then
+gives up the rest of the backlog (the achieved real-time factor drops and is published).
+This node never reads its own ROS clock: sim time is ``k * step`` after ``k`` steps.
+
+Topics (names relative to the node's namespace; in the root namespace they are these):
+
+- ``/clock`` (rosgraph_msgs/Clock, out, every ``clock_every``-th step, default every step);
+- ``/epuck_<k>/cmd_vel`` (geometry_msgs/Twist, in): e-puck model ``linear.x`` (m/s) and
+  ``angular.z`` (rad/s), saturated and quantized by the core model; point model
+  ``linear.x``, ``linear.y`` world-frame velocity (m/s; acceleration, m/s^2, for
+  ``sim.point_order: 2``), the heading stays. A command older than ``command_timeout``
+  (1 s sim time) counts as zero;
+- ``/epuck_<k>/odom`` (nav_msgs/Odometry, out, ``sim.odom_rate`` Hz sim): the robot's dead
+  reckoning from its counted steps (drifts; the point model's is exact), frame
+  ``epuck_<k>/odom``, child ``epuck_<k>/base_link``; twist in the child frame. Not published
+  for switched-off robots;
+- ``/sim/ground_truth`` (swarm_msgs/SwarmState, out, ``sim.ground_truth_rate`` Hz sim): true
+  centre poses of all robots, switched-off ones with ``active`` false, heading in [-pi, pi);
+- ``/sim/contacts`` (std_msgs/UInt32, out, 1 Hz sim): robot-robot contacts begun so far
+  (a contact lasting many steps counts once; wall contacts are not included);
+- ``/sim/rtf`` (std_msgs/Float64, out, 1 Hz wall): achieved sim seconds per wall second;
+- ``/sim/command`` (swarm_msgs/SimCommand, in, reliable): ``off`` (the robot stops, ignores
+  commands, publishes no odometry and stays as a static obstacle), ``on``, ``add`` (a new
+  robot at ``(x, y, theta)``; its topics are created on the fly; ignored if the id exists).
+
+Collisions and contacts come from ``swarm_sim_pkg.core.arena``, motion from
+``swarm_sim_pkg.core.epuck``. The node only converts messages and calls them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields, replace
+from typing import Any
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import Float64, UInt32
+
+from swarm_agent_pkg import qos
+from swarm_msgs.msg import SimCommand, SwarmState
+from swarm_sim_pkg.core.arena import Arena, ContactState
+from swarm_sim_pkg.core.camera import wrap_angles, yaw_to_quaternion
+from swarm_sim_pkg.core.epuck import EpuckModel, EpuckState, PointModel, PointState
+from swarm_sim_pkg.core.scenario import Scenario, initial_poses, load_scenario
+
+__all__ = ["SimulatorNode", "main"]
+
+_NS = 1_000_000_000
+_MIN_PERIOD = 0.002  # s wall: the stepping timer never runs faster than this
+_CATCH_UP = 3  # steps a callback may do beyond its share before the backlog is given up
+
+
+def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=desc, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+    )
+
+
+def _stamp(t_ns: int) -> Time:
+    return Time(sec=t_ns // _NS, nanosec=t_ns % _NS)
+
+
+def _concat(a: Any, b: Any) -> Any:
+    """Robot rows of two model states (EpuckState / PointState) stacked: ``a`` first."""
+    return replace(a, **{f.name: np.concatenate([getattr(a, f.name), getattr(b, f.name)])
+                         for f in fields(a)})
+
+
+def _grow_contacts(c: ContactState, n: int) -> ContactState:
+    """The contact state padded with ``n`` robots that touch nothing and never did."""
+    m = c.n + n
+    pairs = np.zeros((m, m), dtype=bool)
+    pairs[: c.n, : c.n] = c.pairs
+    pair_count = np.zeros((m, m), dtype=np.int64)
+    pair_count[: c.n, : c.n] = c.pair_count
+    walls = np.zeros((m, 4), dtype=bool)
+    walls[: c.n] = c.walls
+    wall_count = np.zeros(m, dtype=np.int64)
+    wall_count[: c.n] = c.wall_count
+    return ContactState(pairs=pairs, walls=walls, pair_count=pair_count, wall_count=wall_count)
+
+
+class SimulatorNode(Node):
+    """Steps the robot models and the arena on wall time and publishes sim time."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("simulator", **kwargs)
+        d = self.declare_parameter
+        d("scenario", "", ParameterDescriptor(
+            description="path of the scenario YAML file (required)", read_only=True))
+        path = str(self.get_parameter("scenario").value)
+        if not path:
+            raise ValueError("parameter scenario: expected the path of a scenario YAML file, got ''")
+        self.sc: Scenario = load_scenario(path)
+        sim = self.sc.section("sim")
+        d("seed", int(self.sc.seed), ParameterDescriptor(
+            description="seed of initial poses, calibration errors and slip (default: the scenario's)",
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
+        d("speed", 1.0, _num("sim seconds per wall second (0 < speed <= 1000)", 1e-3, 1000.0, True))
+        d("step", float(sim["step"]), _num("simulation step (sim s; default: the scenario's sim.step)",
+                                           1e-4, 1.0, True))
+        d("command_timeout", 1.0, _num("a cmd_vel older than this (sim s) counts as zero", 1e-3, 3600.0))
+        d("clock_every", 1, ParameterDescriptor(
+            description="publish /clock every n-th step (1: every step)", read_only=True,
+            integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
+
+        g = self.get_parameter
+        self.seed = int(g("seed").value)
+        self.speed = float(g("speed").value)
+        self.dt = float(g("step").value)
+        self.step_ns = round(self.dt * _NS)
+        self.clock_every = int(g("clock_every").value)
+        self.odom_rate = float(sim["odom_rate"])
+        self.gt_rate = float(sim["ground_truth_rate"])
+        for name, rate in (("sim.odom_rate", self.odom_rate), ("sim.ground_truth_rate", self.gt_rate)):
+            if not rate > 0.0:
+                raise ValueError(f"{path}: {name}: expected a rate > 0 Hz, got {rate!r}")
+
+        # -- models ---------------------------------------------------------------------------
+        self.rng = np.random.default_rng(self.seed)
+        poses = initial_poses(self.sc, self.rng)
+        self.point = self.sc.robot_model == "point"
+        self.model: EpuckModel | PointModel
+        self.state: EpuckState | PointState
+        if self.point:
+            if float(sim["point_damping"]) != 0.0:
+                raise ValueError(f"{path}: sim.point_damping: the core PointModel has no damping; "
+                                 f"expected 0, got {sim['point_damping']!r}")
+            vmax = float(sim["point_max_speed"])
+            self.model = PointModel(order=int(sim["point_order"]), dim=2,
+                                    max_speed=vmax if vmax > 0.0 else math.inf)
+            self.state = self.model.init_state(poses[:, :2])
+            self.heading = poses[:, 2].copy()
+            radius = EpuckModel().body_radius
+        else:
+            drift = self.sc.section("drift")
+            self.model = EpuckModel(wheel_radius_std=float(drift["wheel_radius_std"]),
+                                    axle_std=float(drift["axle_std"]), slip_std=float(drift["slip_std"]))
+            self.state = self.model.init_state(poses, rng=self.rng)
+            radius = self.model.body_radius
+        arena = self.sc.section("arena")
+        self.arena = Arena(width=float(arena["width"]), height=float(arena["height"]), robot_radius=radius)
+        n = poses.shape[0]
+        self.contacts = self.arena.init_contacts(n)
+        self.ids: list[int] = list(range(n))
+        self.index: dict[int, int] = {k: i for i, k in enumerate(self.ids)}
+        self.active = np.ones(n, dtype=bool)
+        self.cmd = np.zeros((n, 2))
+        self.cmd_ns = np.full(n, -(2**62), dtype=np.int64)  # sim time a command arrived
+
+        # -- time -----------------------------------------------------------------------------
+        self.k = 0  # steps done; sim time is k * step_ns
+        self.started = False
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.anchor_wall = self.wall.now().nanoseconds
+        self.anchor_k = 0
+        self.rtf_wall, self.rtf_k = self.anchor_wall, 0
+        self.rtf = 0.0
+        self.last_odom = -1
+        self.last_gt = -1
+        self.last_contacts = -1
+        period = max(self.dt / self.speed, _MIN_PERIOD)
+        self.max_steps = math.ceil(period * self.speed / self.dt) + _CATCH_UP
+
+        # -- topics ---------------------------------------------------------------------------
+        self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos.COMMAND)
+        self.pub_gt = self.create_publisher(SwarmState, "sim/ground_truth", qos.SENSOR)
+        self.pub_contacts = self.create_publisher(UInt32, "sim/contacts", qos.COMMAND)
+        self.pub_rtf = self.create_publisher(Float64, "sim/rtf", qos.COMMAND)
+        self.pub_odom: dict[int, Publisher] = {}
+        self.odom_msg: dict[int, Odometry] = {}
+        for k in self.ids:
+            self._make_robot_topics(k)
+        self.create_subscription(SimCommand, "sim/command", self._on_command, qos.COMMAND)
+        self.create_timer(period, self._on_wall_tick, clock=self.wall)
+        self.create_timer(1.0, self._on_rtf_tick, clock=self.wall)
+        self.get_logger().info(
+            f"scenario {self.sc.name}: {n} {self.sc.robot_model} robots, seed {self.seed}, "
+            f"step {self.dt:g} s, speed {self.speed:g}x (stepping every {period * 1e3:.3g} ms wall)")
+
+    # -- robots ---------------------------------------------------------------------------------
+    def _make_robot_topics(self, k: int) -> None:
+        self.pub_odom[k] = self.create_publisher(Odometry, f"epuck_{k}/odom", qos.SENSOR)
+        m = Odometry()  # one message per robot, refilled each time (publish copies it)
+        m.header.frame_id = f"epuck_{k}/odom"
+        m.child_frame_id = f"epuck_{k}/base_link"
+        self.odom_msg[k] = m
+        self.create_subscription(Twist, f"epuck_{k}/cmd_vel", lambda m, k=k: self._on_cmd(k, m), qos.COMMAND)
+
+    def _on_cmd(self, k: int, msg: Twist) -> None:
+        i = self.index[k]
+        if not self.active[i]:
+            return  # a switched-off robot ignores commands
+        c = (msg.linear.x, msg.linear.y) if self.point else (msg.linear.x, msg.angular.z)
+        if not all(math.isfinite(v) for v in c):
+            self.get_logger().warning(f"epuck_{k}/cmd_vel ignored: non-finite {c}", throttle_duration_sec=5.0)
+            return
+        self.cmd[i] = c
+        self.cmd_ns[i] = self.k * self.step_ns
+
+    def _on_command(self, msg: SimCommand) -> None:
+        k, action = int(msg.robot_id), str(msg.action)
+        if action == "add":
+            if k in self.index:
+                self.get_logger().warning(f"add ignored: robot {k} exists")
+                return
+            self._add_robot(k, (msg.x, msg.y, msg.theta))
+            self.get_logger().info(f"robot {k} added at ({msg.x:.3f}, {msg.y:.3f}, {msg.theta:.3f})")
+            return
+        if action not in ("off", "on"):
+            self.get_logger().error(f"sim/command ignored: action expected off | on | add, got {action!r}")
+            return
+        if k not in self.index:
+            self.get_logger().error(f"sim/command {action} ignored: no robot {k}")
+            return
+        i = self.index[k]
+        self.active[i] = action == "on"
+        self.cmd[i] = 0.0
+        self.cmd_ns[i] = -(2**62)
+        self.get_logger().info(f"robot {k} switched {action}")
+
+    def _add_robot(self, k: int, pose: tuple[float, float, float]) -> None:
+        p = np.array([pose], dtype=float)
+        if not np.all(np.isfinite(p)):
+            self.get_logger().error(f"add ignored: robot {k} pose must be finite, got {pose}")
+            return
+        if isinstance(self.model, PointModel):
+            self.state = _concat(self.state, self.model.init_state(p[:, :2]))
+            self.heading = np.append(self.heading, p[0, 2])
+        else:
+            self.state = _concat(self.state, self.model.init_state(p, rng=self.rng))
+        self.contacts = _grow_contacts(self.contacts, 1)
+        self.index[k] = len(self.ids)
+        self.ids.append(k)
+        self.active = np.append(self.active, True)
+        self.cmd = np.vstack([self.cmd, np.zeros((1, 2))])
+        self.cmd_ns = np.append(self.cmd_ns, -(2**62))
+        self._make_robot_topics(k)
+
+    # -- stepping -------------------------------------------------------------------------------
+    def _on_wall_tick(self) -> None:
+        now = self.wall.now().nanoseconds
+        if not self.started:
+            self.started = True
+            self.anchor_wall = self.rtf_wall = now  # the pace counts from the first callback
+            self._publish(0)  # the initial state at t = 0
+        target = self.anchor_k + int((now - self.anchor_wall) * self.speed // self.step_ns)
+        due = target - self.k
+        for _ in range(min(due, self.max_steps)):
+            self._step()
+        if due > self.max_steps:  # cannot keep up: give up the backlog, keep the pace from here
+            self.anchor_wall, self.anchor_k = now, self.k
+
+    def _on_rtf_tick(self) -> None:
+        now = self.wall.now().nanoseconds
+        if now > self.rtf_wall:
+            self.rtf = (self.k - self.rtf_k) * self.step_ns / (now - self.rtf_wall)
+        self.rtf_wall, self.rtf_k = now, self.k
+        self.pub_rtf.publish(Float64(data=float(self.rtf)))
+        self.get_logger().info(f"t = {self.k * self.dt:.1f} s sim, real-time factor {self.rtf:.2f}",
+                               throttle_duration_sec=30.0)
+
+    def _step(self) -> None:
+        t_ns = self.k * self.step_ns
+        cmd = self.cmd.copy()
+        stale = (t_ns - self.cmd_ns) > round(float(self.get_parameter("command_timeout").value) * _NS)
+        cmd[stale | ~self.active] = 0.0
+        if isinstance(self.model, PointModel) and isinstance(self.state, PointState):
+            before = self.state.position
+            moved_p = self.model.step(self.state, cmd, self.dt)
+            res = self.arena.resolve(moved_p.position, self.contacts, previous=before, active=self.active)
+            self.state = replace(moved_p, position=res.positions)
+        elif isinstance(self.model, EpuckModel) and isinstance(self.state, EpuckState):
+            before = self.state.pose[:, :2]
+            moved_e = self.model.step(self.state, cmd, self.dt, rng=self.rng)
+            res = self.arena.resolve(moved_e.pose[:, :2], self.contacts, previous=before, active=self.active)
+            self.state = moved_e.with_positions(res.positions)
+        else:  # unreachable: model and state are made together
+            raise TypeError(f"model {type(self.model).__name__} with state {type(self.state).__name__}")
+        self.contacts = res.contacts
+        self.k += 1
+        self._publish(self.k)
+
+    def _publish(self, k: int) -> None:
+        t_ns = k * self.step_ns
+        t = t_ns / _NS
+        stamp = _stamp(t_ns)
+        if k % self.clock_every == 0:
+            self.pub_clock.publish(ClockMsg(clock=stamp))
+        idx = math.floor(t * self.odom_rate + 1e-9)
+        if idx > self.last_odom:
+            self.last_odom = idx
+            self._publish_odom(stamp)
+        idx = math.floor(t * self.gt_rate + 1e-9)
+        if idx > self.last_gt:
+            self.last_gt = idx
+            self._publish_truth(stamp)
+        idx = math.floor(t + 1e-9)
+        if idx > self.last_contacts:
+            self.last_contacts = idx
+            self.pub_contacts.publish(UInt32(data=min(self.contacts.total_pair_contacts, 2**32 - 1)))
+
+    def _poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """True poses, odometry poses ``(N, 3)`` and child-frame twists ``(N, 3)`` (vx, vy, wz)."""
+        n = len(self.ids)
+        if isinstance(self.state, PointState):
+            true = np.column_stack([self.state.position, self.heading])
+            c, s = np.cos(self.heading), np.sin(self.heading)
+            v = self.state.velocity  # world frame -> base frame (a rotation by -heading)
+            twist = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], np.zeros(n)])
+            return true, true, twist
+        tw = self.state.odom_twist
+        return self.state.pose, self.state.odom, np.column_stack([tw[:, 0], np.zeros(n), tw[:, 1]])
+
+    def _publish_odom(self, stamp: Time) -> None:
+        _, odom, twist = self._poses()
+        quat = yaw_to_quaternion(odom[:, 2])
+        for i, k in enumerate(self.ids):
+            if not self.active[i]:
+                continue
+            m = self.odom_msg[k]
+            m.header.stamp = stamp
+            p = m.pose.pose
+            p.position.x, p.position.y = float(odom[i, 0]), float(odom[i, 1])
+            p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(q) for q in quat[i])
+            m.twist.twist.linear.x, m.twist.twist.linear.y = float(twist[i, 0]), float(twist[i, 1])
+            m.twist.twist.angular.z = float(twist[i, 2])
+            self.pub_odom[k].publish(m)
+
+    def _publish_truth(self, stamp: Time) -> None:
+        true, _, _ = self._poses()
+        m = SwarmState()
+        m.header.stamp = stamp
+        m.header.frame_id = "world"
+        m.ids = list(self.ids)
+        m.active = [bool(a) for a in self.active]
+        m.x = true[:, 0].tolist()
+        m.y = true[:, 1].tolist()
+        m.theta = wrap_angles(true[:, 2]).tolist()
+        self.pub_gt.publish(m)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimulatorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,130 @@
+"""The overhead-camera stand-in: noisy pose fixes of every active robot from ground truth.
+
+At ``rate`` Hz on the node clock (sim time when ``use_sim_time`` is set) it takes the latest
+``/sim/ground_truth`` (swarm_msgs/SwarmState) and publishes, for every robot marked active in
+it and seen in this frame, ``/epuck_<k>/camera_pose`` (geometry_msgs/PoseWithCovarianceStamped,
+frame ``world``, stamped with the ground truth's time). Noise, dropouts and the 36-float
+covariance (x, y, yaw variances on the diagonal; z, roll and pitch unobserved) come from
+``swarm_sim_pkg.core.camera``; variances below ``variance_floor`` are raised to it, so a
+zero-noise camera still reports a positive-definite covariance a filter can use.
+
+In a real deployment the same node would take the overhead camera instead: an image
+pipeline (marker detection and a world homography) would produce the fixes and publish them
+on the same topics with the same covariance layout; the agents would not notice the swap.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+
+from swarm_agent_pkg import qos
+from swarm_msgs.msg import SwarmState
+from swarm_sim_pkg.core.camera import CameraModel, yaw_to_quaternion
+
+__all__ = ["LocalizerNode", "main"]
+
+#: indices of the x, y and yaw variances in the row-major 6 x 6 PoseWithCovariance covariance
+_DIAG = (0, 7, 35)
+
+
+def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=desc, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+    )
+
+
+class LocalizerNode(Node):
+    """Publishes camera fixes of the active robots at a fixed rate."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("localizer", **kwargs)
+        d = self.declare_parameter
+        d("rate", 1.0, _num("camera frame rate (Hz, node clock)", 1e-3, 1000.0, True))
+        d("noise", 0.02, _num("position noise std per axis (m)", 0.0, 10.0, True))
+        d("heading_noise", 0.05, _num("heading noise std (rad)", 0.0, math.pi, True))
+        d("dropout", 0.0, _num("probability that a robot is missing from a frame", 0.0, 1.0, True))
+        d("seed", 1, ParameterDescriptor(
+            description="seed of the noise and dropout draws", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
+        d("variance_floor", 1e-8, _num("smallest x, y (m^2) and yaw (rad^2) variance reported",
+                                       1e-15, 1.0, True))
+        g = self.get_parameter
+        self.camera = CameraModel(position_std=float(g("noise").value),
+                                  heading_std=float(g("heading_noise").value),
+                                  dropout_prob=float(g("dropout").value))
+        self.rng = np.random.default_rng(int(g("seed").value))
+        cov = self.camera.covariance()
+        floor = float(g("variance_floor").value)
+        for j in _DIAG:
+            cov[j] = max(cov[j], floor)
+        self.covariance = [float(c) for c in cov]
+        self.truth: SwarmState | None = None
+        self.pub: dict[int, Publisher] = {}
+        self.frames = 0
+        self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
+        self.create_timer(1.0 / float(g("rate").value), self._on_frame)
+        self.get_logger().info(
+            f"camera: {g('rate').value:g} Hz, noise {self.camera.position_std:g} m / "
+            f"{self.camera.heading_std:g} rad, dropout {self.camera.dropout_prob:g}")
+
+    def _on_truth(self, msg: SwarmState) -> None:
+        n = len(msg.ids)
+        if not (len(msg.active) == len(msg.x) == len(msg.y) == len(msg.theta) == n):
+            self.get_logger().error("ground truth ignored: ids, active, x, y and theta differ in length",
+                                    throttle_duration_sec=5.0)
+            return
+        for k in msg.ids:  # publishers made as soon as a robot appears, so discovery is done by its first fix
+            if int(k) not in self.pub:
+                self.pub[int(k)] = self.create_publisher(
+                    PoseWithCovarianceStamped, f"epuck_{int(k)}/camera_pose", qos.SENSOR)
+        self.truth = msg
+
+    def _on_frame(self) -> None:
+        gt = self.truth
+        if gt is None or not gt.ids:
+            return
+        poses = np.column_stack([np.asarray(gt.x, dtype=float), np.asarray(gt.y, dtype=float),
+                                 np.asarray(gt.theta, dtype=float)])
+        ok = np.all(np.isfinite(poses), axis=1)
+        fixes = self.camera.observe(np.where(ok[:, None], poses, 0.0), self.rng)
+        quat = yaw_to_quaternion(np.nan_to_num(fixes.poses[:, 2]))
+        self.frames += 1
+        for i, k in enumerate(gt.ids):
+            if not (gt.active[i] and fixes.seen[i] and ok[i]):
+                continue
+            m = PoseWithCovarianceStamped()
+            m.header.stamp = gt.header.stamp
+            m.header.frame_id = "world"
+            p = m.pose.pose
+            p.position.x, p.position.y = float(fixes.poses[i, 0]), float(fixes.poses[i, 1])
+            p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(q) for q in quat[i])
+            m.pose.covariance = self.covariance
+            self.pub[int(k)].publish(m)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = LocalizerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
