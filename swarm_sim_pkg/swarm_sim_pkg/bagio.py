@@ -1,0 +1,510 @@
+"""rosbag2 (MCAP) writing and reading with the pure-Python ``rosbags`` library; no rclpy.
+
+The typestore is ROS 2 Jazzy's (``std_msgs``, ``geometry_msgs``, ``nav_msgs``,
+``rosgraph_msgs``, ...) plus this project's ``swarm_msgs``, parsed from the ``.msg`` files of
+the *installed* package (``get_package_share_directory('swarm_msgs')/msg/*.msg``), so a bag
+carries exactly the definitions the running nodes were built from.
+
+Bags are rosbag2 directories (``metadata.yaml`` + one ``.mcap`` file) in metadata version 9,
+the version ROS 2 Jazzy's rosbag2 (0.26) itself writes; ``ros2 bag info`` / ``play`` on Jazzy
+and Foxglove read them. ``BagWriter.write`` takes the raw CDR bytes a ``raw=True``
+subscription delivers (or ``rclpy.serialization.serialize_message`` produces), so recording
+never deserializes.
+
+``read_bag`` yields ``(topic, t_ns, message)`` with the messages deserialized by rosbags
+(attribute access like the rclpy classes; arrays of numbers are numpy arrays). Types a bag
+contains that the typestore lacks, or whose stored definition differs from the installed one
+(the bag was recorded with an older ``swarm_msgs``), are decoded with the definition stored in
+the bag. ``load_run`` turns a run's bag into the arrays ``core.metrics`` takes.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import struct
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from swarm_sim_pkg.core.metrics import Counters, Estimates, Goals, GroundTruth
+
+__all__ = [
+    "BAG_VERSION",
+    "BagError",
+    "BagWriter",
+    "RunData",
+    "deserialize",
+    "load_run",
+    "make_qos",
+    "make_typestore",
+    "normalize_msgtype",
+    "read_bag",
+    "swarm_msgs_dir",
+    "topic_counts",
+]
+
+BAG_VERSION = 9
+"""rosbag2 metadata version written (ROS 2 Jazzy's rosbag2 0.26 writes and reads 9)."""
+
+_TYPE_RE = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/(?:(msg|srv|action)/)?([A-Za-z][A-Za-z0-9_]*)$")
+
+TOPIC_GROUND_TRUTH = "/sim/ground_truth"
+TOPIC_GOAL = "/swarm/goal"
+TOPIC_RADIO_STATS = "/radio/stats"
+TOPIC_CONTACTS = "/sim/contacts"
+TYPE_ESTIMATE = "swarm_msgs/msg/AgentEstimate"
+
+
+class BagError(ValueError):
+    """A bag cannot be written or read as asked; the message says what was expected."""
+
+
+def normalize_msgtype(msgtype: str) -> str:
+    """``pkg/Type`` or ``pkg/msg/Type`` -> ``pkg/msg/Type``.
+
+    Raises:
+        BagError: not a ROS 2 interface type name.
+    """
+    m = _TYPE_RE.match(msgtype)
+    if m is None:
+        raise BagError(f"msgtype: expected 'pkg/msg/Type' or 'pkg/Type', got {msgtype!r}")
+    return f"{m.group(1)}/{m.group(2) or 'msg'}/{m.group(3)}"
+
+
+def swarm_msgs_dir() -> Path:
+    """The installed ``swarm_msgs`` ``msg/`` directory (ament index).
+
+    Raises:
+        BagError: ``swarm_msgs`` is not installed / not on ``AMENT_PREFIX_PATH``.
+    """
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        share = Path(get_package_share_directory("swarm_msgs"))
+    except PackageNotFoundError as exc:
+        raise BagError(
+            "swarm_msgs: expected an installed package on AMENT_PREFIX_PATH (build ros2_ws and source "
+            "its install/setup.bash, or run through ./scripts/swarm exec), found none"
+        ) from exc
+    return share / "msg"
+
+
+def make_typestore(msg_dirs: Iterable[Path] | None = None) -> Typestore:
+    """ROS 2 Jazzy's typestore plus the types of every ``*.msg`` file in ``msg_dirs``.
+
+    Args:
+        msg_dirs: ``<package>/msg`` directories (the package name is the parent of ``msg``);
+            default: the installed ``swarm_msgs``.
+    """
+    store = get_typestore(Stores.ROS2_JAZZY)
+    dirs = [swarm_msgs_dir()] if msg_dirs is None else [Path(d) for d in msg_dirs]
+    types: dict[str, Any] = {}
+    for d in dirs:
+        files = sorted(d.glob("*.msg"))
+        if not files:
+            raise BagError(f"msg_dirs: expected .msg files in {d}, found none")
+        pkg = d.resolve().parent.name
+        for f in files:
+            types.update(get_types_from_msg(f.read_text(), f"{pkg}/msg/{f.stem}"))
+    store.register(types)
+    return store
+
+
+_INFINITE_NS = 2**63 - 1
+_RMW_INFINITE = QosTime(9223372036, 854775807)  # RMW_DURATION_INFINITE as Jazzy's rosbag2 stores it
+
+
+def make_qos(
+    *,
+    reliability: int = 1,
+    durability: int = 2,
+    history: int = 1,
+    depth: int = 10,
+    deadline_ns: int = 0,
+    lifespan_ns: int = 0,
+    liveliness: int = 1,
+    liveliness_lease_duration_ns: int = 0,
+    avoid_ros_namespace_conventions: bool = False,
+) -> Qos:
+    """A rosbags ``Qos`` (one of a topic's ``offered_qos_profiles``) from rmw policy values.
+
+    The integers are the rmw / rclpy enum values (reliability 1 reliable, 2 best effort;
+    durability 1 transient local, 2 volatile; history 1 keep last, 2 keep all; liveliness 1
+    automatic, 3 manual by topic); durations in ns (0 = default, ``2**63 - 1`` = infinite).
+
+    DDS discovery does not carry a publisher's history and depth (rclpy reports history
+    "unknown", depth 0), and older rosbag2 readers reject "unknown" policies, so unknown or
+    system-default history becomes keep-last, depth <= 0 becomes 10 (rclpy's default), and
+    unknown liveliness becomes automatic.
+    """
+
+    def dur(ns: int) -> QosTime:
+        n = int(ns)
+        if n < 0:
+            raise BagError(f"durations: expected ns >= 0, got {n}")
+        if n >= _INFINITE_NS:
+            return _RMW_INFINITE
+        return QosTime(n // 1_000_000_000, n % 1_000_000_000)
+
+    def pick(kind: Any, value: int, known: tuple[int, ...], fallback: Any) -> Any:
+        return kind(int(value)) if int(value) in known else fallback
+
+    return Qos(
+        pick(QosHistory, history, (1, 2), QosHistory.KEEP_LAST),
+        int(depth) if int(depth) > 0 else 10,
+        pick(QosReliability, reliability, (0, 1, 2), QosReliability.RELIABLE),
+        pick(QosDurability, durability, (0, 1, 2), QosDurability.VOLATILE),
+        dur(deadline_ns),
+        dur(lifespan_ns),
+        pick(QosLiveliness, liveliness, (1, 3), QosLiveliness.AUTOMATIC),
+        dur(liveliness_lease_duration_ns),
+        bool(avoid_ros_namespace_conventions),
+    )
+
+
+class BagWriter:
+    """A rosbag2 bag being written (MCAP storage, metadata version ``BAG_VERSION``).
+
+    The bag directory is created on construction and must not exist. Use as a context manager
+    or call ``close()``; until then the ``.mcap`` file has no summary and there is no
+    ``metadata.yaml``. After ``close()`` (also after an error inside the ``with`` block) the
+    bag is complete and readable.
+
+    Args:
+        path: bag directory to create.
+        typestore: type definitions (default ``make_typestore()``).
+        version: rosbag2 metadata version, 8 or 9.
+        custom_data: string pairs for the metadata's ``custom_data`` (a ``writer`` entry is
+            always added: rosbag2's C++ reader needs ``custom_data`` to be a mapping, and
+            rosbags writes ``null`` when it is empty).
+    """
+
+    def __init__(
+        self, path: str | Path, *, typestore: Typestore | None = None, version: int = BAG_VERSION,
+        custom_data: Mapping[str, str] | None = None,
+    ):
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"path: expected a bag directory that does not exist yet, {self.path} exists")
+        if version not in (8, 9):
+            raise BagError(f"version: expected 8 or 9, got {version!r}")
+        self.typestore = typestore if typestore is not None else make_typestore()
+        self._writer = Writer(self.path, version=version, storage_plugin=StoragePlugin.MCAP)  # type: ignore[arg-type]
+        self._writer.set_custom_data("writer", "swarm_sim_pkg.bagio")
+        for key, value in (custom_data or {}).items():
+            if not isinstance(key, str) or not isinstance(value, str):
+                raise BagError(f"custom_data: expected str keys and values, got {key!r}: {value!r}")
+            self._writer.set_custom_data(key, value)
+        self._writer.open()
+        self._connections: dict[str, Connection] = {}
+        self._counts: dict[str, int] = {}
+        self._closed = False
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def topics(self) -> dict[str, str]:
+        """``{topic: msgtype}`` of the topics added so far."""
+        return {t: c.msgtype for t, c in self._connections.items()}
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return dict(self._counts)
+
+    def knows(self, msgtype: str) -> bool:
+        """Whether the typestore can describe ``msgtype`` (so ``add_topic`` will accept it)."""
+        try:
+            return normalize_msgtype(msgtype) in self.typestore.fielddefs
+        except BagError:
+            return False
+
+    def add_topic(self, name: str, msgtype: str, *, qos: Sequence[Qos] = ()) -> None:
+        """Declare a topic before writing to it.
+
+        Args:
+            name: absolute topic name (``/epuck_1/odom``).
+            msgtype: ``pkg/msg/Type`` (or ``pkg/Type``).
+            qos: the publishers' offered QoS profiles (``make_qos``), stored in the metadata so
+                ``ros2 bag play`` republishes with them.
+
+        Raises:
+            BagError: bag closed, topic already added, or a type the typestore does not know.
+        """
+        self._check_open()
+        if not name.startswith("/"):
+            raise BagError(f"name: expected an absolute topic name starting with '/', got {name!r}")
+        if name in self._connections:
+            raise BagError(f"name: topic {name!r} was already added (as {self._connections[name].msgtype})")
+        mt = normalize_msgtype(msgtype)
+        if mt not in self.typestore.fielddefs:
+            raise BagError(f"msgtype: expected a type known to the typestore, got {mt!r} for {name}")
+        self._connections[name] = self._writer.add_connection(
+            name, mt, typestore=self.typestore, offered_qos_profiles=list(qos)
+        )
+        self._counts[name] = 0
+
+    def write(self, topic: str, t_ns: int, data: bytes | bytearray | memoryview) -> None:
+        """Append one message.
+
+        Args:
+            topic: a topic added with ``add_topic``.
+            t_ns: receive time (ns; sim time when the recorder runs on sim time), >= 0.
+            data: the serialized message (CDR with its 4-byte encapsulation header).
+        """
+        self._check_open()
+        conn = self._connections.get(topic)
+        if conn is None:
+            raise BagError(f"topic: expected one of the added topics, got {topic!r}")
+        if t_ns < 0:
+            raise BagError(f"t_ns: expected a time >= 0 ns, got {t_ns}")
+        self._writer.write(conn, int(t_ns), bytes(data))
+        self._counts[topic] += 1
+
+    def close(self) -> None:
+        """Finish the ``.mcap`` file and write ``metadata.yaml``; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.close()
+
+    def abort(self) -> None:
+        """Stop without finishing (the bag stays incomplete); idempotent."""
+        if not self._closed:
+            self._closed = True
+            self._writer.abort()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BagError(f"bag {self.path}: expected an open bag, it is closed")
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        # close even after an error: everything written so far stays readable
+        self.close()
+
+
+def _store_for(conn: Connection, base: Typestore, cache: dict[str, Typestore]) -> Typestore:
+    """``base`` if it decodes ``conn``'s type as recorded, else a store of the bag's own definition."""
+    mt = conn.msgtype
+    if mt in base.fielddefs and (not conn.digest or base.hash_rihs01(mt) == conn.digest):
+        return base
+    key = f"{mt}|{conn.digest}"
+    if key not in cache:
+        if not conn.msgdef.data:
+            raise BagError(f"bag connection {conn.topic}: type {mt} is unknown and the bag has no definition")
+        store = get_typestore(Stores.ROS2_JAZZY)
+        stored = get_types_from_msg(conn.msgdef.data, mt)
+        # the bag's definitions win over the base store's for the types it describes
+        store.fielddefs = {k: v for k, v in store.fielddefs.items() if k not in stored}
+        store.register(stored)
+        cache[key] = store
+    return cache[key]
+
+
+def deserialize(store: Typestore, raw: bytes | memoryview, msgtype: str) -> Any:
+    """CDR bytes (with the 4-byte encapsulation header) -> a rosbags message.
+
+    Like ``Typestore.deserialize_cdr`` but accepting up to 7 trailing padding bytes: rclpy /
+    Fast DDS size some messages by their *estimated* serialized size (an empty ``float64[]``
+    still counts its 8-byte alignment), which rosbags' exact size check rejects.
+
+    Raises:
+        BagError: not CDR, or bytes left over beyond padding.
+    """
+    data = bytes(raw)
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise BagError(f"{msgtype}: expected CDR data with an encapsulation header, got {data[:4].hex()}")
+    msgdef = store.get_msgdef(msgtype)
+    func = msgdef.deserialize_cdr_le if data[1] else msgdef.deserialize_cdr_be
+    try:
+        msg, pos = func(data[4:], 0, msgdef.cls, store)
+    except (struct.error, UnicodeDecodeError, ValueError) as exc:
+        raise BagError(f"{msgtype}: could not deserialize {len(data)} bytes: {exc}") from exc
+    if len(data) - 4 - pos >= 8:
+        raise BagError(f"{msgtype}: expected at most 7 padding bytes after the message, got {len(data) - 4 - pos}")
+    return msg
+
+
+def read_bag(
+    path: str | Path, topics: Iterable[str] | None = None, *, typestore: Typestore | None = None
+) -> Iterator[tuple[str, int, Any]]:
+    """Messages of a rosbag2 bag in time order.
+
+    Args:
+        path: bag directory (with ``metadata.yaml``).
+        topics: only these topics (default: all).
+        typestore: default ``make_typestore()``.
+
+    Yields:
+        ``(topic, t_ns, message)``; ``t_ns`` is the time the message was recorded with.
+    """
+    p = Path(path)
+    if not (p / "metadata.yaml").is_file():
+        raise BagError(f"path: expected a rosbag2 directory with metadata.yaml, got {p}")
+    base = typestore if typestore is not None else make_typestore()
+    wanted = None if topics is None else set(topics)
+    cache: dict[str, Typestore] = {}
+    with Reader(p) as reader:
+        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        stores = {c.id: _store_for(c, base, cache) for c in conns}
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, int(t_ns), deserialize(stores[conn.id], raw, conn.msgtype)
+
+
+def topic_counts(path: str | Path) -> dict[str, tuple[str, int]]:
+    """``{topic: (msgtype, message count)}`` from a bag's metadata."""
+    with Reader(Path(path)) as reader:
+        out: dict[str, tuple[str, int]] = {}
+        for c in reader.connections:
+            mt, n = out.get(c.topic, (c.msgtype, 0))
+            out[c.topic] = (mt, n + c.msgcount)
+        return out
+
+
+# --------------------------------------------------------------------------- run data
+
+
+@dataclass
+class RunData:
+    """What ``core.metrics`` needs from one run's bag (times in s since ``t0_ns``).
+
+    Attributes:
+        truth: ``/sim/ground_truth`` (``None`` if the bag has none).
+        goals: ``/swarm/goal`` (``None`` if none).
+        estimates: every ``swarm_msgs/AgentEstimate`` topic with a 5-vector ``f_hat``.
+        radio: ``/radio/stats`` cumulative counters (``None`` if none).
+        contacts: ``/sim/contacts`` cumulative contact count (``None`` if absent).
+        t0_ns: the time origin (ns) subtracted from every bag time.
+        end_s: time of the last message of the bag (s since ``t0_ns``).
+        topics: ``{topic: (msgtype, count)}``.
+        skipped_estimates: estimates ignored because ``f_hat`` was not 5 values.
+    """
+
+    truth: GroundTruth | None
+    goals: Goals | None
+    estimates: Estimates | None
+    radio: Counters | None
+    contacts: Counters | None
+    t0_ns: int
+    end_s: float
+    topics: dict[str, tuple[str, int]] = field(default_factory=dict)
+    skipped_estimates: int = 0
+
+
+RADIO_FIELDS = ("sent", "delivered", "dropped_loss", "dropped_range", "dropped_invalid")
+SIM_TIME_LIMIT_NS = 10**15
+"""Bag times below this (about 11.6 days) are taken as sim time, whose origin is 0."""
+
+
+def load_run(path: str | Path, *, t0_ns: int | None = None, typestore: Typestore | None = None) -> RunData:
+    """Read a run's bag into metric inputs.
+
+    Args:
+        path: bag directory.
+        t0_ns: time origin (ns). Default: 0 if the bag's times are sim time (below
+            ``SIM_TIME_LIMIT_NS``: the simulator's clock starts at 0, and the run's time-line
+            is in those seconds), else the first message's time (wall clock).
+        typestore: default ``make_typestore()``.
+    """
+    store = typestore if typestore is not None else make_typestore()
+    counts = topic_counts(path)
+    est_topics = [t for t, (mt, _) in counts.items() if mt == TYPE_ESTIMATE]
+    topics = [t for t in (TOPIC_GROUND_TRUTH, TOPIC_GOAL, TOPIC_RADIO_STATS, TOPIC_CONTACTS) if t in counts]
+
+    truth_rows: list[tuple[int, list[int], list[bool], list[float], list[float], list[float]]] = []
+    goal_rows: list[tuple[int, list[float], int]] = []
+    est_rows: list[tuple[int, int, list[float]]] = []
+    radio_rows: list[tuple[int, list[int]]] = []
+    contact_rows: list[tuple[int, int]] = []
+    skipped = 0
+    first = last = None
+    for topic, t, msg in read_bag(path, [*topics, *est_topics], typestore=store):
+        first = t if first is None else min(first, t)
+        last = t if last is None else max(last, t)
+        if topic == TOPIC_GROUND_TRUTH:
+            truth_rows.append((t, [int(i) for i in msg.ids], [bool(a) for a in msg.active],
+                               [float(v) for v in msg.x], [float(v) for v in msg.y],
+                               [float(v) for v in msg.theta]))
+        elif topic == TOPIC_GOAL:
+            goal_rows.append((t, [float(v) for v in msg.f_star], int(msg.goal_id)))
+        elif topic == TOPIC_RADIO_STATS:
+            radio_rows.append((t, [int(getattr(msg, k)) for k in RADIO_FIELDS]))
+        elif topic == TOPIC_CONTACTS:
+            contact_rows.append((t, int(msg.data)))
+        elif len(msg.f_hat) == 5:
+            est_rows.append((t, int(msg.id), [float(v) for v in msg.f_hat]))
+        else:
+            skipped += 1
+    for rows in (truth_rows, goal_rows, est_rows, radio_rows, contact_rows):
+        rows.sort(key=lambda r: r[0])  # stable: messages with equal times keep their order
+    if first is None or last is None:
+        first = last = 0
+    if t0_ns is None:
+        t0_ns = 0 if first < SIM_TIME_LIMIT_NS else int(first)
+
+    def sec(t: int) -> float:
+        return (t - t0_ns) * 1e-9
+
+    truth = _truth(truth_rows, sec) if truth_rows else None
+    goals = None
+    good_goals = [g for g in goal_rows if len(g[1]) == 5]
+    if good_goals:
+        goals = Goals(t=np.array([sec(g[0]) for g in good_goals]),
+                      f_star=np.array([g[1] for g in good_goals], dtype=float),
+                      goal_id=np.array([g[2] for g in good_goals], dtype=np.int64))
+    estimates = None
+    if est_rows:
+        estimates = Estimates(t=np.array([sec(r[0]) for r in est_rows]),
+                              ids=np.array([r[1] for r in est_rows], dtype=np.int64),
+                              f_hat=np.array([r[2] for r in est_rows], dtype=float))
+    radio = None
+    if radio_rows:
+        vals = np.array([r[1] for r in radio_rows], dtype=float)
+        radio = Counters(t=np.array([sec(r[0]) for r in radio_rows]),
+                         values={k: vals[:, i] for i, k in enumerate(RADIO_FIELDS)})
+    contacts = None
+    if contact_rows:
+        contacts = Counters(t=np.array([sec(r[0]) for r in contact_rows]),
+                            values={"contacts": np.array([r[1] for r in contact_rows], dtype=float)})
+    return RunData(truth=truth, goals=goals, estimates=estimates, radio=radio, contacts=contacts,
+                   t0_ns=int(t0_ns), end_s=sec(last), topics=counts, skipped_estimates=skipped)
+
+
+def _truth(rows: list[tuple[int, list[int], list[bool], list[float], list[float], list[float]]],
+           sec: Any) -> GroundTruth:
+    """Ground-truth rows (robots may appear later) -> ``K x R`` arrays over the union of ids."""
+    ids = sorted({i for r in rows for i in r[1]})
+    col = {i: k for k, i in enumerate(ids)}
+    K, R = len(rows), len(ids)
+    x = np.full((K, R), math.nan)
+    y = np.full((K, R), math.nan)
+    th = np.full((K, R), math.nan)
+    active = np.zeros((K, R), dtype=bool)
+    for k, (_, rid, act, rx, ry, rth) in enumerate(rows):
+        n = len(rid)
+        if not (len(act) == len(rx) == len(ry) == len(rth) == n):
+            raise BagError(
+                f"{TOPIC_GROUND_TRUTH}: expected ids, active, x, y, theta of equal length, got "
+                f"{n}, {len(act)}, {len(rx)}, {len(ry)}, {len(rth)} in message {k}"
+            )
+        cols = [col[i] for i in rid]
+        x[k, cols], y[k, cols], th[k, cols] = rx, ry, rth
+        active[k, cols] = act
+    return GroundTruth(t=np.array([sec(r[0]) for r in rows]), ids=np.array(ids, dtype=np.int64),
+                       x=x, y=y, theta=th, active=active)

@@ -1,0 +1,256 @@
+"""bagio: write-then-read round trips with the CDR bytes rclpy produces, and the bag's metadata."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from ruamel.yaml import YAML
+
+rclpy = pytest.importorskip("rclpy")
+
+from ament_index_python.packages import get_package_share_directory  # noqa: E402
+from geometry_msgs.msg import Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from std_msgs.msg import UInt32  # noqa: E402
+
+from swarm_msgs.msg import (  # noqa: E402
+    AgentEstimate,
+    FormationGoal,
+    RadioConfig,
+    RadioPacket,
+    RadioStats,
+    SimCommand,
+    SwarmState,
+)
+from swarm_sim_pkg import bagio  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def store():
+    return bagio.make_typestore()
+
+
+def filled():
+    """One filled message of every swarm_msgs type plus Twist, Odometry, UInt32: {topic: (type, msg)}."""
+    st = SwarmState()
+    st.header.stamp.sec, st.header.stamp.nanosec, st.header.frame_id = 12, 345, "world"
+    st.ids, st.active = [0, 1, 7], [True, False, True]
+    st.x, st.y, st.theta = [0.1, -0.2, 1.5], [0.3, 0.4, -1.0], [0.0, 3.1, -3.1]
+    goal = FormationGoal()
+    goal.f_star = [0.1, 0.3, 0.13, 0.06, 0.12]
+    goal.gamma_diag = [8.0, 8.0, 1e4, 1e4, 1e4]
+    goal.lambda_diag = []
+    goal.goal_id = 2
+    pkt = RadioPacket()
+    pkt.sender, pkt.seq, pkt.x, pkt.y, pkt.degree = 3, 99, 0.25, -0.5, 6
+    pkt.layout_names, pkt.layout_sizes, pkt.data = ["v", "w"], [5, 5], [float(i) / 7 for i in range(10)]
+    est = AgentEstimate()
+    est.header.frame_id = "epuck_4/base"
+    est.id, est.f_hat, est.neighbor_count, est.rejected_packets = 4, [1.0, 2.0, 3.0, 4.0, 5.0], 7, 2
+    est.x, est.y, est.theta, est.ref_x, est.ref_y = 0.1, 0.2, 0.3, 0.135, 0.21
+    est.layout_names, est.layout_sizes, est.data = ["lambda2", "target"], [1, 2], [0.83, -1.0, 2.5]
+    stats = RadioStats()
+    stats.sent, stats.delivered, stats.dropped_loss = 2**40 + 10, 7, 2
+    stats.dropped_range, stats.dropped_invalid = 1, 0
+    cmd = SimCommand()
+    cmd.action, cmd.robot_id, cmd.x, cmd.y, cmd.theta = "add", 9, 0.5, -0.25, math.pi / 3
+    cfg = RadioConfig()
+    cfg.range_m, cfg.loss_prob, cfg.latency_s, cfg.jitter_s = 0.8, 0.1, 0.02, 0.005
+    tw = Twist()
+    tw.linear.x, tw.angular.z = 0.05, -0.7
+    odom = Odometry()
+    odom.header.frame_id, odom.child_frame_id = "epuck_1/odom", "epuck_1/base_link"
+    odom.pose.pose.position.x, odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = 0.3, 0.6, 0.8
+    odom.pose.covariance = [float(i) for i in range(36)]
+    odom.twist.twist.linear.x = 0.01
+    odom.twist.covariance = [float(-i) for i in range(36)]
+    n = UInt32()
+    n.data = 4_000_000_000
+    return {
+        "/sim/ground_truth": ("swarm_msgs/msg/SwarmState", st),
+        "/swarm/goal": ("swarm_msgs/msg/FormationGoal", goal),
+        "/epuck_3/radio/tx": ("swarm_msgs/msg/RadioPacket", pkt),
+        "/epuck_4/estimate": ("swarm_msgs/msg/AgentEstimate", est),
+        "/radio/stats": ("swarm_msgs/msg/RadioStats", stats),
+        "/sim/command": ("swarm_msgs/msg/SimCommand", cmd),
+        "/radio/config": ("swarm_msgs/msg/RadioConfig", cfg),
+        "/epuck_1/cmd_vel": ("geometry_msgs/msg/Twist", tw),
+        "/epuck_1/odom": ("nav_msgs/msg/Odometry", odom),
+        "/sim/contacts": ("std_msgs/msg/UInt32", n),
+    }
+
+
+def assert_same(rcl, rb, path="msg"):
+    """Every field of the rclpy message equals the rosbags message's (recursively)."""
+    fields = getattr(rcl, "get_fields_and_field_types", None)
+    if fields is None:
+        if isinstance(rcl, (list, tuple)) or hasattr(rcl, "typecode") or isinstance(rcl, np.ndarray):
+            a, b = list(rcl), list(rb)
+            assert len(a) == len(b), path
+            for i, (x, y) in enumerate(zip(a, b, strict=True)):
+                assert_same(x, y, f"{path}[{i}]")
+        else:
+            assert rcl == rb, f"{path}: {rcl!r} != {rb!r}"
+        return
+    for name in fields():
+        assert_same(getattr(rcl, name), getattr(rb, name), f"{path}.{name}")
+
+
+def write_all(path, msgs, times):
+    with bagio.BagWriter(path) as w:
+        for topic, (mt, _) in msgs.items():
+            w.add_topic(topic, mt)
+        for k, t in enumerate(times):
+            for topic, (_, m) in msgs.items():
+                w.write(topic, t + k, serialize_message(m))
+    return w
+
+
+def test_round_trip_of_every_type_with_rclpy_cdr(tmp_path, store):
+    msgs = filled()
+    w = write_all(tmp_path / "bag", msgs, [1_000, 5_000])
+    assert w.closed and w.counts == {t: 2 for t in msgs}
+    got = list(bagio.read_bag(tmp_path / "bag", typestore=store))
+    assert len(got) == 2 * len(msgs)
+    assert [t for _, t, _ in got] == sorted(t for _, t, _ in got)
+    seen = {}
+    for topic, t, m in got:
+        mt, original = msgs[topic]
+        assert m.__msgtype__ == mt
+        assert_same(original, m, topic)
+        # rosbags' serialization of what it read is what rclpy reads back
+        assert deserialize_message(bytes(store.serialize_cdr(m, mt)), type(original)) == original
+        seen.setdefault(topic, []).append(t)
+    assert seen["/swarm/goal"] == [1_000, 5_001]
+
+
+def test_topic_filter_and_counts(tmp_path):
+    msgs = filled()
+    write_all(tmp_path / "bag", msgs, [10, 20, 30])
+    only = list(bagio.read_bag(tmp_path / "bag", ["/epuck_1/odom", "/sim/contacts"]))
+    assert sorted({t for t, _, _ in only}) == ["/epuck_1/odom", "/sim/contacts"]
+    assert len(only) == 6
+    counts = bagio.topic_counts(tmp_path / "bag")
+    assert counts["/epuck_1/cmd_vel"] == ("geometry_msgs/msg/Twist", 3)
+    assert sum(n for _, n in counts.values()) == 3 * len(msgs)
+
+
+def test_metadata_yaml_is_rosbag2_v9_mcap(tmp_path, store):
+    msgs = filled()
+    qos = [bagio.make_qos(reliability=1, durability=1, depth=1)]
+    with bagio.BagWriter(tmp_path / "bag", custom_data={"scenario": "unit"}) as w:
+        w.add_topic("/swarm/goal", "swarm_msgs/FormationGoal", qos=qos)
+        w.add_topic("/epuck_1/cmd_vel", "geometry_msgs/msg/Twist",
+                    qos=[bagio.make_qos(reliability=2, history=3, depth=0)])
+        w.write("/swarm/goal", 2_000_000_000, serialize_message(msgs["/swarm/goal"][1]))
+        for k in range(3):
+            w.write("/epuck_1/cmd_vel", 2_500_000_000 + k, serialize_message(msgs["/epuck_1/cmd_vel"][1]))
+    files = sorted(p.name for p in (tmp_path / "bag").iterdir())
+    assert files == ["bag.mcap", "metadata.yaml"]
+    assert (tmp_path / "bag" / "bag.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
+    info = YAML(typ="safe").load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["relative_file_paths"] == ["bag.mcap"]
+    assert info["message_count"] == 4
+    assert info["starting_time"]["nanoseconds_since_epoch"] == 2_000_000_000
+    assert info["duration"]["nanoseconds"] == 500_000_002
+    assert info["files"][0]["path"] == "bag.mcap" and info["files"][0]["message_count"] == 4
+    # custom_data must be a mapping for rosbag2's yaml-cpp reader (rosbags writes null when empty)
+    assert info["custom_data"] == {"writer": "swarm_sim_pkg.bagio", "scenario": "unit"}
+    assert info["compression_format"] == "" and info["compression_mode"] == ""
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    goal = topics["/swarm/goal"]
+    assert goal["message_count"] == 1
+    assert goal["topic_metadata"]["type"] == "swarm_msgs/msg/FormationGoal"
+    assert goal["topic_metadata"]["serialization_format"] == "cdr"
+    (q,) = goal["topic_metadata"]["offered_qos_profiles"]  # v9: a YAML list, names not numbers
+    assert (q["reliability"], q["durability"], q["history"], q["depth"]) == (
+        "reliable", "transient_local", "keep_last", 1)
+    assert q["deadline"] == {"sec": 0, "nsec": 0}
+    (q2,) = topics["/epuck_1/cmd_vel"]["topic_metadata"]["offered_qos_profiles"]
+    # unknown history / depth 0 (as DDS discovery reports them) are stored as keep_last / 10
+    assert (q2["reliability"], q2["history"], q2["depth"]) == ("best_effort", "keep_last", 10)
+    assert topics["/epuck_1/cmd_vel"]["message_count"] == 3
+
+
+@pytest.mark.parametrize("pkg, name", [
+    ("swarm_msgs", "SwarmState"), ("swarm_msgs", "FormationGoal"), ("swarm_msgs", "RadioPacket"),
+    ("swarm_msgs", "AgentEstimate"), ("swarm_msgs", "RadioStats"), ("swarm_msgs", "SimCommand"),
+    ("swarm_msgs", "RadioConfig"), ("geometry_msgs", "Twist"), ("nav_msgs", "Odometry"),
+])
+def test_type_hash_matches_the_installed_type_description(tmp_path, store, pkg, name):
+    desc = json.loads((__import__("pathlib").Path(get_package_share_directory(pkg)) / "msg" / f"{name}.json")
+                      .read_text())
+    want = {h["type_name"]: h["hash_string"] for h in desc["type_hashes"]}[f"{pkg}/msg/{name}"]
+    assert store.hash_rihs01(f"{pkg}/msg/{name}") == want
+    with bagio.BagWriter(tmp_path / "bag", typestore=store) as w:
+        w.add_topic("/t", f"{pkg}/{name}")
+    info = YAML(typ="safe").load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["topics_with_message_count"][0]["topic_metadata"]["type_description_hash"] == want
+
+
+def test_reader_uses_the_bags_own_definition_for_unknown_types(tmp_path, store):
+    from rosbags.typesys import get_types_from_msg
+
+    custom = bagio.make_typestore()
+    custom.register(get_types_from_msg("float64 a\nstring b\nuint8[] c\n", "lab_msgs/msg/Thing"))
+    thing = custom.types["lab_msgs/msg/Thing"](a=1.5, b="hi", c=np.array([1, 2, 3], dtype=np.uint8))
+    with bagio.BagWriter(tmp_path / "bag", typestore=custom) as w:
+        w.add_topic("/thing", "lab_msgs/msg/Thing")
+        w.write("/thing", 7, custom.serialize_cdr(thing, "lab_msgs/msg/Thing"))
+    ((topic, t, m),) = list(bagio.read_bag(tmp_path / "bag", typestore=store))
+    assert (topic, t, m.a, m.b, list(m.c)) == ("/thing", 7, 1.5, "hi", [1, 2, 3])
+
+
+def test_writer_errors(tmp_path, store):
+    (tmp_path / "exists").mkdir()
+    with pytest.raises(bagio.BagError, match="exists"):
+        bagio.BagWriter(tmp_path / "exists", typestore=store)
+    w = bagio.BagWriter(tmp_path / "bag", typestore=store)
+    with pytest.raises(bagio.BagError, match="known to the typestore"):
+        w.add_topic("/x", "nope_msgs/msg/Nothing")
+    with pytest.raises(bagio.BagError, match="msgtype"):
+        w.add_topic("/x", "not a type")
+    with pytest.raises(bagio.BagError, match="absolute"):
+        w.add_topic("relative", "std_msgs/msg/UInt32")
+    w.add_topic("/x", "std_msgs/msg/UInt32")
+    with pytest.raises(bagio.BagError, match="already added"):
+        w.add_topic("/x", "std_msgs/msg/UInt32")
+    with pytest.raises(bagio.BagError, match="added topics"):
+        w.write("/y", 1, b"")
+    with pytest.raises(bagio.BagError, match="t_ns"):
+        w.write("/x", -1, serialize_message(UInt32()))
+    w.close()
+    w.close()  # idempotent
+    with pytest.raises(bagio.BagError, match="closed"):
+        w.write("/x", 1, serialize_message(UInt32()))
+    assert list(bagio.read_bag(tmp_path / "bag")) == []
+    with pytest.raises(bagio.BagError, match=r"metadata\.yaml"):
+        list(bagio.read_bag(tmp_path / "nothing"))
+
+
+def test_error_inside_with_still_leaves_a_readable_bag(tmp_path, store):
+    with pytest.raises(RuntimeError), bagio.BagWriter(tmp_path / "bag", typestore=store) as w:
+        w.add_topic("/n", "std_msgs/msg/UInt32")
+        m = UInt32()
+        m.data = 5
+        w.write("/n", 3, serialize_message(m))
+        raise RuntimeError("boom")
+    ((topic, t, msg),) = list(bagio.read_bag(tmp_path / "bag", typestore=store))
+    assert (topic, t, msg.data) == ("/n", 3, 5)
+
+
+def test_deserialize_accepts_estimate_padding_only(store):
+    goal = FormationGoal()
+    goal.f_star, goal.gamma_diag, goal.lambda_diag, goal.goal_id = [1.0] * 5, [2.0] * 5, [], 41
+    raw = serialize_message(goal)
+    m = bagio.deserialize(store, raw, "swarm_msgs/msg/FormationGoal")
+    assert m.goal_id == 41 and list(m.lambda_diag) == []
+    with pytest.raises(bagio.BagError, match="padding"):
+        bagio.deserialize(store, raw + bytes(8), "swarm_msgs/msg/FormationGoal")
+    with pytest.raises(bagio.BagError, match="encapsulation"):
+        bagio.deserialize(store, b"\x07\x07" + raw[2:], "swarm_msgs/msg/FormationGoal")
