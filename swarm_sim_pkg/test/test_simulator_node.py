@@ -1,0 +1,261 @@
+"""The simulator node spun in-process with real rclpy: commands in, sim time, odometry and truth out."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.exceptions import InvalidParameterValueException  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64, UInt32  # noqa: E402
+
+from swarm_agent_pkg import qos  # noqa: E402
+from swarm_msgs.msg import SimCommand, SwarmState  # noqa: E402
+from swarm_sim_pkg.core.epuck import EpuckModel  # noqa: E402
+from swarm_sim_pkg.simulator_node import SimulatorNode  # noqa: E402
+
+DOMAIN_ID = 41
+SPEED = 20.0
+STEP = 0.02
+
+EPUCK_YAML = """
+name: node_test
+duration: 100.0
+seed: 4
+robot_model: {model}
+robots: {{placement: list, poses: [[0.0, 0.0, 0.5], [1.0, 0.0, 0.0], [-1.0, -1.0, 1.5]]}}
+arena: {{width: 6.0, height: 6.0}}
+sim: {{step: {step}, odom_rate: 10.0, ground_truth_rate: 20.0}}
+drift: {{wheel_radius_std: 0.0, axle_std: 0.0, slip_std: 0.0}}
+goal: {{f_star: [0, 0, 0, 0, 0], gamma_diag: [0, 0, 0, 0, 0]}}
+"""
+
+
+@pytest.fixture
+def ctx(monkeypatch):
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(domain_id=DOMAIN_ID)
+    yield
+    rclpy.try_shutdown()
+
+
+def scenario(tmp_path, model="epuck"):
+    path = tmp_path / f"{model}.yaml"
+    path.write_text(EPUCK_YAML.format(model=model, step=STEP))
+    return str(path)
+
+
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+class Rig:
+    """The simulator, an I/O node and an executor; records every message by topic."""
+
+    def __init__(self, path, n=3, speed=SPEED):
+        self.sim = SimulatorNode(parameter_overrides=[
+            Parameter("scenario", value=path), Parameter("speed", value=speed)])
+        self.io = rclpy.create_node("io")
+        self.got: dict[str, list] = {"gt": [], "clock": [], "contacts": [], "rtf": []}
+        self.io.create_subscription(SwarmState, "/sim/ground_truth", self.got["gt"].append, qos.SENSOR)
+        self.io.create_subscription(Clock, "/clock", self.got["clock"].append, qos.COMMAND)
+        self.io.create_subscription(UInt32, "/sim/contacts", self.got["contacts"].append, qos.COMMAND)
+        self.io.create_subscription(Float64, "/sim/rtf", self.got["rtf"].append, qos.COMMAND)
+        self.cmd = {}
+        self.pub_cmd = {}
+        for k in range(n):
+            self.add_robot_io(k)
+        self.pub_sim = self.io.create_publisher(SimCommand, "/sim/command", qos.COMMAND)
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.sim)
+        self.ex.add_node(self.io)
+
+    def add_robot_io(self, k):
+        self.got[f"odom{k}"] = []
+        self.io.create_subscription(Odometry, f"/epuck_{k}/odom", self.got[f"odom{k}"].append, qos.SENSOR)
+        self.pub_cmd[k] = self.io.create_publisher(Twist, f"/epuck_{k}/cmd_vel", qos.COMMAND)
+
+    def spin_until(self, cond, timeout=15.0):
+        """Spin; every 10 ms wall re-send the held commands (well inside the 1 s sim watchdog)."""
+        end = time.monotonic() + timeout
+        last = 0.0
+        while not cond() and time.monotonic() < end:
+            if time.monotonic() - last > 0.01:
+                last = time.monotonic()
+                for k, tw in self.cmd.items():
+                    self.pub_cmd[k].publish(tw)
+            self.ex.spin_once(timeout_sec=0.002)
+        return cond()
+
+    def sim_time(self) -> float:
+        return stamp(self.got["gt"][-1]) if self.got["gt"] else -1.0
+
+    def wait_sim(self, dt, timeout=15.0):
+        t0 = max(self.sim_time(), 0.0)
+        assert self.spin_until(lambda: self.sim_time() >= t0 + dt, timeout), f"sim time stuck at {self.sim_time()}"
+
+    def truth(self, k, msg=None):
+        m = msg or self.got["gt"][-1]
+        i = list(m.ids).index(k)
+        return np.array([m.x[i], m.y[i], m.theta[i]]), bool(m.active[i])
+
+    def close(self):
+        self.ex.shutdown()
+        self.sim.destroy_node()
+        self.io.destroy_node()
+
+
+def twist(v=0.0, w=0.0, vy=0.0):
+    t = Twist()
+    t.linear.x, t.linear.y, t.angular.z = v, vy, w
+    return t
+
+
+def test_forward_motion_clock_odometry_off_and_watchdog(ctx, tmp_path):
+    rig = Rig(scenario(tmp_path))
+    try:
+        assert rig.spin_until(lambda: rig.pub_cmd[0].get_subscription_count() > 0 and len(rig.got["gt"]) > 0)
+        first = rig.got["gt"][0]
+        assert list(first.ids) == [0, 1, 2] and list(first.active) == [True] * 3
+        assert first.header.frame_id == "world"
+        assert np.allclose(rig.truth(0, first)[0], [0.0, 0.0, 0.5])
+        v = 0.05
+        rig.cmd = {0: twist(v), 1: twist(v)}
+        # wait until robot 0 moves, then measure its speed over 3 s of sim time
+        assert rig.spin_until(lambda: np.hypot(*rig.truth(0)[0][:2]) > 1e-3)
+        rig.wait_sim(0.2)
+        m1 = rig.got["gt"][-1]
+        rig.wait_sim(3.0)
+        m2 = rig.got["gt"][-1]
+        p1, p2 = rig.truth(0, m1)[0], rig.truth(0, m2)[0]
+        dt = stamp(m2) - stamp(m1)
+        heading = np.array([math.cos(0.5), math.sin(0.5)])
+        d = p2[:2] - p1[:2]
+        along = float(d @ heading) / dt
+        across = float(d @ [-heading[1], heading[0]])
+        model = EpuckModel()
+        v_exec = model.step_rates_to_twist(model.executed_step_rates([[v, 0.0]]))[0, 0]
+        assert along == pytest.approx(v, rel=0.05)  # within the step-rate quantization
+        assert along == pytest.approx(v_exec, rel=0.005)  # and equal to the quantized speed
+        assert abs(across) < 1e-9 and p2[2] == pytest.approx(0.5, abs=1e-12)  # zero drift: straight
+
+        # /clock: whole steps, increasing, in step with the ground truth
+        clocks = np.array([c.clock.sec + 1e-9 * c.clock.nanosec for c in rig.got["clock"]])
+        assert len(clocks) > 50 and np.all(np.diff(clocks) > 0)
+        assert np.allclose(np.round(clocks / STEP) * STEP, clocks, atol=1e-9)
+        assert clocks[-1] >= stamp(m2) - 0.1
+
+        # odometry: frames, rate and (zero drift) exactly the true pose at the same stamp
+        odom = rig.got["odom0"]
+        assert odom and odom[-1].header.frame_id == "epuck_0/odom"
+        assert odom[-1].child_frame_id == "epuck_0/base_link"
+        ts = np.array([stamp(o) for o in odom])
+        assert np.allclose(np.diff(ts), 0.1, atol=1e-6)
+        truth_at = {round(stamp(g), 6): g for g in rig.got["gt"]}
+        o = odom[-1]
+        g = truth_at[round(stamp(o), 6)]
+        assert o.pose.pose.position.x == pytest.approx(rig.truth(0, g)[0][0], abs=1e-12)
+        assert o.pose.pose.position.y == pytest.approx(rig.truth(0, g)[0][1], abs=1e-12)
+        q = o.pose.pose.orientation
+        assert 2 * math.atan2(q.z, q.w) == pytest.approx(0.5, abs=1e-12)
+        assert o.twist.twist.linear.x == pytest.approx(v_exec, rel=0.02)
+
+        # "off": robot 1 stops, is inactive, publishes no odometry
+        rig.pub_sim.publish(SimCommand(action="off", robot_id=1))
+        assert rig.spin_until(lambda: not rig.truth(1)[1])
+        t_off = rig.sim_time()
+        p_off = rig.truth(1)[0]
+        n_odom1 = len(rig.got["odom1"])
+        rig.wait_sim(2.0)
+        assert not rig.truth(1)[1] and np.array_equal(rig.truth(1)[0], p_off)
+        late = [o for o in rig.got["odom1"][n_odom1:] if stamp(o) > t_off + 0.05]
+        assert late == []
+        assert rig.truth(0)[1] and rig.truth(2)[1]
+        # "on" again: resumes under commands
+        rig.pub_sim.publish(SimCommand(action="on", robot_id=1))
+        assert rig.spin_until(lambda: rig.truth(1)[1] and rig.truth(1)[0][0] > p_off[0] + 1e-3)
+
+        # stale-command watchdog: with no new command robot 0 stops within 1 s of sim time
+        rig.cmd = {1: twist(v)}
+        rig.wait_sim(1.5)
+        a = rig.truth(0)[0]
+        rig.wait_sim(1.0)
+        assert np.array_equal(rig.truth(0)[0], a)
+        assert rig.truth(1)[0][0] > p_off[0] + 0.03  # robot 1 still driving
+
+        # the sim's own counters: contacts none, real-time factor near the requested speed
+        assert rig.got["contacts"] and rig.got["contacts"][-1].data == 0
+        assert rig.spin_until(lambda: len(rig.got["rtf"]) >= 2)
+        assert 0.25 * SPEED < rig.got["rtf"][-1].data < 1.1 * SPEED
+    finally:
+        rig.close()
+
+
+def test_added_robot_moves_and_collides(ctx, tmp_path):
+    rig = Rig(scenario(tmp_path))
+    try:
+        rig.add_robot_io(7)
+        assert rig.spin_until(lambda: rig.pub_sim.get_subscription_count() > 0 and len(rig.got["gt"]) > 0)
+        # robot 7 lands 5 cm from robot 2's centre (discs of 35 mm radius overlap): pushed apart
+        rig.pub_sim.publish(SimCommand(action="add", robot_id=7, x=-1.0, y=-0.95, theta=0.0))
+        assert rig.spin_until(lambda: 7 in rig.got["gt"][-1].ids)
+        rig.pub_sim.publish(SimCommand(action="add", robot_id=7, x=2.0, y=2.0, theta=0.0))  # ignored
+        assert rig.spin_until(lambda: rig.pub_cmd[7].get_subscription_count() > 0)
+        rig.wait_sim(0.5)
+        p2, p7 = rig.truth(2)[0], rig.truth(7)[0]
+        assert np.hypot(*(p7[:2] - p2[:2])) >= 0.07 - 1e-6
+        assert rig.spin_until(lambda: rig.got["contacts"] and rig.got["contacts"][-1].data >= 1)
+        rig.cmd = {7: twist(0.05)}
+        x0 = p7[0]
+        rig.wait_sim(2.0)
+        assert rig.truth(7)[0][0] > x0 + 0.08
+        assert rig.got["odom7"] and rig.got["odom7"][-1].header.frame_id == "epuck_7/odom"
+        assert list(rig.got["gt"][-1].ids) == [0, 1, 2, 7]
+    finally:
+        rig.close()
+
+
+def test_point_model_follows_world_velocity(ctx, tmp_path):
+    rig = Rig(scenario(tmp_path, model="point"))
+    try:
+        assert rig.spin_until(lambda: rig.pub_cmd[0].get_subscription_count() > 0 and len(rig.got["gt"]) > 0)
+        rig.cmd = {0: twist(0.1, w=3.0, vy=-0.05)}  # angular.z is ignored by a point
+        assert rig.spin_until(lambda: rig.truth(0)[0][0] > 1e-3)
+        m1 = rig.got["gt"][-1]
+        rig.wait_sim(2.0)
+        m2 = rig.got["gt"][-1]
+        d = rig.truth(0, m2)[0] - rig.truth(0, m1)[0]
+        dt = stamp(m2) - stamp(m1)
+        assert d[0] / dt == pytest.approx(0.1, rel=1e-6) and d[1] / dt == pytest.approx(-0.05, rel=1e-6)
+        assert d[2] == 0.0 and rig.truth(0, m2)[0][2] == pytest.approx(0.5)
+        o = rig.got["odom0"][-1]  # ideal odometry; twist in the body frame (heading 0.5 rad)
+        c, s = math.cos(0.5), math.sin(0.5)
+        assert o.twist.twist.linear.x == pytest.approx(c * 0.1 - s * 0.05)
+        assert o.twist.twist.linear.y == pytest.approx(-s * 0.1 - c * 0.05)
+    finally:
+        rig.close()
+
+
+def test_parameters_are_checked(ctx, tmp_path):
+    with pytest.raises(ValueError, match="scenario"):
+        SimulatorNode()
+    with pytest.raises(InvalidParameterValueException):
+        SimulatorNode(parameter_overrides=[Parameter("scenario", value=scenario(tmp_path)),
+                                           Parameter("speed", value=2000.0)])
+    node = SimulatorNode(parameter_overrides=[Parameter("scenario", value=scenario(tmp_path))])
+    try:
+        assert node.seed == 4 and node.dt == STEP and node.speed == 1.0  # the scenario's defaults
+        res = node.set_parameters([Parameter("speed", value=5.0)])
+        assert not res[0].successful  # read-only
+    finally:
+        node.destroy_node()
