@@ -24,6 +24,7 @@ setup(
         "console_scripts": [
             "simulator_node = swarm_sim_pkg.simulator_node:main",
             "radio_node = swarm_sim_pkg.radio_node:main",
+            "recorder_node = swarm_sim_pkg.recorder_node:main",
         ]
     },
 )

@@ -230,6 +230,14 @@ class BagWriter:
         except BagError:
             return False
 
+    def ensure_type(self, msgtype: str) -> bool:
+        """Make ``msgtype`` known, from its installed ``.msg`` file (and its dependencies') if needed.
+
+        Returns:
+            Whether the typestore knows the type now.
+        """
+        return _ensure_type(self.typestore, normalize_msgtype(msgtype), set())
+
     def add_topic(self, name: str, msgtype: str, *, qos: Sequence[Qos] = ()) -> None:
         """Declare a topic before writing to it.
 
@@ -297,6 +305,42 @@ class BagWriter:
     ) -> None:
         # close even after an error: everything written so far stays readable
         self.close()
+
+
+def _names_in(tree: Any) -> Iterator[str]:
+    """Type names a rosbags field-type tree refers to."""
+    if isinstance(tree, str):
+        if "/" in tree:
+            yield tree
+    elif isinstance(tree, tuple | list):
+        for item in tree:
+            yield from _names_in(item)
+
+
+def _ensure_type(store: Typestore, msgtype: str, seen: set[str]) -> bool:
+    if msgtype in store.fielddefs:
+        return True
+    pkg, kind, name = msgtype.split("/")
+    if kind != "msg" or msgtype in seen:
+        return False
+    seen.add(msgtype)
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        f = Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg"
+    except PackageNotFoundError:
+        return False
+    if not f.is_file():
+        return False
+    try:
+        types = get_types_from_msg(f.read_text(), msgtype)
+        deps = {n for _, fields in types.values() for _, t in fields for n in _names_in(t)} - set(types)
+        if not all(_ensure_type(store, d, seen) for d in sorted(deps)):
+            return False
+        store.register(types)
+    except Exception:  # any parse / registration problem: the type stays unknown
+        return False
+    return msgtype in store.fielddefs
 
 
 def _store_for(conn: Connection, base: Typestore, cache: dict[str, Typestore]) -> Typestore:

@@ -1,0 +1,262 @@
+"""The recorder: every topic of a run into one rosbag2 bag (MCAP), like ``ros2 bag record -a``.
+
+Every ``discovery_period`` (0.5 s) the node lists the graph's topics
+(``get_topic_names_and_types``) and subscribes, with ``raw=True`` (the CDR bytes go to the bag
+untouched), to each new one that has a publisher, whose name matches ``include`` and not
+``exclude`` (Python regular expressions, ``re.search``; default: everything except
+``/rosout`` and ``/parameter_events``), and whose type it can describe (ROS 2 Jazzy's
+standard types, ``swarm_msgs``, or any installed package's ``.msg``).
+
+The subscription's QoS follows the publishers (``get_publishers_info_by_topic``), as rosbag2
+does: reliable only if every publisher is reliable (a reliable subscription never matches a
+best-effort publisher), transient local only if every publisher is (a transient-local
+subscription never matches a volatile publisher; so a latched ``/swarm/goal`` published
+before the recorder started is still recorded), keep-last 100. When a later publisher needs
+a weaker QoS, the subscription is made again with it. The publishers' offered profiles go to
+the bag's metadata, so ``ros2 bag play`` republishes with them.
+
+Each message is stamped with its receive time on the node clock (sim time with
+``use_sim_time:=true``). Messages published before the recorder has discovered a topic (up
+to one discovery period) are not recorded, as with ``ros2 bag record``.
+
+SIGINT and SIGTERM stop spinning; the bag is then closed (``metadata.yaml`` written, the
+``.mcap`` summary finished) and the number of messages per topic is logged.
+
+Parameters (all read-only): ``output`` (bag directory, must not exist), ``include``,
+``exclude``, ``discovery_period`` (s), ``depth`` (subscription queue).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import signal
+import sys
+import threading
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from swarm_sim_pkg.bagio import BagError, BagWriter, make_qos
+
+__all__ = ["DEFAULT_EXCLUDE", "RecorderNode", "main", "subscription_policy", "topic_wanted"]
+
+DEFAULT_EXCLUDE = r"^/rosout$|/parameter_events$"
+
+
+@dataclass(frozen=True)
+class Policy:
+    """What the recorder's subscription to one topic asks for."""
+
+    reliable: bool
+    transient_local: bool
+
+    def weaker_than(self, other: Policy) -> bool:
+        """Whether this policy asks for less than ``other`` in some respect."""
+        return (other.reliable and not self.reliable) or (other.transient_local and not self.transient_local)
+
+    def meet(self, other: Policy) -> Policy:
+        return Policy(self.reliable and other.reliable, self.transient_local and other.transient_local)
+
+
+def subscription_policy(reliabilities: Iterable[int], durabilities: Iterable[int]) -> Policy:
+    """The subscription QoS that matches every publisher (rmw enum values of their offers).
+
+    Reliable only if every publisher offers reliable; transient local only if every publisher
+    offers transient local (a subscription asking for more than a publisher offers does not
+    match it). No publishers: reliable, volatile.
+    """
+    rel = [int(r) for r in reliabilities]
+    dur = [int(d) for d in durabilities]
+    return Policy(
+        reliable=all(r == QoSReliabilityPolicy.RELIABLE.value for r in rel),
+        transient_local=bool(dur) and all(d == QoSDurabilityPolicy.TRANSIENT_LOCAL.value for d in dur),
+    )
+
+
+def topic_wanted(name: str, include: re.Pattern[str] | None, exclude: re.Pattern[str] | None) -> bool:
+    """``include`` (if any) matches somewhere in ``name`` and ``exclude`` (if any) does not."""
+    if include is not None and include.search(name) is None:
+        return False
+    return exclude is None or exclude.search(name) is None
+
+
+def _message_class(msgtype: str) -> Any:
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _ns(duration: Any) -> int:
+    return int(getattr(duration, "nanoseconds", 0))
+
+
+def _regex(name: str, pattern: str) -> re.Pattern[str] | None:
+    if not pattern:
+        return None
+    try:
+        return re.compile(pattern)
+    except re.error as exc:
+        raise ValueError(f"parameter {name}: expected a Python regular expression, got {pattern!r}: {exc}") from exc
+
+
+class RecorderNode(Node):
+    """Subscribes to every (wanted) topic and writes the raw messages to a bag."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        d = self.declare_parameter
+        d("output", "", ParameterDescriptor(description="bag directory to create (must not exist)",
+                                            read_only=True))
+        d("include", "", ParameterDescriptor(
+            description="record only topics this regex matches (re.search; empty: all)", read_only=True))
+        d("exclude", DEFAULT_EXCLUDE, ParameterDescriptor(
+            description="never record topics this regex matches (re.search; empty: none)", read_only=True))
+        d("discovery_period", 0.5, ParameterDescriptor(
+            description="how often new topics are looked for (s)", read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
+        d("depth", 100, ParameterDescriptor(
+            description="subscription queue depth (keep last)", read_only=True,
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        g = self.get_parameter
+        output = str(g("output").value)
+        if not output:
+            raise ValueError("parameter output: expected a bag directory path, got an empty string")
+        self.include = _regex("include", str(g("include").value))
+        self.exclude = _regex("exclude", str(g("exclude").value))
+        self.depth = int(g("depth").value)
+        self.bag = BagWriter(output)
+        self._subs: dict[str, tuple[Any, Policy]] = {}
+        self._ignored: set[str] = set()
+        self._closed = False
+        self.create_timer(float(g("discovery_period").value), self.discover)
+        self.get_logger().info(f"recording to {self.bag.path}")
+        self.discover()
+
+    # ------------------------------------------------------------------ discovery
+    def discover(self) -> None:
+        """Subscribe to new topics; re-subscribe where a new publisher needs a weaker QoS."""
+        if self._closed:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._ignored or not topic_wanted(name, self.include, self.exclude):
+                continue
+            pubs = self.get_publishers_info_by_topic(name)
+            if not pubs:
+                continue  # only subscribers so far: wait for a publisher (and its QoS)
+            want = subscription_policy((int(p.qos_profile.reliability) for p in pubs),
+                                       (int(p.qos_profile.durability) for p in pubs))
+            if name in self._subs:
+                sub, have = self._subs[name]
+                if want.weaker_than(have):
+                    self.destroy_subscription(sub)
+                    self._subscribe(name, self.bag.topics[name], have.meet(want))
+                    self.get_logger().info(f"{name}: a new publisher needs a weaker QoS; subscribed again")
+                continue
+            if len(types) != 1:
+                self._ignore(name, f"has {len(types)} types ({', '.join(types)}); recording only one-type topics")
+                continue
+            msgtype = types[0]
+            try:
+                cls = _message_class(msgtype)
+            except (ImportError, AttributeError, ValueError) as exc:
+                self._ignore(name, f"type {msgtype} cannot be imported ({exc})")
+                continue
+            if not self.bag.ensure_type(msgtype):
+                self._ignore(name, f"type {msgtype} has no installed definition for the bag")
+                continue
+            offers = list(dict.fromkeys(self._offer(p.qos_profile) for p in pubs))
+            self.bag.add_topic(name, msgtype, qos=offers)
+            self._subscribe(name, msgtype, want, cls)
+
+    def _ignore(self, name: str, why: str) -> None:
+        self._ignored.add(name)
+        self.get_logger().warning(f"not recording {name}: {why}")
+
+    @staticmethod
+    def _offer(q: Any) -> Any:
+        return make_qos(
+            reliability=int(q.reliability), durability=int(q.durability), history=int(q.history),
+            depth=int(q.depth), deadline_ns=_ns(q.deadline), lifespan_ns=_ns(q.lifespan),
+            liveliness=int(q.liveliness), liveliness_lease_duration_ns=_ns(q.liveliness_lease_duration),
+            avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
+        )
+
+    def _subscribe(self, name: str, msgtype: str, policy: Policy, cls: Any = None) -> None:
+        profile = QoSProfile(
+            history=QoSHistoryPolicy.KEEP_LAST, depth=self.depth,
+            reliability=QoSReliabilityPolicy.RELIABLE if policy.reliable else QoSReliabilityPolicy.BEST_EFFORT,
+            durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if policy.transient_local
+                        else QoSDurabilityPolicy.VOLATILE),
+        )
+        sub = self.create_subscription(cls if cls is not None else _message_class(msgtype), name,
+                                       lambda data, topic=name: self._on_message(topic, data), profile, raw=True)
+        self._subs[name] = (sub, policy)
+        self.get_logger().debug(f"recording {name} ({msgtype}, reliable={policy.reliable}, "
+                                f"transient_local={policy.transient_local})")
+
+    # ------------------------------------------------------------------ messages
+    def _on_message(self, topic: str, data: bytes) -> None:
+        if self._closed:
+            return
+        self.bag.write(topic, max(0, self.get_clock().now().nanoseconds), data)
+
+    def close(self) -> dict[str, int]:
+        """Stop recording, finish the bag and log the counts; idempotent. Returns the counts."""
+        if not self._closed:
+            self._closed = True
+            for sub, _ in self._subs.values():
+                self.destroy_subscription(sub)
+            self._subs.clear()
+            self.bag.close()
+            counts = self.bag.counts
+            lines = "".join(f"\n  {t}: {n}" for t, n in sorted(counts.items()))
+            self.get_logger().info(f"bag {self.bag.path} closed: {sum(counts.values())} messages on "
+                                   f"{len(counts)} topics{lines}")
+        return self.bag.counts
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Spin until SIGINT / SIGTERM, then close the bag. Exit code 0, or 2 on a bad setup."""
+    # rclpy's own handlers would shut the context down under us; ours only ask the loop to stop
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (BagError, ValueError) as exc:
+        print(f"recorder_node: error: {exc}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()  # closes the bag first
+        rclpy.try_shutdown()
+        for s, h in previous.items():
+            signal.signal(s, h)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,238 @@
+"""recorder_node as a real process: discovery, QoS matching, sim time, clean close on SIGINT / SIGTERM."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import Twist  # noqa: E402
+from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import UInt32  # noqa: E402
+
+from swarm_agent_pkg import qos  # noqa: E402
+from swarm_msgs.msg import AgentEstimate, FormationGoal, SwarmState  # noqa: E402
+from swarm_sim_pkg import bagio  # noqa: E402
+from swarm_sim_pkg.recorder_node import DEFAULT_EXCLUDE, subscription_policy, topic_wanted  # noqa: E402
+
+REL, BE = QoSReliabilityPolicy.RELIABLE.value, QoSReliabilityPolicy.BEST_EFFORT.value
+TL, VOL = QoSDurabilityPolicy.TRANSIENT_LOCAL.value, QoSDurabilityPolicy.VOLATILE.value
+
+
+def test_subscription_policy_matches_every_publisher():
+    assert subscription_policy([REL, REL], [TL, TL]) == subscription_policy([REL], [TL])
+    p = subscription_policy([REL, REL], [TL, TL])
+    assert (p.reliable, p.transient_local) == (True, True)
+    p = subscription_policy([REL, BE], [TL, TL])
+    assert (p.reliable, p.transient_local) == (False, True)
+    p = subscription_policy([REL, REL], [TL, VOL])  # a latched and a volatile publisher: volatile
+    assert (p.reliable, p.transient_local) == (True, False)
+    p = subscription_policy([], [])
+    assert (p.reliable, p.transient_local) == (True, False)
+    assert subscription_policy([BE], [VOL]).weaker_than(subscription_policy([REL], [VOL]))
+    assert not subscription_policy([REL], [TL]).weaker_than(subscription_policy([BE], [VOL]))
+
+
+def test_topic_filter():
+    exclude = re.compile(DEFAULT_EXCLUDE)
+    assert topic_wanted("/epuck_1/odom", None, exclude)
+    assert not topic_wanted("/rosout", None, exclude)
+    assert not topic_wanted("/parameter_events", None, exclude)
+    assert topic_wanted("/rosout_agg", None, exclude)
+    inc = re.compile(r"^/epuck_\d+/")
+    assert topic_wanted("/epuck_12/estimate", inc, exclude) and not topic_wanted("/sim/clock", inc, exclude)
+
+
+def _domain(offset):
+    return 120 + (os.getpid() * 7 + offset) % 60
+
+
+def start_recorder(out, domain, tmp_path, *extra):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    log = open(tmp_path / f"recorder-{domain}.log", "w")  # noqa: SIM115 - closed by the caller
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "swarm_sim_pkg.recorder_node", "--ros-args", "-p", f"output:={out}",
+         "-p", "discovery_period:=0.1", *extra],
+        env=env, stdout=log, stderr=subprocess.STDOUT)
+    return proc, log
+
+
+def wait_for(cond, timeout, step=0.02, spin=None):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(step)
+    return cond()
+
+
+def stop(proc, sig, log):
+    try:
+        if proc.poll() is None:
+            proc.send_signal(sig)
+        return proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+        log.close()
+
+
+def truth_msg(k):
+    m = SwarmState()
+    m.ids, m.active = [0, 1], [True, k % 2 == 0]
+    m.x, m.y, m.theta = [0.1 * k, -0.1 * k], [0.5, 0.25 * k], [0.0, 0.01 * k]
+    return m
+
+
+def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
+    domain = _domain(0)
+    out = tmp_path / "bag"
+    rclpy.init(domain_id=domain)
+    proc, log = start_recorder(out, domain, tmp_path)
+    node = None
+    try:
+        node = rclpy.create_node("test_publisher")
+        # latched goal published before the recorder can have subscribed: transient local gets it
+        pub_goal = node.create_publisher(FormationGoal, "/swarm/goal", qos.LATCHED)
+        goal = FormationGoal()
+        goal.f_star, goal.gamma_diag, goal.lambda_diag, goal.goal_id = [0.1, 0.3, 0.13, 0.06, 0.12], [8.0] * 5, [], 1
+        pub_goal.publish(goal)
+        pub_truth = node.create_publisher(SwarmState, "/sim/ground_truth", qos.SENSOR)  # best effort
+        pub_est = node.create_publisher(AgentEstimate, "/epuck_2/estimate", qos.COMMAND)
+        pub_cmd = node.create_publisher(Twist, "/epuck_2/cmd_vel", qos.COMMAND)
+        pub_n = node.create_publisher(UInt32, "/sim/contacts", qos.LATCHED)
+        pubs = [pub_goal, pub_truth, pub_est, pub_cmd, pub_n]
+        assert wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), 20.0), \
+            "the recorder did not subscribe to every topic"
+        time.sleep(0.3)  # the latched goal's history reaches the recorder before anything replaces it
+        for k in range(5):
+            pub_truth.publish(truth_msg(k))
+            est = AgentEstimate()
+            est.id, est.f_hat, est.neighbor_count = 2, [0.1 * k, 0.2, 0.3, 0.4, 0.5], k
+            pub_est.publish(est)
+            tw = Twist()
+            tw.linear.x = 0.01 * k
+            pub_cmd.publish(tw)
+            n = UInt32()
+            n.data = k
+            pub_n.publish(n)
+            time.sleep(0.03)
+        goal2 = FormationGoal()
+        goal2.f_star, goal2.gamma_diag, goal2.goal_id = [0.1, -0.2, 0.13, 0.02, 0.08], [8.0] * 5, 2
+        pub_goal.publish(goal2)
+        time.sleep(0.6)
+        rc = stop(proc, signal.SIGINT, log)
+        assert rc == 0, (tmp_path / f"recorder-{domain}.log").read_text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+        log.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+    text = (tmp_path / f"recorder-{domain}.log").read_text()
+    assert "closed: 22 messages on 5 topics" in text, text
+    got = {}
+    for topic, t, m in bagio.read_bag(out):
+        got.setdefault(topic, []).append((t, m))
+    assert sorted(got) == ["/epuck_2/cmd_vel", "/epuck_2/estimate", "/sim/contacts", "/sim/ground_truth",
+                           "/swarm/goal"]
+    assert [m.goal_id for _, m in got["/swarm/goal"]] == [1, 2]
+    assert list(got["/swarm/goal"][1][1].f_star) == [0.1, -0.2, 0.13, 0.02, 0.08]
+    assert list(got["/swarm/goal"][0][1].lambda_diag) == []
+    truth = [m for _, m in got["/sim/ground_truth"]]
+    assert [list(m.x) for m in truth] == [[0.1 * k, -0.1 * k] for k in range(5)]
+    assert [list(m.active) for m in truth] == [[True, k % 2 == 0] for k in range(5)]
+    assert [m.f_hat[0] for _, m in got["/epuck_2/estimate"]] == [0.1 * k for k in range(5)]
+    assert [m.neighbor_count for _, m in got["/epuck_2/estimate"]] == list(range(5))
+    assert [m.linear.x for _, m in got["/epuck_2/cmd_vel"]] == [0.01 * k for k in range(5)]
+    assert [m.data for _, m in got["/sim/contacts"]] == list(range(5))
+    # receive times on the wall clock (no use_sim_time), increasing within a topic
+    for rows in got.values():
+        ts = [t for t, _ in rows]
+        assert ts == sorted(ts) and abs(ts[0] / 1e9 - time.time()) < 120
+    info = bagio.topic_counts(out)
+    assert info["/sim/ground_truth"] == ("swarm_msgs/msg/SwarmState", 5)
+    meta = (out / "metadata.yaml").read_text()
+    assert "version: 9" in meta and "best_effort" in meta and "transient_local" in meta
+
+
+def test_recorder_sigterm_on_sim_time(tmp_path):
+    domain = _domain(31)
+    out = tmp_path / "bag"
+    rclpy.init(domain_id=domain)
+    proc, log = start_recorder(out, domain, tmp_path, "-p", "use_sim_time:=true",
+                               "-p", r"exclude:=^/rosout$|/parameter_events$|^/ignored")
+    node = None
+    try:
+        node = rclpy.create_node("test_clock")
+        pub_clock = node.create_publisher(Clock, "/clock", 10)
+        pub_n = node.create_publisher(UInt32, "/sim/contacts", qos.COMMAND)
+        pub_ignored = node.create_publisher(UInt32, "/ignored/topic", qos.COMMAND)
+
+        def tick(sec):
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = int(sec), min(round((sec % 1) * 1e9), 999_999_999)
+            pub_clock.publish(c)
+
+        sim = [1000.0]
+
+        def spin():
+            sim[0] += 0.01
+            tick(sim[0])
+            time.sleep(0.01)
+
+        assert wait_for(lambda: pub_n.get_subscription_count() > 0 and pub_clock.get_subscription_count() > 1,
+                        20.0, spin=spin)
+        for _ in range(30):  # the recorder's clock follows /clock
+            spin()
+        for k in range(4):
+            n = UInt32()
+            n.data = 100 + k
+            pub_n.publish(n)
+            pub_ignored.publish(n)
+            for _ in range(5):
+                spin()
+        for _ in range(30):
+            spin()
+        rc = stop(proc, signal.SIGTERM, log)
+        assert rc == 0, (tmp_path / f"recorder-{domain}.log").read_text()
+        end_sim = sim[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+        log.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+    rows = list(bagio.read_bag(out, ["/sim/contacts"]))
+    assert [m.data for _, _, m in rows] == [100, 101, 102, 103]
+    for _, t, _ in rows:  # stamped in sim seconds, not wall time
+        assert 1000.0 <= t / 1e9 <= end_sim + 0.1
+    counts = bagio.topic_counts(out)
+    assert "/ignored/topic" not in counts and counts["/clock"][1] > 0
+    assert "/rosout" not in counts and "/parameter_events" not in counts
+
+
+def test_recorder_refuses_an_existing_output(tmp_path):
+    (tmp_path / "bag").mkdir()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(17)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.recorder_node", "--ros-args", "-p",
+                          f"output:={tmp_path / 'bag'}"], env=env, capture_output=True, text=True, timeout=30)
+    assert res.returncode == 2 and "exists" in res.stderr
