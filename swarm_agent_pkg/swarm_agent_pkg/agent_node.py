@@ -54,7 +54,9 @@ class AgentNode(Node):
         d("robot_id", 0, ParameterDescriptor(
             description="this robot's id k (namespace /epuck_<k>)", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=100000, step=1)]))
-        d("rate_hz", 2.5, _num("control, estimation and broadcast rate (Hz)", 0.1, 200.0, True))
+        d("rate_hz", 2.5, _num("control and estimation rate (Hz)", 0.1, 200.0, True))
+        d("broadcast_hz", 0.0, _num("radio broadcast rate (Hz); 0 = rate_hz; rounded to every k-th control cycle",
+                                    0.0, 200.0, True))
         d("estimator", "PI", ParameterDescriptor(
             description="PI | P | central (true f from /sim/ground_truth)", read_only=True))
         d("gamma", 0.02, _num("estimator forgetting factor gamma (1/s)", 0.0, 1000.0, True))
@@ -83,6 +85,9 @@ class AgentNode(Node):
         g = self.get_parameter
         self.robot_id = int(g("robot_id").value)
         self.dt = 1.0 / float(g("rate_hz").value)
+        bc = float(g("broadcast_hz").value)
+        self.broadcast_every = max(1, round(float(g("rate_hz").value) / bc)) if bc > 0 else 1
+        self.cycle = 0
         self.mode = str(g("estimator").value)
         self.scheme = str(g("weight_scheme").value)
         self.a0, self.b0 = float(g("a0").value), float(g("b0").value)
@@ -226,24 +231,30 @@ class AgentNode(Node):
                 twist.linear.x, twist.angular.z = float(v), float(w)
         self.pub_cmd.publish(twist)
 
-        pkt = RadioPacket()
-        pkt.header.stamp = self.get_clock().now().to_msg()
-        pkt.sender, pkt.seq = self.robot_id, self.seq
-        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), k
-        names, sizes, data = pack_blocks(
-            list(zip([n for n, _ in self.layout],
-                     np.split(self.est.message(self.state, r), len(self.layout)), strict=True)))
-        pkt.layout_names, pkt.layout_sizes, pkt.data = names, sizes, data
-        self.pub_tx.publish(pkt)
-        self.seq += 1
+        stamp = self.get_clock().now().to_msg()
+        self.cycle += 1
+        if (self.cycle - 1) % self.broadcast_every == 0:
+            self._broadcast(stamp, ref, k, self.est.message(self.state, r))
 
         est = AgentEstimate()
-        est.header.stamp = pkt.header.stamp
+        est.header.stamp = stamp
         est.id, est.f_hat = self.robot_id, [float(v) for v in y]
         est.x, est.y, est.theta = (float(v) for v in pose)
         est.ref_x, est.ref_y = float(ref[0]), float(ref[1])
         est.neighbor_count, est.rejected_packets = k, self.rejected
         self.pub_est.publish(est)
+
+    def _broadcast(self, stamp: object, ref: np.ndarray, degree: int, states: np.ndarray) -> None:
+        pkt = RadioPacket()
+        pkt.header.stamp = stamp
+        pkt.sender, pkt.seq = self.robot_id, self.seq
+        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), degree
+        names, sizes, data = pack_blocks(
+            list(zip([n for n, _ in self.layout],
+                     np.split(states, len(self.layout)), strict=True)))
+        pkt.layout_names, pkt.layout_sizes, pkt.data = names, sizes, data
+        self.pub_tx.publish(pkt)
+        self.seq += 1
 
 
 def main(args: list[str] | None = None) -> None:
