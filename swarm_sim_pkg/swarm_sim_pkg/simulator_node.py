@@ -116,7 +116,7 @@ class SimulatorNode(Node):
         d("speed", 1.0, _num("sim seconds per wall second (0 < speed <= 1000)", 1e-3, 1000.0, True))
         d("step", float(sim["step"]), _num("simulation step (sim s; default: the scenario's sim.step)",
                                            1e-4, 1.0, True))
-        d("command_timeout", 1.0, _num("a cmd_vel older than this (sim s) counts as zero", 1e-3, 3600.0))
+        d("command_timeout", 1.0, _num("a cmd_vel older than this (sim s) counts as zero", 1e-3, 3600.0, True))
         d("clock_every", 1, ParameterDescriptor(
             description="publish /clock every n-th step (1: every step)", read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
@@ -127,6 +127,7 @@ class SimulatorNode(Node):
         self.dt = float(g("step").value)
         self.step_ns = round(self.dt * _NS)
         self.clock_every = int(g("clock_every").value)
+        self.timeout_ns = round(float(g("command_timeout").value) * _NS)
         self.odom_rate = float(sim["odom_rate"])
         self.gt_rate = float(sim["ground_truth_rate"])
         for name, rate in (("sim.odom_rate", self.odom_rate), ("sim.ground_truth_rate", self.gt_rate)):
@@ -264,7 +265,14 @@ class SimulatorNode(Node):
         target = self.anchor_k + int((now - self.anchor_wall) * self.speed // self.step_ns)
         due = target - self.k
         for _ in range(min(due, self.max_steps)):
-            self._step()
+            if not self.context.ok():
+                return
+            try:
+                self._step()
+            except Exception:
+                if self.context.ok():
+                    raise
+                return  # Ctrl-C shut the context down in the middle of a step: stop quietly
         if due > self.max_steps:  # cannot keep up: give up the backlog, keep the pace from here
             self.anchor_wall, self.anchor_k = now, self.k
 
@@ -280,7 +288,7 @@ class SimulatorNode(Node):
     def _step(self) -> None:
         t_ns = self.k * self.step_ns
         cmd = self.cmd.copy()
-        stale = (t_ns - self.cmd_ns) > round(float(self.get_parameter("command_timeout").value) * _NS)
+        stale = (t_ns - self.cmd_ns) > self.timeout_ns
         cmd[stale | ~self.active] = 0.0
         if isinstance(self.model, PointModel) and isinstance(self.state, PointState):
             before = self.state.position
@@ -365,6 +373,10 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # else: an rclpy call raced with Ctrl-C shutting the context down; that is a clean stop
     finally:
         if node is not None:
             node.destroy_node()

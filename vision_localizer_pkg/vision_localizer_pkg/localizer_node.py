@@ -120,6 +120,10 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # else: an rclpy call raced with Ctrl-C shutting the context down; that is a clean stop
     finally:
         if node is not None:
             node.destroy_node()
