@@ -363,13 +363,21 @@ def reference_points(truth: GroundTruth, *, h: float = motion.DEFAULT_OFFSET) ->
 
 
 def true_statistics(truth: GroundTruth, *, h: float = motion.DEFAULT_OFFSET) -> FloatArray:
-    """``f(t)`` over the active robots' reference points, ``K x 5``; NaN rows with none active."""
+    """``f(t)`` over the active robots' reference points, ``K x 5``; NaN rows with none active.
+
+    Row ``k`` is ``formation.statistics`` of the active robots' reference points in sample ``k``
+    (computed for all samples at once: the mean of ``formation.moments`` over the active rows).
+    """
     ref = reference_points(truth, h=h)
-    out = np.full((truth.t.shape[0], _N), math.nan)
-    for k in range(truth.t.shape[0]):
-        act = truth.active[k]
-        if np.any(act):
-            out[k] = formation.statistics(ref[k, act])
+    k, r = truth.active.shape
+    phi = np.zeros((k, r, _N))
+    act = truth.active
+    if np.any(act):
+        phi[act] = formation.moments(ref[act])
+    count = act.sum(axis=1)
+    out = np.full((k, _N), math.nan)
+    some = count > 0
+    out[some] = phi[some].sum(axis=1) / count[some, None]
     return out
 
 
@@ -383,9 +391,14 @@ def goal_at(t: npt.ArrayLike, goals: Goals) -> FloatArray:
     return out
 
 
-def goal_error(truth: GroundTruth, goals: Goals, *, h: float = motion.DEFAULT_OFFSET) -> FloatArray:
-    """``e(t) = |f(t) - f*(t)| / |f*(t)|`` at the ground-truth samples, ``(K,)``; NaN where undefined."""
-    f = true_statistics(truth, h=h)
+def goal_error(
+    truth: GroundTruth, goals: Goals, *, h: float = motion.DEFAULT_OFFSET, f_true: FloatArray | None = None
+) -> FloatArray:
+    """``e(t) = |f(t) - f*(t)| / |f*(t)|`` at the ground-truth samples, ``(K,)``; NaN where undefined.
+
+    ``f_true``: ``true_statistics(truth, h=h)`` if already computed.
+    """
+    f = true_statistics(truth, h=h) if f_true is None else f_true
     fs = goal_at(truth.t, goals)
     out = np.full(truth.t.shape[0], math.nan)
     for k in range(out.shape[0]):
@@ -516,7 +529,7 @@ def min_separation(
 
 def estimate_spread(
     estimates: Estimates, truth: GroundTruth | None, *, start: float, end: float, closed: bool = True,
-    agents: Sequence[int] | None = None, h: float = motion.DEFAULT_OFFSET,
+    agents: Sequence[int] | None = None, h: float = motion.DEFAULT_OFFSET, f_true: FloatArray | None = None,
 ) -> tuple[int, float | None, float | None]:
     """Agreement of the agents' last estimates in ``[start, end]``.
 
@@ -526,6 +539,7 @@ def estimate_spread(
         start, end, closed: the window.
         agents: only these agent ids (default: every agent with an estimate in the window).
         h: reference-point offset (m) for the true statistics.
+        f_true: ``true_statistics(truth, h=h)`` if already computed (``K x 5``).
 
     Returns:
         ``(n_agents, max pairwise |f_hat_i - f_hat_j|, max |f_hat_i - f(t_i)| / |f(t_i)|)``;
@@ -547,7 +561,8 @@ def estimate_spread(
     spread = float(np.max(np.linalg.norm(diff, axis=2)))
     rel: float | None = None
     if truth is not None and truth.t.size:
-        f = true_statistics(truth, h=h)
+        f = true_statistics(truth, h=h) if f_true is None else as_array("f_true", f_true,
+                                                                         shape=(truth.t.shape[0], _N), finite=False)
         errs = []
         for r in rows:
             k = int(np.searchsorted(truth.t, estimates.t[r], side="right")) - 1
@@ -596,8 +611,8 @@ def phase_summaries(
         raise MetricsError("truth: expected at least one ground-truth sample, got none")
     run_end = float(truth.t[-1]) if end is None else float(end)
     run_end = max(run_end, float(goals.t[0])) if goals.t.size else run_end
-    e = goal_error(truth, goals, h=h)
     f = true_statistics(truth, h=h)
+    e = goal_error(truth, goals, h=h, f_true=f)
     out = []
     ph = phases(goals, end=run_end, events=events, merge_window=merge_window)
     for p in ph:
@@ -621,7 +636,7 @@ def phase_summaries(
                 known = {int(i) for i in truth.ids}
                 agents = agents + [int(a) for a in np.unique(estimates.ids) if int(a) not in known]
             n_est, spread, rel = estimate_spread(estimates, truth, start=p.start, end=p.end, closed=last,
-                                                 agents=agents, h=h)
+                                                 agents=agents, h=h, f_true=f)
         n_contacts = None
         if contacts is not None:
             inc = contacts.increase(p.start, p.end)
@@ -673,6 +688,7 @@ def metrics_dict(
     h: float = motion.DEFAULT_OFFSET,
     tol: float = DEFAULT_TOL,
     merge_window: float = 0.0,
+    summaries: Sequence[PhaseSummary] | None = None,
 ) -> dict[str, object]:
     """All metrics of a run as a JSON-ready dict.
 
@@ -680,18 +696,20 @@ def metrics_dict(
     robots, final active count, final ``e``, minimum separation, contacts, radio totals,
     estimate messages), ``events`` and ``phases`` (``PhaseSummary`` fields; an empty list
     without goals). ``contacts`` may be a cumulative counter (per-phase counts) or a total.
+    ``summaries``: the ``phase_summaries`` of the same inputs, if already computed.
     """
     if truth.t.size == 0:
         raise MetricsError("truth: expected at least one ground-truth sample, got none")
     run_end = float(truth.t[-1]) if end is None else float(end)
     counter = contacts if isinstance(contacts, Counters) else None
-    summaries: list[PhaseSummary] = []
     final_e: float | None = None
     if goals is not None and goals.t.size:
-        summaries = phase_summaries(truth, goals, estimates=estimates, radio=radio, contacts=counter,
-                                    events=events, end=run_end, h=h, tol=tol, merge_window=merge_window)
-        e = goal_error(truth, goals, h=h)
-        final_e = _maybe(float(e[-1]))
+        if summaries is None:
+            summaries = phase_summaries(truth, goals, estimates=estimates, radio=radio, contacts=counter,
+                                        events=events, end=run_end, h=h, tol=tol, merge_window=merge_window)
+        if summaries and summaries[-1].samples:  # the run's last sample is the last phase's
+            final_e = summaries[-1].final_error
+    summaries = list(summaries or [])
     total_contacts: float | None
     if isinstance(contacts, Counters):
         vals = contacts.last()

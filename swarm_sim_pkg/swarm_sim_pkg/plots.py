@@ -1,0 +1,239 @@
+"""Figures of a formation run (matplotlib, Agg backend, PNG): no ROS, inputs from ``core.metrics``.
+
+* ``trajectories.png`` (like thesis Fig. 5.12): the reference-point paths, one colour per
+  robot, a circle at the start, a triangle at the end, a black cross where a robot was
+  switched off (its path stops there: it stays on the floor as an obstacle).
+* ``statistics.png`` (like Fig. 5.13): one panel per component of ``f``: the true statistics
+  of the active robots (black), every agent's estimate (thin, the robot's colour) and the
+  goal (red dashes), phase boundaries dotted.
+* ``goal_error.png``: ``e(t)`` on a log scale with the settle threshold (2 %) and the phase
+  boundaries; a dot where each phase settled.
+* ``fig5.png`` (for the Ch. 5.5 simulations, Figs. 5.2-5.4): ``M10`` (the first component
+  of ``f``, CMx) and ``M02`` (the fifth, the thesis's "Ixx"), true vs estimated vs goal.
+
+Units: SI (m, m^2) on every axis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import numpy.typing as npt
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from swarm_sim_pkg.core import metrics
+from swarm_sim_pkg.core.metrics import Estimates, Goals, GroundTruth, Phase, PhaseSummary
+
+__all__ = [
+    "COMPONENT_LABELS",
+    "plot_fig5",
+    "plot_goal_error",
+    "plot_statistics",
+    "plot_trajectories",
+    "write_all",
+]
+
+COMPONENT_LABELS = (
+    r"$M_{10}=\overline{x}$ (m)",
+    r"$M_{01}=\overline{y}$ (m)",
+    r"$M_{20}=\overline{x^2}$ (m$^2$)",
+    r"$M_{11}=\overline{xy}$ (m$^2$)",
+    r"$M_{02}=\overline{y^2}$ (m$^2$)",
+)
+DPI = 110
+
+
+def _colour(index: int) -> tuple[float, float, float, float]:
+    cmap = plt.get_cmap("tab10" if index < 10 else "tab20")
+    return tuple(cmap(index % (10 if index < 10 else 20)))  # type: ignore[return-value]
+
+
+def _colours(ids: npt.ArrayLike) -> dict[int, tuple[float, float, float, float]]:
+    return {int(i): _colour(k) for k, i in enumerate(np.asarray(ids).tolist())}
+
+
+def _boundaries(ax: Axes, phases: Sequence[Phase | PhaseSummary]) -> None:
+    for p in phases[1:]:
+        t0 = p.start if isinstance(p, Phase) else p.t_start
+        ax.axvline(t0, color="0.5", linestyle=":", linewidth=1.0)
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def plot_trajectories(
+    truth: GroundTruth, path: str | Path, *, h: float = 0.035, t_range: tuple[float, float] | None = None,
+    title: str | None = None,
+) -> Path:
+    """Reference-point paths (Fig. 5.12 style).
+
+    Args:
+        truth: ground truth.
+        path: PNG file to write.
+        h: reference-point offset (m), 0 for point robots.
+        t_range: only this time window (s), default the whole run.
+        title: figure title.
+    """
+    ref = metrics.reference_points(truth, h=h)
+    m = np.ones(truth.t.shape, dtype=bool)
+    if t_range is not None:
+        m = (truth.t >= t_range[0]) & (truth.t <= t_range[1])
+    col = _colours(truth.ids)
+    fig, ax = plt.subplots(figsize=(7.0, 6.5))
+    off_label = True
+    for r, rid in enumerate(truth.ids.tolist()):
+        on = m & truth.present[:, r]
+        if not np.any(on):
+            continue
+        xy = ref[on, r]
+        act = truth.active[on, r]
+        c = col[int(rid)]
+        ax.plot(xy[:, 0], xy[:, 1], "-", color=c, linewidth=1.2, label=f"robot {rid}")
+        ax.plot(xy[0, 0], xy[0, 1], "o", color=c, markersize=7, markeredgecolor="k")
+        ax.plot(xy[-1, 0], xy[-1, 1], "^", color=c, markersize=9, markeredgecolor="k")
+        # switched off: where an active stretch ends
+        offs = np.nonzero(act[:-1] & ~act[1:])[0] + 1
+        if act.size and not act[0]:
+            offs = np.concatenate([[0], offs])
+        for k in offs:
+            ax.plot(xy[k, 0], xy[k, 1], "x", color="k", markersize=12, markeredgewidth=2.5,
+                    label="switched off" if off_label else None)
+            off_label = False
+    ax.plot([], [], "o", color="0.6", markeredgecolor="k", label="start")
+    ax.plot([], [], "^", color="0.6", markeredgecolor="k", label="end")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8, ncol=2)
+    ax.set_title(title or ("reference-point trajectories" + (f", h = {1000 * h:g} mm" if h > 0 else "")))
+    fig.tight_layout()
+    return _save(fig, Path(path))
+
+
+def _estimate_lines(ax: Axes, estimates: Estimates | None, comp: int,
+                    col: dict[int, tuple[float, float, float, float]]) -> None:
+    if estimates is None:
+        return
+    for k, aid in enumerate(np.unique(estimates.ids).tolist()):
+        sel = estimates.ids == aid
+        ax.plot(estimates.t[sel], estimates.f_hat[sel, comp], "-", linewidth=0.8, alpha=0.8,
+                color=col.get(int(aid), _colour(k)), label=f"agent {aid}")
+
+
+def _goal_steps(ax: Axes, goals: Goals | None, comp: int, t_end: float) -> None:
+    if goals is None or goals.t.size == 0:
+        return
+    t = np.concatenate([goals.t, [max(t_end, float(goals.t[-1]))]])
+    v = np.concatenate([goals.f_star[:, comp], goals.f_star[-1:, comp]])
+    ax.step(t, v, where="post", color="tab:red", linestyle="--", linewidth=1.5, label="goal")
+
+
+def plot_statistics(
+    truth: GroundTruth, goals: Goals | None, estimates: Estimates | None, path: str | Path, *,
+    h: float = 0.035, phases: Sequence[Phase | PhaseSummary] = (), components: Sequence[int] = (0, 1, 2, 3, 4),
+    title: str | None = None,
+) -> Path:
+    """True statistics vs every agent's estimate vs goal, one panel per component (Fig. 5.13 style).
+
+    Args:
+        truth: ground truth; goals, estimates: optional.
+        path: PNG file to write.
+        h: reference-point offset (m).
+        phases: for the boundary lines.
+        components: which components of ``f`` (0..4), one panel each.
+        title: figure title.
+    """
+    f = metrics.true_statistics(truth, h=h)
+    col = _colours(truth.ids)
+    n = len(components)
+    fig, axes = plt.subplots(n, 1, figsize=(8.0, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    t_end = float(truth.t[-1]) if truth.t.size else 0.0
+    for ax, comp in zip(axes[:, 0], components, strict=True):
+        _estimate_lines(ax, estimates, comp, col)
+        ax.plot(truth.t, f[:, comp], "-", color="k", linewidth=2.0, label="true")
+        _goal_steps(ax, goals, comp, t_end)
+        _boundaries(ax, phases)
+        ax.set_ylabel(COMPONENT_LABELS[comp], fontsize=9)
+        ax.grid(True, alpha=0.3)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    many = sum(lab.startswith("agent") for lab in labels) > 10  # then only true / goal in the legend
+    keep = [i for i, lab in enumerate(labels) if not (many and lab.startswith("agent"))]
+    axes[0, 0].legend([handles[i] for i in keep], [labels[i] for i in keep], fontsize=7, ncol=4, loc="best")
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.suptitle(title or "formation statistics: true (black), agents' estimates, goal (red)")
+    fig.tight_layout()
+    return _save(fig, Path(path))
+
+
+def plot_goal_error(
+    truth: GroundTruth, goals: Goals, path: str | Path, *, h: float = 0.035, tol: float = metrics.DEFAULT_TOL,
+    phases: Sequence[PhaseSummary] = (), title: str | None = None,
+) -> Path:
+    """``e(t)`` (log scale) with the settle threshold, the phase boundaries and the settle points."""
+    e = metrics.goal_error(truth, goals, h=h)
+    fig, ax = plt.subplots(figsize=(8.0, 3.8))
+    ok = np.isfinite(e) & (e > 0)
+    ax.semilogy(truth.t[ok], e[ok], "-", color="k", linewidth=1.3, label="e(t) = |f - f*| / |f*|")
+    ax.axhline(tol, color="tab:green", linestyle="--", label=f"{100 * tol:g} %")
+    _boundaries(ax, phases)
+    first = True
+    for p in phases:
+        if p.settle_time is not None:
+            ax.plot(p.settle_time, tol, "o", color="tab:green", markeredgecolor="k",
+                    label="settled" if first else None)
+            first = False
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("relative goal error")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title or "goal error of the true statistics")
+    fig.tight_layout()
+    return _save(fig, Path(path))
+
+
+def plot_fig5(
+    truth: GroundTruth, goals: Goals | None, estimates: Estimates | None, path: str | Path, *,
+    h: float = 0.0, phases: Sequence[Phase | PhaseSummary] = (), title: str | None = None,
+) -> Path:
+    """Figs. 5.2-5.4: ``M10`` (CMx, component 0) and ``M02`` (component 4), true vs estimated vs goal."""
+    return plot_statistics(truth, goals, estimates, path, h=h, phases=phases, components=(0, 4),
+                           title=title or "M10 (CMx) and M02: true (black), estimates, goal (red)")
+
+
+def write_all(
+    out_dir: str | Path, truth: GroundTruth, goals: Goals | None, estimates: Estimates | None, *,
+    h: float = 0.035, tol: float = metrics.DEFAULT_TOL, phases: Sequence[PhaseSummary] = (),
+    fig5: bool = False, title: str | None = None,
+) -> dict[str, Path]:
+    """Every figure of a run into ``out_dir``; returns ``{name: path}``.
+
+    ``goal_error.png`` needs goals; ``fig5.png`` only with ``fig5=True``.
+    """
+    out = Path(out_dir)
+    prefix = f"{title}: " if title else ""
+    files = {
+        "trajectories": plot_trajectories(truth, out / "trajectories.png", h=h,
+                                          title=f"{prefix}reference-point trajectories" if title else None),
+        "statistics": plot_statistics(truth, goals, estimates, out / "statistics.png", h=h, phases=phases,
+                                      title=f"{prefix}statistics, estimates and goal" if title else None),
+    }
+    if goals is not None and goals.t.size:
+        files["goal_error"] = plot_goal_error(truth, goals, out / "goal_error.png", h=h, tol=tol, phases=phases,
+                                              title=f"{prefix}goal error" if title else None)
+    if fig5:
+        files["fig5"] = plot_fig5(truth, goals, estimates, out / "fig5.png", h=h, phases=phases,
+                                  title=f"{prefix}M10 (CMx) and M02, true vs estimated" if title else None)
+    return files

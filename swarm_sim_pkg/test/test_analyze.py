@@ -1,0 +1,236 @@
+"""tools.analyze on a synthetic bag: metrics.json against values computed here, independently."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.serialization import serialize_message  # noqa: E402
+from std_msgs.msg import UInt32  # noqa: E402
+
+from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioStats, SwarmState  # noqa: E402
+from swarm_sim_pkg import bagio  # noqa: E402
+from swarm_sim_pkg.core.metrics import Event  # noqa: E402
+from swarm_sim_pkg.tools import analyze as an  # noqa: E402
+
+H = 0.035
+DT = 0.1
+TAU = 1.7
+C = np.array([0.4, -0.2])
+S0, S1, S2 = 0.6, 0.25, 0.35
+T_GOAL1, T_GOAL2, T_OFF, T_END = 0.5, 12.05, 20.0, 30.0
+THETA = np.array([0.4, 2.2, -1.9, 3.0])
+SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+# after robot 3 is off, robots 0..2 form an equilateral triangle of circumradius S2 sqrt(2) about C:
+# the same mean and second moments as the square of half-side S2 (covariance rho^2 / 2 I)
+TRIANGLE = C + S2 * math.sqrt(2.0) * np.array([[math.cos(a), math.sin(a)] for a in (0.3, 0.3 + 2.0944, 0.3 + 4.1888)])
+DELTA = np.array([1.0, -1.0, 0.5, 0.0, 2.0]) * 1e-3
+EVENTS = [{"t": 12.0, "kind": "goal", "label": ""}, {"t": T_OFF, "kind": "robots_off", "label": "robot 3 off"}]
+
+
+def phi(p):
+    x, y = p[..., 0], p[..., 1]
+    return np.stack([x, y, x * x, x * y, y * y], axis=-1)
+
+
+def fsq(half):
+    return np.array([C[0], C[1], C[0] ** 2 + half**2, C[0] * C[1], C[1] ** 2 + half**2])
+
+
+def scenario():
+    """Reference points (K x 4 x 2), active (K x 4), times (K,)."""
+    t = np.round(np.arange(0.0, T_END + DT / 2, DT), 10)
+    refs = np.zeros((t.size, 4, 2))
+    s_12 = S1 + (S0 - S1) * math.exp(-12.0 / TAU)
+    for k, tk in enumerate(t):
+        s = S1 + (S0 - S1) * math.exp(-tk / TAU) if tk < 12.0 else S2 + (s_12 - S2) * math.exp(-(tk - 12.0) / TAU)
+        refs[k] = C + s * SQUARE
+    at_off = refs[np.searchsorted(t, T_OFF)].copy()
+    for k in np.nonzero(t >= T_OFF)[0]:
+        w = math.exp(-(t[k] - T_OFF) / TAU)
+        refs[k, :3] = TRIANGLE + (at_off[:3] - TRIANGLE) * w
+        refs[k, 3] = at_off[3]
+    active = np.ones((t.size, 4), dtype=bool)
+    active[t >= T_OFF, 3] = False
+    return t, refs, active
+
+
+def centres(refs):
+    return refs - H * np.stack([np.cos(THETA), np.sin(THETA)], axis=-1)[None]
+
+
+def ns(t):
+    return round(t * 1e9)
+
+
+def write_bag(path, with_contacts=True):
+    t, refs, active = scenario()
+    cen = centres(refs)
+    f_true = np.array([phi(refs[k, active[k]]).mean(axis=0) for k in range(t.size)])
+    with bagio.BagWriter(path) as w:
+        w.add_topic("/sim/ground_truth", "swarm_msgs/msg/SwarmState")
+        w.add_topic("/swarm/goal", "swarm_msgs/msg/FormationGoal")
+        w.add_topic("/radio/stats", "swarm_msgs/msg/RadioStats")
+        for i in range(4):
+            w.add_topic(f"/epuck_{i}/estimate", "swarm_msgs/msg/AgentEstimate")
+        if with_contacts:
+            w.add_topic("/sim/contacts", "std_msgs/msg/UInt32")
+        for gid, (tg, half) in enumerate([(T_GOAL1, S1), (T_GOAL2, S2)], start=1):
+            g = FormationGoal()
+            g.f_star, g.gamma_diag, g.lambda_diag, g.goal_id = list(fsq(half)), [8.0, 8.0, 1e4, 1e4, 1e4], [], gid
+            w.write("/swarm/goal", ns(tg), serialize_message(g))
+        for k, tk in enumerate(t):
+            m = SwarmState()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns(tk), 10**9)
+            m.ids, m.active = [0, 1, 2, 3], [bool(a) for a in active[k]]
+            m.x, m.y, m.theta = list(cen[k, :, 0]), list(cen[k, :, 1]), list(THETA)
+            w.write("/sim/ground_truth", ns(tk), serialize_message(m))
+            if k % 4 == 1:  # estimates 10 ms after the truth sample, every 0.4 s
+                for i in range(4):
+                    if not active[k, i]:
+                        continue
+                    e = AgentEstimate()
+                    e.id, e.f_hat = i, list(f_true[k] + (i + 1) * DELTA)
+                    w.write(f"/epuck_{i}/estimate", ns(tk + 0.01), serialize_message(e))
+            if k % 10 == 0:
+                st = RadioStats()
+                st.sent, st.delivered = 12 * k // 10, 11 * k // 10
+                st.dropped_loss, st.dropped_range, st.dropped_invalid = k // 10, 0, 0
+                w.write("/radio/stats", ns(tk + 0.02), serialize_message(st))
+                if with_contacts:
+                    c = UInt32()
+                    c.data = 0 if tk < 5 else (2 if tk < 21 else 3)
+                    w.write("/sim/contacts", ns(tk + 0.03), serialize_message(c))
+    return t, refs, active, cen, f_true
+
+
+def expected_phases(t, refs, active, f_true):
+    """Phase metrics computed here, directly from the construction."""
+    bounds = [(T_GOAL1, T_GOAL2, fsq(S1)), (T_GOAL2, T_OFF, fsq(S2)), (T_OFF, T_END, fsq(S2))]
+    out = []
+    for idx, (a, b, fstar) in enumerate(bounds):
+        last = idx == len(bounds) - 1
+        ks = [k for k in range(t.size) if t[k] >= a and (t[k] <= b if last else t[k] < b)]
+        e = [float(np.linalg.norm(f_true[k] - fstar) / np.linalg.norm(fstar)) for k in ks]
+        settle = None
+        if e[-1] <= 0.02:
+            j = len(e) - 1
+            while j > 0 and e[j - 1] <= 0.02:
+                j -= 1
+            settle = float(t[ks[j]])
+        # the agents' last estimates in the phase: sample index of the last k % 4 == 1 with t + 0.01 in it
+        agents = [i for i in range(4) if active[ks[-1], i]]
+        k_est = max(k for k in range(t.size) if k % 4 == 1 and a <= t[k] + 0.01 and
+                    (t[k] + 0.01 <= b if last else t[k] + 0.01 < b))
+        spread = (max(agents) - min(agents)) * np.linalg.norm(DELTA)
+        rel = max((i + 1) * np.linalg.norm(DELTA) for i in agents) / np.linalg.norm(f_true[k_est])
+        out.append({"t_start": a, "t_end": b, "final_error": e[-1], "settle": settle, "max_error": max(e),
+                    "n_active": len(agents), "spread": spread, "rel": rel, "samples": len(ks)})
+    return out
+
+
+def radio_at(tq):
+    k = max(k for k in range(0, 301, 10) if k * DT + 0.02 <= tq + 1e-12)
+    return {"sent": 12 * k // 10, "delivered": 11 * k // 10, "dropped_loss": k // 10}
+
+
+@pytest.fixture(scope="module")
+def analysed(tmp_path_factory):
+    root = tmp_path_factory.mktemp("analyze")
+    built = write_bag(root / "bag")
+    res = an.analyze(root / "bag", root / "out", events=EVENTS, h=H,
+                     run_info={"scenario": "unit_square", "achieved_rtf": 3.5})
+    return root, built, res
+
+
+def test_phases_match_independent_values(analysed):
+    _, (t, refs, active, _, f_true), res = analysed
+    want = expected_phases(t, refs, active, f_true)
+    got = res["phases"]
+    assert len(got) == 3
+    assert [p["labels"] for p in got] == [["goal"], ["goal"], ["robot 3 off"]]
+    assert [p["goal_id"] for p in got] == [1, 2, 2]
+    for g, w in zip(got, want, strict=True):
+        assert g["t_start"] == pytest.approx(w["t_start"]) and g["t_end"] == pytest.approx(w["t_end"])
+        assert g["samples"] == w["samples"] and g["n_active"] == w["n_active"]
+        assert g["final_error"] == pytest.approx(w["final_error"], rel=1e-9, abs=1e-12)
+        assert g["max_error"] == pytest.approx(w["max_error"], rel=1e-9)
+        if w["settle"] is None:
+            assert g["settle_time"] is None
+        else:
+            assert g["settle_time"] == pytest.approx(w["settle"], abs=1e-9)
+            assert g["time_to_settle"] == pytest.approx(w["settle"] - w["t_start"], abs=1e-9)
+        assert g["n_estimators"] == w["n_active"]
+        assert g["estimate_spread"] == pytest.approx(w["spread"], rel=1e-6)
+        assert g["estimate_max_rel_error"] == pytest.approx(w["rel"], rel=1e-6)
+    # every phase of this construction converges: settled, and well inside 2 % at its end
+    assert all(w["settle"] is not None for w in want) and all(w["final_error"] < 0.005 for w in want)
+    np.testing.assert_allclose(got[1]["f_star"], fsq(S2), rtol=1e-12)
+
+
+def test_run_level_numbers(analysed):
+    _, (t, _, _, cen, _), res = analysed
+    run = res["run"]
+    d = np.hypot(cen[:, :, None, 0] - cen[:, None, :, 0], cen[:, :, None, 1] - cen[:, None, :, 1])
+    d[:, np.arange(4), np.arange(4)] = np.inf
+    k, i, j = np.unravel_index(np.argmin(d), d.shape)
+    assert run["min_separation"]["distance"] == pytest.approx(d[k, i, j], rel=1e-9)
+    assert run["min_separation"]["t"] == pytest.approx(t[k])
+    assert sorted(run["min_separation"]["ids"]) == sorted([int(i), int(j)])
+    assert run["contacts"] == 3.0 and run["robots"] == [0, 1, 2, 3] and run["n_active_final"] == 3
+    assert run["radio"] == {"sent": 360.0, "delivered": 330.0, "dropped_loss": 30.0, "dropped_range": 0.0,
+                            "dropped_invalid": 0.0}
+    assert run["achieved_rtf"] == 3.5 and res["run_info"]["scenario"] == "unit_square"
+    assert run["final_error"] == pytest.approx(res["phases"][-1]["final_error"])
+    assert run["estimate_messages"] == sum(4 if k < T_OFF - 0.01 else 3 for k in t[1::4])
+    # per-phase counters: value at the end minus value at the start
+    for p in res["phases"]:
+        a, b = radio_at(p["t_start"]), radio_at(p["t_end"])
+        assert {k: p["radio"][k] for k in a} == {k: float(b[k] - a[k]) for k in a}
+    assert [p["contacts"] for p in res["phases"]] == [2.0, 0.0, 1.0]
+    bag = res["bag"]
+    assert bag["t0_ns"] == 0 and bag["goal_messages"] == 2
+    assert bag["topics"]["/sim/ground_truth"] == {"type": "swarm_msgs/msg/SwarmState", "count": t.size}
+
+
+def test_files_written(analysed):
+    root, _, res = analysed
+    on_disk = json.loads((root / "out" / "metrics.json").read_text())
+    assert on_disk == json.loads(json.dumps(res))
+    assert res["plots"] == ["goal_error.png", "statistics.png", "trajectories.png"]  # not a fig5 scenario
+    for name in res["plots"]:
+        data = (root / "out" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_cli_with_events_file_and_no_contacts(tmp_path, capsys):
+    write_bag(tmp_path / "bag", with_contacts=False)
+    (tmp_path / "events.json").write_text(json.dumps({"events": EVENTS}))
+    rc = an.main([str(tmp_path / "bag"), "--out", str(tmp_path / "out"), "--events", str(tmp_path / "events.json"),
+                  "--fig5", "--no-plots"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "phase 2 [20.0, 30.0] s (robot 3 off)" in printed and printed.strip().endswith("metrics.json")
+    res = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert res["run"]["contacts"] is None and all(p["contacts"] is None for p in res["phases"])
+    assert res["plots"] == [] and len(res["phases"]) == 3
+    # without the events only the goal messages split the run
+    res2 = an.analyze(tmp_path / "bag", tmp_path / "out2", h=H, make_plots=False)
+    assert [p["t_start"] for p in res2["phases"]] == [pytest.approx(T_GOAL1), pytest.approx(T_GOAL2)]
+
+
+def test_errors(tmp_path):
+    with bagio.BagWriter(tmp_path / "empty") as w:
+        w.add_topic("/swarm/goal", "swarm_msgs/msg/FormationGoal")
+    with pytest.raises(an.AnalyzeError, match="ground_truth"):
+        an.analyze(tmp_path / "empty", tmp_path / "out")
+    with pytest.raises(an.AnalyzeError, match=r"events\[0\]"):
+        an.load_events([{"label": "no time"}])
+    with pytest.raises(an.AnalyzeError, match="JSON"):
+        an.load_events("not json")
+    assert an.load_events('[1.5, {"t": 2, "kind": "radio"}]') == [Event(1.5), Event(2.0, "radio")]

@@ -1,0 +1,67 @@
+"""plots: every figure is written as a valid, non-trivial PNG."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from swarm_sim_pkg import plots
+from swarm_sim_pkg.core import metrics as mt
+from swarm_sim_pkg.core.metrics import Estimates, Event, Goals, GroundTruth
+
+
+def png_size(path):
+    """(width, height) from a PNG's IHDR chunk; fails on anything that is not a PNG."""
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path.name} is not a PNG"
+    assert data[12:16] == b"IHDR" and data[-8:-4] == b"IEND"
+    return struct.unpack(">II", data[16:24])
+
+
+def synthetic_run():
+    t = np.arange(0.0, 20.0, 0.1)
+    n = 5
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    radius = 0.3 + 0.5 * np.exp(-t / 3.0)
+    poses = np.zeros((t.size, n, 3))
+    poses[:, :, 0] = radius[:, None] * np.cos(ang)[None] + 0.1 * t[:, None] / 20
+    poses[:, :, 1] = radius[:, None] * np.sin(ang)[None]
+    poses[:, :, 2] = ang[None] + 0.05 * t[:, None]
+    active = np.ones((t.size, n), dtype=bool)
+    active[t >= 12.0, 4] = False
+    truth = GroundTruth.from_dense(t, poses, ids=np.arange(n) + 1, active=active)
+    f = mt.true_statistics(truth)
+    goals = Goals(t=np.array([0.0, 10.0]), f_star=np.stack([f[90], f[-1] * 1.05]), goal_id=np.array([1, 2]))
+    rows_t, rows_i, rows_f = [], [], []
+    for k in range(0, t.size, 4):
+        for i in range(1, n + 1):
+            rows_t.append(t[k])
+            rows_i.append(i)
+            rows_f.append(f[k] * (1 + 0.05 * i * np.exp(-t[k] / 4)))
+    est = Estimates(t=np.array(rows_t), ids=np.array(rows_i), f_hat=np.array(rows_f))
+    return truth, goals, est
+
+
+def test_write_all_writes_valid_pngs(tmp_path):
+    truth, goals, est = synthetic_run()
+    phases = mt.phase_summaries(truth, goals, estimates=est, events=[Event(12.0, "off 5")])
+    files = plots.write_all(tmp_path / "plots", truth, goals, est, phases=phases, fig5=True, title="unit")
+    assert sorted(files) == ["fig5", "goal_error", "statistics", "trajectories"]
+    for name, path in files.items():
+        assert path.parent == tmp_path / "plots" and path.name == f"{name}.png"
+        w, h = png_size(path)
+        assert w >= 400 and h >= 300, (name, w, h)
+        assert path.stat().st_size > 15_000, (name, path.stat().st_size)  # drawn, not blank
+    # five panels are taller than two
+    assert png_size(files["statistics"])[1] > png_size(files["fig5"])[1]
+
+
+def test_without_goals_or_estimates_and_point_robots(tmp_path):
+    truth, _, _ = synthetic_run()
+    files = plots.write_all(tmp_path, truth, None, None, h=0.0)
+    assert sorted(files) == ["statistics", "trajectories"]
+    for path in files.values():
+        png_size(path)
+    p = plots.plot_trajectories(truth, tmp_path / "first_5s.png", t_range=(0.0, 5.0))
+    assert png_size(p)[0] >= 400
