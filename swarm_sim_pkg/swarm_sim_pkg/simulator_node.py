@@ -29,8 +29,14 @@ Topics (names relative to the node's namespace; in the root namespace they are t
   commands, publishes no odometry and stays as a static obstacle), ``on``, ``add`` (a new
   robot at ``(x, y, theta)``; its topics are created on the fly; ignored if the id exists).
 
-Collisions and contacts come from ``swarm_sim_pkg.core.arena``, motion from
-``swarm_sim_pkg.core.epuck``. The node only converts messages and calls them.
+Collisions and contacts come from ``swarm_sim_pkg.core.arena`` (discs of ``body_radius``,
+the e-puck's 35 mm by default for both models; switched-off robots are static obstacles),
+motion from ``swarm_sim_pkg.core.epuck``. The node only converts messages and calls them.
+
+Cost: every ``/clock`` message wakes every node on sim time, so at high ``speed`` and small
+``step`` the subscribers, not the simulator, use most of the CPU; ``clock_every`` > 1 trades
+sim-time resolution of the other nodes' timers for that load. The simulator free-runs: it
+does not wait for slow agents (a starved agent acts on older data in sim time).
 """
 
 from __future__ import annotations
@@ -117,6 +123,10 @@ class SimulatorNode(Node):
         d("step", float(sim["step"]), _num("simulation step (sim s; default: the scenario's sim.step)",
                                            1e-4, 1.0, True))
         d("command_timeout", 1.0, _num("a cmd_vel older than this (sim s) counts as zero", 1e-3, 3600.0, True))
+        d("body_radius", EpuckModel().body_radius, _num(
+            "robot disc radius for collisions (m); the e-puck's by default, also for point robots "
+            "(a small value makes ideal points that pass each other, as in the thesis's simulations)",
+            1e-4, 1.0, True))
         d("clock_every", 1, ParameterDescriptor(
             description="publish /clock every n-th step (1: every step)", read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
@@ -127,6 +137,7 @@ class SimulatorNode(Node):
         self.dt = float(g("step").value)
         self.step_ns = round(self.dt * _NS)
         self.clock_every = int(g("clock_every").value)
+        radius = float(g("body_radius").value)
         self.timeout_ns = round(float(g("command_timeout").value) * _NS)
         self.odom_rate = float(sim["odom_rate"])
         self.gt_rate = float(sim["ground_truth_rate"])
@@ -149,13 +160,12 @@ class SimulatorNode(Node):
                                     max_speed=vmax if vmax > 0.0 else math.inf)
             self.state = self.model.init_state(poses[:, :2])
             self.heading = poses[:, 2].copy()
-            radius = EpuckModel().body_radius
         else:
             drift = self.sc.section("drift")
             self.model = EpuckModel(wheel_radius_std=float(drift["wheel_radius_std"]),
-                                    axle_std=float(drift["axle_std"]), slip_std=float(drift["slip_std"]))
+                                    axle_std=float(drift["axle_std"]), slip_std=float(drift["slip_std"]),
+                                    body_radius=radius)
             self.state = self.model.init_state(poses, rng=self.rng)
-            radius = self.model.body_radius
         arena = self.sc.section("arena")
         self.arena = Arena(width=float(arena["width"]), height=float(arena["height"]), robot_radius=radius)
         n = poses.shape[0]

@@ -259,5 +259,12 @@ def test_parameters_are_checked(ctx, tmp_path):
         assert node.seed == 4 and node.dt == STEP and node.speed == 1.0  # the scenario's defaults
         res = node.set_parameters([Parameter("speed", value=5.0)])
         assert not res[0].successful  # read-only
+        assert node.arena.robot_radius == 0.035
     finally:
         node.destroy_node()
+    small = SimulatorNode(parameter_overrides=[Parameter("scenario", value=scenario(tmp_path, model="point")),
+                                               Parameter("body_radius", value=0.001)])
+    try:
+        assert small.arena.robot_radius == 0.001 and small.point
+    finally:
+        small.destroy_node()
