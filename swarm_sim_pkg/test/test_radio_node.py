@@ -18,7 +18,7 @@ from swarm_agent_pkg import qos  # noqa: E402
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState  # noqa: E402
 from swarm_sim_pkg.radio_node import RadioNode  # noqa: E402
 
-DOMAIN_ID = 42
+DOMAIN_ID = 222  # outside the runner's 10..209 so a concurrent run cannot cross-talk
 
 
 @pytest.fixture

@@ -23,7 +23,7 @@ from swarm_msgs.msg import SimCommand, SwarmState  # noqa: E402
 from swarm_sim_pkg.core.epuck import EpuckModel  # noqa: E402
 from swarm_sim_pkg.simulator_node import SimulatorNode  # noqa: E402
 
-DOMAIN_ID = 41
+DOMAIN_ID = 221  # outside the runner's 10..209 so a concurrent run cannot cross-talk
 SPEED = 20.0
 STEP = 0.02
 

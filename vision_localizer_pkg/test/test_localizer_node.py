@@ -20,7 +20,7 @@ from swarm_agent_pkg import qos  # noqa: E402
 from swarm_msgs.msg import SwarmState  # noqa: E402
 from vision_localizer_pkg.localizer_node import LocalizerNode  # noqa: E402
 
-DOMAIN_ID = 43
+DOMAIN_ID = 223  # outside the runner's 10..209 so a concurrent run cannot cross-talk
 TRUTH = {0: (0.3, -0.2, 3.1, True), 1: (1.0, 1.0, 0.0, False), 2: (-0.5, 0.4, -1.0, True)}
 
 
