@@ -438,6 +438,7 @@ class RunData:
         end_s: time of the last message of the bag (s since ``t0_ns``).
         topics: ``{topic: (msgtype, count)}``.
         skipped_estimates: estimates ignored because ``f_hat`` was not 5 values.
+        stamps: how messages were timed (``load_run``'s ``stamps``).
     """
 
     truth: GroundTruth | None
@@ -449,14 +450,42 @@ class RunData:
     end_s: float
     topics: dict[str, tuple[str, int]] = field(default_factory=dict)
     skipped_estimates: int = 0
+    stamps: str = "header"
 
 
 RADIO_FIELDS = ("sent", "delivered", "dropped_loss", "dropped_range", "dropped_invalid")
 SIM_TIME_LIMIT_NS = 10**15
 """Bag times below this (about 11.6 days) are taken as sim time, whose origin is 0."""
+CLOCK_MISMATCH_NS = 3600 * 10**9
+"""A topic whose header stamps are this far from its receive times is stamped on another clock."""
+STAMPS = ("header", "receive")
 
 
-def load_run(path: str | Path, *, t0_ns: int | None = None, typestore: Typestore | None = None) -> RunData:
+def _header_ns(msg: Any) -> int | None:
+    header = getattr(msg, "header", None)
+    stamp = getattr(header, "stamp", None)
+    if stamp is None:
+        return None
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _times_for(rows: list[tuple[int, int | None, Any]], sim_bag: bool, stamps: str) -> list[int]:
+    """One topic's message times (ns): header stamps or receive times (see ``load_run``)."""
+    recv = [r[0] for r in rows]
+    if stamps == "receive" or any(r[1] is None for r in rows):
+        return recv
+    hdr = [int(r[1]) for r in rows if r[1] is not None]
+    nonzero = [(h, t) for h, t in zip(hdr, recv, strict=True) if h != 0]
+    if nonzero and float(np.median([abs(h - t) for h, t in nonzero])) > CLOCK_MISMATCH_NS:
+        return recv  # stamped on another clock than the recorder's
+    if sim_bag and (nonzero or len(rows) == 1):
+        return hdr  # 0 is sim time 0: published before the clock started
+    return [h if h != 0 else t for h, t in zip(hdr, recv, strict=True)]
+
+
+def load_run(
+    path: str | Path, *, t0_ns: int | None = None, stamps: str = "header", typestore: Typestore | None = None
+) -> RunData:
     """Read a run's bag into metric inputs.
 
     Args:
@@ -464,83 +493,98 @@ def load_run(path: str | Path, *, t0_ns: int | None = None, typestore: Typestore
         t0_ns: time origin (ns). Default: 0 if the bag's times are sim time (below
             ``SIM_TIME_LIMIT_NS``: the simulator's clock starts at 0, and the run's time-line
             is in those seconds), else the first message's time (wall clock).
+        stamps: ``"header"``: a message with a ``std_msgs/Header`` is timed by its stamp (when
+            its publisher made it; the recorder's receive time lags behind under load). On a
+            sim-time bag a zero stamp is sim time 0 (published before the clock started) unless
+            every stamp of the topic is zero and it has several messages (an unstamped topic:
+            receive times); on a wall-clock bag a zero stamp means unset (receive time). A
+            topic stamped on another clock (stamps more than an hour from its receive times)
+            uses receive times.
+            ``"receive"``: every message is timed by the recorder's receive time.
         typestore: default ``make_typestore()``.
     """
+    if stamps not in STAMPS:
+        raise BagError(f"stamps: expected one of {', '.join(STAMPS)}, got {stamps!r}")
     store = typestore if typestore is not None else make_typestore()
     counts = topic_counts(path)
     est_topics = [t for t, (mt, _) in counts.items() if mt == TYPE_ESTIMATE]
     topics = [t for t in (TOPIC_GROUND_TRUTH, TOPIC_GOAL, TOPIC_RADIO_STATS, TOPIC_CONTACTS) if t in counts]
 
-    truth_rows: list[tuple[int, list[int], list[bool], list[float], list[float], list[float]]] = []
-    goal_rows: list[tuple[int, list[float], int]] = []
-    est_rows: list[tuple[int, int, list[float]]] = []
-    radio_rows: list[tuple[int, list[int]]] = []
-    contact_rows: list[tuple[int, int]] = []
+    per_topic: dict[str, list[tuple[int, int | None, Any]]] = {}
     skipped = 0
     first = last = None
     for topic, t, msg in read_bag(path, [*topics, *est_topics], typestore=store):
         first = t if first is None else min(first, t)
         last = t if last is None else max(last, t)
         if topic == TOPIC_GROUND_TRUTH:
-            truth_rows.append((t, [int(i) for i in msg.ids], [bool(a) for a in msg.active],
-                               [float(v) for v in msg.x], [float(v) for v in msg.y],
-                               [float(v) for v in msg.theta]))
+            item: Any = ([int(i) for i in msg.ids], [bool(a) for a in msg.active], [float(v) for v in msg.x],
+                         [float(v) for v in msg.y], [float(v) for v in msg.theta])
         elif topic == TOPIC_GOAL:
-            goal_rows.append((t, [float(v) for v in msg.f_star], int(msg.goal_id)))
+            item = ([float(v) for v in msg.f_star], int(msg.goal_id))
         elif topic == TOPIC_RADIO_STATS:
-            radio_rows.append((t, [int(getattr(msg, k)) for k in RADIO_FIELDS]))
+            item = [int(getattr(msg, k)) for k in RADIO_FIELDS]
         elif topic == TOPIC_CONTACTS:
-            contact_rows.append((t, int(msg.data)))
+            item = int(msg.data)
         elif len(msg.f_hat) == 5:
-            est_rows.append((t, int(msg.id), [float(v) for v in msg.f_hat]))
+            item = (int(msg.id), [float(v) for v in msg.f_hat])
         else:
             skipped += 1
-    for rows in (truth_rows, goal_rows, est_rows, radio_rows, contact_rows):
-        rows.sort(key=lambda r: r[0])  # stable: messages with equal times keep their order
+            continue
+        per_topic.setdefault(topic, []).append((t, _header_ns(msg), item))
     if first is None or last is None:
         first = last = 0
+    sim_bag = first < SIM_TIME_LIMIT_NS
     if t0_ns is None:
-        t0_ns = 0 if first < SIM_TIME_LIMIT_NS else int(first)
+        t0_ns = 0 if sim_bag else int(first)
 
-    def sec(t: int) -> float:
-        return (t - t0_ns) * 1e-9
+    def rows_of(*names: str) -> list[tuple[float, Any]]:
+        out: list[tuple[float, Any]] = []
+        for name in names:
+            rows = per_topic.get(name, [])
+            out += [((tn - t0_ns) * 1e-9, r[2]) for tn, r in zip(_times_for(rows, sim_bag, stamps), rows, strict=True)]
+        out.sort(key=lambda r: r[0])  # stable: equal times keep the bag's order
+        return out
 
-    truth = _truth(truth_rows, sec) if truth_rows else None
+    truth_rows = rows_of(TOPIC_GROUND_TRUTH)
+    truth = _truth(truth_rows) if truth_rows else None
     goals = None
-    good_goals = [g for g in goal_rows if len(g[1]) == 5]
+    good_goals = [g for g in rows_of(TOPIC_GOAL) if len(g[1][0]) == 5]
     if good_goals:
-        goals = Goals(t=np.array([sec(g[0]) for g in good_goals]),
-                      f_star=np.array([g[1] for g in good_goals], dtype=float),
-                      goal_id=np.array([g[2] for g in good_goals], dtype=np.int64))
+        goals = Goals(t=np.array([g[0] for g in good_goals]),
+                      f_star=np.array([g[1][0] for g in good_goals], dtype=float),
+                      goal_id=np.array([g[1][1] for g in good_goals], dtype=np.int64))
     estimates = None
+    est_rows = rows_of(*est_topics)
     if est_rows:
-        estimates = Estimates(t=np.array([sec(r[0]) for r in est_rows]),
-                              ids=np.array([r[1] for r in est_rows], dtype=np.int64),
-                              f_hat=np.array([r[2] for r in est_rows], dtype=float))
+        estimates = Estimates(t=np.array([r[0] for r in est_rows]),
+                              ids=np.array([r[1][0] for r in est_rows], dtype=np.int64),
+                              f_hat=np.array([r[1][1] for r in est_rows], dtype=float))
     radio = None
+    radio_rows = rows_of(TOPIC_RADIO_STATS)
     if radio_rows:
         vals = np.array([r[1] for r in radio_rows], dtype=float)
-        radio = Counters(t=np.array([sec(r[0]) for r in radio_rows]),
+        radio = Counters(t=np.array([r[0] for r in radio_rows]),
                          values={k: vals[:, i] for i, k in enumerate(RADIO_FIELDS)})
     contacts = None
+    contact_rows = rows_of(TOPIC_CONTACTS)
     if contact_rows:
-        contacts = Counters(t=np.array([sec(r[0]) for r in contact_rows]),
+        contacts = Counters(t=np.array([r[0] for r in contact_rows]),
                             values={"contacts": np.array([r[1] for r in contact_rows], dtype=float)})
     return RunData(truth=truth, goals=goals, estimates=estimates, radio=radio, contacts=contacts,
-                   t0_ns=int(t0_ns), end_s=sec(last), topics=counts, skipped_estimates=skipped)
+                   t0_ns=int(t0_ns), end_s=(last - t0_ns) * 1e-9, topics=counts, skipped_estimates=skipped,
+                   stamps=stamps)
 
 
-def _truth(rows: list[tuple[int, list[int], list[bool], list[float], list[float], list[float]]],
-           sec: Any) -> GroundTruth:
-    """Ground-truth rows (robots may appear later) -> ``K x R`` arrays over the union of ids."""
-    ids = sorted({i for r in rows for i in r[1]})
+def _truth(rows: list[tuple[float, Any]]) -> GroundTruth:
+    """Ground-truth rows ``(t, (ids, active, x, y, theta))`` -> ``K x R`` arrays over the union of ids."""
+    ids = sorted({i for _, r in rows for i in r[0]})
     col = {i: k for k, i in enumerate(ids)}
     K, R = len(rows), len(ids)
     x = np.full((K, R), math.nan)
     y = np.full((K, R), math.nan)
     th = np.full((K, R), math.nan)
     active = np.zeros((K, R), dtype=bool)
-    for k, (_, rid, act, rx, ry, rth) in enumerate(rows):
+    for k, (_, (rid, act, rx, ry, rth)) in enumerate(rows):
         n = len(rid)
         if not (len(act) == len(rx) == len(ry) == len(rth) == n):
             raise BagError(
@@ -550,5 +594,5 @@ def _truth(rows: list[tuple[int, list[int], list[bool], list[float], list[float]
         cols = [col[i] for i in rid]
         x[k, cols], y[k, cols], th[k, cols] = rx, ry, rth
         active[k, cols] = act
-    return GroundTruth(t=np.array([sec(r[0]) for r in rows]), ids=np.array(ids, dtype=np.int64),
+    return GroundTruth(t=np.array([r[0] for r in rows]), ids=np.array(ids, dtype=np.int64),
                        x=x, y=y, theta=th, active=active)

@@ -1,6 +1,6 @@
 """The recorder: every topic of a run into one rosbag2 bag (MCAP), like ``ros2 bag record -a``.
 
-Every ``discovery_period`` (0.5 s) the node lists the graph's topics
+Every ``discovery_period`` (0.5 s, steady clock) the node lists the graph's topics
 (``get_topic_names_and_types``) and subscribes, with ``raw=True`` (the CDR bytes go to the bag
 untouched), to each new one that has a publisher, whose name matches ``include`` and not
 ``exclude`` (Python regular expressions, ``re.search``; default: everything except
@@ -19,11 +19,19 @@ Each message is stamped with its receive time on the node clock (sim time with
 ``use_sim_time:=true``). Messages published before the recorder has discovered a topic (up
 to one discovery period) are not recorded, as with ``ros2 bag record``.
 
-SIGINT and SIGTERM stop spinning; the bag is then closed (``metadata.yaml`` written, the
-``.mcap`` summary finished) and the number of messages per topic is logged.
+SIGINT and SIGTERM stop spinning; messages already queued are still taken until none came
+for 0.2 s (at most ``drain_time``, 1 s; a second signal cuts this short); then the bag is
+closed (``metadata.yaml`` written, the ``.mcap`` summary finished) and the number of messages
+per topic is logged.
+
+The node spins on rclpy's EventsExecutor by default (``executor:=single`` for the
+SingleThreadedExecutor): on a loaded machine the recorder's CPU per message decides how far
+its receive times lag behind the publishers (measured here: about 40 us per message against
+110 us).
 
 Parameters (all read-only): ``output`` (bag directory, must not exist), ``include``,
-``exclude``, ``discovery_period`` (s), ``depth`` (subscription queue).
+``exclude``, ``discovery_period`` (s), ``drain_time`` (s), ``executor``, ``depth``
+(subscription queue).
 """
 
 from __future__ import annotations
@@ -33,12 +41,14 @@ import re
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -49,6 +59,9 @@ from swarm_sim_pkg.bagio import BagError, BagWriter, make_qos
 __all__ = ["DEFAULT_EXCLUDE", "RecorderNode", "main", "subscription_policy", "topic_wanted"]
 
 DEFAULT_EXCLUDE = r"^/rosout$|/parameter_events$"
+EXECUTORS = ("events", "single")
+DRAIN_QUIET = 0.2
+"""Draining ends when no message came for this long (s, wall)."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +134,12 @@ class RecorderNode(Node):
         d("discovery_period", 0.5, ParameterDescriptor(
             description="how often new topics are looked for (s)", read_only=True,
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
+        d("drain_time", 1.0, ParameterDescriptor(
+            description="after a stop signal, keep taking queued messages for at most this long (s, wall)",
+            read_only=True, floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)]))
+        d("executor", "events", ParameterDescriptor(
+            description="events (rclpy's EventsExecutor: about a third of the CPU per message) | single "
+                        "(SingleThreadedExecutor)", read_only=True))
         d("depth", 100, ParameterDescriptor(
             description="subscription queue depth (keep last)", read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
@@ -131,11 +150,20 @@ class RecorderNode(Node):
         self.include = _regex("include", str(g("include").value))
         self.exclude = _regex("exclude", str(g("exclude").value))
         self.depth = int(g("depth").value)
+        self.drain_time = float(g("drain_time").value)
+        self.executor_kind = str(g("executor").value)
+        if self.executor_kind not in EXECUTORS:
+            raise ValueError(f"parameter executor: expected one of {', '.join(EXECUTORS)}, got {self.executor_kind!r}")
+        self.last_message = time.monotonic()
         self.bag = BagWriter(output)
         self._subs: dict[str, tuple[Any, Policy]] = {}
+        self._n_pubs: dict[str, int] = {}
         self._ignored: set[str] = set()
         self._closed = False
-        self.create_timer(float(g("discovery_period").value), self.discover)
+        # discovery is about the graph, not the experiment: a steady-clock timer, so it runs before
+        # /clock starts and at the same wall rate whatever the sim speed (rule 6 is for sim work)
+        self.create_timer(float(g("discovery_period").value), self.discover,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording to {self.bag.path}")
         self.discover()
 
@@ -147,7 +175,11 @@ class RecorderNode(Node):
         for name, types in self.get_topic_names_and_types():
             if name in self._ignored or not topic_wanted(name, self.include, self.exclude):
                 continue
-            pubs = self.get_publishers_info_by_topic(name)
+            n_pubs = self.count_publishers(name)
+            if name in self._subs and n_pubs == self._n_pubs.get(name):
+                continue  # nothing new on a recorded topic (the cheap check; endpoint info is costly)
+            self._n_pubs[name] = n_pubs
+            pubs = self.get_publishers_info_by_topic(name) if n_pubs else []
             if not pubs:
                 continue  # only subscribers so far: wait for a publisher (and its QoS)
             want = subscription_policy((int(p.qos_profile.reliability) for p in pubs),
@@ -206,6 +238,7 @@ class RecorderNode(Node):
         if self._closed:
             return
         self.bag.write(topic, max(0, self.get_clock().now().nanoseconds), data)
+        self.last_message = time.monotonic()
 
     def close(self) -> dict[str, int]:
         """Stop recording, finish the bag and log the counts; idempotent. Returns the counts."""
@@ -226,6 +259,18 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
+def make_executor(kind: str) -> Any:
+    """``events``: rclpy's EventsExecutor (experimental in Jazzy, C++ event queue; falls back to
+    ``single`` where it is missing); ``single``: the SingleThreadedExecutor."""
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            return SingleThreadedExecutor()
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 def main(args: list[str] | None = None) -> int:
     """Spin until SIGINT / SIGTERM, then close the bag. Exit code 0, or 2 on a bad setup."""
     # rclpy's own handlers would shut the context down under us; ours only ask the loop to stop
@@ -240,10 +285,16 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = RecorderNode()
-        executor = SingleThreadedExecutor()
+        executor = make_executor(node.executor_kind)
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+        # drain: messages already queued when the run stopped (the recorder lags under load)
+        stop.clear()
+        end = time.monotonic() + node.drain_time
+        while not stop.is_set() and rclpy.ok() and time.monotonic() < end \
+                and time.monotonic() - node.last_message < DRAIN_QUIET:
+            executor.spin_once(timeout_sec=0.02)
     except (BagError, ValueError) as exc:
         print(f"recorder_node: error: {exc}", file=sys.stderr)
         code = 2

@@ -68,6 +68,11 @@ def ns(t):
     return round(t * 1e9)
 
 
+def lag(k):
+    """The recorder's receive delay (s) of message k: it lags the publishers' stamps under load."""
+    return 0.05 + 0.03 * ((k * 37) % 11)
+
+
 def write_bag(path, with_contacts=True):
     t, refs, active = scenario()
     cen = centres(refs)
@@ -82,26 +87,29 @@ def write_bag(path, with_contacts=True):
             w.add_topic("/sim/contacts", "std_msgs/msg/UInt32")
         for gid, (tg, half) in enumerate([(T_GOAL1, S1), (T_GOAL2, S2)], start=1):
             g = FormationGoal()
+            g.header.stamp.sec, g.header.stamp.nanosec = divmod(ns(tg), 10**9)
             g.f_star, g.gamma_diag, g.lambda_diag, g.goal_id = list(fsq(half)), [8.0, 8.0, 1e4, 1e4, 1e4], [], gid
-            w.write("/swarm/goal", ns(tg), serialize_message(g))
+            w.write("/swarm/goal", ns(tg + lag(gid)), serialize_message(g))
         for k, tk in enumerate(t):
             m = SwarmState()
             m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns(tk), 10**9)
             m.ids, m.active = [0, 1, 2, 3], [bool(a) for a in active[k]]
             m.x, m.y, m.theta = list(cen[k, :, 0]), list(cen[k, :, 1]), list(THETA)
-            w.write("/sim/ground_truth", ns(tk), serialize_message(m))
+            w.write("/sim/ground_truth", ns(tk + lag(k)), serialize_message(m))
             if k % 4 == 1:  # estimates 10 ms after the truth sample, every 0.4 s
                 for i in range(4):
                     if not active[k, i]:
                         continue
                     e = AgentEstimate()
+                    e.header.stamp.sec, e.header.stamp.nanosec = divmod(ns(tk + 0.01), 10**9)
                     e.id, e.f_hat = i, list(f_true[k] + (i + 1) * DELTA)
-                    w.write(f"/epuck_{i}/estimate", ns(tk + 0.01), serialize_message(e))
+                    w.write(f"/epuck_{i}/estimate", ns(tk + 0.01 + lag(k + i)), serialize_message(e))
             if k % 10 == 0:
                 st = RadioStats()
+                st.header.stamp.sec, st.header.stamp.nanosec = divmod(ns(tk + 0.02), 10**9)
                 st.sent, st.delivered = 12 * k // 10, 11 * k // 10
                 st.dropped_loss, st.dropped_range, st.dropped_invalid = k // 10, 0, 0
-                w.write("/radio/stats", ns(tk + 0.02), serialize_message(st))
+                w.write("/radio/stats", ns(tk + 0.02 + lag(k)), serialize_message(st))
                 if with_contacts:
                     c = UInt32()
                     c.data = 0 if tk < 5 else (2 if tk < 21 else 3)

@@ -254,3 +254,62 @@ def test_deserialize_accepts_estimate_padding_only(store):
         bagio.deserialize(store, raw + bytes(8), "swarm_msgs/msg/FormationGoal")
     with pytest.raises(bagio.BagError, match="encapsulation"):
         bagio.deserialize(store, b"\x07\x07" + raw[2:], "swarm_msgs/msg/FormationGoal")
+
+
+def _stamped(msg, t):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(round(t * 1e9), 10**9)
+    return msg
+
+
+def _run_bag(path, base_ns, truth_stamp, goal_stamp, recv_lag=0.3):
+    goal = FormationGoal()
+    goal.f_star, goal.gamma_diag, goal.goal_id = [1.0, 0.0, 1.0, 0.0, 1.0], [1.0] * 5, 1
+    with bagio.BagWriter(path) as w:
+        for topic, mt in (("/sim/ground_truth", "swarm_msgs/msg/SwarmState"),
+                          ("/swarm/goal", "swarm_msgs/FormationGoal"),
+                          ("/epuck_0/estimate", "swarm_msgs/AgentEstimate"), ("/sim/contacts", "std_msgs/UInt32")):
+            w.add_topic(topic, mt)
+        w.write("/swarm/goal", base_ns + 5_000_000_000, serialize_message(_stamped(goal, goal_stamp)))
+        for k in range(4):
+            st = SwarmState()
+            st.ids, st.active, st.x, st.y, st.theta = [0], [True], [0.1 * k], [0.0], [0.0]
+            recv = base_ns + round((k + recv_lag) * 1e9)
+            w.write("/sim/ground_truth", recv, serialize_message(_stamped(st, truth_stamp(k))))
+            est = AgentEstimate()  # never stamped
+            est.id, est.f_hat = 0, [float(k)] * 5
+            w.write("/epuck_0/estimate", recv + 1000, serialize_message(est))
+            n = UInt32()
+            n.data = k
+            w.write("/sim/contacts", recv + 2000, serialize_message(n))
+
+
+def test_load_run_times_messages_by_their_header_stamps(tmp_path, store):
+    # a sim-time bag whose receive times lag the stamps by 0.3 s, an initial goal stamped 0
+    _run_bag(tmp_path / "sim", 0, truth_stamp=float, goal_stamp=0.0)
+    run = bagio.load_run(tmp_path / "sim", typestore=store)
+    assert run.t0_ns == 0 and run.stamps == "header"
+    np.testing.assert_allclose(run.truth.t, [0.0, 1.0, 2.0, 3.0])
+    assert run.goals.t.tolist() == [0.0]  # one message stamped 0: sim time 0, before the clock ran
+    np.testing.assert_allclose(run.estimates.t, [0.3, 1.3, 2.3, 3.3], atol=1e-6)  # never stamped: received
+    np.testing.assert_allclose(run.contacts.t, [0.3, 1.3, 2.3, 3.3], atol=1e-5)  # no header: received
+    recv = bagio.load_run(tmp_path / "sim", stamps="receive", typestore=store)
+    np.testing.assert_allclose(recv.truth.t, [0.3, 1.3, 2.3, 3.3])
+    assert recv.goals.t.tolist() == [5.0]
+    np.testing.assert_allclose(run.truth.x[:, 0], [0.0, 0.1, 0.2, 0.3])
+    with pytest.raises(bagio.BagError, match="stamps"):
+        bagio.load_run(tmp_path / "sim", stamps="guess", typestore=store)
+
+
+def test_load_run_on_a_wall_clock_bag(tmp_path, store):
+    base = 1_700_000_000 * 10**9
+    # truth stamped on sim time while the recorder ran on the wall clock: receive times are used
+    _run_bag(tmp_path / "wall", base, truth_stamp=float, goal_stamp=0.0)
+    run = bagio.load_run(tmp_path / "wall", typestore=store)
+    assert run.t0_ns == base + 300_000_000  # the first message
+    np.testing.assert_allclose(run.truth.t, [0.0, 1.0, 2.0, 3.0], atol=1e-6)
+    assert run.goals.t.tolist() == [pytest.approx(4.7)]  # zero stamp on a wall-clock bag: unset
+    # stamped on the recorder's clock: the stamps win
+    _run_bag(tmp_path / "wall2", base, truth_stamp=lambda k: base / 1e9 + k + 0.1, goal_stamp=base / 1e9 + 2.0)
+    run2 = bagio.load_run(tmp_path / "wall2", t0_ns=base, typestore=store)
+    np.testing.assert_allclose(run2.truth.t, [0.1, 1.1, 2.1, 3.1], atol=1e-6)
+    assert run2.goals.t.tolist() == [pytest.approx(2.0, abs=1e-6)]

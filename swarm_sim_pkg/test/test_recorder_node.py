@@ -172,10 +172,11 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
 
 
 def test_recorder_sigterm_on_sim_time(tmp_path):
+    """The SingleThreadedExecutor variant (the SIGINT test runs the default EventsExecutor)."""
     domain = _domain(31)
     out = tmp_path / "bag"
     rclpy.init(domain_id=domain)
-    proc, log = start_recorder(out, domain, tmp_path, "-p", "use_sim_time:=true",
+    proc, log = start_recorder(out, domain, tmp_path, "-p", "use_sim_time:=true", "-p", "executor:=single",
                                "-p", r"exclude:=^/rosout$|/parameter_events$|^/ignored")
     node = None
     try:

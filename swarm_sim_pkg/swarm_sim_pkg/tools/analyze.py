@@ -8,7 +8,9 @@ approach, contacts, radio counts) and writes ``DIR/metrics.json`` and ``DIR/*.pn
 (``swarm_sim_pkg.plots``).
 
 Times in the metrics are seconds on the bag's clock: sim time from 0 when the recorder ran on
-sim time, else seconds since the bag's first message (``bag.t0_ns`` in the JSON).
+sim time, else seconds since the bag's first message (``bag.t0_ns`` in the JSON). Messages
+with a header are timed by its stamp (the publisher's clock when it was sent), not by when the
+recorder received them, which lags under load (``--stamps receive`` for receive times).
 
 Events (JSON: a list, or ``{"events": [...]}``) split phases: each is a number (time, s) or an
 object with ``t`` and optionally ``label`` / ``kind`` (the runner's time-line entries). A
@@ -75,6 +77,7 @@ def analyze(
     fig5: bool | None = None,
     run_info: Mapping[str, Any] | None = None,
     t0_ns: int | None = None,
+    stamps: str = "header",
     make_plots: bool = True,
 ) -> dict[str, Any]:
     """Metrics (``out_dir/metrics.json``) and plots (``out_dir/*.png``) of a recorded run.
@@ -91,6 +94,8 @@ def analyze(
         run_info: the runner's record of the run; stored under ``run_info``, and its keys the
             metrics do not have are copied into ``run`` (e.g. ``achieved_rtf``).
         t0_ns: time origin (default: see ``bagio.load_run``).
+        stamps: ``"header"`` (messages timed by their header stamps, default) or ``"receive"``
+            (by the recorder's receive times); see ``bagio.load_run``.
         make_plots: write the PNGs.
 
     Returns:
@@ -102,7 +107,7 @@ def analyze(
     out = Path(out_dir)
     evs = load_events(events)
     try:
-        run = bagio.load_run(bag_path, t0_ns=t0_ns)
+        run = bagio.load_run(bag_path, t0_ns=t0_ns, stamps=stamps)
     except bagio.BagError as exc:
         raise AnalyzeError(str(exc)) from exc
     if run.truth is None or run.truth.t.size == 0:
@@ -115,6 +120,7 @@ def analyze(
     result["bag"] = {
         "path": str(Path(bag_path)),
         "t0_ns": run.t0_ns,
+        "stamps": run.stamps,
         "end_s": run.end_s,
         "topics": {t: {"type": mt, "count": n} for t, (mt, n) in sorted(run.topics.items())},
         "goal_messages": 0 if run.goals is None else int(run.goals.t.size),
@@ -160,11 +166,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tol", type=float, default=metrics.DEFAULT_TOL, help="settle threshold (default 0.02)")
     ap.add_argument("--merge-window", type=float, default=1.0, help="merge phase boundaries this close (s)")
     ap.add_argument("--fig5", action="store_true", help="also plot M10 / M02 like thesis Figs. 5.2-5.4")
+    ap.add_argument("--stamps", choices=bagio.STAMPS, default="header",
+                    help="time messages by their header stamps (default) or by the recorder's receive times")
     ap.add_argument("--no-plots", action="store_true", help="only metrics.json")
     args = ap.parse_args(argv)
     try:
         res = analyze(args.bag, args.out, events=args.events, h=args.h, settle_threshold=args.tol,
-                      merge_window=args.merge_window, fig5=args.fig5, make_plots=not args.no_plots)
+                      merge_window=args.merge_window, fig5=args.fig5, stamps=args.stamps,
+                      make_plots=not args.no_plots)
     except (AnalyzeError, ValueError) as exc:
         print(f"analyze: error: {exc}", file=sys.stderr)
         return 2
