@@ -313,3 +313,19 @@ def test_load_run_on_a_wall_clock_bag(tmp_path, store):
     run2 = bagio.load_run(tmp_path / "wall2", t0_ns=base, typestore=store)
     np.testing.assert_allclose(run2.truth.t, [0.1, 1.1, 2.1, 3.1], atol=1e-6)
     assert run2.goals.t.tolist() == [pytest.approx(2.0, abs=1e-6)]
+
+
+def test_ensure_type_registers_installed_definitions(tmp_path):
+    from rosbags.typesys import Stores, get_typestore
+
+    bare = get_typestore(Stores.ROS2_JAZZY)
+    with bagio.BagWriter(tmp_path / "bag", typestore=bare) as w:
+        assert not w.knows("swarm_msgs/msg/AgentEstimate")
+        assert w.ensure_type("swarm_msgs/AgentEstimate") and w.knows("swarm_msgs/msg/AgentEstimate")
+        assert not w.ensure_type("no_such_pkg/msg/Thing")
+        w.add_topic("/epuck_1/estimate", "swarm_msgs/msg/AgentEstimate")
+        est = AgentEstimate()
+        est.id, est.f_hat = 1, [1.0, 2.0, 3.0, 4.0, 5.0]
+        w.write("/epuck_1/estimate", 9, serialize_message(est))
+    ((_, _, m),) = list(bagio.read_bag(tmp_path / "bag"))
+    assert m.id == 1 and list(m.f_hat) == [1.0, 2.0, 3.0, 4.0, 5.0]

@@ -129,6 +129,15 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
             n.data = k
             pub_n.publish(n)
             time.sleep(0.03)
+        # a best-effort publisher joins a reliable topic: the recorder must subscribe again, best effort
+        pub_cmd_be = node.create_publisher(Twist, "/epuck_2/cmd_vel", qos.SENSOR)
+        assert wait_for(lambda: pub_cmd_be.get_subscription_count() > 0, 20.0), "no best-effort re-subscription"
+        time.sleep(0.2)
+        for k in range(3):
+            tw = Twist()
+            tw.linear.x = 1.0 + k
+            pub_cmd_be.publish(tw)
+            time.sleep(0.03)
         goal2 = FormationGoal()
         goal2.f_star, goal2.gamma_diag, goal2.goal_id = [0.1, -0.2, 0.13, 0.02, 0.08], [8.0] * 5, 2
         pub_goal.publish(goal2)
@@ -145,7 +154,8 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
         rclpy.try_shutdown()
 
     text = (tmp_path / f"recorder-{domain}.log").read_text()
-    assert "closed: 22 messages on 5 topics" in text, text
+    assert "closed: 25 messages on 5 topics" in text, text
+    assert "/epuck_2/cmd_vel: a new publisher needs a weaker QoS; subscribed again" in text
     got = {}
     for topic, t, m in bagio.read_bag(out):
         got.setdefault(topic, []).append((t, m))
@@ -159,7 +169,7 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
     assert [list(m.active) for m in truth] == [[True, k % 2 == 0] for k in range(5)]
     assert [m.f_hat[0] for _, m in got["/epuck_2/estimate"]] == [0.1 * k for k in range(5)]
     assert [m.neighbor_count for _, m in got["/epuck_2/estimate"]] == list(range(5))
-    assert [m.linear.x for _, m in got["/epuck_2/cmd_vel"]] == [0.01 * k for k in range(5)]
+    assert [m.linear.x for _, m in got["/epuck_2/cmd_vel"]] == [0.01 * k for k in range(5)] + [1.0, 2.0, 3.0]
     assert [m.data for _, m in got["/sim/contacts"]] == list(range(5))
     # receive times on the wall clock (no use_sim_time), increasing within a topic
     for rows in got.values():
