@@ -52,7 +52,8 @@ def test_topic_filter():
 
 
 def _domain(offset):
-    return 120 + (os.getpid() * 7 + offset) % 60
+    """210..220: outside the runner's 10..209, the node tests' 221..223 and the end-to-end test's 230.."""
+    return 210 + (os.getpid() + offset) % 11
 
 
 def start_recorder(out, domain, tmp_path, *extra):
@@ -183,7 +184,7 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
 
 def test_recorder_sigterm_on_sim_time(tmp_path):
     """The SingleThreadedExecutor variant (the SIGINT test runs the default EventsExecutor)."""
-    domain = _domain(31)
+    domain = _domain(4)
     out = tmp_path / "bag"
     rclpy.init(domain_id=domain)
     proc, log = start_recorder(out, domain, tmp_path, "-p", "use_sim_time:=true", "-p", "executor:=single",
@@ -243,7 +244,7 @@ def test_recorder_sigterm_on_sim_time(tmp_path):
 
 def test_recorder_refuses_an_existing_output(tmp_path):
     (tmp_path / "bag").mkdir()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(17)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(8)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.recorder_node", "--ros-args", "-p",
                           f"output:={tmp_path / 'bag'}"], env=env, capture_output=True, text=True, timeout=30)
     assert res.returncode == 2 and "exists" in res.stderr
