@@ -1,6 +1,7 @@
 # Radio channel model, changeable during a run (radio degradation events).
 std_msgs/Header header
-# communication range between true positions (m); <= 0 or inf means all-to-all
+# Every field: NaN or < 0 keeps the current value.
+# communication range between true positions (m); 0 or inf means all-to-all
 float64 range_m
 # probability that one copy of a packet is lost, 0..1
 float64 loss_prob

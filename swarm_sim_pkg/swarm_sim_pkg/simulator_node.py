@@ -127,6 +127,9 @@ class SimulatorNode(Node):
             "robot disc radius for collisions (m); the e-puck's by default, also for point robots "
             "(a small value makes ideal points that pass each other, as in the thesis's simulations)",
             1e-4, 1.0, True))
+        d("start_paused", False, ParameterDescriptor(
+            description="hold sim time at 0 (publishing the initial state) until a sim/command 'start' "
+                        "arrives, so every process is connected before the first step", read_only=True))
         d("clock_every", 1, ParameterDescriptor(
             description="publish /clock every n-th step (1: every step)", read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
@@ -179,6 +182,8 @@ class SimulatorNode(Node):
         # -- time -----------------------------------------------------------------------------
         self.k = 0  # steps done; sim time is k * step_ns
         self.started = False
+        self.paused = bool(self.get_parameter("start_paused").value)
+        self.last_paused_pub = 0
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.anchor_wall = self.wall.now().nanoseconds
         self.anchor_k = 0
@@ -228,6 +233,11 @@ class SimulatorNode(Node):
 
     def _on_command(self, msg: SimCommand) -> None:
         k, action = int(msg.robot_id), str(msg.action)
+        if action == "start":
+            if self.paused:
+                self.paused = False
+                self.get_logger().info("start: sim time runs")
+            return
         if action == "add":
             if k in self.index:
                 self.get_logger().warning(f"add ignored: robot {k} exists")
@@ -236,7 +246,7 @@ class SimulatorNode(Node):
             self.get_logger().info(f"robot {k} added at ({msg.x:.3f}, {msg.y:.3f}, {msg.theta:.3f})")
             return
         if action not in ("off", "on"):
-            self.get_logger().error(f"sim/command ignored: action expected off | on | add, got {action!r}")
+            self.get_logger().error(f"sim/command ignored: action expected start | off | on | add, got {action!r}")
             return
         if k not in self.index:
             self.get_logger().error(f"sim/command {action} ignored: no robot {k}")
@@ -268,6 +278,12 @@ class SimulatorNode(Node):
     # -- stepping -------------------------------------------------------------------------------
     def _on_wall_tick(self) -> None:
         now = self.wall.now().nanoseconds
+        if self.paused:
+            if now - self.last_paused_pub > 200_000_000:  # the initial state, 5 times a wall second
+                self.last_paused_pub = now
+                self.pub_clock.publish(ClockMsg(clock=_stamp(0)))
+                self._publish_truth(_stamp(0))
+            return
         if not self.started:
             self.started = True
             self.anchor_wall = self.rtf_wall = now  # the pace counts from the first callback

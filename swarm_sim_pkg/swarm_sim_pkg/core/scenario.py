@@ -81,6 +81,7 @@ SCHEMA: dict[str, Any] = {
     "drift": {"wheel_radius_std": 0.01, "axle_std": 0.02, "slip_std": 0.02},
     "agent": {
         "rate_hz": 2.5,
+        "broadcast_hz": 0.0,
         "estimator": "PI",
         "gamma": 0.02,
         "a0": 0.23,

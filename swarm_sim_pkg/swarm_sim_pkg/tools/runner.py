@@ -1,0 +1,399 @@
+"""``./scripts/swarm run SCENARIO``: run one experiment end to end and analyse its bag.
+
+Starts every process of the run (recorder, simulator, radio, localizer, one agent process
+per robot) from the install tree, isolated on its own ROS_DOMAIN_ID with discovery limited
+to localhost; applies the scenario's time-line (goal changes, robots off/on/added, radio
+degradation); shows progress (sim time, real-time factor, current goal error from ground
+truth); stops everything cleanly (also on Ctrl-C); then writes ``DIR/metrics.json`` and
+``DIR/*.png`` from the recorded bag (``DIR/bag``).
+
+On a stock ROS 2 install each process is the equivalent of
+``ros2 run <pkg> <exe> --ros-args ...``; the exact command lines are in ``DIR/run.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarm_sim_pkg.core.scenario import Event, Scenario, ScenarioError, load_scenario
+
+PKG = "swarm_sim_pkg"
+
+
+# ---------------------------------------------------------------- locating things
+def scenario_path(arg: str) -> Path:
+    """A YAML path as given, or the name of a scenario installed with swarm_sim_pkg."""
+    p = Path(arg)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.exists():
+            raise ScenarioError(f"{p}: no such scenario file")
+        return p
+    share = installed_scenarios_dir()
+    cand = share / f"{arg}.yaml"
+    if cand.exists():
+        return cand
+    names = ", ".join(sorted(q.stem for q in share.glob("*.yaml")))
+    raise ScenarioError(f"{arg}: not a file and not an installed scenario (installed: {names})")
+
+
+def installed_scenarios_dir() -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(PKG)) / "scenarios"
+
+
+def executable(pkg: str, exe: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    path = Path(get_package_prefix(pkg)) / "lib" / pkg / exe
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: executable not installed; run ./scripts/swarm setup")
+    return str(path)
+
+
+# ---------------------------------------------------------------- processes
+@dataclass
+class Child:
+    name: str
+    cmd: list[str]
+    proc: subprocess.Popen[bytes]
+    log: Any
+    essential: bool
+    reported: bool = False
+
+
+@dataclass
+class Run:
+    sc: Scenario
+    out: Path
+    speed: float
+    seed: int
+    estimator: str | None
+    domain: int
+    children: list[Child] = field(default_factory=list)
+
+    def env(self) -> dict[str, str]:
+        env = dict(os.environ)
+        env["ROS_DOMAIN_ID"] = str(self.domain)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+        env["PYTHONUNBUFFERED"] = "1"
+        return env
+
+    def start(self, name: str, cmd: list[str], *, essential: bool) -> None:
+        logs = self.out / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        log = open(logs / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env(),
+                                start_new_session=True)
+        self.children.append(Child(name, cmd, proc, log, essential))
+
+    def resources(self) -> dict[str, dict[str, float]]:
+        """CPU seconds and resident memory (MB) of every live child, from /proc (Linux)."""
+        out: dict[str, dict[str, float]] = {}
+        tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+        for c in self.children:
+            try:
+                stat = Path(f"/proc/{c.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                rss_kb = next(int(line.split()[1]) for line in Path(f"/proc/{c.proc.pid}/status").read_text()
+                              .splitlines() if line.startswith("VmRSS:"))
+            except (OSError, StopIteration, IndexError, ValueError):
+                continue
+            out[c.name] = {"cpu_s": (int(stat[11]) + int(stat[12])) / tick, "rss_mb": rss_kb / 1024.0}
+        return out
+
+    def stop(self, timeout: float = 15.0) -> dict[str, int | None]:
+        # agents first, the recorder last, so the bag holds the end of the run
+        order = sorted(self.children, key=lambda c: (c.name == "recorder", not c.name.startswith("agent")))
+        for c in order:
+            if c.proc.poll() is None:
+                c.proc.send_signal(signal.SIGINT)
+            if c.name == "recorder":
+                break
+        deadline = time.monotonic() + timeout
+        for c in order:
+            while c.proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if c.proc.poll() is None:
+                c.proc.kill()
+                c.proc.wait()
+        for c in self.children:
+            c.log.close()
+        return {c.name: c.proc.returncode for c in self.children}
+
+
+def ros_args(params: dict[str, Any], ns: str | None = None) -> list[str]:
+    out = ["--ros-args"]
+    if ns:
+        out += ["-r", f"__ns:={ns}"]
+    for k, v in params.items():
+        out += ["-p", f"{k}:={_param_text(v)}"]
+    return out
+
+
+def _param_text(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float) and math.isinf(v):
+        return ".inf" if v > 0 else "-.inf"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ",".join(_param_text(float(x)) for x in v) + "]"
+    return str(v)
+
+
+def launch(run: Run, scenario_file: Path) -> None:
+    sc = run.sc
+    bag = run.out / "bag"
+    run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(
+        {"output": str(bag), "use_sim_time": True})], essential=True)
+    run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(
+        {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True})],
+        essential=True)
+    radio = sc.section("radio")
+    run.start("radio", [executable(PKG, "radio_node"), *ros_args(
+        {"use_sim_time": True, "range": float(radio["range"]), "loss": float(radio["loss"]),
+         "latency": float(radio["latency"]), "jitter": float(radio["jitter"]), "seed": run.seed + 1})],
+        essential=True)
+    cam = sc.section("camera")
+    run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(
+        {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
+         "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
+         "seed": run.seed + 2})], essential=True)
+    agent = dict(sc.section("agent"))
+    if run.estimator:
+        agent["estimator"] = run.estimator
+    for k in range(sc.n_robots):
+        params = {"use_sim_time": True, "robot_id": k, "robot_model": sc.robot_model,
+                  "lambda_diag": [float(v) for v in sc.lambda_diag]}
+        params.update({key: agent[key] for key in agent})
+        run.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
+                                 *ros_args(params, ns=f"/epuck_{k}")], essential=False)
+
+
+# ---------------------------------------------------------------- the run
+def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
+                   estimator: str | None = None, quiet: bool = False) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from swarm_agent_pkg import qos
+    from swarm_agent_pkg.core import formation, motion
+    from swarm_msgs.msg import FormationGoal, RadioConfig, SimCommand, SwarmState
+    from swarm_sim_pkg.tools.analyze import analyze
+
+    path = scenario_path(scenario)
+    sc = load_scenario(path)
+    seed = sc.seed if seed is None else seed
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.yaml").write_text(path.read_text())
+    domain = int(os.environ.get("SWARM_DOMAIN_ID", 10 + os.getpid() % 200))
+    if not 0 <= domain <= 232:
+        raise ScenarioError(f"SWARM_DOMAIN_ID: expected a ROS domain id 0..232, got {domain}")
+    run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain)
+    os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+
+    def say(msg: str) -> None:
+        print(f"[run] {msg}", file=sys.stderr, flush=True)
+
+    say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots, {sc.duration:g} s sim time at speed {speed:g}, "
+        f"seed {seed}, ROS_DOMAIN_ID {domain}, output {out}")
+    rclpy.init()
+    node = rclpy.create_node("runner", parameter_overrides=[Parameter("use_sim_time", value=True)])
+    pub_goal = node.create_publisher(FormationGoal, "/swarm/goal", qos.LATCHED)
+    pub_cmd = node.create_publisher(SimCommand, "/sim/command", qos.COMMAND)
+    pub_radio = node.create_publisher(RadioConfig, "/radio/config", qos.LATCHED)
+    latest: dict[str, Any] = {"truth": None, "rtf": float("nan")}
+    node.create_subscription(SwarmState, "/sim/ground_truth", lambda m: latest.__setitem__("truth", m), qos.SENSOR)
+    node.create_subscription(Float64, "/sim/rtf", lambda m: latest.__setitem__("rtf", m.data), qos.COMMAND)
+
+    goal: dict[str, Any] = {"f_star": sc.f_star, "gamma_diag": sc.gamma_diag, "lambda_diag": sc.lambda_diag, "id": 0}
+
+    def publish_goal() -> None:
+        msg = FormationGoal()
+        msg.header.stamp = node.get_clock().now().to_msg()
+        msg.f_star = [float(v) for v in goal["f_star"]]
+        msg.gamma_diag = [float(v) for v in goal["gamma_diag"]]
+        msg.lambda_diag = [float(v) for v in goal["lambda_diag"]]
+        msg.goal_id = int(goal["id"])
+        pub_goal.publish(msg)
+
+    def apply(ev: Event) -> None:
+        say(f"t = {ev.t:g} s: {ev.label or ev.kind} {ev.value if ev.kind != 'goal' else ''}")
+        if ev.kind == "goal":
+            goal.update({k: v for k, v in ev.value.items()})
+            goal["id"] = int(goal["id"]) + 1
+            publish_goal()
+        elif ev.kind in ("robots_off", "robots_on"):
+            for k in ev.value:
+                cmd = SimCommand()
+                cmd.action, cmd.robot_id = ("off" if ev.kind == "robots_off" else "on"), int(k)
+                pub_cmd.publish(cmd)
+        elif ev.kind == "add_robot":
+            cmd = SimCommand()
+            cmd.action, cmd.robot_id = "add", int(ev.value["id"])
+            cmd.x, cmd.y, cmd.theta = (float(v) for v in ev.value["pose"])
+            pub_cmd.publish(cmd)
+            k = int(ev.value["id"])
+            params = {"use_sim_time": True, "robot_id": k, "robot_model": sc.robot_model,
+                      "lambda_diag": [float(v) for v in sc.lambda_diag], **sc.section("agent")}
+            run.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
+                                     *ros_args(params, ns=f"/epuck_{k}")], essential=False)
+        elif ev.kind == "radio":
+            cfg = RadioConfig()
+            cfg.range_m, cfg.loss_prob, cfg.latency_s, cfg.jitter_s = (
+                float(ev.value[k]) if ev.value[k] is not None else -1.0
+                for k in ("range", "loss", "latency", "jitter"))
+            pub_radio.publish(cfg)
+
+    wall0 = time.monotonic()
+    wall_run = 0.0
+    t_sim = 0.0
+    t_first: float | None = None
+    wall_first = wall0
+    interrupted = False
+    codes: dict[str, int | None] = {}
+    pending = list(sc.events)
+    def wait_for_graph(timeout: float = 120.0) -> None:
+        """Block until every process is connected (counted subscriptions), then start sim time."""
+        ids = list(range(sc.n_robots))
+        need = {"/swarm/goal": sc.n_robots + 1, "/sim/ground_truth": 3}
+        for k in ids:
+            need.update({f"/epuck_{k}/camera_pose": 2, f"/epuck_{k}/odom": 2, f"/epuck_{k}/radio/rx": 2,
+                         f"/epuck_{k}/radio/tx": 2, f"/epuck_{k}/cmd_vel": 2, f"/epuck_{k}/estimate": 1})
+        deadline = time.monotonic() + timeout
+        missing = dict(need)
+        while time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
+            for c in run.children:
+                if c.essential and c.proc.poll() is not None:
+                    raise RuntimeError(f"{c.name} exited with code {c.proc.returncode}; see {out}/logs/{c.name}.log")
+            if not missing:
+                break
+        else:
+            raise RuntimeError(f"processes did not connect within {timeout:.0f} s: waiting for subscribers on "
+                               f"{', '.join(sorted(missing)[:6])}; see {out}/logs")
+        say(f"all {len(run.children)} processes connected after {time.monotonic() - wall0:.1f} s; starting sim time")
+        start = SimCommand()
+        start.action = "start"
+        pub_cmd.publish(start)
+
+    try:
+        launch(run, path)
+        publish_goal()
+        wait_for_graph()
+        last_print = 0.0
+        h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
+        while t_sim < sc.duration:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            t_sim = node.get_clock().now().nanoseconds * 1e-9
+            if t_first is None and t_sim > 0:
+                t_first, wall_first = t_sim, time.monotonic()
+            if t_first is not None:
+                wall_run = time.monotonic() - wall_first
+            while pending and t_sim >= pending[0].t:
+                apply(pending.pop(0))
+            for c in run.children:
+                code = c.proc.poll()
+                if code is not None and not c.reported:
+                    c.reported = True
+                    if c.essential:
+                        raise RuntimeError(f"{c.name} exited with code {code}; see {out}/logs/{c.name}.log")
+                    say(f"{c.name} exited with code {code}; the run goes on without it")
+            if time.monotonic() - last_print > 2.0 and not quiet:
+                last_print = time.monotonic()
+                e = float("nan")
+                truth = latest["truth"]
+                if truth is not None and any(truth.active):
+                    poses = np.array([[x, y, th] for x, y, th, a in
+                                      zip(truth.x, truth.y, truth.theta, truth.active, strict=False) if a])
+                    refs = motion.reference_point(poses, offset=h) if h > 0 else poses[:, :2]
+                    e = formation.relative_error(formation.statistics(refs), goal["f_star"])
+                wall = time.monotonic() - wall0
+                say(f"sim {t_sim:7.1f}/{sc.duration:g} s  wall {wall:6.1f} s  rtf {latest['rtf']:5.2f}  "
+                    f"goal error {100 * e:6.2f} %")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = True
+        say("interrupted: stopping every process and keeping the bag")
+    except RuntimeError as exc:
+        interrupted = True
+        say(f"run aborted: {exc}")
+    finally:
+        resources = run.resources()
+        codes = run.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    wall = time.monotonic() - wall0
+    h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
+    info = {
+        "scenario": sc.name, "scenario_file": str(path), "seed": seed, "speed_requested": speed,
+        "ros_domain_id": domain, "wall_time_s": wall, "interrupted": interrupted, "exit_codes": codes,
+        "commands": {c.name: c.cmd for c in run.children}, "estimator_override": estimator,
+        "sim_time_reached_s": t_sim, "achieved_rtf": (t_sim - (t_first or 0.0)) / wall_run if wall_run > 0 else None,
+        "resources": resources,
+    }
+    (out / "run.json").write_text(json.dumps(info, indent=2) + "\n")
+    say(f"processes stopped after {wall:.1f} s wall; analysing {out / 'bag'}")
+    events = [{"t": e.t, "kind": e.kind, "label": e.label} for e in sc.events]
+    metrics = analyze(out / "bag", out, events=events, h=h if sc.robot_model == "epuck" else 0.0,
+                      settle_threshold=float(sc.section("metrics")["settle_threshold"]),
+                      run_info=info)
+    summarize(metrics, sc, say)
+    return 130 if interrupted else 0
+
+
+def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
+    limit = float(sc.section("metrics")["pass_threshold"])
+    for ph in metrics.get("phases", []):
+        fe = ph.get("final_error")
+        st = ph.get("settle_time")
+        ok = fe is not None and fe <= limit
+        say(f"phase {ph.get('index')} [{ph.get('t_start', 0):.0f}, {ph.get('t_end', 0):.0f}] s: "
+            f"final e = {100 * fe if fe is not None else float('nan'):.2f} % "
+            f"({'<=' if ok else '>'} {100 * limit:g} %), settled "
+            f"{f'after {st:.0f} s' if st is not None else 'never'}")
+    say(f"real-time factor achieved: {metrics.get('run', {}).get('achieved_rtf', float('nan')):.2f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="swarm run", description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", help="scenario YAML file, or the name of an installed scenario")
+    ap.add_argument("--out", type=Path, default=None, help="output directory (default out/<name>-<time>)")
+    ap.add_argument("--speed", type=float, default=10.0, help="sim seconds per wall second (default 10)")
+    ap.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    ap.add_argument("--estimator", choices=["PI", "P", "central"], default=None,
+                    help="override the agents' estimator (central: perfect global knowledge of f)")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = ap.parse_args(argv)
+    if not 0 < args.speed <= 1000:
+        ap.error(f"--speed: expected 0 < X <= 1000, got {args.speed}")
+    try:
+        path = scenario_path(args.scenario)
+        sc = load_scenario(path)
+    except ScenarioError as exc:
+        print(f"swarm run: error: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or Path("out") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S")
+    rc = run_experiment(str(path), out, speed=args.speed, seed=args.seed, estimator=args.estimator,
+                        quiet=args.quiet)
+    print(out.resolve())
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
