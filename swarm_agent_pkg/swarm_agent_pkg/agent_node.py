@@ -114,6 +114,7 @@ class AgentNode(Node):
         self.true_f: np.ndarray | None = None
         self.seq = 0
         self.rejected = 0
+        self.latency: list[float] = []  # recent radio latencies (s, node clock): sender stamp to receipt
 
         self.pub_cmd = self.create_publisher(Twist, "cmd_vel", qos.COMMAND)
         self.pub_tx = self.create_publisher(RadioPacket, "radio/tx", qos.RADIO)
@@ -168,8 +169,11 @@ class AgentNode(Node):
             self.rejected += 1
             self.get_logger().warning(f"packet from {msg.sender} dropped: {exc}", throttle_duration_sec=5.0)
             return
-        self.neighbors.update(Received(sender=int(msg.sender), t=self._now(), ref=ref,
+        now = self._now()
+        self.neighbors.update(Received(sender=int(msg.sender), t=now, ref=ref,
                                        degree=int(msg.degree), blocks=blocks))
+        self.latency.append(now - (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9))
+        del self.latency[:-500]
 
     def _on_goal(self, msg: FormationGoal) -> None:
         if len(msg.f_star) != 5 or len(msg.gamma_diag) != 5 or len(msg.lambda_diag) not in (0, 5):
@@ -242,6 +246,9 @@ class AgentNode(Node):
         est.x, est.y, est.theta = (float(v) for v in pose)
         est.ref_x, est.ref_y = float(ref[0]), float(ref[1])
         est.neighbor_count, est.rejected_packets = k, self.rejected
+        if self.latency:
+            lat = np.percentile(self.latency, [50, 99])
+            est.layout_names, est.layout_sizes, est.data = ["rx_latency_p50_p99"], [2], [float(v) for v in lat]
         self.pub_est.publish(est)
 
     def _broadcast(self, stamp: object, ref: np.ndarray, degree: int, states: np.ndarray) -> None:

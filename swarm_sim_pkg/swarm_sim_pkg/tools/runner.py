@@ -360,12 +360,12 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
     limit = float(sc.section("metrics")["pass_threshold"])
     for ph in metrics.get("phases", []):
         fe = ph.get("final_error")
-        st = ph.get("settle_time")
+        st = ph.get("time_to_settle")
         ok = fe is not None and fe <= limit
         say(f"phase {ph.get('index')} [{ph.get('t_start', 0):.0f}, {ph.get('t_end', 0):.0f}] s: "
             f"final e = {100 * fe if fe is not None else float('nan'):.2f} % "
             f"({'<=' if ok else '>'} {100 * limit:g} %), settled "
-            f"{f'after {st:.0f} s' if st is not None else 'never'}")
+            f"{f'{st:.0f} s after the phase began' if st is not None else 'never'}")
     say(f"real-time factor achieved: {metrics.get('run', {}).get('achieved_rtf', float('nan')):.2f}")
 
 
