@@ -104,8 +104,8 @@ def main() -> int:
         m = json.loads((d / "metrics.json").read_text())
         ttg[est] = [ph.get("time_to_settle") for ph in m["phases"]]
     report["time_to_goal_s"] = ttg
-    dec, cen = ttg["PI"][0], ttg["central"][0]
-    report["decentralized_over_central_phase1"] = (dec / cen) if dec and cen else None
+    report["decentralized_over_central_per_phase"] = [
+        (d / c) if d is not None and c else None for d, c in zip(ttg["PI"], ttg["central"], strict=False)]
     text = json.dumps(report, indent=2)
     (args.out / "bench_swarm.json").write_text(text + "\n")
     print(text)
