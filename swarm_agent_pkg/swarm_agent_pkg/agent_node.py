@@ -10,14 +10,10 @@ All mathematics lives in ``swarm_agent_pkg.core``; this node converts messages a
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-import rclpy
-from geometry_msgs.msg import PoseWithCovarianceStamped, Quaternion, Twist
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -28,21 +24,12 @@ from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
 from swarm_agent_pkg.core.packets import NeighborTable, PacketError, Received, pack_blocks, unpack_blocks
 from swarm_agent_pkg.core.pose_filter import PoseFilter
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weight
+from swarm_agent_pkg.node_util import float_param, spin_node, yaw_of
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 ESTIMATORS = ("PI", "P", "central")
 ROBOT_MODELS = ("epuck", "point")
 
-
-def _yaw(q: Quaternion) -> float:  # geometry_msgs/Quaternion -> yaw (message conversion, not mathematics)
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=desc, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-    )
 
 
 class AgentNode(Node):
@@ -54,32 +41,33 @@ class AgentNode(Node):
         d("robot_id", 0, ParameterDescriptor(
             description="this robot's id k (namespace /epuck_<k>)", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=100000, step=1)]))
-        d("rate_hz", 2.5, _num("control and estimation rate (Hz)", 0.1, 200.0, True))
-        d("broadcast_hz", 0.0, _num("radio broadcast rate (Hz); 0 = rate_hz; rounded to every k-th control cycle",
+        d("rate_hz", 2.5, float_param("control and estimation rate (Hz)", 0.1, 200.0, True))
+        d("broadcast_hz", 0.0, float_param(
+            "radio broadcast rate (Hz); 0 = rate_hz; rounded to every k-th control cycle",
                                     0.0, 200.0, True))
         d("estimator", "PI", ParameterDescriptor(
             description="PI | P | central (true f from /sim/ground_truth)", read_only=True))
-        d("gamma", 0.02, _num("estimator forgetting factor gamma (1/s)", 0.0, 1000.0, True))
-        d("a0", 0.23, _num("proportional consensus gain a0 (1/s)", 0.0, 1000.0, True))
-        d("b0", 0.03, _num("integral consensus gain b0 (1/s)", 0.0, 1000.0, True))
+        d("gamma", 0.02, float_param("estimator forgetting factor gamma (1/s)", 0.0, 1000.0, True))
+        d("a0", 0.23, float_param("proportional consensus gain a0 (1/s)", 0.0, 1000.0, True))
+        d("b0", 0.03, float_param("integral consensus gain b0 (1/s)", 0.0, 1000.0, True))
         d("weight_scheme", "equal", ParameterDescriptor(
             description="edge weights: " + " | ".join(EDGE_SCHEMES), read_only=True))
-        d("neighbor_timeout", 2.0, _num("drop a neighbour silent for this long (s)", 0.01, 3600.0))
+        d("neighbor_timeout", 2.0, float_param("drop a neighbour silent for this long (s)", 0.01, 3600.0))
         d("controller", "first_order", ParameterDescriptor(
             description="first_order (5.32, the e-puck law) | second_order_p (5.15) | second_order_pi (5.28)",
             read_only=True))
         d("robot_model", "epuck", ParameterDescriptor(
             description="epuck: unicycle cmd_vel for the reference point; point: holonomic world-frame "
                         "cmd_vel (linear.x, linear.y) of the robot position", read_only=True))
-        d("damping", 0.0, _num("second-order damping B = b I (1/s)", 0.0, 10000.0, True))
-        d("zeta_gain", 0.0, _num("second-order PI nonlinear damping c (5.28)", 0.0, 10000.0, True))
+        d("damping", 0.0, float_param("second-order damping B = b I (1/s)", 0.0, 10000.0, True))
+        d("zeta_gain", 0.0, float_param("second-order PI nonlinear damping c (5.28)", 0.0, 10000.0, True))
         d("lambda_diag", [1e-3] * 5, ParameterDescriptor(
             description="nonlinear damping Lambda diagonal, SI units (overridden by the goal's)"))
-        d("ref_offset", 0.035, _num("reference point ahead of the axle h (m)", 0.001, 1.0, True))
+        d("ref_offset", 0.035, float_param("reference point ahead of the axle h (m)", 0.001, 1.0, True))
         d("avoidance", True, ParameterDescriptor(description="obstacle avoidance (5.42-5.43)"))
-        d("safe_dist", 0.2, _num("avoidance SAFEDIST between reference points (m)", 0.121, 5.0))
-        d("alpha_wt", 0.5, _num("avoidance turning exponent alpha_wt", 0.01, 1.0))
-        d("max_wheel_steps", 1000.0, _num("wheel speed limit (steps/s)", 1.0, 5000.0, True))
+        d("safe_dist", 0.2, float_param("avoidance SAFEDIST between reference points (m)", 0.121, 5.0))
+        d("alpha_wt", 0.5, float_param("avoidance turning exponent alpha_wt", 0.01, 1.0))
+        d("max_wheel_steps", 1000.0, float_param("wheel speed limit (steps/s)", 1.0, 5000.0, True))
         self.add_on_set_parameters_callback(self._check_params)
 
         g = self.get_parameter
@@ -146,13 +134,13 @@ class AgentNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose
-        self.pose.predict_odom([p.position.x, p.position.y, _yaw(p.orientation)])
+        self.pose.predict_odom([p.position.x, p.position.y, yaw_of(p.orientation)])
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
         p, c = msg.pose.pose, msg.pose.covariance
         cov = np.array([[c[0], c[1], c[5]], [c[6], c[7], c[11]], [c[30], c[31], c[35]]])
         try:
-            self.pose.update_fix([p.position.x, p.position.y, _yaw(p.orientation)], cov)
+            self.pose.update_fix([p.position.x, p.position.y, yaw_of(p.orientation)], cov)
             self.have_fix = True
         except ValueError as exc:
             self.get_logger().warning(f"camera fix ignored: {exc}", throttle_duration_sec=5.0)
@@ -265,17 +253,7 @@ class AgentNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AgentNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(AgentNode, args)
 
 
 if __name__ == "__main__":

@@ -32,13 +32,12 @@ import math
 from typing import Any
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
 from swarm_agent_pkg import qos
+from swarm_agent_pkg.node_util import float_param, spin_node
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState
 from swarm_sim_pkg.core.radio import RadioChannel, RadioModel
 
@@ -46,12 +45,6 @@ __all__ = ["RadioNode", "check_packet", "main"]
 
 JITTER_MODELS = ("normal", "uniform")
 
-
-def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=desc, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-    )
 
 
 def check_packet(msg: RadioPacket) -> str | None:
@@ -78,19 +71,20 @@ class RadioNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("radio", **kwargs)
         d = self.declare_parameter
-        d("range", math.inf, _num("communication range between true centres (m); 0 or inf: all-to-all",
+        d("range", math.inf, float_param("communication range between true centres (m); 0 or inf: all-to-all",
                                   0.0, math.inf, True))
-        d("loss", 0.0, _num("probability that one copy of a packet is lost", 0.0, 1.0, True))
-        d("latency", 0.0, _num("fixed delay of every copy (s)", 0.0, 60.0, True))
-        d("jitter", 0.0, _num("jitter scale (s): std of the half-normal, or width of the uniform", 0.0, 60.0, True))
+        d("loss", 0.0, float_param("probability that one copy of a packet is lost", 0.0, 1.0, True))
+        d("latency", 0.0, float_param("fixed delay of every copy (s)", 0.0, 60.0, True))
+        d("jitter", 0.0, float_param(
+            "jitter scale (s): std of the half-normal, or width of the uniform", 0.0, 60.0, True))
         d("jitter_model", "normal", ParameterDescriptor(
             description="normal (half-normal jitter of std `jitter`) | uniform (on [0, jitter])",
             read_only=True))
         d("seed", 1, ParameterDescriptor(
             description="seed of the loss and jitter draws", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        d("delivery_period", 0.005, _num("period of the delivery timer (s, node clock)", 1e-4, 1.0, True))
-        d("stats_period", 1.0, _num("period of /radio/stats (s, node clock)", 0.01, 3600.0, True))
+        d("delivery_period", 0.005, float_param("period of the delivery timer (s, node clock)", 1e-4, 1.0, True))
+        d("stats_period", 1.0, float_param("period of /radio/stats (s, node clock)", 0.01, 3600.0, True))
 
         g = self.get_parameter
         jitter_model = str(g("jitter_model").value)
@@ -226,21 +220,7 @@ class RadioNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = RadioNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # else: an rclpy call raced with Ctrl-C shutting the context down; that is a clean stop
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(RadioNode, args)
 
 
 if __name__ == "__main__":

@@ -46,19 +46,18 @@ from dataclasses import fields, replace
 from typing import Any
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, UInt32
 
 from swarm_agent_pkg import qos
+from swarm_agent_pkg.node_util import float_param, spin_node
 from swarm_msgs.msg import SimCommand, SwarmState
 from swarm_sim_pkg.core.arena import Arena, ContactState
 from swarm_sim_pkg.core.camera import wrap_angles, yaw_to_quaternion
@@ -71,12 +70,6 @@ _NS = 1_000_000_000
 _MIN_PERIOD = 0.002  # s wall: the stepping timer never runs faster than this
 _CATCH_UP = 3  # steps a callback may do beyond its share before the backlog is given up
 
-
-def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=desc, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-    )
 
 
 def _stamp(t_ns: int) -> Time:
@@ -119,11 +112,11 @@ class SimulatorNode(Node):
         d("seed", int(self.sc.seed), ParameterDescriptor(
             description="seed of initial poses, calibration errors and slip (default: the scenario's)",
             read_only=True, integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        d("speed", 1.0, _num("sim seconds per wall second (0 < speed <= 1000)", 1e-3, 1000.0, True))
-        d("step", float(sim["step"]), _num("simulation step (sim s; default: the scenario's sim.step)",
+        d("speed", 1.0, float_param("sim seconds per wall second (0 < speed <= 1000)", 1e-3, 1000.0, True))
+        d("step", float(sim["step"]), float_param("simulation step (sim s; default: the scenario's sim.step)",
                                            1e-4, 1.0, True))
-        d("command_timeout", 1.0, _num("a cmd_vel older than this (sim s) counts as zero", 1e-3, 3600.0, True))
-        d("body_radius", EpuckModel().body_radius, _num(
+        d("command_timeout", 1.0, float_param("a cmd_vel older than this (sim s) counts as zero", 1e-3, 3600.0, True))
+        d("body_radius", EpuckModel().body_radius, float_param(
             "robot disc radius for collisions (m); the e-puck's by default, also for point robots "
             "(a small value makes ideal points that pass each other, as in the thesis's simulations)",
             1e-4, 1.0, True))
@@ -392,21 +385,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # else: an rclpy call raced with Ctrl-C shutting the context down; that is a clean stop
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(SimulatorNode, args)
 
 
 if __name__ == "__main__":

@@ -19,14 +19,13 @@ import math
 from typing import Any
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
 from swarm_agent_pkg import qos
+from swarm_agent_pkg.node_util import float_param, spin_node
 from swarm_msgs.msg import SwarmState
 from swarm_sim_pkg.core.camera import CameraModel, yaw_to_quaternion
 
@@ -36,12 +35,6 @@ __all__ = ["LocalizerNode", "main"]
 _DIAG = (0, 7, 35)
 
 
-def _num(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=desc, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-    )
-
 
 class LocalizerNode(Node):
     """Publishes camera fixes of the active robots at a fixed rate."""
@@ -49,14 +42,14 @@ class LocalizerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("localizer", **kwargs)
         d = self.declare_parameter
-        d("rate", 1.0, _num("camera frame rate (Hz, node clock)", 1e-3, 1000.0, True))
-        d("noise", 0.02, _num("position noise std per axis (m)", 0.0, 10.0, True))
-        d("heading_noise", 0.05, _num("heading noise std (rad)", 0.0, math.pi, True))
-        d("dropout", 0.0, _num("probability that a robot is missing from a frame", 0.0, 1.0, True))
+        d("rate", 1.0, float_param("camera frame rate (Hz, node clock)", 1e-3, 1000.0, True))
+        d("noise", 0.02, float_param("position noise std per axis (m)", 0.0, 10.0, True))
+        d("heading_noise", 0.05, float_param("heading noise std (rad)", 0.0, math.pi, True))
+        d("dropout", 0.0, float_param("probability that a robot is missing from a frame", 0.0, 1.0, True))
         d("seed", 1, ParameterDescriptor(
             description="seed of the noise and dropout draws", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        d("variance_floor", 1e-8, _num("smallest x, y (m^2) and yaw (rad^2) variance reported",
+        d("variance_floor", 1e-8, float_param("smallest x, y (m^2) and yaw (rad^2) variance reported",
                                        1e-15, 1.0, True))
         g = self.get_parameter
         self.camera = CameraModel(position_std=float(g("noise").value),
@@ -113,21 +106,7 @@ class LocalizerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = LocalizerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # else: an rclpy call raced with Ctrl-C shutting the context down; that is a clean stop
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(LocalizerNode, args)
 
 
 if __name__ == "__main__":
