@@ -12,10 +12,11 @@ No I/O here: progress is reported through a callback and points may be farmed ou
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -213,6 +214,36 @@ def fig3_2c(
         {"n": n, "k_halves": halves},
     )
 
+T = TypeVar("T")
+
+
+@dataclass
+class _Connected:
+    """Draws until ``count`` connected graphs came; counts the rejected (disconnected) draws."""
+
+    count: int
+    what: str
+    rejected: int = 0
+
+    def draws(self, draw: Callable[[], T]) -> Iterator[tuple[T, float, float]]:
+        """Yield ``(sample, lambda2, lambda_max)`` of connected samples (a matrix or a ``.adjacency``)."""
+        got = 0
+        while got < self.count:
+            sample = draw()
+            l2, lmax = fast_spectrum(_adjacency_of(sample))
+            if l2 <= 0.0:
+                self.rejected += 1
+                if self.rejected > MAX_REJECTIONS * self.count:
+                    raise CoreValueError(f"{self.what}: expected connected graphs, got none")
+                continue
+            got += 1
+            yield sample, l2, lmax
+
+
+def _adjacency_of(sample: object) -> FloatArray:
+    adj = getattr(sample, "adjacency", sample)
+    return np.asarray(adj, dtype=np.float64)
+
 
 # --------------------------------------------------------------------------- Fig 3.3
 
@@ -223,16 +254,9 @@ def _radius_point(n: int, radius: float, samples: int, seed: np.random.SeedSeque
     td: list[float] = []
     ti: list[float] = []
     deg: list[float] = []
-    rejected = 0
-    while len(te) < samples:
-        g = random_ring_radius_graph(n, radius, rng)
+    sampler = _Connected(samples, f"radius_deg = {radius}")
+    for g, l2, lmax in sampler.draws(lambda: random_ring_radius_graph(n, radius, rng)):
         a = g.adjacency
-        l2, lmax = fast_spectrum(a)
-        if l2 <= 0.0:
-            rejected += 1
-            if rejected > MAX_REJECTIONS * samples:
-                raise CoreValueError(f"radius_deg: expected connected graphs at {radius} deg, got none")
-            continue
         te.append(lmax / l2)
         td.append(_tau(a * g.distances))
         ti.append(_tau(_inverse_degree_fast(a)))
@@ -246,7 +270,7 @@ def _radius_point(n: int, radius: float, samples: int, seed: np.random.SeedSeque
         *_mean_std(ti),
         *_mean_std(list(e / d)),
         *_mean_std(list(e / i)),
-        float(rejected),
+        float(sampler.rejected),
     ]
 
 
@@ -317,15 +341,8 @@ def _degree_point(n: int, mean: int, peak: float, trials: int, seed: np.random.S
     at_peak = hist.counts[hist.degree == mean]
     te: list[float] = []
     ti: list[float] = []
-    rejected = 0
-    while len(te) < trials:
-        a = triangular_degree_graph(n, mean, peak, rng)
-        l2, lmax = fast_spectrum(a)
-        if l2 <= 0.0:
-            rejected += 1
-            if rejected > MAX_REJECTIONS * trials:
-                raise CoreValueError(f"peak: expected connected graphs at peak {peak}, got none")
-            continue
+    sampler = _Connected(trials, f"peak = {peak}")
+    for a, l2, lmax in sampler.draws(lambda: triangular_degree_graph(n, mean, peak, rng)):
         te.append(lmax / l2)
         ti.append(_tau(_inverse_degree_fast(a)))
     e, i = np.asarray(te), np.asarray(ti)
@@ -337,7 +354,7 @@ def _degree_point(n: int, mean: int, peak: float, trials: int, seed: np.random.S
         *_mean_std(te),
         *_mean_std(ti),
         *_mean_std(list(e / i)),
-        float(rejected),
+        float(sampler.rejected),
     ]
 
 
@@ -408,15 +425,8 @@ def _ws_point(n: int, k: int, p: float, samples: int, seed: np.random.SeedSequen
     ti: list[float] = []
     l2s: list[float] = []
     lms: list[float] = []
-    rejected = 0
-    while len(te) < samples:
-        a = watts_strogatz(n, k, p, rng)
-        l2, lmax = fast_spectrum(a)
-        if l2 <= 0.0:
-            rejected += 1
-            if rejected > MAX_REJECTIONS * samples:
-                raise CoreValueError(f"p: expected connected graphs at p = {p}, got none")
-            continue
+    sampler = _Connected(samples, f"p = {p}")
+    for a, l2, lmax in sampler.draws(lambda: watts_strogatz(n, k, p, rng)):
         te.append(lmax / l2)
         ti.append(_tau(_inverse_degree_fast(a)))
         l2s.append(l2)
@@ -429,7 +439,7 @@ def _ws_point(n: int, k: int, p: float, samples: int, seed: np.random.SeedSequen
         *_mean_std(list(e / i)),
         float(np.mean(l2s)),
         float(np.mean(lms)),
-        float(rejected),
+        float(sampler.rejected),
     ]
 
 
