@@ -76,6 +76,7 @@ class AgentNode(Node):
         bc = float(g("broadcast_hz").value)
         self.broadcast_every = max(1, round(float(g("rate_hz").value) / bc)) if bc > 0 else 1
         self.cycle = 0
+        self.last_tick: float | None = None
         self.mode = str(g("estimator").value)
         self.scheme = str(g("weight_scheme").value)
         self.a0, self.b0 = float(g("a0").value), float(g("b0").value)
@@ -182,6 +183,10 @@ class AgentNode(Node):
     # -- the loop ---------------------------------------------------------------------------
     def _tick(self) -> None:
         now = self._now()
+        # the time that really passed: a starved process (or a clock that jumps) skips cycles,
+        # and the estimator and the second-order controller must integrate the true interval
+        dt = self.dt if self.last_tick is None else min(max(now - self.last_tick, 1e-6), 5.0 * self.dt)
+        self.last_tick = now
         self.neighbors.expire(now)
         if not self.have_fix:
             return  # no absolute position yet: stay still, say nothing
@@ -197,7 +202,7 @@ class AgentNode(Node):
         nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
         base = np.array([edge_weight(self.scheme, max(k, 1), int(dj), float(np.hypot(*(p.ref - ref))))
                          for p, dj in zip(nbrs, nd, strict=True)])
-        self.state = self.est.step(self.state, r, msgs, self.a0 * base, self.dt,
+        self.state = self.est.step(self.state, r, msgs, self.a0 * base, dt,
                                    b=self.b0 * base if self.est.kind == "PI" else None,
                                    degree=k, neighbor_degrees=nd)
         y = self.est.output(self.state, r)
@@ -209,7 +214,7 @@ class AgentNode(Node):
             lam = list(self.goal.lambda_diag) or list(self.get_parameter("lambda_diag").value)
             vel = commanded_velocity(self.controller, ref, self.vel, y, np.array(self.goal.f_star),
                                      gamma_diag=np.array(self.goal.gamma_diag), lambda_diag=np.array(lam),
-                                     dt=self.dt, damping=self.damping, zeta_gain=self.zeta_gain)
+                                     dt=dt, damping=self.damping, zeta_gain=self.zeta_gain)
             self.vel = vel
             if bool(self.get_parameter("avoidance").value) and nbrs:
                 cfg = avoidance.AvoidanceConfig(safe_dist=float(self.get_parameter("safe_dist").value),
