@@ -11,6 +11,7 @@ All mathematics lives in ``swarm_agent_pkg.core``; this node converts messages a
 from __future__ import annotations
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
@@ -30,6 +31,10 @@ from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 ESTIMATORS = ("PI", "P", "central")
 ROBOT_MODELS = ("epuck", "point")
 
+
+
+def _seconds(stamp: Time) -> float:
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
 
 
 class AgentNode(Node):
@@ -135,13 +140,14 @@ class AgentNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose
-        self.pose.predict_odom([p.position.x, p.position.y, yaw_of(p.orientation)])
+        self.pose.predict_odom([p.position.x, p.position.y, yaw_of(p.orientation)], _seconds(msg.header.stamp))
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
         p, c = msg.pose.pose, msg.pose.covariance
         cov = np.array([[c[0], c[1], c[5]], [c[6], c[7], c[11]], [c[30], c[31], c[35]]])
         try:
-            self.pose.update_fix([p.position.x, p.position.y, yaw_of(p.orientation)], cov)
+            self.pose.update_fix([p.position.x, p.position.y, yaw_of(p.orientation)], cov,
+                                 _seconds(msg.header.stamp))
             self.have_fix = True
         except ValueError as exc:
             self.get_logger().warning(f"camera fix ignored: {exc}", throttle_duration_sec=5.0)
@@ -161,7 +167,7 @@ class AgentNode(Node):
         now = self._now()
         self.neighbors.update(Received(sender=int(msg.sender), t=now, ref=ref,
                                        degree=int(msg.degree), blocks=blocks))
-        self.latency.append(now - (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9))
+        self.latency.append(now - _seconds(msg.header.stamp))
         del self.latency[:-500]
 
     def _on_goal(self, msg: FormationGoal) -> None:

@@ -68,3 +68,25 @@ def test_first_fix_initialises_and_heading_wraps():
 def test_bad_covariance_is_rejected():
     with pytest.raises(ValueError, match="cov: expected positive variances"):
         PoseFilter().update_fix([0, 0, 0], np.zeros((3, 3)))
+
+
+def test_late_fixes_are_moved_by_the_odometry_since_they_were_taken():
+    """A robot driving straight at 0.1 m/s; fixes arrive 0.3 s late, stamped when taken."""
+    def run(compensate: bool) -> float:
+        f = PoseFilter()
+        errs = []
+        for k in range(400):
+            t = 0.05 * k
+            true = np.array([0.1 * t, 0.0, 0.0])
+            f.predict_odom(true, t)  # perfect odometry
+            if k % 20 == 6 and k > 6:  # 1 Hz, the fix taken 0.3 s ago
+                t_fix = t - 0.3
+                f.update_fix([0.1 * t_fix, 0.0, 0.0], np.diag([1e-4, 1e-4, 1e-3]), t_fix if compensate else None)
+            if k > 100:
+                errs.append(abs(f.pose()[0] - true[0]))
+        return float(np.mean(errs))
+
+    lag = run(False)
+    fixed = run(True)
+    assert lag > 0.01  # uncompensated: pulled back by a good part of the 3 cm travelled
+    assert fixed < 1e-6  # compensated: exact with exact odometry

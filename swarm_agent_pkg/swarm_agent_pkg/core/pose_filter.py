@@ -6,11 +6,17 @@ but its short-term increments are good); process noise grows with the distance a
 travelled. A camera fix ``(x, y, theta)`` with its covariance is a direct measurement of
 the state. Between the 1 Hz fixes the estimate follows odometry instead of freezing at the
 last fix, and every fix pulls it back by the Kalman gain instead of jumping.
+
+Fixes arrive late (camera processing, transport, a 1 Hz camera fed by a 10 Hz ground truth).
+A fix stamped ``t_fix`` is moved forward by the odometry travelled since ``t_fix`` before it
+is fused, so a moving robot is not pulled back to where it was (delayed-measurement
+compensation; the odometry increments over the delay are taken as exact).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,11 +64,19 @@ class PoseFilter:
         s = self.config.init_std
         self.P = np.diag([s * s, s * s, math.pi**2])
         self._last_odom: FloatArray | None = None
+        self._history: deque[tuple[float, FloatArray]] = deque(maxlen=200)
         self.initialised = False
 
-    def predict_odom(self, odom_pose: object) -> None:
-        """Apply the motion between the previous and this odometry pose ``(x, y, theta)``."""
+    def predict_odom(self, odom_pose: object, t: float | None = None) -> None:
+        """Apply the motion between the previous and this odometry pose ``(x, y, theta)``.
+
+        Args:
+            odom_pose: dead-reckoning pose ``(3,)`` in the odometry frame (m, rad).
+            t: its time stamp (s); kept to compensate late fixes.
+        """
         o = as_array("odom_pose", odom_pose, shape=(3,))
+        if t is not None:
+            self._history.append((float(t), o.copy()))
         if self._last_odom is None:
             self._last_odom = o.copy()
             return
@@ -86,9 +100,30 @@ class PoseFilter:
         Q = np.diag([q_t + 1e-12, q_t + 1e-12, q_r + 1e-12])
         self.P = F @ self.P @ F.T + Q
 
-    def update_fix(self, fix: object, cov: object) -> None:
-        """Fuse an absolute fix ``(x, y, theta)`` with its ``3 x 3`` covariance."""
+    def _odom_at(self, t: float) -> FloatArray | None:
+        """The odometry pose at time ``t`` (the latest one not after ``t``), if remembered."""
+        best = None
+        for ts, pose in self._history:
+            if ts <= t + 1e-9:
+                best = pose
+            else:
+                break
+        return best
+
+    def update_fix(self, fix: object, cov: object, t_fix: float | None = None) -> None:
+        """Fuse an absolute fix ``(x, y, theta)`` with its ``3 x 3`` covariance.
+
+        Args:
+            fix: the measured pose (m, rad).
+            cov: its covariance.
+            t_fix: when the fix was taken (s, same clock as ``predict_odom``'s ``t``); the fix
+                is moved by the odometry travelled since then. None: no compensation.
+        """
         z = as_array("fix", fix, shape=(3,))
+        if t_fix is not None and self._history:
+            then, now = self._odom_at(float(t_fix)), self._history[-1][1]
+            if then is not None:
+                z = _compose(z, _relative(then, now))
         R = as_array("cov", cov, shape=(3, 3))
         if np.any(np.diag(R) <= 0.0):
             raise CoreValueError(f"cov: expected positive variances on the diagonal, got {np.diag(R)!r}")
@@ -110,3 +145,16 @@ class PoseFilter:
     def pose(self) -> FloatArray:
         """Current estimate ``(x, y, theta)``."""
         return self.x.copy()
+
+
+def _relative(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Pose of ``b`` in the frame of ``a`` (both ``(x, y, theta)``)."""
+    c, s = math.cos(float(a[2])), math.sin(float(a[2]))
+    dx, dy = float(b[0] - a[0]), float(b[1] - a[1])
+    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(float(b[2] - a[2]))])
+
+
+def _compose(a: FloatArray, d: FloatArray) -> FloatArray:
+    """Pose ``a`` moved by the body-frame increment ``d``."""
+    c, s = math.cos(float(a[2])), math.sin(float(a[2]))
+    return np.array([a[0] + c * d[0] - s * d[1], a[1] + s * d[0] + c * d[1], wrap_angle(float(a[2] + d[2]))])
