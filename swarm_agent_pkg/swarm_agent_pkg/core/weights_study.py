@@ -136,6 +136,24 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
     return float(arr.mean()), float(arr.std(ddof=1)) if arr.size > 1 else 0.0
 
 
+def _seedseq(seed: int | np.random.SeedSequence) -> np.random.SeedSequence:
+    return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+
+
+def _sweep(
+    task: Callable[..., list[float]],
+    values: Sequence[float],
+    args_of: Callable[[float, np.random.SeedSequence], tuple[object, ...]],
+    ss: np.random.SeedSequence,
+    progress: Progress | None,
+    executor: Executor | None,
+) -> list[list[float]]:
+    """One row per x value, each with its own child seed (reproducible however points are split)."""
+    xs = [float(v) for v in values]
+    kids = ss.spawn(len(xs))
+    return _run_points(task, [args_of(x, k) for x, k in zip(xs, kids, strict=True)], progress, executor)
+
+
 def _run_points(
     task: Callable[..., list[float]],
     args: Sequence[tuple[object, ...]],
@@ -302,11 +320,8 @@ def fig3_3(
         speedup_{distance,inverse_degree}_{mean,std}`` (per-graph ``tau_equal / tau_scheme``)
         and ``rejected`` (disconnected draws).
     """
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    radii = [float(r) for r in radii_deg]
-    kids = ss.spawn(len(radii))
-    args = [(n, r, samples, s) for r, s in zip(radii, kids, strict=True)]
-    rows = _run_points(_radius_point, args, progress, executor)
+    ss, radii = _seedseq(seed), [float(r) for r in radii_deg]
+    rows = _sweep(_radius_point, radii, lambda r, kid: (n, r, samples, kid), ss, progress, executor)
     cols = (
         "radius_deg",
         "mean_degree",
@@ -388,11 +403,8 @@ def fig3_5(
         tau_{equal,inverse_degree}_{mean,std}, ratio_{mean,std}`` (per-graph ``tau_equal /
         tau_inverse_degree``) and ``rejected``.
     """
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    pk = [float(p) for p in peaks]
-    kids = ss.spawn(len(pk))
-    args = [(n, mean_degree, p, trials, s) for p, s in zip(pk, kids, strict=True)]
-    rows = _run_points(_degree_point, args, progress, executor)
+    ss, pk = _seedseq(seed), [float(p) for p in peaks]
+    rows = _sweep(_degree_point, pk, lambda p, kid: (n, mean_degree, p, trials, kid), ss, progress, executor)
     cols = (
         "peak",
         "peak_nodes",
@@ -468,11 +480,8 @@ def fig3_8(
         Columns ``p, tau_{equal,inverse_degree}_{mean,std}, ratio_{mean,std}``,
         ``lambda2_equal_mean, lambda_max_equal_mean`` and ``rejected``.
     """
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    pl = [float(p) for p in ps]
-    kids = ss.spawn(len(pl))
-    args = [(n, k, p, samples, s) for p, s in zip(pl, kids, strict=True)]
-    rows = _run_points(_ws_point, args, progress, executor)
+    ss, pl = _seedseq(seed), [float(p) for p in ps]
+    rows = _sweep(_ws_point, pl, lambda p, kid: (n, k, p, samples, kid), ss, progress, executor)
     cols = (
         "p",
         "tau_equal_mean",
