@@ -119,6 +119,19 @@ def test_agents_estimates_agree_with_truth_at_the_end_of_phase_one(finished):
         assert np.linalg.norm(y - true_f) <= 0.15 * np.linalg.norm(true_f)
 
 
+def test_lockstep_every_agent_ran_every_control_cycle(finished):
+    """The simulator waits for the agents: no agent skips a 10 Hz cycle, however slow the machine."""
+    out, _ = finished
+    stamps: dict[str, list[float]] = {}
+    for topic, _, msg in bagio.read_bag(out / "bag", topics=[f"/epuck_{k}/tick" for k in range(4)]):
+        stamps.setdefault(topic, []).append(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
+    assert len(stamps) == 4
+    for topic, v in stamps.items():
+        t = np.sort(np.asarray(v))
+        assert t[-1] >= 119.9, topic
+        np.testing.assert_allclose(np.diff(t), 0.1, atol=1e-6, err_msg=topic)
+
+
 def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
     env = dict(os.environ, SWARM_DOMAIN_ID=str(200 + os.getpid() % 30))
     proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out",
@@ -180,6 +193,8 @@ def test_a_killed_agent_does_not_stop_the_run(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 0, err[-2000:]
     assert "agent_1 exited with code -9; the run goes on without it" in err
+    sim_log = (tmp_path / "logs" / "simulator.log").read_text()
+    assert "lockstep: not waiting any more for epuck_1" in sim_log
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["exit_codes"]["agent_1"] == -9
     assert info["sim_time_reached_s"] >= 120.0

@@ -1,7 +1,9 @@
 """One robot's agent: pose fusion, consensus estimation of the formation statistics, control.
 
 Runs under the robot's namespace (``/epuck_<k>``). Topics (relative): ``odom`` and
-``camera_pose`` in, ``radio/rx`` in, ``radio/tx`` out, ``cmd_vel`` out, ``estimate`` out;
+``camera_pose`` in, ``radio/rx`` in, ``radio/tx`` out, ``cmd_vel`` out, ``estimate`` out,
+``tick`` out (std_msgs/Header stamped with the sim time of every finished control cycle, for
+the simulator's lockstep);
 ``/swarm/goal`` (latched) in; with ``estimator:=central`` also ``/sim/ground_truth`` in
 (perfect global knowledge, for measuring the cost of decentralization).
 
@@ -17,6 +19,7 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_msgs.msg import Header
 
 from swarm_agent_pkg import qos
 from swarm_agent_pkg.core import avoidance, formation, motion
@@ -113,6 +116,7 @@ class AgentNode(Node):
         self.pub_cmd = self.create_publisher(Twist, "cmd_vel", qos.COMMAND)
         self.pub_tx = self.create_publisher(RadioPacket, "radio/tx", qos.RADIO)
         self.pub_est = self.create_publisher(AgentEstimate, "estimate", qos.COMMAND)
+        self.pub_tick = self.create_publisher(Header, "tick", qos.COMMAND)
         self.create_subscription(Odometry, "odom", self._on_odom, qos.SENSOR)
         self.create_subscription(PoseWithCovarianceStamped, "camera_pose", self._on_fix, qos.SENSOR)
         self.create_subscription(RadioPacket, "radio/rx", self._on_packet, qos.RADIO)
@@ -188,7 +192,13 @@ class AgentNode(Node):
 
     # -- the loop ---------------------------------------------------------------------------
     def _tick(self) -> None:
-        now = self._now()
+        stamp = self.get_clock().now().to_msg()
+        try:
+            self._cycle(_seconds(stamp))
+        finally:  # report the finished cycle (the simulator's lockstep waits for it)
+            self.pub_tick.publish(Header(stamp=stamp))
+
+    def _cycle(self, now: float) -> None:
         # the time that really passed: a starved process (or a clock that jumps) skips cycles,
         # and the estimator and the second-order controller must integrate the true interval
         dt = self.dt if self.last_tick is None else min(max(now - self.last_tick, 1e-6), 5.0 * self.dt)

@@ -35,8 +35,19 @@ motion from ``swarm_sim_pkg.core.epuck``. The node only converts messages and ca
 
 Cost: every ``/clock`` message wakes every node on sim time, so at high ``speed`` and small
 ``step`` the subscribers, not the simulator, use most of the CPU; ``clock_every`` > 1 trades
-sim-time resolution of the other nodes' timers for that load. The simulator free-runs: it
-does not wait for slow agents (a starved agent acts on older data in sim time).
+sim-time resolution of the other nodes' timers for that load.
+
+Pacing. Free-running (``lockstep: false``), sim time follows the wall clock at ``speed`` and
+does not wait for anyone: on a machine too slow for the load, agents act on old data in sim
+time and skip control cycles, and the closed loop degrades (seen: divergence at a requested
+speed of 8 on a 2-core machine that reached a real-time factor of 1.5). With ``lockstep:
+true`` the simulator also waits, before every step, until each active robot's agent has
+reported (``/epuck_<k>/tick``, std_msgs/Header, stamp = the sim time of its last finished
+control cycle) a cycle within the last ``lockstep_period`` of the published sim time. The
+run then behaves the same on any machine; ``speed`` becomes an upper limit. An agent that
+stays behind for ``lockstep_timeout`` wall seconds (killed, hung) is no longer waited for,
+with a warning, until it reports a current cycle again; robots that are switched off are
+not waited for.
 """
 
 from __future__ import annotations
@@ -54,7 +65,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64, UInt32
+from std_msgs.msg import Float64, Header, UInt32
 
 from swarm_agent_pkg import qos
 from swarm_agent_pkg.node_util import float_param, spin_node
@@ -127,12 +138,29 @@ class SimulatorNode(Node):
             description="publish /clock every n-th step (1: every step)", read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
 
+        d("lockstep", False, ParameterDescriptor(
+            description="wait, before each step, for every active robot's agent to report a control cycle "
+                        "within lockstep_period of sim time on epuck_<k>/tick (speed becomes a limit)",
+            read_only=True))
+        d("lockstep_period", 0.0, float_param(
+            "the agents' control period (sim s) for lockstep; 0 = one published clock period", 0.0, 3600.0))
+        d("lockstep_timeout", 2.0, float_param(
+            "stop waiting for an agent that stays behind this long (wall s)", 0.01, 3600.0))
+
         g = self.get_parameter
         self.seed = int(g("seed").value)
         self.speed = float(g("speed").value)
         self.dt = float(g("step").value)
         self.step_ns = round(self.dt * _NS)
         self.clock_every = int(g("clock_every").value)
+        self.lockstep = bool(g("lockstep").value)
+        lp = float(g("lockstep_period").value)
+        self.lock_ns = round(lp * _NS) if lp > 0 else self.clock_every * self.step_ns
+        self.lock_timeout_ns = round(float(g("lockstep_timeout").value) * _NS)
+        self.ack_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last reported cycle
+        self.unresponsive: set[int] = set()
+        self.wait_since: int | None = None  # wall time the current lockstep wait began
+        self.clock_ns = 0  # the last published sim time
         radius = float(g("body_radius").value)
         self.timeout_ns = round(float(g("command_timeout").value) * _NS)
         self.odom_rate = float(sim["odom_rate"])
@@ -212,6 +240,44 @@ class SimulatorNode(Node):
         m.child_frame_id = f"epuck_{k}/base_link"
         self.odom_msg[k] = m
         self.create_subscription(Twist, f"epuck_{k}/cmd_vel", lambda m, k=k: self._on_cmd(k, m), qos.COMMAND)
+        if self.lockstep:
+            self.create_subscription(Header, f"epuck_{k}/tick", lambda m, k=k: self._on_tick_report(k, m),
+                                     qos.COMMAND)
+
+    def _on_tick_report(self, k: int, msg: Header) -> None:
+        t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
+        self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
+        if k in self.unresponsive and t > self.clock_ns - self.lock_ns:
+            self.unresponsive.discard(k)
+            self.get_logger().info(f"lockstep: epuck_{k} reports again; waiting for it from now on")
+
+    def _lagging(self) -> list[int]:
+        """Active robots whose agent has not reported a cycle within one control period of the clock."""
+        if self.clock_ns < self.lock_ns:
+            return []  # no cycle is due before the first period has passed
+        due = self.clock_ns - self.lock_ns
+        return [k for i, k in enumerate(self.ids)
+                if self.active[i] and k not in self.unresponsive and self.ack_ns.get(k, -1) <= due]
+
+    def _lockstep_ready(self, now: int) -> bool:
+        """May the next step be taken? Gives up on agents that stay behind too long."""
+        if not self.lockstep:
+            return True
+        late = self._lagging()
+        if not late:
+            self.wait_since = None
+            return True
+        if self.wait_since is None:
+            self.wait_since = now
+            return False
+        if now - self.wait_since < self.lock_timeout_ns:
+            return False
+        self.unresponsive.update(late)
+        self.wait_since = None
+        self.get_logger().warning(
+            f"lockstep: not waiting any more for {', '.join(f'epuck_{k}' for k in late)} "
+            f"(no control cycle reported for {self.lock_timeout_ns / _NS:g} s wall)")
+        return True
 
     def _on_cmd(self, k: int, msg: Twist) -> None:
         i = self.index[k]
@@ -286,6 +352,9 @@ class SimulatorNode(Node):
         for _ in range(min(due, self.max_steps)):
             if not self.context.ok():
                 return
+            if not self._lockstep_ready(now):
+                due = self.max_steps + 1  # waiting for agents: the pace restarts from here
+                break
             try:
                 self._step()
             except Exception:
@@ -331,6 +400,7 @@ class SimulatorNode(Node):
         stamp = _stamp(t_ns)
         if k % self.clock_every == 0:
             self.pub_clock.publish(ClockMsg(clock=stamp))
+            self.clock_ns = t_ns
         idx = math.floor(t * self.odom_rate + 1e-9)
         if idx > self.last_odom:
             self.last_odom = idx

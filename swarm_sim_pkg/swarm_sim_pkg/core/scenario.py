@@ -77,7 +77,7 @@ SCHEMA: dict[str, Any] = {
     },
     "arena": {"width": 3.0, "height": 3.0},
     "sim": {"step": 0.02, "odom_rate": 10.0, "ground_truth_rate": 10.0, "point_order": 1,
-            "point_damping": 0.0, "point_max_speed": 0.0},
+            "point_damping": 0.0, "point_max_speed": 0.0, "lockstep": True, "clock_every": 1},
     "drift": {"wheel_radius_std": 0.01, "axle_std": 0.02, "slip_std": 0.02},
     "agent": {
         "rate_hz": 2.5,
@@ -233,6 +233,12 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
               "zeta_gain"):
         _num(path, f"agent.{k}", agent[k], lo=0.0)
     _num(path, "agent.rate_hz", agent["rate_hz"], lo=0.0, inclusive=False)
+    sim = raw["sim"]
+    if not isinstance(sim["lockstep"], bool):
+        raise ScenarioError(f"{path}: 'sim.lockstep' must be true or false, got {sim['lockstep']!r}")
+    every = sim["clock_every"]
+    if isinstance(every, bool) or not isinstance(every, int) or not 1 <= every <= 1000:
+        raise ScenarioError(f"{path}: 'sim.clock_every' must be an integer in [1, 1000], got {every!r}")
     radio = raw["radio"]
     _num(path, "radio.loss", radio["loss"], lo=0.0, hi=1.0)
     for k in ("latency", "jitter"):

@@ -158,8 +158,11 @@ def launch(run: Run, scenario_file: Path) -> None:
     bag = run.out / "bag"
     run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(
         {"output": str(bag), "use_sim_time": True})], essential=True)
+    sim = sc.section("sim")
     run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(
-        {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True})],
+        {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
+         "lockstep": bool(sim["lockstep"]), "clock_every": int(sim["clock_every"]),
+         "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])})],
         essential=True)
     radio = sc.section("radio")
     run.start("radio", [executable(PKG, "radio_node"), *ros_args(
