@@ -25,13 +25,22 @@ from swarm_agent_pkg import qos
 from swarm_agent_pkg.core import avoidance, formation, motion
 from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
-from swarm_agent_pkg.core.packets import NeighborTable, PacketError, Received, pack_blocks, unpack_blocks
+from swarm_agent_pkg.core.packets import (
+    NeighborTable,
+    PacketError,
+    Received,
+    ledger_entry,
+    pack_blocks,
+    pack_ledger,
+    unpack_blocks,
+)
 from swarm_agent_pkg.core.pose_filter import PoseFilter
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weight
 from swarm_agent_pkg.node_util import float_param, spin_node, yaw_of
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 ESTIMATORS = ("PI", "P", "central")
+EXCHANGES = ("ledger", "plain")
 ROBOT_MODELS = ("epuck", "point")
 
 
@@ -58,6 +67,10 @@ class AgentNode(Node):
         d("gamma", 0.02, float_param("estimator forgetting factor gamma (1/s)", 0.0, 1000.0, True))
         d("a0", 0.23, float_param("proportional consensus gain a0 (1/s)", 0.0, 1000.0, True))
         d("b0", 0.03, float_param("integral consensus gain b0 (1/s)", 0.0, 1000.0, True))
+        d("exchange", "ledger", ParameterDescriptor(
+            description="ledger: packets also carry this agent's edge-ledger entries and neighbours split "
+                        "the difference (keeps the network sums under asynchrony, loss and delay; "
+                        "core/estimators.py) | plain: the thesis's exchange of states only", read_only=True))
         d("weight_scheme", "equal", ParameterDescriptor(
             description="edge weights: " + " | ".join(EDGE_SCHEMES), read_only=True))
         d("neighbor_timeout", 2.0, float_param("drop a neighbour silent for this long (s)", 0.01, 3600.0))
@@ -88,7 +101,9 @@ class AgentNode(Node):
         self.mode = str(g("estimator").value)
         self.scheme = str(g("weight_scheme").value)
         self.a0, self.b0 = float(g("a0").value), float(g("b0").value)
+        self.ledger = str(g("exchange").value) == "ledger"
         for name, value, allowed in (("estimator", self.mode, ESTIMATORS),
+                                     ("exchange", str(g("exchange").value), EXCHANGES),
                                      ("weight_scheme", self.scheme, EDGE_SCHEMES),
                                      ("controller", str(g("controller").value), CONTROLLERS),
                                      ("robot_model", str(g("robot_model").value), ROBOT_MODELS)):
@@ -160,7 +175,9 @@ class AgentNode(Node):
         if msg.sender == self.robot_id:
             return
         try:
-            blocks = unpack_blocks(msg.layout_names, msg.layout_sizes, msg.data, self.layout)
+            size = self.est.message_size if self.ledger else 0
+            blocks = unpack_blocks(msg.layout_names, msg.layout_sizes, msg.data, self.layout, ledger_size=size)
+            entry = ledger_entry(blocks, self.robot_id, size) if self.ledger else None
             ref = np.array([msg.x, msg.y], dtype=float)
             if not np.all(np.isfinite(ref)):
                 raise PacketError("x/y: expected finite reference-point coordinates")
@@ -170,7 +187,9 @@ class AgentNode(Node):
             return
         now = self._now()
         self.neighbors.update(Received(sender=int(msg.sender), t=now, ref=ref,
-                                       degree=int(msg.degree), blocks=blocks))
+                                       degree=int(msg.degree), blocks=blocks, entry=entry))
+        if entry is not None and self.state is not None:
+            self.state = self.est.reconcile(self.state, int(msg.sender), entry)
         self.latency.append(now - _seconds(msg.header.stamp))
         del self.latency[:-500]
 
@@ -220,7 +239,8 @@ class AgentNode(Node):
                          for p, dj in zip(nbrs, nd, strict=True)])
         self.state = self.est.step(self.state, r, msgs, self.a0 * base, dt,
                                    b=self.b0 * base if self.est.kind == "PI" else None,
-                                   degree=k, neighbor_degrees=nd)
+                                   degree=k, neighbor_degrees=nd,
+                                   neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
         y = self.est.output(self.state, r)
         if self.mode == "central" and self.true_f is not None:
             y = self.true_f
@@ -247,7 +267,7 @@ class AgentNode(Node):
         stamp = self.get_clock().now().to_msg()
         self.cycle += 1
         if (self.cycle - 1) % self.broadcast_every == 0:
-            self._broadcast(stamp, ref, k, self.est.message(self.state, r))
+            self._broadcast(stamp, ref, [p.sender for p in nbrs], self.est.message(self.state, r))
 
         est = AgentEstimate()
         est.header.stamp = stamp
@@ -260,14 +280,15 @@ class AgentNode(Node):
             est.layout_names, est.layout_sizes, est.data = ["rx_latency_p50_p99"], [2], [float(v) for v in lat]
         self.pub_est.publish(est)
 
-    def _broadcast(self, stamp: object, ref: np.ndarray, degree: int, states: np.ndarray) -> None:
+    def _broadcast(self, stamp: object, ref: np.ndarray, peers: list[int], states: np.ndarray) -> None:
         pkt = RadioPacket()
         pkt.header.stamp = stamp
         pkt.sender, pkt.seq = self.robot_id, self.seq
-        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), degree
-        names, sizes, data = pack_blocks(
-            list(zip([n for n, _ in self.layout],
-                     np.split(states, len(self.layout)), strict=True)))
+        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), len(peers)
+        blocks = list(zip([n for n, _ in self.layout], np.split(states, len(self.layout)), strict=True))
+        if self.ledger and self.state is not None:
+            blocks += pack_ledger(peers, self.est.ledger_entries(self.state, peers))
+        names, sizes, data = pack_blocks(blocks)
         pkt.layout_names, pkt.layout_sizes, pkt.data = names, sizes, data
         self.pub_tx.publish(pkt)
         self.seq += 1

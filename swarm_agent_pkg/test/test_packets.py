@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core.packets import NeighborTable, PacketError, Received, pack_blocks, unpack_blocks
+from swarm_agent_pkg.core.packets import (
+    NeighborTable,
+    PacketError,
+    Received,
+    ledger_entry,
+    pack_blocks,
+    pack_ledger,
+    unpack_blocks,
+)
 
 LAYOUT = [("v", 5), ("w", 5)]
 
@@ -34,6 +42,35 @@ def test_pack_unpack_round_trip():
 def test_bad_packets_are_rejected_with_reason(names, sizes, data, match):
     with pytest.raises(PacketError, match=match):
         unpack_blocks(names, sizes, data, LAYOUT)
+
+
+def test_ledger_blocks_round_trip_and_give_each_receiver_its_entry():
+    entries = np.arange(20.0).reshape(2, 10)
+    names, sizes, data = pack_blocks([("v", np.zeros(5)), ("w", np.ones(5)), *pack_ledger([7, 2], entries)])
+    out = unpack_blocks(names, sizes, data, LAYOUT, ledger_size=10)
+    assert np.array_equal(ledger_entry(out, 2, 10), entries[1])
+    assert np.array_equal(ledger_entry(out, 7, 10), entries[0])
+    assert ledger_entry(out, 3, 10) is None
+    empty = pack_blocks([("v", np.zeros(5)), ("w", np.ones(5)), *pack_ledger([], np.zeros((0, 10)))])
+    assert ledger_entry(unpack_blocks(*empty, LAYOUT, ledger_size=10), 2, 10) is None
+
+
+@pytest.mark.parametrize(
+    ("peers", "ledger", "match"),
+    [
+        ([1.0, 1.0], [0.0] * 20, "peers: expected distinct"),
+        ([1.5], [0.0] * 10, "peers: expected distinct non-negative integer"),
+        ([-1.0], [0.0] * 10, "peers: expected distinct non-negative integer"),
+        ([1.0, 2.0], [0.0] * 10, "layout: expected"),
+        ([1.0], [0.0] * 9 + [math.nan], "data: expected finite values"),
+    ],
+)
+def test_bad_ledger_blocks_are_rejected(peers, ledger, match):
+    names, sizes, data = pack_blocks([("v", np.zeros(5)), ("w", np.zeros(5)), ("peers", peers), ("ledger", ledger)])
+    with pytest.raises(PacketError, match=match):
+        unpack_blocks(names, sizes, data, LAYOUT, ledger_size=10)
+    with pytest.raises(PacketError, match="layout"):  # a ledger-less packet where one is expected
+        unpack_blocks(["v", "w"], [5, 5], [0.0] * 10, LAYOUT, ledger_size=10)
 
 
 def rec(sender: int, t: float) -> Received:

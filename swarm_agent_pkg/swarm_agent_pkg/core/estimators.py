@@ -53,6 +53,24 @@ current neighbour:
 Neighbours can appear and disappear between steps: a step only sums over the neighbours
 given to it. Weights may change every step.
 
+Asynchronous exchange: the edge ledger (ours). Point 2 needs both ends of an edge to compute
+its flux from the same values at the same time. Agents that run on their own clocks, lose
+packets and hear each other with a delay compute ``c_ij (x_i - x_j)`` and ``c_ji (x_j - x_i)``
+from different packets, the two no longer cancel, and the sums the estimator relies on drift:
+with P(gamma = 0) the bias is permanent (an 81 % goal error in a multi-process run of the
+thesis's Fig 5.2 that a synchronous run ends at 0). The fix keeps, per neighbour ``j``, the
+cumulative outflow ``L_ij`` of the state over that edge (decaying like the state); the state
+is this agent's own part minus ``sum_j L_ij``. Agents broadcast their entries for their
+current neighbours, and on receipt an agent *splits the difference*,
+``L_ij <- (L_ij - L_ji) / 2``, moving its state by the change (:meth:`ConsensusEstimator.reconcile`).
+The own parts are never touched, and ``L_ij + L_ji`` halves at every received packet instead
+of accumulating, so the network sums are kept up to the flux of the last packet interval and
+errors vanish as the estimates agree. With a synchronous, lossless exchange ``L_ij = -L_ji``
+already and reconciling changes nothing: it is the estimator above, repaired for asynchrony.
+A neighbour that falls silent keeps its entry (frozen, forgetting with gamma): the state
+keeps what flowed over that edge, as the continuous model does when an agent leaves (the
+thesis's Fig 5.2 behaviour of P(gamma = 0)); if it comes back, reconciling resumes.
+
 Array convention: an agent's input, output and each state block are length-``d``
 vectors; neighbour messages are ``k x s`` arrays (one row per neighbour).
 """
@@ -114,11 +132,15 @@ class EstimatorState:
         w: P: the high-pass state ``w_i``; PI: the integral state ``w_i``. Shape ``(d,)``.
         v: PI only: the proportional state ``v_i`` (= the output). Shape ``(d,)``; empty for P.
         limited_edges: number of edges whose gain the stability cap reduced at the last step.
+        ledger: per neighbour id ``j``, the cumulative outflow ``L_ij`` of the state over the edge
+            to ``j`` (shape ``(message_size,)``, forgetting like the state); see
+            :meth:`ConsensusEstimator.reconcile`.
     """
 
     w: FloatArray
     v: FloatArray = field(default_factory=lambda: np.zeros(0))
     limited_edges: int = 0
+    ledger: dict[int, FloatArray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -205,6 +227,7 @@ class ConsensusEstimator:
         b: object | None = None,
         degree: int | None = None,
         neighbor_degrees: object | None = None,
+        neighbor_ids: object | None = None,
     ) -> EstimatorState:
         """Advance one agent by ``dt`` seconds.
 
@@ -217,6 +240,8 @@ class ConsensusEstimator:
             b: PI only: ``(k,)`` integral weights ``b_ij`` (1/s), >= 0.
             degree: this agent's neighbour count for the cap (default ``k``).
             neighbor_degrees: ``(k,)`` the neighbours' neighbour counts (default ``k`` each).
+            neighbor_ids: ``(k,)`` distinct integer ids of the neighbours: keep the edge ledger
+                (see :meth:`reconcile`). Without ids the ledger is left as it is.
 
         Returns:
             The new state.
@@ -233,8 +258,73 @@ class ConsensusEstimator:
             raise CoreValueError(
                 f"neighbor_messages: expected shape ({k}, {self.message_size}), got {msgs.shape}"
             )
-        a_arr = self._weights("a", a, k)
         step = check_positive("dt", dt)
+        ids = None if neighbor_ids is None else self._ids(neighbor_ids, k)
+        out, limited = self._edge_outflows(state, r_arr, msgs, a, b, step, degree, neighbor_degrees)
+        decay, _ = exact_factors(self.gamma, step)
+        flat = self._flat(state)
+        own = np.zeros_like(flat)
+        if self.kind == "PI":
+            own[:d] = (1.0 - decay) * r_arr
+        new = self._block_decay(decay) * flat + own - out.sum(axis=0)
+        ledger = dict(state.ledger)
+        if ids is not None:
+            dec = self._block_decay(decay)
+            for j in ledger:  # every entry forgets at the same rate as the state it is part of
+                ledger[j] = dec * ledger[j]
+            for row, j in enumerate(ids):
+                ledger[j] = ledger.get(j, np.zeros(self.message_size)) + out[row]
+        return self._from_flat(new, limited, ledger)
+
+    # -- pairwise-consistent exchange (the edge ledger) ----------------------------------
+    def ledger_entries(self, state: EstimatorState, ids: object) -> FloatArray:
+        """This agent's ledger entries ``L_ij`` for the neighbours ``ids``, shape ``(k, message_size)``.
+
+        An unknown id gets a zero entry.
+        """
+        idx = [int(j) for j in np.asarray(ids, dtype=np.int64).ravel()]
+        rows = [state.ledger.get(j, np.zeros(self.message_size)) for j in idx]
+        return np.array(rows).reshape(len(idx), self.message_size)
+
+    def reconcile(self, state: EstimatorState, sender: int, their_entry: object) -> EstimatorState:
+        """Split the difference with a neighbour's view of our common edge.
+
+        ``their_entry`` is the sender's ledger entry ``L_ji`` for this agent, as last received.
+        The entry becomes ``(L_ij - L_ji) / 2`` and the state moves by the change, so this
+        agent's own part ``S_i + sum_j L_ij`` is untouched and ``L_ij + L_ji`` halves at every
+        received packet. The received entry is used as it is, not aged: where the edge carries
+        a steady flow (PI at equilibrium, P with gamma > 0) the sender's entry has stopped
+        changing, and ageing it by the forgetting alone (without the inflow it kept getting)
+        would bias every reconciliation.
+        """
+        theirs = as_array("their_entry", their_entry, shape=(self.message_size,))
+        if not np.all(np.isfinite(theirs)):
+            raise CoreValueError("their_entry: expected finite values")
+        mine = state.ledger.get(int(sender), np.zeros(self.message_size))
+        agreed = 0.5 * (mine - theirs)
+        ledger = dict(state.ledger)
+        ledger[int(sender)] = agreed
+        return self._from_flat(self._flat(state) - (agreed - mine), state.limited_edges, ledger)
+
+    # -- internals ------------------------------------------------------------------------
+    def _edge_outflows(
+        self,
+        state: EstimatorState,
+        r_arr: FloatArray,
+        msgs: FloatArray,
+        a: object,
+        b: object | None,
+        step: float,
+        degree: int | None,
+        neighbor_degrees: object | None,
+    ) -> tuple[FloatArray, int]:
+        """Per-edge outflows ``E_ij`` (``(k, message_size)``) over one step, and the capped-edge count.
+
+        The state moves by ``-sum_j E_ij``; ``E_ij = -E_ji`` when both ends use the same values.
+        """
+        d = self.dim
+        k = msgs.shape[0]
+        a_arr = self._weights("a", a, k)
         deg = k if degree is None else int(degree)
         if deg < 0:
             raise CoreValueError(f"degree: expected >= 0, got {degree!r}")
@@ -247,28 +337,43 @@ class ConsensusEstimator:
         cap = stability_cap(deg, nd, decay) if self.cap else np.full(k, np.inf)
         ca = np.minimum(h * a_arr, cap)
         limited = int(np.count_nonzero(h * a_arr > cap))
-
         if self.kind == "P":
             x_i = state.w + r_arr
-            flux = ca @ (x_i[None, :] - msgs) if k else np.zeros(d)
-            return EstimatorState(w=decay * state.w - flux, limited_edges=limited)
-
+            return ca[:, None] * (x_i[None, :] - msgs), limited
         if b is None:
             raise CoreValueError("b: the PI estimator needs integral weights b (shape (k,)), got None")
         b_arr = self._weights("b", b, k)
         cb_h = np.minimum(h * b_arr, 0.5 * cap)
         cb_dt = np.minimum(step * b_arr, 0.5 * cap)
         limited += int(np.count_nonzero(step * b_arr > 0.5 * cap))
-        v_j, w_j = msgs[:, :d], msgs[:, d:]
-        dv = state.v[None, :] - v_j
-        dw = state.w[None, :] - w_j
-        if k:
-            v_new = decay * state.v + (1.0 - decay) * r_arr - ca @ dv + cb_h @ dw
-            w_new = state.w - cb_dt @ dv
-        else:
-            v_new = decay * state.v + (1.0 - decay) * r_arr
-            w_new = state.w.copy()
-        return EstimatorState(w=w_new, v=v_new, limited_edges=limited)
+        dv = state.v[None, :] - msgs[:, :d]
+        dw = state.w[None, :] - msgs[:, d:]
+        return np.hstack([ca[:, None] * dv - cb_h[:, None] * dw, cb_dt[:, None] * dv]), limited
+
+    def _block_decay(self, decay: float) -> FloatArray:
+        """Per-element forgetting of the state blocks: P ``w`` and PI ``v`` forget, PI ``w`` does not."""
+        if self.kind == "P":
+            return np.full(self.dim, decay)
+        return np.concatenate([np.full(self.dim, decay), np.ones(self.dim)])
+
+    def _flat(self, state: EstimatorState) -> FloatArray:
+        return state.w.copy() if self.kind == "P" else np.concatenate([state.v, state.w])
+
+    def _from_flat(self, flat: FloatArray, limited: int, ledger: dict[int, FloatArray]) -> EstimatorState:
+        if self.kind == "P":
+            return EstimatorState(w=flat, limited_edges=limited, ledger=ledger)
+        return EstimatorState(w=flat[self.dim :].copy(), v=flat[: self.dim].copy(), limited_edges=limited,
+                              ledger=ledger)
+
+    @staticmethod
+    def _ids(value: object, k: int) -> list[int]:
+        arr = np.asarray(value)
+        if arr.shape != (k,) or (k and not np.issubdtype(arr.dtype, np.integer)):
+            raise CoreValueError(f"neighbor_ids: expected {k} integer ids, got {value!r}")
+        ids = [int(j) for j in arr]
+        if len(set(ids)) != k:
+            raise CoreValueError(f"neighbor_ids: expected distinct ids, got {ids}")
+        return ids
 
     @staticmethod
     def _weights(name: str, value: object, k: int) -> FloatArray:

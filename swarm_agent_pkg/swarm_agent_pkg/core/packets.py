@@ -17,10 +17,13 @@ import numpy.typing as npt
 from swarm_agent_pkg.core._validate import CoreValueError, check_positive
 
 __all__ = [
+    "LEDGER_BLOCKS",
     "NeighborTable",
     "PacketError",
     "Received",
+    "ledger_entry",
     "pack_blocks",
+    "pack_ledger",
     "unpack_blocks",
 ]
 
@@ -45,10 +48,25 @@ def pack_blocks(blocks: Sequence[tuple[str, object]]) -> tuple[list[str], list[i
     return names, sizes, data
 
 
+LEDGER_BLOCKS = ("peers", "ledger")
+"""Trailing blocks of a packet that carries edge-ledger entries: ``peers`` (``k`` ids) and
+``ledger`` (``k`` entries of ``entry_size`` values, one per peer, in the same order)."""
+
+
+def pack_ledger(peers: Sequence[int], entries: object) -> list[tuple[str, object]]:
+    """The two ledger blocks for :func:`pack_blocks`: ``peers`` ids and their ``(k, s)`` entries."""
+    return [("peers", [float(p) for p in peers]), ("ledger", np.asarray(entries, dtype=np.float64).ravel())]
+
+
 def unpack_blocks(
-    names: Sequence[str], sizes: Sequence[int], data: Sequence[float], expected: Layout
+    names: Sequence[str], sizes: Sequence[int], data: Sequence[float], expected: Layout,
+    *, ledger_size: int = 0,
 ) -> dict[str, FloatArray]:
     """Check a packet's blocks against ``expected`` and split them.
+
+    With ``ledger_size > 0`` the packet must also end with the :data:`LEDGER_BLOCKS`:
+    ``peers`` (``k`` distinct non-negative integer ids) and ``ledger`` (``k * ledger_size``
+    values); ``k`` may be 0.
 
     Raises:
         PacketError: naming what was expected and what came.
@@ -57,6 +75,11 @@ def unpack_blocks(
     if len(names) != len(sizes):
         raise PacketError(f"layout: {len(names)} names but {len(sizes)} sizes")
     want = [(n, int(s)) for n, s in expected]
+    if ledger_size > 0:
+        k = got[len(want)][1] if len(got) == len(want) + 2 else -1
+        if k < 0 or k > 10000:
+            raise PacketError(f"layout: expected {want} + peers (k) + ledger (k x {ledger_size}), got {got}")
+        want += [("peers", k), ("ledger", k * ledger_size)]
     if got != want:
         raise PacketError(f"layout: expected {want}, got {got}")
     arr = np.asarray(data, dtype=np.float64)
@@ -70,7 +93,20 @@ def unpack_blocks(
     for name, size in want:
         out[name] = arr[k : k + size].copy()
         k += size
+    if ledger_size > 0:
+        peers = out["peers"]
+        if np.any(peers < 0) or np.any(peers != np.round(peers)) or len(set(peers.tolist())) != peers.size:
+            raise PacketError(f"peers: expected distinct non-negative integer ids, got {peers.tolist()}")
     return out
+
+
+def ledger_entry(blocks: dict[str, FloatArray], receiver: int, size: int) -> FloatArray | None:
+    """The sender's ledger entry for ``receiver`` from checked blocks, or None if it has none."""
+    hits = np.flatnonzero(blocks["peers"] == float(receiver))
+    if hits.size == 0:
+        return None
+    i = int(hits[0])
+    return blocks["ledger"][i * size : (i + 1) * size].copy()
 
 
 @dataclass(frozen=True)
@@ -83,6 +119,7 @@ class Received:
         ref: ``(2,)`` the sender's reference-point position (m).
         degree: the sender's neighbour count.
         blocks: the checked payload blocks.
+        entry: the sender's edge-ledger entry for the receiver, if the packet carried one.
     """
 
     sender: int
@@ -90,6 +127,7 @@ class Received:
     ref: FloatArray
     degree: int
     blocks: dict[str, FloatArray]
+    entry: FloatArray | None = None
 
 
 class NeighborTable:

@@ -87,6 +87,7 @@ SCHEMA: dict[str, Any] = {
         "a0": 0.23,
         "b0": 0.03,
         "weight_scheme": "equal",
+        "exchange": "ledger",
         "neighbor_timeout": 2.0,
         "controller": "first_order",
         "avoidance": True,
