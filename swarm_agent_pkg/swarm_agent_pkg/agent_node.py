@@ -74,6 +74,10 @@ class AgentNode(Node):
         d("weight_scheme", "equal", ParameterDescriptor(
             description="edge weights: " + " | ".join(EDGE_SCHEMES), read_only=True))
         d("neighbor_timeout", 2.0, float_param("drop a neighbour silent for this long (s)", 0.01, 3600.0))
+        d("edge_hold", 0.0, float_param(
+            "couple the estimator over an edge only while its last packet is at most this old (s); "
+            "0 = 1.5 broadcast periods (older packets still serve obstacle avoidance until the timeout)",
+            0.0, 3600.0, True))
         d("controller", "first_order", ParameterDescriptor(
             description="first_order (5.32, the e-puck law) | second_order_p (5.15) | second_order_pi (5.28)",
             read_only=True))
@@ -97,6 +101,8 @@ class AgentNode(Node):
         bc = float(g("broadcast_hz").value)
         self.broadcast_every = max(1, round(float(g("rate_hz").value) / bc)) if bc > 0 else 1
         self.cycle = 0
+        hold = float(g("edge_hold").value)
+        self.edge_hold = hold if hold > 0 else 1.5 * self.broadcast_every * self.dt + 1e-6
         self.last_tick: float | None = None
         self.mode = str(g("estimator").value)
         self.scheme = str(g("weight_scheme").value)
@@ -228,7 +234,10 @@ class AgentNode(Node):
         pose = self.pose.pose()
         ref = self._ref(pose)
         r = formation.moments(ref)
-        nbrs = self.neighbors.current()
+        held = self.neighbors.current()
+        # couple only over edges heard from recently: integrating a flux against a packet held
+        # until the timeout, after the link broke, is flux the other end never computes
+        nbrs = [p for p in held if now - p.t <= self.edge_hold]
         if self.state is None:
             self.state = self.est.init(r)
         k = len(nbrs)
@@ -252,10 +261,10 @@ class AgentNode(Node):
                                      gamma_diag=np.array(self.goal.gamma_diag), lambda_diag=np.array(lam),
                                      dt=dt, damping=self.damping, zeta_gain=self.zeta_gain)
             self.vel = vel
-            if bool(self.get_parameter("avoidance").value) and nbrs:
+            if bool(self.get_parameter("avoidance").value) and held:
                 cfg = avoidance.AvoidanceConfig(safe_dist=float(self.get_parameter("safe_dist").value),
                                                 alpha_wt=float(self.get_parameter("alpha_wt").value))
-                vel, _ = avoidance.avoid(ref, vel, np.array([p.ref for p in nbrs]), config=cfg)
+                vel, _ = avoidance.avoid(ref, vel, np.array([p.ref for p in held]), config=cfg)
             if self.point:
                 twist.linear.x, twist.linear.y = float(vel[0]), float(vel[1])
             else:
@@ -267,24 +276,24 @@ class AgentNode(Node):
         stamp = self.get_clock().now().to_msg()
         self.cycle += 1
         if (self.cycle - 1) % self.broadcast_every == 0:
-            self._broadcast(stamp, ref, [p.sender for p in nbrs], self.est.message(self.state, r))
+            self._broadcast(stamp, ref, k, [p.sender for p in held], self.est.message(self.state, r))
 
         est = AgentEstimate()
         est.header.stamp = stamp
         est.id, est.f_hat = self.robot_id, [float(v) for v in y]
         est.x, est.y, est.theta = (float(v) for v in pose)
         est.ref_x, est.ref_y = float(ref[0]), float(ref[1])
-        est.neighbor_count, est.rejected_packets = k, self.rejected
+        est.neighbor_count, est.rejected_packets = len(held), self.rejected
         if self.latency:
             lat = np.percentile(self.latency, [50, 99])
             est.layout_names, est.layout_sizes, est.data = ["rx_latency_p50_p99"], [2], [float(v) for v in lat]
         self.pub_est.publish(est)
 
-    def _broadcast(self, stamp: object, ref: np.ndarray, peers: list[int], states: np.ndarray) -> None:
+    def _broadcast(self, stamp: object, ref: np.ndarray, degree: int, peers: list[int], states: np.ndarray) -> None:
         pkt = RadioPacket()
         pkt.header.stamp = stamp
         pkt.sender, pkt.seq = self.robot_id, self.seq
-        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), len(peers)
+        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), degree
         blocks = list(zip([n for n, _ in self.layout], np.split(states, len(self.layout)), strict=True))
         if self.ledger and self.state is not None:
             blocks += pack_ledger(peers, self.est.ledger_entries(self.state, peers))

@@ -21,7 +21,7 @@ robots:
   area: [-1.2, 1.2, -1.2, 1.2]
   min_separation: 0.25
 arena: {width: 3.0, height: 3.0}
-sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0}
+sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, lockstep: true, clock_every: 2}
 drift: {wheel_radius_std: 0.01, axle_std: 0.02, slip_std: 0.02}
 agent:
   rate_hz: 10.0

@@ -42,7 +42,7 @@ goal:
   gamma_diag: [0.8, 0.8, 0.08, 0.08, 0.08]
   lambda_diag: [0, 0, 0, 0, 0]
 radio: {range: 0.75, loss: 0.0, latency: 0.0, jitter: 0.0}
-camera: {rate: 20.0, noise: 0.0, heading_noise: 0.0, dropout: 0.0}
+camera: {rate: 2.0, noise: 0.0, heading_noise: 0.0, dropout: 0.0}
 events:
   - {t: 250.0, label: "one agent fails", robots_off: [6]}
 metrics: {settle_threshold: 0.02, pass_threshold: 0.005}

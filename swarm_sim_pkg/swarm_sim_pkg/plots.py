@@ -180,13 +180,22 @@ def plot_statistics(
 
 def plot_goal_error(
     truth: GroundTruth, goals: Goals, path: str | Path, *, h: float = 0.035, tol: float = metrics.DEFAULT_TOL,
-    phases: Sequence[PhaseSummary] = (), title: str | None = None,
+    phases: Sequence[PhaseSummary] = (), title: str | None = None, length_scale: float = 1.0,
 ) -> Path:
-    """``e(t)`` (log scale) with the settle threshold, the phase boundaries and the settle points."""
-    e = metrics.goal_error(truth, goals, h=h)
+    """``e(t)`` (log scale) with the settle threshold, the phase boundaries and the settle points.
+
+    ``e`` in units of ``length_scale`` m (``metrics.goal_error``); when that is not 1, the SI
+    error is drawn too (grey).
+    """
+    e = metrics.goal_error(truth, goals, h=h, length_scale=length_scale)
     fig, ax = plt.subplots(figsize=(8.0, 3.8))
     ok = np.isfinite(e) & (e > 0)
-    ax.semilogy(truth.t[ok], e[ok], "-", color="k", linewidth=1.3, label="e(t) = |f - f*| / |f*|")
+    unit = "m" if length_scale == 1.0 else ("mm" if abs(length_scale - 1e-3) < 1e-12 else f"{length_scale:g} m")
+    ax.semilogy(truth.t[ok], e[ok], "-", color="k", linewidth=1.3, label=f"e(t) = |f - f*| / |f*| ({unit})")
+    if length_scale != 1.0:
+        e_si = metrics.goal_error(truth, goals, h=h)
+        ok_si = np.isfinite(e_si) & (e_si > 0)
+        ax.semilogy(truth.t[ok_si], e_si[ok_si], "-", color="0.6", linewidth=1.0, label="e(t) in SI (m)")
     ax.axhline(tol, color="tab:green", linestyle="--", label=f"{100 * tol:g} %")
     _boundaries(ax, phases)
     first = True
@@ -216,7 +225,7 @@ def plot_fig5(
 def write_all(
     out_dir: str | Path, truth: GroundTruth, goals: Goals | None, estimates: Estimates | None, *,
     h: float = 0.035, tol: float = metrics.DEFAULT_TOL, phases: Sequence[PhaseSummary] = (),
-    fig5: bool = False, title: str | None = None,
+    fig5: bool = False, title: str | None = None, length_scale: float = 1.0,
 ) -> dict[str, Path]:
     """Every figure of a run into ``out_dir``; returns ``{name: path}``.
 
@@ -232,7 +241,8 @@ def write_all(
     }
     if goals is not None and goals.t.size:
         files["goal_error"] = plot_goal_error(truth, goals, out / "goal_error.png", h=h, tol=tol, phases=phases,
-                                              title=f"{prefix}goal error" if title else None)
+                                              title=f"{prefix}goal error" if title else None,
+                                              length_scale=length_scale)
     if fig5:
         files["fig5"] = plot_fig5(truth, goals, estimates, out / "fig5.png", h=h, phases=phases,
                                   title=f"{prefix}M10 (CMx) and M02, true vs estimated" if title else None)

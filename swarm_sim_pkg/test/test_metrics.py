@@ -308,3 +308,27 @@ def test_point_robots_use_their_centres():
     np.testing.assert_allclose(mt.true_statistics(truth, h=0.0)[0], [2.0, 3.0, 5.0, 7.0, 10.0])
     with pytest.raises(ValueError, match="h"):
         mt.true_statistics(truth, h=-0.1)
+
+
+def test_goal_error_in_the_scenario_length_unit():
+    """e in mm weighs the second moments (1e5 mm^2) over the centroid (1e2 mm); hand-computed."""
+    t = np.array([0.0, 1.0])
+    truth = square_truth(t, (0.15, 0.3), 0.3)  # centroid 50 mm off the goal's in x
+    f_star = square_f((0.1, 0.3), 0.3)
+    goals = Goals(t=np.array([0.0]), f_star=f_star[None])
+    f = square_f((0.15, 0.3), 0.3)
+    mm = np.array([1e3, 1e3, 1e6, 1e6, 1e6])
+    want_mm = np.linalg.norm((f - f_star) * mm) / np.linalg.norm(f_star * mm)
+    want_si = np.linalg.norm(f - f_star) / np.linalg.norm(f_star)
+    np.testing.assert_allclose(mt.goal_error(truth, goals, length_scale=1e-3), want_mm, rtol=1e-9)
+    np.testing.assert_allclose(mt.goal_error(truth, goals), want_si, rtol=1e-9)
+    assert want_mm < want_si
+    ph = mt.phase_summaries(truth, goals, length_scale=1e-3)[0]
+    assert ph.final_error == pytest.approx(want_mm, rel=1e-9)
+    assert ph.final_error_si == pytest.approx(want_si, rel=1e-9)
+    assert ph.final_centroid_error == pytest.approx(0.05, rel=1e-9)
+    d = mt.metrics_dict(truth, goals, length_scale=1e-3)
+    assert d["error_length_scale"] == 1e-3 and d["phases"][0]["final_error_si"] == pytest.approx(want_si)
+    np.testing.assert_allclose(mt.in_units(f_star, 1e-3), f_star * mm)
+    with pytest.raises(CoreValueError, match="length_scale"):
+        mt.in_units(f_star, 0.0)

@@ -74,6 +74,9 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(events=[{"t": 99.0, "robots_off": [1]}]), r"'events\[0\].t' must be in"),
         (minimal(goal={"f_star": [1, 2], "gamma_diag": [1] * 5}), r"'goal.f_star' must be a list of 5"),
         ({"name": "x", "robots": {"count": 2}}, r"missing required key 'duration'"),
+        (minimal(sim={"lockstep": "yes"}), r"'sim.lockstep' must be true or false"),
+        (minimal(sim={"clock_every": 0}), r"'sim.clock_every' must be an integer in \[1, 1000\]"),
+        (minimal(sim={"clock_every": 1.5}), r"'sim.clock_every' must be an integer"),
     ],
 )
 def test_bad_scenarios_name_the_key_and_the_file(data, match):

@@ -15,6 +15,15 @@ robots (``formation.statistics``: mean of ``phi = [x, y, x^2, x y, y^2]``; refer
 ``e(t) = |f(t) - f*(t)| / |f*(t)|`` (``formation.relative_error``) with ``f*(t)`` the last goal
 received at or before ``t`` (NaN before the first goal).
 
+Units of ``e``. ``f`` mixes first moments (m) and second moments (m^2), so ``e`` depends on
+the length unit: with ``length_scale`` ``s`` metres, both vectors are taken in units of ``s``
+(``in_units``) before the norms. Runs pass their scenario's ``units.length_scale``, the unit
+their goal is written in: millimetres for the thesis's e-puck experiment (where the second
+moments, ~1e5 mm^2, outweigh the centroid, ~1e2 mm, in ``|f*|``, as in the thesis's gains
+Gamma = diag(8, 8, 0.01, 0.01, 0.01)), the thesis's own length unit for the Ch. 5.5 figures.
+Every phase also reports ``e`` in SI and the centroid error in metres, so nothing the unit
+choice hides is lost.
+
 A run is split into *phases* at every goal change (a goal message whose ``goal_id`` or
 ``f_star`` differs from the previous one) and at given event times (robots switched off,
 radio degraded, ...). The first phase starts at the first goal; the last ends at the run's
@@ -46,7 +55,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarm_agent_pkg.core import formation, motion
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative
+from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative, check_positive
 
 __all__ = [
     "DEFAULT_TOL",
@@ -62,6 +71,7 @@ __all__ = [
     "estimate_spread",
     "goal_at",
     "goal_error",
+    "in_units",
     "json_ready",
     "metrics_dict",
     "min_separation",
@@ -314,7 +324,10 @@ class PhaseSummary:
         time_to_settle: ``settle_time - t_start`` (s), or ``None``.
         final_error: ``e`` at the last sample (``None`` without samples).
         max_error: the largest ``e`` in the phase.
-        final_f: true statistics at the last sample.
+        final_f: true statistics at the last sample (SI).
+        final_error_si: ``e`` at the last sample with f and f* in SI (= ``final_error`` when the
+            length scale is 1 m).
+        final_centroid_error: ``|centroid - centroid*|`` at the last sample (m).
         n_estimators: agents whose estimates entered the spread.
         estimate_spread: largest ``|f_hat_i - f_hat_j|`` (``None`` without estimates).
         estimate_max_rel_error: largest ``|f_hat_i - f| / |f|``.
@@ -337,6 +350,8 @@ class PhaseSummary:
     final_error: float | None
     max_error: float | None
     final_f: tuple[float, ...] | None
+    final_error_si: float | None
+    final_centroid_error: float | None
     n_estimators: int
     estimate_spread: float | None
     estimate_max_rel_error: float | None
@@ -391,15 +406,28 @@ def goal_at(t: npt.ArrayLike, goals: Goals) -> FloatArray:
     return out
 
 
+def in_units(f: npt.ArrayLike, length_scale: float) -> FloatArray:
+    """SI statistics ``[x, y, x^2, x y, y^2]`` (m, m^2) in units of ``length_scale`` metres.
+
+    ``length_scale = 0.001`` gives millimetres (the thesis's e-puck units); 1 leaves SI.
+    """
+    s = check_positive("length_scale", length_scale)
+    return np.asarray(f, dtype=np.float64) / np.array([s, s, s * s, s * s, s * s])
+
+
 def goal_error(
-    truth: GroundTruth, goals: Goals, *, h: float = motion.DEFAULT_OFFSET, f_true: FloatArray | None = None
+    truth: GroundTruth, goals: Goals, *, h: float = motion.DEFAULT_OFFSET, f_true: FloatArray | None = None,
+    length_scale: float = 1.0,
 ) -> FloatArray:
     """``e(t) = |f(t) - f*(t)| / |f*(t)|`` at the ground-truth samples, ``(K,)``; NaN where undefined.
 
-    ``f_true``: ``true_statistics(truth, h=h)`` if already computed.
+    ``f_true``: ``true_statistics(truth, h=h)`` if already computed. ``length_scale``: the
+    unit (m) in which the vectors are compared (see the module docstring); 1 = SI.
     """
     f = true_statistics(truth, h=h) if f_true is None else f_true
     fs = goal_at(truth.t, goals)
+    if length_scale != 1.0:
+        f, fs = in_units(f, length_scale), in_units(fs, length_scale)
     out = np.full(truth.t.shape[0], math.nan)
     for k in range(out.shape[0]):
         if np.all(np.isfinite(f[k])) and np.all(np.isfinite(fs[k])):
@@ -590,6 +618,7 @@ def phase_summaries(
     h: float = motion.DEFAULT_OFFSET,
     tol: float = DEFAULT_TOL,
     merge_window: float = 0.0,
+    length_scale: float = 1.0,
 ) -> list[PhaseSummary]:
     """Per-phase metrics (module docstring).
 
@@ -604,6 +633,8 @@ def phase_summaries(
         h: reference-point offset (m), >= 0 (0: the robot centres, for point robots).
         tol: settle threshold on ``e``, >= 0.
         merge_window: see ``phases`` (s).
+        length_scale: unit (m) of the goal error ``e`` (module docstring); the SI error and the
+            centroid error are reported as well.
     """
     check_nonnegative("h", h)
     tol = check_nonnegative("tol", tol)
@@ -612,7 +643,9 @@ def phase_summaries(
     run_end = float(truth.t[-1]) if end is None else float(end)
     run_end = max(run_end, float(goals.t[0])) if goals.t.size else run_end
     f = true_statistics(truth, h=h)
-    e = goal_error(truth, goals, h=h, f_true=f)
+    e = goal_error(truth, goals, h=h, f_true=f, length_scale=length_scale)
+    e_si = e if length_scale == 1.0 else goal_error(truth, goals, h=h, f_true=f)
+    centroid = np.linalg.norm(f[:, :2] - goal_at(truth.t, goals)[:, :2], axis=1)
     out = []
     ph = phases(goals, end=run_end, events=events, merge_window=merge_window)
     for p in ph:
@@ -620,12 +653,13 @@ def phase_summaries(
         m = _in_phase(truth.t, p.start, p.end, last)
         ks = np.nonzero(m)[0]
         settle = settle_time(truth.t, e, tol=tol, start=p.start, end=p.end, closed=last)
-        n_active, final_e, max_e, final_f = 0, None, None, None
+        n_active, final_e, max_e, final_f, final_si, final_c = 0, None, None, None, None, None
         agents: list[int] | None = None
         if ks.size:
             k_end = int(ks[-1])
             n_active = int(np.sum(truth.active[k_end]))
             final_e = _maybe(float(e[k_end]))
+            final_si, final_c = _maybe(float(e_si[k_end])), _maybe(float(centroid[k_end]))
             max_e = _maybe(float(np.nanmax(e[ks]))) if np.any(np.isfinite(e[ks])) else None
             final_f = tuple(float(v) for v in f[k_end]) if np.all(np.isfinite(f[k_end])) else None
             agents = [int(i) for i in truth.ids[truth.active[k_end]]]
@@ -645,7 +679,8 @@ def phase_summaries(
             index=p.index, t_start=p.start, t_end=p.end, duration=p.end - p.start, labels=p.labels,
             goal_id=p.goal_id, f_star=p.f_star, samples=int(ks.size), n_active=n_active,
             settle_time=settle, time_to_settle=None if settle is None else settle - p.start,
-            final_error=final_e, max_error=max_e, final_f=final_f, n_estimators=n_est,
+            final_error=final_e, max_error=max_e, final_f=final_f, final_error_si=final_si,
+            final_centroid_error=final_c, n_estimators=n_est,
             estimate_spread=None if spread is None else _maybe(spread), estimate_max_rel_error=rel,
             min_separation=min_separation(truth, start=p.start, end=p.end, closed=last),
             contacts=n_contacts, radio={} if radio is None else radio.increase(p.start, p.end),
@@ -689,6 +724,7 @@ def metrics_dict(
     tol: float = DEFAULT_TOL,
     merge_window: float = 0.0,
     summaries: Sequence[PhaseSummary] | None = None,
+    length_scale: float = 1.0,
 ) -> dict[str, object]:
     """All metrics of a run as a JSON-ready dict.
 
@@ -706,7 +742,8 @@ def metrics_dict(
     if goals is not None and goals.t.size:
         if summaries is None:
             summaries = phase_summaries(truth, goals, estimates=estimates, radio=radio, contacts=counter,
-                                        events=events, end=run_end, h=h, tol=tol, merge_window=merge_window)
+                                        events=events, end=run_end, h=h, tol=tol, merge_window=merge_window,
+                                        length_scale=length_scale)
         if summaries and summaries[-1].samples:  # the run's last sample is the last phase's
             final_e = summaries[-1].final_error
     summaries = list(summaries or [])
@@ -732,6 +769,7 @@ def metrics_dict(
     out = {
         "tolerance": tol,
         "h": h,
+        "error_length_scale": length_scale,
         "merge_window": merge_window,
         "run": run,
         "events": _events(events),

@@ -89,6 +89,7 @@ SCHEMA: dict[str, Any] = {
         "weight_scheme": "equal",
         "exchange": "ledger",
         "neighbor_timeout": 2.0,
+        "edge_hold": 0.0,
         "controller": "first_order",
         "avoidance": True,
         "safe_dist": 0.2,
@@ -231,7 +232,7 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{path}: 'goal.gamma_diag' and 'goal.lambda_diag' must be >= 0")
     agent = raw["agent"]
     for k in ("gamma", "a0", "b0", "neighbor_timeout", "safe_dist", "alpha_wt", "ref_offset", "damping",
-              "zeta_gain"):
+              "zeta_gain", "edge_hold"):
         _num(path, f"agent.{k}", agent[k], lo=0.0)
     _num(path, "agent.rate_hz", agent["rate_hz"], lo=0.0, inclusive=False)
     sim = raw["sim"]

@@ -79,6 +79,7 @@ def analyze(
     t0_ns: int | None = None,
     stamps: str = "header",
     make_plots: bool = True,
+    length_scale: float = 1.0,
 ) -> dict[str, Any]:
     """Metrics (``out_dir/metrics.json``) and plots (``out_dir/*.png``) of a recorded run.
 
@@ -97,6 +98,8 @@ def analyze(
         stamps: ``"header"`` (messages timed by their header stamps, default) or ``"receive"``
             (by the recorder's receive times); see ``bagio.load_run``.
         make_plots: write the PNGs.
+        length_scale: unit (m) of the goal error ``e`` (the scenario's ``units.length_scale``;
+            see ``core.metrics``); SI errors are reported as well.
 
     Returns:
         The metrics dict (what ``metrics.json`` holds).
@@ -112,10 +115,11 @@ def analyze(
         raise AnalyzeError(str(exc)) from exc
     if run.truth is None or run.truth.t.size == 0:
         raise AnalyzeError(f"{bag_path}: expected {bagio.TOPIC_GROUND_TRUTH} messages, found none")
-    summaries = _summaries(run, evs, h, settle_threshold, merge_window)
+    summaries = _summaries(run, evs, h, settle_threshold, merge_window, length_scale)
     result: dict[str, Any] = metrics.metrics_dict(
         run.truth, run.goals, estimates=run.estimates, radio=run.radio, contacts=run.contacts,
         events=evs, h=h, tol=settle_threshold, merge_window=merge_window, summaries=summaries,
+        length_scale=length_scale,
     )
     result["bag"] = {
         "path": str(Path(bag_path)),
@@ -138,19 +142,21 @@ def analyze(
     if make_plots:
         title = str(run_info.get("scenario")) if run_info and run_info.get("scenario") else None
         files = plots.write_all(out, run.truth, run.goals, run.estimates, h=h, tol=settle_threshold,
-                                phases=summaries, fig5=fig5, title=title)
+                                phases=summaries, fig5=fig5, title=title, length_scale=length_scale)
     result["plots"] = sorted(p.name for p in files.values())
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
     return result
 
 
-def _summaries(run: bagio.RunData, evs: list[Event], h: float, tol: float, window: float) -> list[PhaseSummary]:
+def _summaries(run: bagio.RunData, evs: list[Event], h: float, tol: float, window: float,
+               length_scale: float) -> list[PhaseSummary]:
     goals: Goals | None = run.goals
     if goals is None or goals.t.size == 0 or run.truth is None:
         return []
     return metrics.phase_summaries(run.truth, goals, estimates=run.estimates, radio=run.radio,
-                                   contacts=run.contacts, events=evs, h=h, tol=tol, merge_window=window)
+                                   contacts=run.contacts, events=evs, h=h, tol=tol, merge_window=window,
+                                   length_scale=length_scale)
 
 
 def _pct(v: Any) -> str:
@@ -169,11 +175,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stamps", choices=bagio.STAMPS, default="header",
                     help="time messages by their header stamps (default) or by the recorder's receive times")
     ap.add_argument("--no-plots", action="store_true", help="only metrics.json")
+    ap.add_argument("--length-scale", type=float, default=1.0,
+                    help="unit (m) of the goal error e, e.g. 0.001 for the thesis's mm (default 1: SI)")
     args = ap.parse_args(argv)
     try:
         res = analyze(args.bag, args.out, events=args.events, h=args.h, settle_threshold=args.tol,
                       merge_window=args.merge_window, fig5=args.fig5, stamps=args.stamps,
-                      make_plots=not args.no_plots)
+                      make_plots=not args.no_plots, length_scale=args.length_scale)
     except (AnalyzeError, ValueError) as exc:
         print(f"analyze: error: {exc}", file=sys.stderr)
         return 2

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from swarm_sim_pkg.core import metrics as metrics_core
 from swarm_sim_pkg.core.scenario import Event, Scenario, ScenarioError, load_scenario
 
 PKG = "swarm_sim_pkg"
@@ -325,7 +326,9 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                     poses = np.array([[x, y, th] for x, y, th, a in
                                       zip(truth.x, truth.y, truth.theta, truth.active, strict=False) if a])
                     refs = motion.reference_point(poses, offset=h) if h > 0 else poses[:, :2]
-                    e = formation.relative_error(formation.statistics(refs), goal["f_star"])
+                    scale = float(sc.section("units")["length_scale"])
+                    e = formation.relative_error(metrics_core.in_units(formation.statistics(refs), scale),
+                                                 metrics_core.in_units(goal["f_star"], scale))
                 wall = time.monotonic() - wall0
                 say(f"sim {t_sim:7.1f}/{sc.duration:g} s  wall {wall:6.1f} s  rtf {latest['rtf']:5.2f}  "
                     f"goal error {100 * e:6.2f} %")
@@ -354,7 +357,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     events = [{"t": e.t, "kind": e.kind, "label": e.label} for e in sc.events]
     metrics = analyze(out / "bag", out, events=events, h=h if sc.robot_model == "epuck" else 0.0,
                       settle_threshold=float(sc.section("metrics")["settle_threshold"]),
-                      run_info=info)
+                      run_info=info, length_scale=float(sc.section("units")["length_scale"]))
     summarize(metrics, sc, say)
     return 130 if interrupted else 0
 
@@ -365,10 +368,13 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
         fe = ph.get("final_error")
         st = ph.get("time_to_settle")
         ok = fe is not None and fe <= limit
+        si, cen = ph.get("final_error_si"), ph.get("final_centroid_error")
         say(f"phase {ph.get('index')} [{ph.get('t_start', 0):.0f}, {ph.get('t_end', 0):.0f}] s: "
             f"final e = {100 * fe if fe is not None else float('nan'):.2f} % "
             f"({'<=' if ok else '>'} {100 * limit:g} %), settled "
-            f"{f'{st:.0f} s after the phase began' if st is not None else 'never'}")
+            f"{f'{st:.0f} s after the phase began' if st is not None else 'never'}; "
+            f"in SI e = {100 * si if si is not None else float('nan'):.2f} %, centroid off by "
+            f"{1000 * cen if cen is not None else float('nan'):.0f} mm")
     say(f"real-time factor achieved: {metrics.get('run', {}).get('achieved_rtf', float('nan')):.2f}")
 
 
