@@ -294,7 +294,8 @@ class AgentNode(Node):
         pkt.header.stamp = stamp
         pkt.sender, pkt.seq = self.robot_id, self.seq
         pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), degree
-        blocks = list(zip([n for n, _ in self.layout], np.split(states, len(self.layout)), strict=True))
+        blocks: list[tuple[str, object]] = list(
+            zip([n for n, _ in self.layout], np.split(states, len(self.layout)), strict=True))
         if self.ledger and self.state is not None:
             blocks += pack_ledger(peers, self.est.ledger_entries(self.state, peers))
         names, sizes, data = pack_blocks(blocks)
