@@ -144,7 +144,7 @@ class SimulatorNode(Node):
             read_only=True))
         d("lockstep_period", 0.0, float_param(
             "the agents' control period (sim s) for lockstep; 0 = one published clock period", 0.0, 3600.0))
-        d("lockstep_timeout", 2.0, float_param(
+        d("lockstep_timeout", 5.0, float_param(
             "stop waiting for an agent that stays behind this long (wall s)", 0.01, 3600.0))
 
         g = self.get_parameter
