@@ -76,7 +76,8 @@ class AgentNode(Node):
         d("neighbor_timeout", 2.0, float_param("drop a neighbour silent for this long (s)", 0.01, 3600.0))
         d("edge_hold", 0.0, float_param(
             "couple the estimator over an edge only while its last packet is at most this old (s); "
-            "0 = 1.5 broadcast periods (older packets still serve obstacle avoidance until the timeout)",
+            "0 = until the neighbour timeout. Short holds stop one-sided flux after a link breaks "
+            "(radius-limited graphs) but make edges flicker under packet loss",
             0.0, 3600.0, True))
         d("controller", "first_order", ParameterDescriptor(
             description="first_order (5.32, the e-puck law) | second_order_p (5.15) | second_order_pi (5.28)",
@@ -102,7 +103,7 @@ class AgentNode(Node):
         self.broadcast_every = max(1, round(float(g("rate_hz").value) / bc)) if bc > 0 else 1
         self.cycle = 0
         hold = float(g("edge_hold").value)
-        self.edge_hold = hold if hold > 0 else 1.5 * self.broadcast_every * self.dt + 1e-6
+        self.edge_hold = hold if hold > 0 else float("inf")
         self.last_tick: float | None = None
         self.mode = str(g("estimator").value)
         self.scheme = str(g("weight_scheme").value)

@@ -34,6 +34,7 @@ agent:
   b0: 0.02
   weight_scheme: equal
   neighbor_timeout: 0.5
+  edge_hold: 0.075  # 1.5 packet periods: no one-sided flux after a link breaks (lossless radio)
   controller: second_order_p
   damping: 4.0
   avoidance: false
