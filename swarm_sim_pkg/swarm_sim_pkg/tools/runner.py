@@ -282,10 +282,17 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         missing = dict(need)
         while time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
-            missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
             for c in run.children:
-                if c.essential and c.proc.poll() is not None:
+                if c.proc.poll() is None or c.reported:
+                    continue
+                if c.essential:
                     raise RuntimeError(f"{c.name} exited with code {c.proc.returncode}; see {out}/logs/{c.name}.log")
+                c.reported = True  # an agent that died before the start is not waited for
+                say(f"{c.name} exited with code {c.proc.returncode}; the run goes on without it")
+                k = c.name.removeprefix("agent_")
+                need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{k}/")}
+                need["/swarm/goal"] -= 1
+            missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
             if not missing:
                 break
         else:
