@@ -289,8 +289,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                     raise RuntimeError(f"{c.name} exited with code {c.proc.returncode}; see {out}/logs/{c.name}.log")
                 c.reported = True  # an agent that died before the start is not waited for
                 say(f"{c.name} exited with code {c.proc.returncode}; the run goes on without it")
-                k = c.name.removeprefix("agent_")
-                need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{k}/")}
+                rid = c.name.removeprefix("agent_")
+                need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{rid}/")}
                 need["/swarm/goal"] -= 1
             missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
             if not missing:
