@@ -15,6 +15,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.exceptions import InvalidParameterValueException  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Float64, UInt32  # noqa: E402
 
@@ -25,6 +26,9 @@ from swarm_sim_pkg.simulator_node import SimulatorNode  # noqa: E402
 
 DOMAIN_ID = 221  # outside the runner's 10..209 so a concurrent run cannot cross-talk
 SPEED = 20.0
+#: best effort like the simulator's sensor topics, but a deep reader queue: the simulator and
+#: the io node share one executor, and a burst of steps must not overflow the io node's queue
+DEEP = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
 STEP = 0.02
 
 EPUCK_YAML = """
@@ -66,8 +70,9 @@ class Rig:
         self.sim = SimulatorNode(parameter_overrides=[
             Parameter("scenario", value=path), Parameter("speed", value=speed)])
         self.io = rclpy.create_node("io")
-        self.got: dict[str, list] = {"gt": [], "clock": [], "contacts": [], "rtf": []}
+        self.got: dict[str, list] = {"gt": [], "gt_all": [], "clock": [], "contacts": [], "rtf": []}
         self.io.create_subscription(SwarmState, "/sim/ground_truth", self.got["gt"].append, qos.SENSOR)
+        self.io.create_subscription(SwarmState, "/sim/ground_truth", self.got["gt_all"].append, DEEP)
         self.io.create_subscription(Clock, "/clock", self.got["clock"].append, qos.COMMAND)
         self.io.create_subscription(UInt32, "/sim/contacts", self.got["contacts"].append, qos.COMMAND)
         self.io.create_subscription(Float64, "/sim/rtf", self.got["rtf"].append, qos.COMMAND)
@@ -82,7 +87,7 @@ class Rig:
 
     def add_robot_io(self, k):
         self.got[f"odom{k}"] = []
-        self.io.create_subscription(Odometry, f"/epuck_{k}/odom", self.got[f"odom{k}"].append, qos.SENSOR)
+        self.io.create_subscription(Odometry, f"/epuck_{k}/odom", self.got[f"odom{k}"].append, DEEP)
         self.pub_cmd[k] = self.io.create_publisher(Twist, f"/epuck_{k}/cmd_vel", qos.COMMAND)
 
     def spin_until(self, cond, timeout=15.0):
@@ -161,7 +166,7 @@ def test_forward_motion_clock_odometry_off_and_watchdog(ctx, tmp_path):
         assert odom[-1].child_frame_id == "epuck_0/base_link"
         ts = np.array([stamp(o) for o in odom])
         assert np.allclose(np.diff(ts), 0.1, atol=1e-6)
-        truth_at = {round(stamp(g), 6): g for g in rig.got["gt"]}
+        truth_at = {round(stamp(g), 6): g for g in rig.got["gt_all"]}
         both = [o for o in odom if round(stamp(o), 6) in truth_at and stamp(o) > stamp(m1)]
         assert both  # ground truth is best-effort: compare at stamps that came on both topics
         o = both[-1]
