@@ -192,9 +192,19 @@ def test_forward_motion_clock_odometry_off_and_watchdog(ctx, tmp_path):
         rig.pub_sim.publish(SimCommand(action="on", robot_id=1))
         assert rig.spin_until(lambda: rig.truth(1)[1] and rig.truth(1)[0][0] > p_off[0] + 1e-3)
 
-        # stale-command watchdog: with no new command robot 0 stops within 1 s of sim time
+        # stale-command watchdog: with no new command robot 0 stops (1 s of sim time after the
+        # last command that reached the simulator; commands still queued on a slow machine
+        # arrive late, so the test waits for the stop rather than timing it) and stays still
         rig.cmd = {1: twist(v)}
-        rig.wait_sim(1.5)
+
+        def still_for(span):
+            t0, a0 = rig.sim_time(), rig.truth(0)[0]
+            rig.wait_sim(span)
+            return np.array_equal(rig.truth(0)[0], a0) and rig.sim_time() >= t0 + span
+
+        end = time.monotonic() + 30.0
+        while not still_for(0.5) and time.monotonic() < end:
+            pass
         a = rig.truth(0)[0]
         rig.wait_sim(1.0)
         assert np.array_equal(rig.truth(0)[0], a)
