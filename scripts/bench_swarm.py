@@ -3,7 +3,7 @@
 ``./scripts/swarm bench-swarm [--sizes 4 8 12 16] [--out DIR]`` reports:
 
 * the largest swarm of agent processes that keeps a 10 Hz control rate with < 5 % late
-  cycles (speed 1: sim time paced to wall time; a cycle is late when the interval between
+  cycles (speed 1, lock step off: sim time paced to wall time; a cycle is late when the interval between
   two of an agent's estimates, by their stamps, exceeds 1.5 periods, or when the simulator
   itself cannot hold real time);
 * CPU (share of one core) and resident memory per agent process;
@@ -42,6 +42,9 @@ def scaling_scenario(n: int, duration: float) -> dict[str, Any]:
     sc["agent"]["rate_hz"] = 10.0
     sc["agent"]["broadcast_hz"] = 10.0
     sc["events"] = []
+    # Free running, as on real robots: in lock step the simulator waits for every agent, no
+    # cycle is ever late and the late-cycle count would measure nothing.
+    sc["sim"] = {**sc.get("sim", {}), "lockstep": False}
     return sc
 
 
