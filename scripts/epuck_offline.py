@@ -18,6 +18,10 @@ thesis's plain exchange for the PI estimator (2.5 Hz broadcasts, each packet los
 
 ``--diff-noise S`` adds to every agent's estimate its own Ornstein-Uhlenbeck error (standard
 deviation S m^2 on the second moments, S/30 m on the centroid, correlation time 10 s).
+Controller variants: ``--output neighbourhood`` feeds a PI agent the mean of its own and its
+neighbours' last estimates; ``--deadband D`` stops a robot while its own estimate's relative
+goal error is below D and restarts it above 2 D; ``--warmup T`` holds every robot still for
+the first T s while the estimators run.
 Goal error is relative, in the scenario's mm units, from the simulated ground truth.
 """
 
@@ -69,7 +73,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     contacts = arena.init_contacts(n)
     cfg = avoidance.AvoidanceConfig(safe_dist=float(ag["safe_dist"]), alpha_wt=float(ag["alpha_wt"]))
     dt = 1.0 / float(ag["rate_hz"])
-    every = round(float(ag["rate_hz"]) / float(ag["broadcast_hz"]))
+    every = round(float(ag["rate_hz"]) / (args.broadcast_hz or float(ag["broadcast_hz"])))
     active = np.ones(n, dtype=bool)
 
     def refs() -> np.ndarray:
@@ -82,6 +86,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     held_r = np.repeat(refs()[None], n, 0)
     lagged = phi.mean(0)
     ou = np.zeros((n, 5))
+    holding = np.zeros(n, dtype=bool)
     scale = np.array([1 / 30, 1 / 30, 1.0, 1.0, 1.0]) * args.diff_noise
     bounds = np.cumsum(args.phases)
     samples: list[tuple[int, float]] = []
@@ -107,7 +112,12 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             nw[i] = w[i] - dt * b0 * dv
         v, w = nv, nw
         lagged = lagged + (1.0 - decay) * (phi[active].mean(0) - lagged)
-        if args.estimate == "PI":
+        if args.estimate == "PI" and args.output == "neighbourhood":
+            y = v.copy()
+            for i in np.nonzero(active)[0]:
+                nb = [j for j in range(n) if j != i and active[j]]
+                y[i] = (v[i] + held_v[i, nb].sum(0)) / (len(nb) + 1)
+        elif args.estimate == "PI":
             y = v.copy()
         elif args.estimate == "lagged":
             y = np.repeat(lagged[None], n, 0)
@@ -118,6 +128,13 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             ou = c * ou + math.sqrt(1.0 - c * c) * rng.normal(size=(n, 5)) * scale
             y = y + ou
         vel = formation.first_order_velocity(r, y, f_star, g_si, l_si)
+        if t < args.warmup:
+            vel[:] = 0.0
+        if args.deadband:
+            est = np.array([formation.relative_error(formation.moments_m_to_mm(y[i]), formation.moments_m_to_mm(f_star))
+                            for i in range(n)])
+            holding = np.where(holding, est < 2.0 * args.deadband, est < args.deadband)
+            vel[holding] = 0.0
         fwd, turn = np.zeros(n), np.zeros(n)
         for i in np.nonzero(active)[0]:
             nb = [j for j in range(n) if j != i and active[j]]
@@ -159,6 +176,12 @@ def main() -> int:
     ap.add_argument("--b0", type=float, help="default: the scenario's")
     ap.add_argument("--lam", type=float, nargs=5, help="Lambda diagonal in mm units, default: the scenario's")
     ap.add_argument("--diff-noise", type=float, default=0.0, help="per-agent estimate error (m^2)")
+    ap.add_argument("--output", choices=["own", "neighbourhood"], default="own",
+                    help="PI: the own estimate, or its mean with the neighbours' last ones")
+    ap.add_argument("--warmup", type=float, default=0.0, help="robots hold still for the first T s")
+    ap.add_argument("--deadband", type=float, default=0.0,
+                    help="stop while the own estimate's relative goal error is below this, resume above twice it")
+    ap.add_argument("--broadcast-hz", type=float, help="default: the scenario's")
     ap.add_argument("--loss", type=float, default=0.2)
     ap.add_argument("--phases", type=float, nargs=3, default=[500.0, 500.0, 500.0], help="phase lengths (s)")
     ap.add_argument("--seed", type=int, default=1)
