@@ -54,7 +54,7 @@ def _placement(rng: np.random.Generator, n: int, area: list[float], min_sep: flo
 
 
 def run(args: argparse.Namespace) -> dict[str, object]:
-    sc = yaml.safe_load(SCENARIO.read_text())
+    sc = yaml.safe_load(Path(args.scenario).read_text())
     ag = sc["agent"]
     gamma = args.gamma if args.gamma is not None else float(ag["gamma"])
     a0 = args.a0 if args.a0 is not None else float(ag["a0"])
@@ -170,6 +170,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default=str(SCENARIO), help="scenario YAML (default: epuck_experiment)")
     ap.add_argument("--estimate", choices=["PI", "central", "lagged"], default="PI")
     ap.add_argument("--gamma", type=float, help="PI forgetting (1/s), default: the scenario's")
     ap.add_argument("--a0", type=float, help="default: the scenario's")

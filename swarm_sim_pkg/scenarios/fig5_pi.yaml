@@ -43,7 +43,8 @@ agent:
   b0: 0.2
   weight_scheme: equal
   neighbor_timeout: 0.5
-  edge_hold: 0.075  # 1.5 packet periods: no one-sided flux after a link breaks (lossless radio)
+  # no edge_hold (default: the neighbour timeout): PI's fixed point does not depend on one-sided
+  # flux, and 1.5-period holds make edges flicker (0.99 / 0.65 % with them, 0.30 / 0.30 % without)
   controller: second_order_pi
   damping: 10.0
   avoidance: false
