@@ -15,8 +15,10 @@
 # second-moment motion so that the robots do not outrun their estimate (the thesis: the
 # wheels were not always saturated), and the robots start at random in the central
 # 1.6 m x 1.6 m of the arena: offline 1.40 / 1.89 / 0.44 %, 1 contact (from the whole
-# +-1.2 m square phase 1 ends at 7.0 %, still converging). Phases are 500 s like the
-# thesis's first phase.
+# +-1.2 m square phase 1 ends at 7.0 %, still converging). The price: Lambda damps the raw
+# second moments, which every motion changes, so translation is damped too - the demo ends
+# its phases at 0.24 / 0.30 / 0.42 % (mm units) with the centroid 171 / 243 / 160 mm off.
+# Phases are 500 s like the thesis's first phase.
 name: epuck_experiment
 description: 8 e-pucks, goal 1, goal 2, then two robots switched off (thesis Fig 5.12-5.13)
 duration: 1500.0
