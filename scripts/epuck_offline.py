@@ -9,6 +9,11 @@ quantization, drift or camera: every agent knows its pose), one synchronous cloc
 thesis's plain exchange for the PI estimator (2.5 Hz broadcasts, each packet lost with
 ``--loss``; neighbours' last packets held).
 
+Known duplication (kept so that the README's numbers stay reproducible): the start placement
+is this script's own (not ``scenario.initial_poses``, so the robots start elsewhere than in the
+demo with the same seed), and the PI step is written out inline (the same exact-factor update
+as ``ConsensusEstimator.step`` without its stability cap, which the e-puck gains never reach).
+
 ``--estimate`` chooses what each agent's controller is fed:
 
 * ``PI``: the agent's own PI estimate (the thesis's estimator, forward-exact steps);
@@ -41,7 +46,7 @@ from swarm_sim_pkg.core.arena import Arena
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "swarm_sim_pkg" / "scenarios" / "epuck_experiment.yaml"
-OFFSET = 0.035
+OFFSET = motion.DEFAULT_OFFSET
 
 
 def _placement(rng: np.random.Generator, n: int, area: list[float], min_sep: float) -> np.ndarray:
