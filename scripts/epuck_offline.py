@@ -65,14 +65,15 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     a0 = args.a0 if args.a0 is not None else float(ag["a0"])
     b0 = args.b0 if args.b0 is not None else float(ag["b0"])
     lam_mm = args.lam if args.lam is not None else sc["goal"]["lambda_diag"]
-    g_si = formation.gains_mm_to_m(sc["goal"]["gamma_diag"])
+    gam_mm = args.gam if args.gam is not None else sc["goal"]["gamma_diag"]
+    g_si = formation.gains_mm_to_m(gam_mm)
     l_si = formation.gains_mm_to_m(lam_mm)
     goals = [formation.moments_mm_to_m(sc["goal"]["f_star"])]
     goals += [formation.moments_mm_to_m(ev["goal"]["f_star"]) for ev in sc["events"] if "goal" in ev]
     off = [k for ev in sc["events"] for k in ev.get("robots_off", [])]
     rng = np.random.default_rng(args.seed)
     n = int(sc["robots"]["count"])
-    xy = _placement(rng, n, sc["robots"]["area"], float(sc["robots"]["min_separation"]))
+    xy = _placement(rng, n, args.area or sc["robots"]["area"], float(sc["robots"]["min_separation"]))
     th = rng.uniform(-math.pi, math.pi, n)
     arena = Arena(width=float(sc["arena"]["width"]), height=float(sc["arena"]["height"]))
     contacts = arena.init_contacts(n)
@@ -155,19 +156,22 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         xy, th, contacts = res.positions, th_new, res.contacts
         f_true = formation.moments(refs()[active]).mean(0)
         samples.append((phase, formation.relative_error(formation.moments_m_to_mm(f_true),
-                                                        formation.moments_m_to_mm(f_star))))
+                                                        formation.moments_m_to_mm(f_star)),
+                        float(np.hypot(*(f_true[:2] - f_star[:2]))), formation.relative_error(f_true, f_star)))
         pa = xy[active]
         d = np.hypot(pa[:, None, 0] - pa[None, :, 0], pa[:, None, 1] - pa[None, :, 1])
         min_sep = min(min_sep, float((d + 9.0 * np.eye(len(pa))).min()))
         if args.progress and k % round(50.0 / dt) == 0:
             print(f"t = {t:6.0f} s  phase {phase}  e = {100 * samples[-1][1]:6.2f} %", file=sys.stderr)
     out: dict[str, object] = {"estimate": args.estimate, "gamma": gamma, "a0": a0, "b0": b0,
-                              "lambda_mm": list(lam_mm), "seed": args.seed}
+                              "lambda_mm": list(lam_mm), "gamma_mm": list(gam_mm), "seed": args.seed}
     for p in range(len(args.phases)):
         e = np.array([s[1] for s in samples if s[0] == p])
         above = np.nonzero(e > 0.02)[0]
         settle = None if e[-1] > 0.02 else (float(above[-1] + 1) * dt if above.size else 0.0)
-        out[f"phase{p}"] = {"final_error_pct": round(100 * float(e[-1]), 2), "settle_s": settle}
+        last = [s for s in samples if s[0] == p][-1]
+        out[f"phase{p}"] = {"final_error_pct": round(100 * float(e[-1]), 2), "settle_s": settle,
+                            "centroid_error_m": round(last[2], 3), "final_error_si_pct": round(100 * last[3], 1)}
     out["pair_contacts"] = int(contacts.total_pair_contacts)
     out["min_separation_m"] = round(min_sep, 3)
     return out
@@ -181,6 +185,8 @@ def main() -> int:
     ap.add_argument("--a0", type=float, help="default: the scenario's")
     ap.add_argument("--b0", type=float, help="default: the scenario's")
     ap.add_argument("--lam", type=float, nargs=5, help="Lambda diagonal in mm units, default: the scenario's")
+    ap.add_argument("--gam", type=float, nargs=5, help="Gamma diagonal in mm units, default: the scenario's")
+    ap.add_argument("--area", type=float, nargs=4, help="start area x0 x1 y0 y1 (m), default: the scenario's")
     ap.add_argument("--diff-noise", type=float, default=0.0, help="per-agent estimate error (m^2)")
     ap.add_argument("--output", choices=["own", "neighbourhood"], default="own",
                     help="PI: the own estimate, or its mean with the neighbours' last ones")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -46,6 +47,16 @@ def test_epuck_goal_and_gains_are_converted_from_mm():
     assert np.allclose(sc.gamma_diag, formation.gains_mm_to_m([8, 8, 0.01, 0.01, 0.01]))
     assert np.allclose(sc.events[0].value["f_star"], [0.1, -0.2, 0.13, 0.02, 0.08])
     assert [e.kind for e in sc.events] == ["goal", "robots_off"]
+
+
+def test_balanced_differs_from_epuck_experiment_only_in_the_centroid_gain():
+    thesis = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment"))
+    balanced = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment_balanced"))
+    assert np.allclose(balanced.gamma_diag, [500, 500, 1e4, 1e4, 1e4])
+    a, b = copy.deepcopy(thesis.raw), copy.deepcopy(balanced.raw)
+    for raw in (a, b):
+        del raw["name"], raw["description"], raw["goal"]["gamma_diag"]
+    assert a == b
 
 
 def test_scaling_preserves_the_first_order_trajectory():
@@ -103,3 +114,44 @@ def test_random_placement_respects_separation_and_area():
     with pytest.raises(ScenarioError, match="cannot place"):
         initial_poses(parse_scenario(minimal(robots={"count": 50, "area": [0, 0.1, 0, 0.1]})),
                       np.random.default_rng(0))
+
+
+def test_base_lays_the_file_over_its_base(tmp_path):
+    base = minimal(agent={"gamma": 0.5, "a0": 2.0}, events=[{"t": 1.0, "robots_off": [1]}])
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "mid.yaml").write_text(yaml.safe_dump({"base": "base.yaml", "name": "mid", "agent": {"a0": 3.0}}))
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "top.yaml").write_text(yaml.safe_dump({"base": "../mid.yaml", "name": "top", "events": [],
+                                                   "goal": {"gamma_diag": [2, 2, 2, 2, 2]}}))
+    sc = load_scenario(sub / "top.yaml")
+    agent = sc.section("agent")
+    assert sc.name == "top"
+    assert (agent["gamma"], agent["a0"]) == (0.5, 3.0)  # a nested key overrides, its siblings stay
+    assert sc.events == []  # a list replaces the base's whole
+    assert np.allclose(sc.gamma_diag, 2.0) and np.allclose(sc.f_star, [0, 0, 1, 0, 1])
+
+
+@pytest.mark.parametrize(
+    ("files", "match"),
+    [
+        ({"a.yaml": {"base": "b.yaml", "name": "a"}}, r"a\.yaml: 'base: b\.yaml': no such scenario file"),
+        ({"a.yaml": {"base": "b.yaml", "name": "a"}, "b.yaml": {"base": "a.yaml", "name": "b"}},
+         r"b\.yaml: 'base: a\.yaml' makes a cycle \(a\.yaml -> b\.yaml -> a\.yaml\)"),
+        ({"a.yaml": {"base": "b.yaml"}, "b.yaml": minimal()}, r"a\.yaml: a scenario with a 'base' must set"),
+        ({"a.yaml": {"base": 3, "name": "a"}}, r"a\.yaml: 'base' must be the file name"),
+        ({"a.yaml": {"base": "b.yaml", "name": "a", "agent": {"gama": 1}}, "b.yaml": minimal()},
+         r"a\.yaml: unknown key 'agent\.gama'"),
+        ({"a.yaml": {"base": "b.yaml", "name": "a"}, "b.yaml": minimal(radoi={})}, r"b\.yaml: unknown key 'radoi'"),
+    ],
+)
+def test_base_errors_name_the_file(tmp_path, files, match):
+    for name, data in files.items():
+        (tmp_path / name).write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario(tmp_path / "a.yaml")
+
+
+def test_base_is_refused_outside_a_file():
+    with pytest.raises(ScenarioError, match="'base' is only understood in a scenario file"):
+        parse_scenario(minimal(base="x.yaml"), path="my.yaml")

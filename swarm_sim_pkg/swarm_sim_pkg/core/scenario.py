@@ -149,6 +149,8 @@ def _merge(defaults: Any, given: Any, where: str, path: str) -> Any:
         if not isinstance(given, dict):
             raise ScenarioError(f"{path}: '{where}' must be a mapping, got {given!r}")
         unknown = sorted(set(given) - set(defaults))
+        if unknown == ["base"] and not where:
+            raise ScenarioError(f"{path}: 'base' is only understood in a scenario file (load_scenario)")
         if unknown:
             known = ", ".join(sorted(defaults))
             raise ScenarioError(
@@ -302,17 +304,59 @@ def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Ev
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario YAML file."""
+    """Read and validate a scenario YAML file.
+
+    A file may start from another one with ``base: OTHER.yaml`` (a path relative to the file's
+    own directory, so installed scenarios find each other): the base is read first, then this
+    file's mappings are laid over it key by key; lists and values replace the base's whole
+    (``events`` included). A file with a ``base`` must set its own ``name``.
+    """
     p = Path(path)
+    return parse_scenario(_read_with_bases(p, ()), path=str(p))
+
+
+def _read_yaml(p: Path) -> Any:
     try:
         text = p.read_text()
     except OSError as exc:
         raise ScenarioError(f"{p}: cannot read scenario file: {exc.strerror}") from exc
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{p}: not valid YAML: {exc}") from exc
-    return parse_scenario(data, path=str(p))
+
+
+def _read_with_bases(p: Path, chain: tuple[Path, ...]) -> Any:
+    data = _read_yaml(p)
+    if not isinstance(data, dict):
+        return data
+    if "base" not in data:
+        if chain:  # a base's own keys, checked against its own file name
+            _merge(SCHEMA, data, "", str(p))
+        return data
+    data = dict(data)
+    ref = data.pop("base")
+    if not isinstance(ref, str) or not ref.strip():
+        raise ScenarioError(f"{p}: 'base' must be the file name of another scenario, got {ref!r}")
+    if "name" not in data:
+        raise ScenarioError(f"{p}: a scenario with a 'base' must set its own 'name'")
+    _merge(SCHEMA, data, "", str(p))  # this file's own keys, checked against this file's name
+    bp = (p.parent / ref).resolve()
+    if bp in (*chain, p.resolve()):
+        raise ScenarioError(f"{p}: 'base: {ref}' makes a cycle ({' -> '.join(q.name for q in (*chain, p, bp))})")
+    if not bp.exists():
+        raise ScenarioError(f"{p}: 'base: {ref}': no such scenario file {bp}")
+    base = _read_with_bases(bp, (*chain, p.resolve()))
+    if not isinstance(base, dict):
+        raise ScenarioError(f"{bp}: expected a mapping at the top level, got {type(base).__name__}")
+    return _overlay(base, data)
+
+
+def _overlay(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = _overlay(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
 
 
 def initial_poses(sc: Scenario, rng: np.random.Generator) -> FloatArray:
