@@ -2,7 +2,10 @@
 
 * ``trajectories.png`` (like thesis Fig. 5.12): the reference-point paths, one colour per
   robot, a circle at the start, a triangle at the end, a black cross where a robot was
-  switched off (its path stops there: it stays on the floor as an obstacle).
+  switched off (its path stops there: it stays on the floor as an obstacle). With phases,
+  each phase's goal formation is drawn as its 2-sigma ellipse and centroid (dashed, ``+``)
+  and the formation the robots ended the phase in the same way (solid, ``x``), so a
+  centroid or spread that missed its goal is visible.
 * ``statistics.png`` (like Fig. 5.13): one panel per component of ``f``: the true statistics
   of the active robots (black), every agent's estimate (thin, the robot's colour) and the
   goal (red dashes), phase boundaries dotted.
@@ -34,6 +37,7 @@ from swarm_sim_pkg.core.metrics import Estimates, Goals, GroundTruth, Phase, Pha
 
 __all__ = [
     "COMPONENT_LABELS",
+    "moment_ellipse",
     "plot_fig5",
     "plot_goal_error",
     "plot_statistics",
@@ -49,6 +53,7 @@ COMPONENT_LABELS = (
     r"$M_{02}=\overline{y^2}$ (m$^2$)",
 )
 DPI = 110
+FloatArray = npt.NDArray[np.float64]
 
 
 def _colour(index: int) -> tuple[float, float, float, float]:
@@ -73,11 +78,43 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def moment_ellipse(f: npt.ArrayLike, *, k: float = 2.0, points: int = 90) -> FloatArray | None:
+    """The ``k``-sigma ellipse (``points x 2``, closed) of the moments ``f = [x, y, x^2, xy, y^2]``.
+
+    The mean is ``f[:2]``, the covariance ``[[f3 - x^2, f4 - x y], [f4 - x y, f5 - y^2]]``;
+    ``None`` when that is not positive semi-definite (moments no formation has).
+    """
+    fv = np.asarray(f, dtype=np.float64)
+    mu = fv[:2]
+    cov = np.array([[fv[2] - mu[0] ** 2, fv[3] - mu[0] * mu[1]], [fv[3] - mu[0] * mu[1], fv[4] - mu[1] ** 2]])
+    w, v = np.linalg.eigh(cov)
+    if w[0] < -1e-12 * max(1.0, abs(w[1])):
+        return None
+    a = np.linspace(0.0, 2.0 * np.pi, points)
+    circle = np.column_stack([np.cos(a), np.sin(a)])
+    out: FloatArray = mu + k * (circle * np.sqrt(np.clip(w, 0.0, None))) @ v.T
+    return out
+
+
+def _formations(ax: Axes, phases: Sequence[PhaseSummary]) -> None:
+    cmap = plt.get_cmap("Dark2")
+    for p in phases:
+        c = cmap(p.index % 8)
+        for f, style, mark, what in ((p.f_star, "--", "+", "goal"), (p.final_f, "-", "x", "end")):
+            if f is None:
+                continue
+            ell = moment_ellipse(f)
+            if ell is not None:
+                ax.plot(ell[:, 0], ell[:, 1], style, color=c, linewidth=1.6,
+                        label=f"phase {p.index + 1} {what} (2 sigma)")
+            ax.plot(f[0], f[1], mark, color=c, markersize=11, markeredgewidth=2.0)
+
+
 def plot_trajectories(
     truth: GroundTruth, path: str | Path, *, h: float = 0.035, t_range: tuple[float, float] | None = None,
-    title: str | None = None,
+    title: str | None = None, phases: Sequence[PhaseSummary] = (),
 ) -> Path:
-    """Reference-point paths (Fig. 5.12 style).
+    """Reference-point paths (Fig. 5.12 style), with each phase's goal and final formation.
 
     Args:
         truth: ground truth.
@@ -85,6 +122,7 @@ def plot_trajectories(
         h: reference-point offset (m), 0 for point robots.
         t_range: only this time window (s), default the whole run.
         title: figure title.
+        phases: phase summaries; each one's goal and end formation is drawn as an ellipse.
     """
     ref = metrics.reference_points(truth, h=h)
     m = np.ones(truth.t.shape, dtype=bool)
@@ -113,6 +151,7 @@ def plot_trajectories(
             off_label = False
     ax.plot([], [], "o", color="0.6", markeredgecolor="k", label="start")
     ax.plot([], [], "^", color="0.6", markeredgecolor="k", label="end")
+    _formations(ax, phases)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -234,7 +273,7 @@ def write_all(
     out = Path(out_dir)
     prefix = f"{title}: " if title else ""
     files = {
-        "trajectories": plot_trajectories(truth, out / "trajectories.png", h=h,
+        "trajectories": plot_trajectories(truth, out / "trajectories.png", h=h, phases=phases,
                                           title=f"{prefix}reference-point trajectories" if title else None),
         "statistics": plot_statistics(truth, goals, estimates, out / "statistics.png", h=h, phases=phases,
                                       title=f"{prefix}statistics, estimates and goal" if title else None),

@@ -65,3 +65,26 @@ def test_without_goals_or_estimates_and_point_robots(tmp_path):
         png_size(path)
     p = plots.plot_trajectories(truth, tmp_path / "first_5s.png", t_range=(0.0, 5.0))
     assert png_size(p)[0] >= 400
+
+
+def test_moment_ellipse_is_the_formations_two_sigma_contour():
+    rng = np.random.default_rng(3)
+    cov = np.array([[0.12, 0.03], [0.03, 0.03]])
+    pts = rng.multivariate_normal([0.1, 0.3], cov, size=400)
+    f = np.array([pts[:, 0].mean(), pts[:, 1].mean(), (pts[:, 0] ** 2).mean(), (pts[:, 0] * pts[:, 1]).mean(),
+                  (pts[:, 1] ** 2).mean()])
+    ell = plots.moment_ellipse(f, k=2.0)
+    c_hat = np.cov(pts.T, bias=True)  # the sample covariance, computed directly from the points
+    d = ell - pts.mean(0)
+    assert np.allclose(np.einsum("ni,ij,nj->n", d, np.linalg.inv(c_hat), d), 4.0)
+    assert np.allclose(ell[0], ell[-1])
+    assert plots.moment_ellipse([0.0, 0.0, -1.0, 0.0, 1.0]) is None  # no formation has these moments
+
+
+def test_trajectories_draw_each_phase_goal_and_end_formation(tmp_path):
+    truth, goals, est = synthetic_run()
+    phases = mt.phase_summaries(truth, goals, estimates=est)
+    plain = plots.plot_trajectories(truth, tmp_path / "plain.png")
+    marked = plots.plot_trajectories(truth, tmp_path / "marked.png", phases=phases)
+    assert plain.read_bytes() != marked.read_bytes()
+    assert png_size(marked) == png_size(plain)
