@@ -27,7 +27,9 @@ Controller variants: ``--output neighbourhood`` feeds a PI agent the mean of its
 neighbours' last estimates; ``--deadband D`` stops a robot while its own estimate's relative
 goal error is below D and restarts it above 2 D; ``--warmup T`` holds every robot still for
 the first T s while the estimators run.
-Goal error is relative, in the scenario's mm units, from the simulated ground truth.
+``--lam`` / ``--gam`` replace the Lambda / Gamma diagonals (mm units), ``--area`` the start area.
+Goal error is relative, in the scenario's mm units, from the simulated ground truth; every
+phase also reports the centroid's distance from the goal's (m) and the error in SI units.
 """
 
 from __future__ import annotations
