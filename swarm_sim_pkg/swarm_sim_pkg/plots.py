@@ -8,7 +8,8 @@
   centroid or spread that missed its goal is visible.
 * ``statistics.png`` (like Fig. 5.13): one panel per component of ``f``: the true statistics
   of the active robots (black), every agent's estimate (thin, the robot's colour) and the
-  goal (red dashes), phase boundaries dotted.
+  goal (red dashes), phase boundaries dotted; an agent's estimate is drawn only while its
+  robot is switched on.
 * ``goal_error.png``: ``e(t)`` on a log scale with the settle threshold (2 %) and the phase
   boundaries; a dot where each phase settled.
 * ``fig5.png`` (for the Ch. 5.5 simulations, Figs. 5.2-5.4): ``M10`` (the first component
@@ -163,13 +164,19 @@ def plot_trajectories(
 
 
 def _estimate_lines(ax: Axes, estimates: Estimates | None, comp: int,
-                    col: dict[int, tuple[float, float, float, float]]) -> None:
+                    col: dict[int, tuple[float, float, float, float]], truth: GroundTruth) -> None:
+    """Each agent's estimate while its robot is switched on (a switched-off robot's agent
+    may keep running, but its estimate no longer stands for the swarm)."""
     if estimates is None:
         return
+    column = {int(rid): r for r, rid in enumerate(truth.ids.tolist())}
     for k, aid in enumerate(np.unique(estimates.ids).tolist()):
         sel = estimates.ids == aid
-        ax.plot(estimates.t[sel], estimates.f_hat[sel, comp], "-", linewidth=0.8, alpha=0.8,
-                color=col.get(int(aid), _colour(k)), label=f"agent {aid}")
+        t, v = estimates.t[sel], estimates.f_hat[sel, comp].astype(np.float64)
+        if int(aid) in column and truth.t.size:
+            idx = np.clip(np.searchsorted(truth.t, t, side="right") - 1, 0, truth.t.size - 1)
+            v = np.where(truth.active[idx, column[int(aid)]], v, np.nan)
+        ax.plot(t, v, "-", linewidth=0.8, alpha=0.8, color=col.get(int(aid), _colour(k)), label=f"agent {aid}")
 
 
 def _goal_steps(ax: Axes, goals: Goals | None, comp: int, t_end: float) -> None:
@@ -201,7 +208,7 @@ def plot_statistics(
     fig, axes = plt.subplots(n, 1, figsize=(8.0, 1.9 * n + 0.8), sharex=True, squeeze=False)
     t_end = float(truth.t[-1]) if truth.t.size else 0.0
     for ax, comp in zip(axes[:, 0], components, strict=True):
-        _estimate_lines(ax, estimates, comp, col)
+        _estimate_lines(ax, estimates, comp, col, truth)
         ax.plot(truth.t, f[:, comp], "-", color="k", linewidth=2.0, label="true")
         _goal_steps(ax, goals, comp, t_end)
         _boundaries(ax, phases)

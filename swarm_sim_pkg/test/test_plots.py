@@ -88,3 +88,17 @@ def test_trajectories_draw_each_phase_goal_and_end_formation(tmp_path):
     marked = plots.plot_trajectories(truth, tmp_path / "marked.png", phases=phases)
     assert plain.read_bytes() != marked.read_bytes()
     assert png_size(marked) == png_size(plain)
+
+
+def test_a_switched_off_robots_estimate_is_not_drawn():
+    import matplotlib.pyplot as plt
+
+    truth, _, est = synthetic_run()  # robot 5 is switched off at t = 12 s
+    fig, ax = plt.subplots()
+    plots._estimate_lines(ax, est, 2, {}, truth)
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    t5, v5 = (np.asarray(a, dtype=float) for a in lines["agent 5"].get_data())
+    assert np.all(np.isfinite(v5[t5 < 11.9])) and np.all(np.isnan(v5[t5 >= 12.0]))
+    _, v1 = lines["agent 1"].get_data()
+    assert np.all(np.isfinite(np.asarray(v1, dtype=float)))
+    plt.close(fig)
