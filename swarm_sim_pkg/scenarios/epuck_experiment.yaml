@@ -15,9 +15,11 @@
 # second-moment motion so that the robots do not outrun their estimate (the thesis: the
 # wheels were not always saturated), and the robots start at random in the central
 # 1.6 m x 1.6 m of the arena: offline 1.40 / 1.89 / 0.44 %, 1 contact (from the whole
-# +-1.2 m square phase 1 ends at 7.0 %, still converging). The price: Lambda damps the raw
-# second moments, which every motion changes, so translation is damped too - the demo ends
-# its phases at 0.24 / 0.30 / 0.42 % (mm units) with the centroid 171 / 243 / 160 mm off.
+# +-1.2 m square phase 1 ends at 7.0 %, still converging). The price: with the thesis's
+# Gamma the centroid then converges ~450x slower than the spread, whatever Lambda is - the
+# demo ends its phases at 0.38 / 0.83 / 0.53 % (mm units) with the centroid 151 / 313 /
+# 231 mm off. epuck_experiment_balanced raises the centroid gain to 500 and ends at
+# 1.46 / 0.64 / 0.30 %, 18 / 1 / 2 mm (its header and the README explain).
 # Phases are 500 s like the thesis's first phase.
 name: epuck_experiment
 description: 8 e-pucks, goal 1, goal 2, then two robots switched off (thesis Fig 5.12-5.13)
