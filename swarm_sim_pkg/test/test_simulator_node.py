@@ -210,10 +210,12 @@ def test_forward_motion_clock_odometry_off_and_watchdog(ctx, tmp_path):
         assert np.array_equal(rig.truth(0)[0], a)
         assert rig.truth(1)[0][0] > p_off[0] + 0.03  # robot 1 still driving
 
-        # the sim's own counters: contacts none, real-time factor near the requested speed
+        # the sim's own counters: contacts none, a real-time factor that never exceeds the speed asked
         assert rig.got["contacts"] and rig.got["contacts"][-1].data == 0
         assert rig.spin_until(lambda: len(rig.got["rtf"]) >= 2)
-        assert 0.25 * SPEED < rig.got["rtf"][-1].data < 1.1 * SPEED
+        # only the pacing limit: how far below the requested speed the sim falls depends on the
+        # machine's load (a test run next to an 8-robot experiment reached 1.7 of the 20 asked)
+        assert 0.0 < rig.got["rtf"][-1].data < 1.1 * SPEED
     finally:
         rig.close()
 
