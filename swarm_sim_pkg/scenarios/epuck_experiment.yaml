@@ -17,8 +17,8 @@
 # 1.6 m x 1.6 m of the arena: offline 1.40 / 1.89 / 0.44 %, 1 contact (from the whole
 # +-1.2 m square phase 1 ends at 7.0 %, still converging). The price: with the thesis's
 # Gamma the centroid then converges ~450x slower than the spread, whatever Lambda is - the
-# demo ends its phases at 0.38 / 0.83 / 0.53 % (mm units) with the centroid 151 / 313 /
-# 231 mm off. epuck_experiment_balanced raises the centroid gain to 500 and ends at
+# demo ends its phases at 0.34 / 0.51 / 0.43 % (mm units) with the centroid 192 / 252 /
+# 156 mm off. epuck_experiment_balanced raises the centroid gain to 500 and ends at
 # 1.46 / 0.64 / 0.30 %, 18 / 1 / 2 mm (its header and the README explain).
 # Phases are 500 s like the thesis's first phase.
 name: epuck_experiment
