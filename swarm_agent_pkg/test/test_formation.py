@@ -18,6 +18,7 @@ from scipy.integrate import solve_ivp
 from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.formation import (
     EPUCK_GAMMA_MM,
+    centroid_and_covariance,
     first_order_velocity,
     formation_cost,
     gains_m_to_mm,
@@ -528,3 +529,10 @@ def test_validation_errors_name_the_argument(call, match):
     with pytest.raises(CoreValueError, match=match):
         call()
 
+
+
+def test_centroid_and_covariance_are_the_points_mean_and_covariance():
+    pts = np.random.default_rng(7).normal(size=(50, 2)) @ np.array([[0.3, 0.1], [0.0, 0.2]]) + [0.1, -0.4]
+    mu, cov = centroid_and_covariance(statistics(pts))
+    assert np.allclose(mu, pts.mean(0))
+    assert np.allclose(cov, np.cov(pts.T, bias=True))  # numpy's covariance of the points themselves

@@ -33,6 +33,7 @@ import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from swarm_agent_pkg.core import formation
 from swarm_sim_pkg.core import metrics
 from swarm_sim_pkg.core.metrics import Estimates, Goals, GroundTruth, Phase, PhaseSummary
 
@@ -82,12 +83,10 @@ def _save(fig: Figure, path: Path) -> Path:
 def moment_ellipse(f: npt.ArrayLike, *, k: float = 2.0, points: int = 90) -> FloatArray | None:
     """The ``k``-sigma ellipse (``points x 2``, closed) of the moments ``f = [x, y, x^2, xy, y^2]``.
 
-    The mean is ``f[:2]``, the covariance ``[[f3 - x^2, f4 - x y], [f4 - x y, f5 - y^2]]``;
-    ``None`` when that is not positive semi-definite (moments no formation has).
+    Centroid and covariance from ``formation.centroid_and_covariance``; ``None`` when the
+    covariance is not positive semi-definite (moments no formation has).
     """
-    fv = np.asarray(f, dtype=np.float64)
-    mu = fv[:2]
-    cov = np.array([[fv[2] - mu[0] ** 2, fv[3] - mu[0] * mu[1]], [fv[3] - mu[0] * mu[1], fv[4] - mu[1] ** 2]])
+    mu, cov = formation.centroid_and_covariance(f)
     w, v = np.linalg.eigh(cov)
     if w[0] < -1e-12 * max(1.0, abs(w[1])):
         return None

@@ -81,13 +81,25 @@ def test_moment_ellipse_is_the_formations_two_sigma_contour():
     assert plots.moment_ellipse([0.0, 0.0, -1.0, 0.0, 1.0]) is None  # no formation has these moments
 
 
-def test_trajectories_draw_each_phase_goal_and_end_formation(tmp_path):
+def test_trajectories_draw_each_phase_end_formation_from_the_robots_positions():
+    import matplotlib.pyplot as plt
+
     truth, goals, est = synthetic_run()
     phases = mt.phase_summaries(truth, goals, estimates=est)
-    plain = plots.plot_trajectories(truth, tmp_path / "plain.png")
-    marked = plots.plot_trajectories(truth, tmp_path / "marked.png", phases=phases)
-    assert plain.read_bytes() != marked.read_bytes()
-    assert png_size(marked) == png_size(plain)
+    fig, ax = plt.subplots()
+    plots._formations(ax, phases)
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    ref = mt.reference_points(truth, h=0.035)
+    for p in phases:
+        last = p.index == len(phases) - 1  # phases are [start, end), the last one closed
+        k = int(np.searchsorted(truth.t, p.t_end, side="right" if last else "left")) - 1
+        pts = ref[k, truth.active[k]]  # the active robots' reference points at the phase's end
+        ell = np.column_stack(lines[f"phase {p.index + 1} end (2 sigma)"].get_data()).astype(float)
+        d = ell - pts.mean(0)
+        assert np.allclose(np.einsum("ni,ij,nj->n", d, np.linalg.inv(np.cov(pts.T, bias=True)), d), 4.0,
+                           rtol=1e-6)
+        assert f"phase {p.index + 1} goal (2 sigma)" in lines
+    plt.close(fig)
 
 
 def test_a_switched_off_robots_estimate_is_not_drawn():

@@ -66,6 +66,7 @@ __all__ = [
     "EPUCK_GAMMA_MM",
     "MOMENT_DEGREES",
     "N_MOMENTS",
+    "centroid_and_covariance",
     "first_order_velocity",
     "formation_cost",
     "gains_m_to_mm",
@@ -203,6 +204,20 @@ def statistics(p: npt.ArrayLike) -> FloatArray:
         raise CoreValueError("p: expected at least one agent, got shape (0, 2)")
     out: FloatArray = phi.mean(axis=0)
     return out
+
+
+def centroid_and_covariance(f: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """The centroid ``mu = f[:2]`` and covariance ``[[f3 - mu_x^2, f4 - mu_x mu_y], [., f5 - mu_y^2]]``
+    of the formation whose statistics (5.4) are ``f = [x, y, x^2, xy, y^2]`` (any length unit).
+
+    The covariance need not be positive semi-definite: moments no formation has give an
+    indefinite one, which callers check.
+    """
+    fs = as_array("f", f, shape=(N_MOMENTS,))
+    mu: FloatArray = fs[:2].copy()
+    cov: FloatArray = np.array([[fs[2] - mu[0] ** 2, fs[3] - mu[0] * mu[1]],
+                                [fs[3] - mu[0] * mu[1], fs[4] - mu[1] ** 2]])
+    return mu, cov
 
 
 def relative_error(f: npt.ArrayLike, f_star: npt.ArrayLike) -> float:
@@ -527,8 +542,7 @@ def theorem7_gamma(
     g0 = as_array("gamma0_diag", gamma0_diag, shape=(N_MOMENTS,))
     if np.any(g0 <= 0.0):
         raise CoreValueError(f"gamma0_diag: expected entries > 0, got {g0.tolist()}")
-    mu = fs[:2]
-    cov = np.array([[fs[2] - mu[0] ** 2, fs[3] - mu[0] * mu[1]], [fs[3] - mu[0] * mu[1], fs[4] - mu[1] ** 2]])
+    mu, cov = centroid_and_covariance(fs)
     scale = max(1.0, float(np.max(np.abs(fs[2:]))))
     c, u = np.linalg.eigh(cov)
     if c[0] < -1e-12 * scale:
