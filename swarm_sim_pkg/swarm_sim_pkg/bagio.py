@@ -11,6 +11,15 @@ and Foxglove read them. ``BagWriter.write`` takes the raw CDR bytes a ``raw=True
 subscription delivers (or ``rclpy.serialization.serialize_message`` produces), so recording
 never deserializes.
 
+Compression is MCAP chunk compression (``compression="zstd"``, the default, ``"lz4"`` or
+``"none"``): rosbags buffers about 1 MiB of records in memory and writes it as one compressed
+chunk, followed by its (uncompressed) message indexes; as with ``ros2 bag record``'s MCAP
+storage, the bag's ``metadata.yaml`` keeps ``compression_format``/``compression_mode`` empty
+(that pair is rosbag2's *file*/*message* compression), and every MCAP reader (rosbags,
+``mcap``, Foxglove, rosbag2's MCAP plugin) decompresses the chunks itself. Each channel's schema
+is its type's ``ros2msg`` definition with the definitions it depends on appended after
+``====`` separators (``MSG: pkg/Type``), which Foxglove's ``mcap_ros2`` decoder reads.
+
 ``read_bag`` yields ``(topic, t_ns, message)`` with the messages deserialized by rosbags
 (attribute access like the rclpy classes; arrays of numbers are numpy arrays). Types a bag
 contains that the typestore lacks, or whose stored definition differs from the installed one
@@ -31,7 +40,7 @@ from typing import Any
 
 import numpy as np
 from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -39,9 +48,14 @@ from swarm_sim_pkg.core.metrics import Counters, Estimates, Goals, GroundTruth
 
 __all__ = [
     "BAG_VERSION",
+    "COMPRESSIONS",
+    "DEFAULT_COMPRESSION",
     "BagError",
+    "BagStats",
     "BagWriter",
     "RunData",
+    "bag_size_bytes",
+    "bag_stats",
     "deserialize",
     "load_run",
     "make_qos",
@@ -54,6 +68,12 @@ __all__ = [
 
 BAG_VERSION = 9
 """rosbag2 metadata version written (ROS 2 Jazzy's rosbag2 0.26 writes and reads 9)."""
+
+COMPRESSIONS = ("zstd", "lz4", "none")
+"""MCAP chunk compressions ``BagWriter`` writes."""
+DEFAULT_COMPRESSION = "zstd"
+"""zstd (level 3, rosbags' choice): on a recorded 60 s run 5.6x smaller than no compression and
+16 % smaller than lz4, for about 1 us more CPU per message than lz4 (see docs/bags.md)."""
 
 _TYPE_RE = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/(?:(msg|srv|action)/)?([A-Za-z][A-Za-z0-9_]*)$")
 
@@ -186,25 +206,34 @@ class BagWriter:
         custom_data: string pairs for the metadata's ``custom_data`` (a ``writer`` entry is
             always added: rosbag2's C++ reader needs ``custom_data`` to be a mapping, and
             rosbags writes ``null`` when it is empty).
+        compression: MCAP chunk compression, one of ``COMPRESSIONS`` (``"zstd"``, ``"lz4"``,
+            ``"none"``).
     """
 
     def __init__(
         self, path: str | Path, *, typestore: Typestore | None = None, version: int = BAG_VERSION,
-        custom_data: Mapping[str, str] | None = None,
+        custom_data: Mapping[str, str] | None = None, compression: str = DEFAULT_COMPRESSION,
     ):
         self.path = Path(path)
+        if compression not in COMPRESSIONS:
+            raise BagError(f"compression: expected one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         if self.path.exists():
             raise BagError(f"path: expected a bag directory that does not exist yet, {self.path} exists")
         if version not in (8, 9):
             raise BagError(f"version: expected 8 or 9, got {version!r}")
         self.typestore = typestore if typestore is not None else make_typestore()
+        self.compression = compression
         self._writer = Writer(self.path, version=version, storage_plugin=StoragePlugin.MCAP)  # type: ignore[arg-type]
+        if compression != "none":
+            # STORAGE: chunk compression inside the .mcap (rosbags compresses chunks with zstd)
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.set_custom_data("writer", "swarm_sim_pkg.bagio")
         for key, value in (custom_data or {}).items():
             if not isinstance(key, str) or not isinstance(value, str):
                 raise BagError(f"custom_data: expected str keys and values, got {key!r}: {value!r}")
             self._writer.set_custom_data(key, value)
         self._writer.open()
+        _set_chunk_compression(self._writer, compression)
         self._connections: dict[str, Connection] = {}
         self._counts: dict[str, int] = {}
         self._closed = False
@@ -305,6 +334,32 @@ class BagWriter:
     ) -> None:
         # close even after an error: everything written so far stays readable
         self.close()
+
+
+def _set_chunk_compression(writer: Writer, compression: str) -> None:
+    """Make an opened rosbags MCAP writer compress its chunks with ``compression``.
+
+    rosbags (0.11) compresses MCAP chunks only with zstd; its MCAP storage holds the chunk
+    compressor and the name written into each chunk record as two attributes, which lz4 (the
+    MCAP spec's other chunk compression: LZ4 frame format, as rosbags' reader expects) replaces.
+
+    Raises:
+        BagError: the installed rosbags' MCAP writer does not have the expected attributes.
+    """
+    storage = writer.storage
+    want = "" if compression == "none" else "zstd"
+    if getattr(storage, "compression", None) != want or not callable(getattr(storage, "compressor", None)):
+        writer.abort()
+        raise BagError(
+            f"compression: expected rosbags' MCAP writer to compress chunks with {want or 'nothing'!r} through "
+            f"its 'compression' / 'compressor' attributes (rosbags 0.11), got {type(storage).__name__} "
+            f"with compression {getattr(storage, 'compression', None)!r}"
+        )
+    if compression == "lz4":
+        import lz4.frame  # type: ignore[import-untyped]  # rosbags' own dependency (its MCAP reader)
+
+        storage.compression = "lz4"  # type: ignore[union-attr]
+        storage.compressor = lz4.frame.compress  # type: ignore[union-attr]
 
 
 def _names_in(tree: Any) -> Iterator[str]:
@@ -419,6 +474,108 @@ def topic_counts(path: str | Path) -> dict[str, tuple[str, int]]:
             mt, n = out.get(c.topic, (c.msgtype, 0))
             out[c.topic] = (mt, n + c.msgcount)
         return out
+
+
+def bag_size_bytes(path: str | Path) -> int:
+    """Bytes a bag takes on disk: the files of its directory (``.mcap`` + ``metadata.yaml``).
+
+    Args:
+        path: bag directory, or a single file (its size).
+
+    Raises:
+        BagError: ``path`` does not exist.
+    """
+    p = Path(path)
+    if p.is_file():
+        return p.stat().st_size
+    if not p.is_dir():
+        raise BagError(f"path: expected a bag directory or file, {p} does not exist")
+    return sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
+
+
+@dataclass(frozen=True)
+class BagStats:
+    """Size and extent of one bag (``bag_stats``).
+
+    Attributes:
+        size_bytes: the bag directory's files (``bag_size_bytes``).
+        message_count: messages in the bag.
+        duration_s: the time the size is spread over (s): given to ``bag_stats``, else the span
+            of the bag's message times (sim time for a sim-time recording).
+        compression: the chunk compression (``"zstd"``, ``"lz4"``, ``"none"``; ``"mixed"`` if
+            chunks differ; ``"none"`` for a bag without chunks).
+        chunk_bytes: the chunks' stored (compressed) bytes.
+        chunk_raw_bytes: the chunks' uncompressed bytes (records of messages, schemas, channels).
+    """
+
+    size_bytes: int
+    message_count: int
+    duration_s: float
+    compression: str
+    chunk_bytes: int
+    chunk_raw_bytes: int
+
+    @property
+    def size_mb(self) -> float:
+        """``size_bytes`` in MB (10**6 bytes)."""
+        return self.size_bytes / 1e6
+
+    @property
+    def mb_per_minute(self) -> float | None:
+        """MB (10**6 bytes) per minute of ``duration_s``; ``None`` for a zero duration."""
+        return self.size_mb / (self.duration_s / 60.0) if self.duration_s > 0 else None
+
+    @property
+    def bytes_per_message(self) -> float | None:
+        """``size_bytes`` per message; ``None`` for an empty bag."""
+        return self.size_bytes / self.message_count if self.message_count else None
+
+    @property
+    def compression_ratio(self) -> float | None:
+        """Uncompressed over stored chunk bytes; ``None`` without chunks."""
+        return self.chunk_raw_bytes / self.chunk_bytes if self.chunk_bytes else None
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready (``None`` where undefined), e.g. for a run's ``run.json``/``metrics.json``."""
+
+        def r(v: float | None, n: int) -> float | None:
+            return None if v is None else round(v, n)
+
+        return {"size_bytes": self.size_bytes, "size_mb": round(self.size_mb, 3),
+                "message_count": self.message_count, "duration_s": round(self.duration_s, 3),
+                "mb_per_minute": r(self.mb_per_minute, 3), "bytes_per_message": r(self.bytes_per_message, 1),
+                "compression": self.compression, "compression_ratio": r(self.compression_ratio, 2)}
+
+
+def bag_stats(path: str | Path, *, duration_s: float | None = None) -> BagStats:
+    """Size, message count and chunk compression of a closed bag.
+
+    Args:
+        path: bag directory (with ``metadata.yaml``).
+        duration_s: the run's length (s), e.g. a scenario's sim-time duration, for
+            ``mb_per_minute``; default: the span of the bag's message times.
+
+    Raises:
+        BagError: not a bag directory, or ``duration_s`` negative / not finite.
+    """
+    p = Path(path)
+    if not (p / "metadata.yaml").is_file():
+        raise BagError(f"path: expected a rosbag2 directory with metadata.yaml, got {p}")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 0):
+        raise BagError(f"duration_s: expected a finite time >= 0 s, got {duration_s!r}")
+    with Reader(p) as reader:
+        count = int(reader.message_count)
+        span_ns = int(reader.duration) - 1 if count else 0  # rosbags adds 1 ns to the span
+        # the directory reader's storages are rosbags' MCAP readers, which hold the chunk indexes
+        chunks = [c for st in getattr(reader.storage, "storages", []) for c in getattr(st, "chunks", [])]
+    kinds = {c.compression or "none" for c in chunks}
+    return BagStats(
+        size_bytes=bag_size_bytes(p), message_count=count,
+        duration_s=float(duration_s) if duration_s is not None else max(span_ns, 0) * 1e-9,
+        compression=(kinds.pop() if len(kinds) == 1 else "mixed") if kinds else "none",
+        chunk_bytes=sum(int(c.compressed_size) for c in chunks),
+        chunk_raw_bytes=sum(int(c.uncompressed_size) for c in chunks),
+    )
 
 
 # --------------------------------------------------------------------------- run data

@@ -4,8 +4,19 @@ Every ``discovery_period`` (0.5 s, steady clock) the node lists the graph's topi
 (``get_topic_names_and_types``) and subscribes, with ``raw=True`` (the CDR bytes go to the bag
 untouched), to each new one that has a publisher, whose name matches ``include`` and not
 ``exclude`` (Python regular expressions, ``re.search``; default: everything except
-``/rosout`` and ``/parameter_events``), and whose type it can describe (ROS 2 Jazzy's
-standard types, ``swarm_msgs``, or any installed package's ``.msg``).
+``/rosout`` and ``/parameter_events``), that is not lock-step bookkeeping (unless
+``record_lockstep:=true``), and whose type it can describe (ROS 2 Jazzy's standard types,
+``swarm_msgs``, or any installed package's ``.msg``).
+
+Lock-step bookkeeping is what the simulator's lock step waits for, not the experiment: each
+agent's ``/epuck_<k>/tick`` (std_msgs/Header, one per control cycle: a seventh of a run's
+messages) and ``/sim/lockstep`` (and topics under it). ``LOCKSTEP_TOPICS`` matches them: any
+topic whose last name is ``tick``, and ``/sim/lockstep[/...]``. ``/clock`` is not bookkeeping:
+it is the run's sim time, which ``ros2 bag play`` republishes, and is recorded.
+
+The bag's MCAP chunks are compressed (``compression``: ``zstd``, the default, ``lz4`` or
+``none``; see ``bagio``): zstd makes a run's bag about 5-6 times smaller for about 1 us of CPU
+per message, against the 40 us the rest of recording a message costs.
 
 The subscription's QoS follows the publishers (``get_publishers_info_by_topic``), as rosbag2
 does: reliable only if every publisher is reliable (a reliable subscription never matches a
@@ -30,7 +41,8 @@ its receive times lag behind the publishers (measured here: about 40 us per mess
 110 us).
 
 Parameters (all read-only): ``output`` (bag directory, must not exist), ``include``,
-``exclude``, ``discovery_period`` (s), ``drain_time`` (s), ``executor``, ``depth``
+``exclude``, ``record_lockstep`` (bool, default false), ``compression`` (``zstd`` | ``lz4`` |
+``none``), ``discovery_period`` (s), ``drain_time`` (s), ``executor``, ``depth``
 (subscription queue).
 """
 
@@ -54,11 +66,16 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from swarm_sim_pkg.bagio import BagError, BagWriter, make_qos
+from swarm_sim_pkg.bagio import COMPRESSIONS, DEFAULT_COMPRESSION, BagError, BagWriter, make_qos
 
-__all__ = ["DEFAULT_EXCLUDE", "RecorderNode", "main", "subscription_policy", "topic_wanted"]
+__all__ = ["DEFAULT_EXCLUDE", "LOCKSTEP_TOPICS", "RecorderNode", "is_lockstep_topic", "main",
+           "subscription_policy", "topic_wanted"]
 
 DEFAULT_EXCLUDE = r"^/rosout$|/parameter_events$"
+LOCKSTEP_TOPICS = r"/tick$|^/sim/lockstep(?:/|$)"
+"""Lock-step bookkeeping (re.search): every ``.../tick`` (the agents' ``/epuck_<k>/tick``) and
+``/sim/lockstep`` with the topics under it."""
+_LOCKSTEP_RE = re.compile(LOCKSTEP_TOPICS)
 EXECUTORS = ("events", "single")
 DRAIN_QUIET = 0.2
 """Draining ends when no message came for this long (s, wall)."""
@@ -101,6 +118,11 @@ def topic_wanted(name: str, include: re.Pattern[str] | None, exclude: re.Pattern
     return exclude is None or exclude.search(name) is None
 
 
+def is_lockstep_topic(name: str) -> bool:
+    """Whether ``name`` is lock-step bookkeeping (``LOCKSTEP_TOPICS``), left out unless asked for."""
+    return _LOCKSTEP_RE.search(name) is not None
+
+
 def _message_class(msgtype: str) -> Any:
     pkg, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
@@ -131,6 +153,11 @@ class RecorderNode(Node):
             description="record only topics this regex matches (re.search; empty: all)", read_only=True))
         d("exclude", DEFAULT_EXCLUDE, ParameterDescriptor(
             description="never record topics this regex matches (re.search; empty: none)", read_only=True))
+        d("record_lockstep", False, ParameterDescriptor(
+            description="also record lock-step bookkeeping (.../tick, /sim/lockstep), left out by default",
+            read_only=True))
+        d("compression", DEFAULT_COMPRESSION, ParameterDescriptor(
+            description=f"MCAP chunk compression: {' | '.join(COMPRESSIONS)}", read_only=True))
         d("discovery_period", 0.5, ParameterDescriptor(
             description="how often new topics are looked for (s)", read_only=True,
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
@@ -149,13 +176,17 @@ class RecorderNode(Node):
             raise ValueError("parameter output: expected a bag directory path, got an empty string")
         self.include = _regex("include", str(g("include").value))
         self.exclude = _regex("exclude", str(g("exclude").value))
+        self.record_lockstep = bool(g("record_lockstep").value)
+        compression = str(g("compression").value)
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"parameter compression: expected one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         self.depth = int(g("depth").value)
         self.drain_time = float(g("drain_time").value)
         self.executor_kind = str(g("executor").value)
         if self.executor_kind not in EXECUTORS:
             raise ValueError(f"parameter executor: expected one of {', '.join(EXECUTORS)}, got {self.executor_kind!r}")
         self.last_message = time.monotonic()
-        self.bag = BagWriter(output)
+        self.bag = BagWriter(output, compression=compression)
         self._subs: dict[str, tuple[Any, Policy]] = {}
         self._n_pubs: dict[str, int] = {}
         self._ignored: set[str] = set()
@@ -164,7 +195,8 @@ class RecorderNode(Node):
         # /clock starts and at the same wall rate whatever the sim speed (rule 6 is for sim work)
         self.create_timer(float(g("discovery_period").value), self.discover,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"recording to {self.bag.path}")
+        self.get_logger().info(f"recording to {self.bag.path} ({compression}; lock-step topics "
+                               f"{'recorded' if self.record_lockstep else 'left out'})")
         self.discover()
 
     # ------------------------------------------------------------------ discovery
@@ -174,6 +206,8 @@ class RecorderNode(Node):
             return
         for name, types in self.get_topic_names_and_types():
             if name in self._ignored or not topic_wanted(name, self.include, self.exclude):
+                continue
+            if not self.record_lockstep and is_lockstep_topic(name):
                 continue
             n_pubs = self.count_publishers(name)
             if name in self._subs and n_pubs == self._n_pubs.get(name):

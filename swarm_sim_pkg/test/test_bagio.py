@@ -12,10 +12,11 @@ from ruamel.yaml import YAML
 rclpy = pytest.importorskip("rclpy")
 
 from ament_index_python.packages import get_package_share_directory  # noqa: E402
-from geometry_msgs.msg import Twist  # noqa: E402
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-from std_msgs.msg import UInt32  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64, Header, UInt32  # noqa: E402
 
 from swarm_msgs.msg import (  # noqa: E402
     AgentEstimate,
@@ -35,7 +36,8 @@ def store():
 
 
 def filled():
-    """One filled message of every swarm_msgs type plus Twist, Odometry, UInt32: {topic: (type, msg)}."""
+    """One filled message of every type the stack publishes (every swarm_msgs type, Twist, Odometry,
+    PoseWithCovarianceStamped, Clock, Header, UInt32, Float64): {topic: (type, msg)}."""
     st = SwarmState()
     st.header.stamp.sec, st.header.stamp.nanosec, st.header.frame_id = 12, 345, "world"
     st.ids, st.active = [0, 1, 7], [True, False, True]
@@ -70,6 +72,16 @@ def filled():
     odom.twist.covariance = [float(-i) for i in range(36)]
     n = UInt32()
     n.data = 4_000_000_000
+    cam = PoseWithCovarianceStamped()
+    cam.header.stamp.sec, cam.header.frame_id = 41, "world"
+    cam.pose.pose.position.x, cam.pose.pose.position.y, cam.pose.pose.orientation.w = -0.4, 0.25, 1.0
+    cam.pose.covariance = [0.0004 * (i % 7 == 0) for i in range(36)]
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = 123, 450_000_000
+    tick = Header()  # the agents' lock-step report
+    tick.stamp.sec, tick.stamp.nanosec, tick.frame_id = 123, 400_000_000, "epuck_1"
+    rtf = Float64()
+    rtf.data = 7.93
     return {
         "/sim/ground_truth": ("swarm_msgs/msg/SwarmState", st),
         "/swarm/goal": ("swarm_msgs/msg/FormationGoal", goal),
@@ -81,6 +93,10 @@ def filled():
         "/epuck_1/cmd_vel": ("geometry_msgs/msg/Twist", tw),
         "/epuck_1/odom": ("nav_msgs/msg/Odometry", odom),
         "/sim/contacts": ("std_msgs/msg/UInt32", n),
+        "/epuck_1/camera_pose": ("geometry_msgs/msg/PoseWithCovarianceStamped", cam),
+        "/clock": ("rosgraph_msgs/msg/Clock", clock),
+        "/epuck_1/tick": ("std_msgs/msg/Header", tick),
+        "/sim/rtf": ("std_msgs/msg/Float64", rtf),
     }
 
 
@@ -100,8 +116,8 @@ def assert_same(rcl, rb, path="msg"):
         assert_same(getattr(rcl, name), getattr(rb, name), f"{path}.{name}")
 
 
-def write_all(path, msgs, times):
-    with bagio.BagWriter(path) as w:
+def write_all(path, msgs, times, **kwargs):
+    with bagio.BagWriter(path, **kwargs) as w:
         for topic, (mt, _) in msgs.items():
             w.add_topic(topic, mt)
         for k, t in enumerate(times):
@@ -181,6 +197,7 @@ def test_metadata_yaml_is_rosbag2_v9_mcap(tmp_path, store):
     ("swarm_msgs", "SwarmState"), ("swarm_msgs", "FormationGoal"), ("swarm_msgs", "RadioPacket"),
     ("swarm_msgs", "AgentEstimate"), ("swarm_msgs", "RadioStats"), ("swarm_msgs", "SimCommand"),
     ("swarm_msgs", "RadioConfig"), ("geometry_msgs", "Twist"), ("nav_msgs", "Odometry"),
+    ("geometry_msgs", "PoseWithCovarianceStamped"), ("rosgraph_msgs", "Clock"), ("std_msgs", "Header"),
 ])
 def test_type_hash_matches_the_installed_type_description(tmp_path, store, pkg, name):
     desc = json.loads((__import__("pathlib").Path(get_package_share_directory(pkg)) / "msg" / f"{name}.json")
@@ -329,3 +346,119 @@ def test_ensure_type_registers_installed_definitions(tmp_path):
         w.write("/epuck_1/estimate", 9, serialize_message(est))
     ((_, _, m),) = list(bagio.read_bag(tmp_path / "bag"))
     assert m.id == 1 and list(m.f_hat) == [1.0, 2.0, 3.0, 4.0, 5.0]
+
+
+# --------------------------------------------------------------------------- compression, stock readers
+
+
+def mcap_file(bag):
+    (f,) = sorted(bag.glob("*.mcap"))
+    return f
+
+
+@pytest.mark.parametrize("compression", bagio.COMPRESSIONS)
+def test_every_topic_decodes_with_foxglove_mcap_ros2(tmp_path, compression):
+    """Foxglove's mcap reader + ROS 2 decoder, from the schemas embedded in the file, on every type."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    msgs = filled()
+    bag = tmp_path / "bag"
+    n = 200
+    with bagio.BagWriter(bag, compression=compression) as w:
+        for topic, (mt, _) in msgs.items():
+            w.add_topic(topic, mt)
+        raw = {topic: serialize_message(m) for topic, (_, m) in msgs.items()}
+        # 12 kB packets: several chunks (rosbags closes one at 1 MiB), later ones without the schemas
+        big = RadioPacket()
+        big.sender, big.data = 5, [0.37, -1.5]
+        w.add_topic("/epuck_5/radio/tx", "swarm_msgs/msg/RadioPacket")
+        for k in range(n):
+            for topic, data in raw.items():
+                w.write(topic, 1_000_000 * k, data)
+            big.seq, big.layout_names = k, [f"{k:06d}" * 2000]
+            w.write("/epuck_5/radio/tx", 1_000_000 * k + 1, serialize_message(big))
+    expected_chunk = {"none": ""}.get(compression, compression)
+    got: dict[str, list] = {}
+    with mcap_file(bag).open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count == n * (len(msgs) + 1)
+        assert len(summary.chunk_indexes) >= 3
+        for ci in summary.chunk_indexes:
+            assert ci.compression == expected_chunk
+            assert ci.message_index_offsets  # Foxglove's indexed reader walks the message indexes
+        for schema in summary.schemas.values():
+            assert schema.encoding == "ros2msg"
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert channel.message_encoding == "cdr"
+            assert schema.name == (msgs[channel.topic][0] if channel.topic in msgs else "swarm_msgs/msg/RadioPacket")
+            got.setdefault(channel.topic, []).append((message.log_time, decoded))
+    assert sorted(got) == sorted([*msgs, "/epuck_5/radio/tx"])
+    for topic, (_, original) in msgs.items():
+        assert [t for t, _ in got[topic]] == [1_000_000 * k for k in range(n)]
+        for _, decoded in got[topic][:: n // 4]:
+            assert_same(original, decoded, topic)
+    assert [(d.seq, d.layout_names, list(d.data)) for _, d in got["/epuck_5/radio/tx"]] == [
+        (k, [f"{k:06d}" * 2000], [0.37, -1.5]) for k in range(n)]
+    # the same bag through rosbags and the project's reader
+    rows = list(bagio.read_bag(bag))
+    assert len(rows) == n * (len(msgs) + 1)
+    assert_same(msgs["/epuck_4/estimate"][1], next(m for t, _, m in rows if t == "/epuck_4/estimate"))
+
+
+def test_compression_makes_smaller_bags_and_bag_stats_reports_them(tmp_path, store):
+    msgs = filled()
+    times = [100_000_000 * k for k in range(600)]  # 59.9 s of 10 Hz
+    sizes = {}
+    for compression in bagio.COMPRESSIONS:
+        bag = tmp_path / compression
+        write_all(bag, msgs, times, compression=compression, typestore=store)
+        st = bagio.bag_stats(bag)
+        files = [bag / f"{compression}.mcap", bag / "metadata.yaml"]  # only these two
+        assert sorted(bag.iterdir()) == sorted(files)
+        assert st.size_bytes == bagio.bag_size_bytes(bag) == sum(f.stat().st_size for f in files)
+        assert bagio.bag_size_bytes(files[0]) == files[0].stat().st_size
+        assert st.message_count == 600 * len(msgs)
+        # times k * 0.1 s + k ns (write_all adds the index): the span from first to last message
+        assert st.duration_s == pytest.approx(59.9 + 599e-9, abs=1e-12)
+        assert st.mb_per_minute == pytest.approx(st.size_bytes / 1e6 / (st.duration_s / 60), rel=1e-12)
+        assert st.bytes_per_message == pytest.approx(st.size_bytes / st.message_count)
+        assert st.compression == compression
+        assert st.chunk_raw_bytes > sum(len(serialize_message(m)) for _, m in msgs.values()) * 600
+        if compression == "none":
+            assert st.chunk_bytes == st.chunk_raw_bytes and st.compression_ratio == 1.0
+        else:
+            assert st.compression_ratio == pytest.approx(st.chunk_raw_bytes / st.chunk_bytes) and \
+                st.compression_ratio > 3
+        d = st.as_dict()
+        assert d["size_bytes"] == st.size_bytes and d["compression"] == compression
+        assert d["mb_per_minute"] == round(st.mb_per_minute, 3)
+        json.dumps(d)
+        sizes[compression] = st.size_bytes
+        # the compressed bag reads back the same
+        got = list(bagio.read_bag(bag, ["/epuck_1/odom"], typestore=store))
+        assert len(got) == 600
+        assert_same(msgs["/epuck_1/odom"][1], got[-1][2])
+    assert sizes["zstd"] < sizes["lz4"] < sizes["none"] / 3
+    # a given duration (the scenario's sim time) wins; a bag without messages has no rate
+    st = bagio.bag_stats(tmp_path / "zstd", duration_s=120.0)
+    assert st.duration_s == 120.0 and st.mb_per_minute == pytest.approx(st.size_bytes / 1e6 / 2.0)
+    with bagio.BagWriter(tmp_path / "empty", typestore=store) as w:
+        w.add_topic("/x", "std_msgs/msg/UInt32")
+    empty = bagio.bag_stats(tmp_path / "empty")
+    assert (empty.message_count, empty.duration_s, empty.mb_per_minute, empty.bytes_per_message) == (0, 0.0, None, None)
+    assert empty.as_dict()["mb_per_minute"] is None
+    with pytest.raises(bagio.BagError, match="duration_s"):
+        bagio.bag_stats(tmp_path / "zstd", duration_s=-1.0)
+    with pytest.raises(bagio.BagError, match=r"metadata\.yaml"):
+        bagio.bag_stats(tmp_path / "nothing")
+    with pytest.raises(bagio.BagError, match="does not exist"):
+        bagio.bag_size_bytes(tmp_path / "nothing")
+
+
+def test_compression_is_validated(tmp_path, store):
+    with pytest.raises(bagio.BagError, match=r"compression: expected one of zstd, lz4, none, got 'gzip'"):
+        bagio.BagWriter(tmp_path / "bag", compression="gzip", typestore=store)
+    assert not (tmp_path / "bag").exists()

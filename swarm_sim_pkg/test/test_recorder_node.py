@@ -16,12 +16,17 @@ rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import Twist  # noqa: E402
 from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from std_msgs.msg import UInt32  # noqa: E402
+from std_msgs.msg import Header, UInt32  # noqa: E402
 
 from swarm_agent_pkg import qos  # noqa: E402
 from swarm_msgs.msg import AgentEstimate, FormationGoal, SwarmState  # noqa: E402
 from swarm_sim_pkg import bagio  # noqa: E402
-from swarm_sim_pkg.recorder_node import DEFAULT_EXCLUDE, subscription_policy, topic_wanted  # noqa: E402
+from swarm_sim_pkg.recorder_node import (  # noqa: E402
+    DEFAULT_EXCLUDE,
+    is_lockstep_topic,
+    subscription_policy,
+    topic_wanted,
+)
 
 REL, BE = QoSReliabilityPolicy.RELIABLE.value, QoSReliabilityPolicy.BEST_EFFORT.value
 TL, VOL = QoSDurabilityPolicy.TRANSIENT_LOCAL.value, QoSDurabilityPolicy.VOLATILE.value
@@ -49,6 +54,16 @@ def test_topic_filter():
     assert topic_wanted("/rosout_agg", None, exclude)
     inc = re.compile(r"^/epuck_\d+/")
     assert topic_wanted("/epuck_12/estimate", inc, exclude) and not topic_wanted("/sim/clock", inc, exclude)
+
+
+@pytest.mark.parametrize("name, lockstep", [
+    ("/epuck_0/tick", True), ("/epuck_12/tick", True), ("/robots/a/b/tick", True), ("/tick", True),
+    ("/sim/lockstep", True), ("/sim/lockstep/ready", True),
+    ("/clock", False), ("/epuck_0/ticks", False), ("/epuck_0/tick_rate", False), ("/epuck_0/stick", False),
+    ("/sim/lockstep_period", False), ("/lockstep", False), ("/epuck_0/radio/rx", False), ("/sim/ground_truth", False),
+])
+def test_lockstep_topics(name, lockstep):
+    assert is_lockstep_topic(name) is lockstep
 
 
 def _domain(offset):
@@ -114,6 +129,9 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
         pub_est = node.create_publisher(AgentEstimate, "/epuck_2/estimate", qos.COMMAND)
         pub_cmd = node.create_publisher(Twist, "/epuck_2/cmd_vel", qos.COMMAND)
         pub_n = node.create_publisher(UInt32, "/sim/contacts", qos.LATCHED)
+        # lock-step bookkeeping: left out by default
+        pub_tick = node.create_publisher(Header, "/epuck_2/tick", qos.COMMAND)
+        pub_lock = node.create_publisher(Header, "/sim/lockstep", qos.COMMAND)
         pubs = [pub_goal, pub_truth, pub_est, pub_cmd, pub_n]
         assert wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), 20.0), \
             "the recorder did not subscribe to every topic"
@@ -129,6 +147,10 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
             n = UInt32()
             n.data = k
             pub_n.publish(n)
+            report = Header()
+            report.stamp.sec = k
+            pub_tick.publish(report)
+            pub_lock.publish(report)
             time.sleep(0.03)
         # a best-effort publisher joins a reliable topic: the recorder must subscribe again, best effort
         pub_cmd_be = node.create_publisher(Twist, "/epuck_2/cmd_vel", qos.SENSOR)
@@ -143,6 +165,8 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
         goal2.f_star, goal2.gamma_diag, goal2.goal_id = [0.1, -0.2, 0.13, 0.02, 0.08], [8.0] * 5, 2
         pub_goal.publish(goal2)
         time.sleep(0.6)
+        # discovery (every 0.1 s) has seen the lock-step topics many times by now
+        assert pub_tick.get_subscription_count() == 0 and pub_lock.get_subscription_count() == 0
         rc = stop(proc, signal.SIGINT, log)
         assert rc == 0, (tmp_path / f"recorder-{domain}.log").read_text()
     finally:
@@ -180,21 +204,36 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
     assert info["/sim/ground_truth"] == ("swarm_msgs/msg/SwarmState", 5)
     meta = (out / "metadata.yaml").read_text()
     assert "version: 9" in meta and "best_effort" in meta and "transient_local" in meta
+    assert "(zstd; lock-step topics left out)" in text
+    assert bagio.bag_stats(out).compression == "zstd"  # the default
+    # Foxglove's reader decodes what came through DDS from the schemas in the file
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with (out / "bag.mcap").open("rb") as f:
+        decoded = [(c.topic, m.log_time, d) for _, c, m, d in
+                   make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    assert sorted((t, n) for t, n, _ in decoded) == sorted((t, n) for t, rows in got.items() for n, _ in rows)
+    assert [list(d.x) for t, _, d in decoded if t == "/sim/ground_truth"] == [list(m.x) for m in truth]
+    assert [d.goal_id for t, _, d in decoded if t == "/swarm/goal"] == [1, 2]
 
 
 def test_recorder_sigterm_on_sim_time(tmp_path):
-    """The SingleThreadedExecutor variant (the SIGINT test runs the default EventsExecutor)."""
+    """The SingleThreadedExecutor variant (the SIGINT test runs the default EventsExecutor), lz4
+    chunks, lock-step topics recorded."""
     domain = _domain(4)
     out = tmp_path / "bag"
     rclpy.init(domain_id=domain)
     proc, log = start_recorder(out, domain, tmp_path, "-p", "use_sim_time:=true", "-p", "executor:=single",
-                               "-p", r"exclude:=^/rosout$|/parameter_events$|^/ignored")
+                               "-p", r"exclude:=^/rosout$|/parameter_events$|^/ignored",
+                               "-p", "record_lockstep:=true", "-p", "compression:=lz4")
     node = None
     try:
         node = rclpy.create_node("test_clock")
         pub_clock = node.create_publisher(Clock, "/clock", 10)
         pub_n = node.create_publisher(UInt32, "/sim/contacts", qos.COMMAND)
         pub_ignored = node.create_publisher(UInt32, "/ignored/topic", qos.COMMAND)
+        pub_tick = node.create_publisher(Header, "/epuck_1/tick", qos.COMMAND)
 
         def tick(sec):
             c = Clock()
@@ -208,8 +247,8 @@ def test_recorder_sigterm_on_sim_time(tmp_path):
             tick(sim[0])
             time.sleep(0.01)
 
-        assert wait_for(lambda: pub_n.get_subscription_count() > 0 and pub_clock.get_subscription_count() > 1,
-                        20.0, spin=spin)
+        assert wait_for(lambda: pub_n.get_subscription_count() > 0 and pub_clock.get_subscription_count() > 1
+                        and pub_tick.get_subscription_count() > 0, 20.0, spin=spin)
         for _ in range(30):  # the recorder's clock follows /clock
             spin()
         for k in range(4):
@@ -217,6 +256,9 @@ def test_recorder_sigterm_on_sim_time(tmp_path):
             n.data = 100 + k
             pub_n.publish(n)
             pub_ignored.publish(n)
+            report = Header()
+            report.stamp.sec, report.frame_id = 1000 + k, "epuck_1"
+            pub_tick.publish(report)
             for _ in range(5):
                 spin()
         for _ in range(30):
@@ -240,11 +282,22 @@ def test_recorder_sigterm_on_sim_time(tmp_path):
     counts = bagio.topic_counts(out)
     assert "/ignored/topic" not in counts and counts["/clock"][1] > 0
     assert "/rosout" not in counts and "/parameter_events" not in counts
+    ticks = list(bagio.read_bag(out, ["/epuck_1/tick"]))
+    assert [(m.stamp.sec, m.frame_id) for _, _, m in ticks] == [(1000 + k, "epuck_1") for k in range(4)]
+    assert bagio.bag_stats(out).compression == "lz4"
+    assert "(lz4; lock-step topics recorded)" in (tmp_path / f"recorder-{domain}.log").read_text()
 
 
-def test_recorder_refuses_an_existing_output(tmp_path):
-    (tmp_path / "bag").mkdir()
+@pytest.mark.parametrize("extra, exists, message", [
+    ((), True, "exists"),
+    (("-p", "compression:=gzip"), False, "parameter compression: expected one of zstd, lz4, none, got 'gzip'"),
+], ids=["existing-output", "bad-compression"])
+def test_recorder_refuses_a_bad_setup(tmp_path, extra, exists, message):
+    if exists:
+        (tmp_path / "bag").mkdir()
     env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(8)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.recorder_node", "--ros-args", "-p",
-                          f"output:={tmp_path / 'bag'}"], env=env, capture_output=True, text=True, timeout=30)
-    assert res.returncode == 2 and "exists" in res.stderr
+                          f"output:={tmp_path / 'bag'}", *extra], env=env, capture_output=True, text=True,
+                         timeout=30)
+    assert res.returncode == 2 and message in res.stderr, res.stderr
+    assert (tmp_path / "bag").exists() is exists  # nothing created on a bad parameter
