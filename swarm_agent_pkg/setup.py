@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "agent_node = swarm_agent_pkg.agent_node:main",
+            "agent_group = swarm_agent_pkg.agent_node:group_main",
             "weights_tool = swarm_agent_pkg.tools.weights_cli:main",
             "weights_study = swarm_agent_pkg.tools.weights_study:main",
         ],

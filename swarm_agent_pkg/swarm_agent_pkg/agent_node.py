@@ -36,7 +36,7 @@ from swarm_agent_pkg.core.packets import (
 )
 from swarm_agent_pkg.core.pose_filter import PoseFilter
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weight
-from swarm_agent_pkg.node_util import float_param, spin_node, yaw_of
+from swarm_agent_pkg.node_util import float_param, spin_node, spin_nodes, yaw_of
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 ESTIMATORS = ("PI", "P", "central")
@@ -307,6 +307,65 @@ class AgentNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     spin_node(AgentNode, args)
+
+
+GROUP_USAGE = ("usage: agent_group --ids K [K ...] [--ros-args -p NAME:=VALUE ...]\n"
+               "Hosts the agents of robots K (node 'agent' under /epuck_<K>, robot_id K) in one process "
+               "on one executor;\nthe parameters after --ros-args apply to every agent.")
+
+
+def group_args(argv: list[str]) -> tuple[list[int], list[str]]:
+    """``--ids K ...`` and the shared ROS arguments of :func:`group_main`'s command line.
+
+    Raises:
+        ValueError: naming the offending argument.
+    """
+    own, ros = (argv[: argv.index("--ros-args")], argv[argv.index("--ros-args"):]) if "--ros-args" in argv \
+        else (argv, [])
+    if not own or own[0] != "--ids" or len(own) < 2:
+        raise ValueError(f"expected --ids K [K ...] first, got {' '.join(own) or 'nothing'}")
+    ids: list[int] = []
+    for tok in own[1:]:
+        if not tok.isdigit():
+            raise ValueError(f"--ids: expected robot ids (integers >= 0), got {tok!r}")
+        if int(tok) in ids:
+            raise ValueError(f"--ids: robot {tok} given twice")
+        ids.append(int(tok))
+    for i, tok in enumerate(ros):
+        nxt = ros[i + 1] if i + 1 < len(ros) else ""
+        if tok in ("-r", "--remap") and (nxt.startswith("__ns:=") or nxt.startswith("__node:=")):
+            raise ValueError(f"--ros-args {tok} {nxt}: each agent's namespace is /epuck_<K> from --ids")
+        if tok in ("-p", "--param") and nxt.startswith("robot_id:="):
+            raise ValueError(f"--ros-args {tok} {nxt}: each agent's robot_id comes from --ids")
+    return ids, ros
+
+
+def group_main(args: list[str] | None = None) -> None:
+    """Composition: several agents in one process, each its own node under ``/epuck_<K>``.
+
+    Every agent keeps its own namespace, parameters, topics and timers; they share the
+    process, the DDS participant and one executor (no per-agent interpreter, no per-agent
+    discovery), the standard ROS 2 way to cut per-process cost. One process per agent
+    (``agent_node``) remains the ``ros2 run`` shape.
+    """
+    import sys
+
+    argv = list(sys.argv[1:] if args is None else args)
+    if argv and argv[0] in ("-h", "--help"):
+        print(GROUP_USAGE)
+        return
+    try:
+        ids, ros = group_args(argv)
+    except ValueError as exc:
+        print(f"agent_group: error: {exc}\n{GROUP_USAGE}", file=sys.stderr)
+        raise SystemExit(2) from exc
+    shared = ros if ros else ["--ros-args"]
+
+    def factory(k: int) -> object:
+        return lambda: AgentNode(cli_args=[*shared, "-r", f"__ns:=/epuck_{k}", "-p", f"robot_id:={k}"],
+                                 use_global_arguments=False)
+
+    spin_nodes([factory(k) for k in ids], ["agent_group"])  # ROS args are per node, none global
 
 
 if __name__ == "__main__":

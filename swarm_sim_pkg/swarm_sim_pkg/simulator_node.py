@@ -250,6 +250,8 @@ class SimulatorNode(Node):
         if k in self.unresponsive and t > self.clock_ns - self.lock_ns:
             self.unresponsive.discard(k)
             self.get_logger().info(f"lockstep: epuck_{k} reports again; waiting for it from now on")
+        if self.wait_since is not None and not self._lagging():
+            self._on_wall_tick()  # the last report the step waited for: step now, not at the next timer
 
     def _lagging(self) -> list[int]:
         """Active robots whose agent has not reported a cycle within one control period of the clock."""
@@ -353,8 +355,10 @@ class SimulatorNode(Node):
             if not self.context.ok():
                 return
             if not self._lockstep_ready(now):
-                due = self.max_steps + 1  # waiting for agents: the pace restarts from here
-                break
+                # waiting for agents: the pace restarts from here, with the next step allowed at
+                # once (the report that unblocks it steps from its callback, see _on_tick_report)
+                self.anchor_wall, self.anchor_k = now, self.k + 1
+                return
             try:
                 self._step()
             except Exception:

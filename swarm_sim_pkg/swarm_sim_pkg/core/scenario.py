@@ -103,6 +103,9 @@ SCHEMA: dict[str, Any] = {
     "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
     "events": [],
     "metrics": {"settle_threshold": 0.02, "pass_threshold": 0.03},
+    # how the runner hosts the agents: K per process (composition; 0 = all in one process,
+    # 1 = one process per agent, the ``ros2 run`` shape)
+    "runtime": {"agents_per_process": 0},
 }
 EVENT_KEYS = {"t", "goal", "robots_off", "robots_on", "radio", "add_robot", "label"}
 ROBOT_MODELS = ("epuck", "point")
@@ -243,6 +246,10 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     every = sim["clock_every"]
     if isinstance(every, bool) or not isinstance(every, int) or not 1 <= every <= 1000:
         raise ScenarioError(f"{path}: 'sim.clock_every' must be an integer in [1, 1000], got {every!r}")
+    app = raw["runtime"]["agents_per_process"]
+    if isinstance(app, bool) or not isinstance(app, int) or app < 0:
+        raise ScenarioError(f"{path}: 'runtime.agents_per_process' must be an integer >= 0 (0: all agents in "
+                            f"one process), got {app!r}")
     radio = raw["radio"]
     _num(path, "radio.loss", radio["loss"], lo=0.0, hi=1.0)
     for k in ("latency", "jitter"):

@@ -73,6 +73,7 @@ class Child:
     log: Any
     essential: bool
     reported: bool = False
+    robots: list[int] = field(default_factory=list)  # the robots whose agents this process hosts
 
 
 @dataclass
@@ -83,6 +84,7 @@ class Run:
     seed: int
     estimator: str | None
     domain: int
+    agents_per_process: int = 0
     children: list[Child] = field(default_factory=list)
 
     def env(self) -> dict[str, str]:
@@ -93,13 +95,43 @@ class Run:
         env["PYTHONUNBUFFERED"] = "1"
         return env
 
-    def start(self, name: str, cmd: list[str], *, essential: bool) -> None:
+    def start(self, name: str, cmd: list[str], *, essential: bool, robots: list[int] | None = None) -> None:
         logs = self.out / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         log = open(logs / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env(),
                                 start_new_session=True)
-        self.children.append(Child(name, cmd, proc, log, essential))
+        self.children.append(Child(name, cmd, proc, log, essential, robots=list(robots or [])))
+
+    def agent_params(self, k: int | None = None) -> dict[str, Any]:
+        """The agent parameters of this run (``robot_id`` too when ``k`` is given)."""
+        sc = self.sc
+        params: dict[str, Any] = {"use_sim_time": True}
+        if k is not None:
+            params["robot_id"] = k
+        params.update({"robot_model": sc.robot_model, "lambda_diag": [float(v) for v in sc.lambda_diag]})
+        params.update(sc.section("agent"))
+        if self.estimator:
+            params["estimator"] = self.estimator
+        return params
+
+    def start_agents(self, ids: list[int]) -> None:
+        """Agents of robots ``ids``, ``agents_per_process`` to a process (0: all in one).
+
+        One per process is ``agent_node`` under ``/epuck_<k>`` (the ``ros2 run`` shape); a group
+        is ``agent_group --ids ...`` (composition: one node per agent, one executor)."""
+        per = self.agents_per_process or max(len(ids), 1)
+        for i in range(0, len(ids), per):
+            group = ids[i:i + per]
+            if per == 1:
+                k = group[0]
+                self.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
+                                          *ros_args(self.agent_params(k), ns=f"/epuck_{k}")],
+                           essential=False, robots=group)
+            else:
+                name = f"agents_{group[0]}" + (f"-{group[-1]}" if len(group) > 1 else "")
+                self.start(name, [executable("swarm_agent_pkg", "agent_group"), "--ids", *map(str, group),
+                                  *ros_args(self.agent_params())], essential=False, robots=group)
 
     def resources(self) -> dict[str, dict[str, float]]:
         """CPU seconds and resident memory (MB) of every live child, from /proc (Linux)."""
@@ -117,7 +149,7 @@ class Run:
 
     def stop(self, timeout: float = 15.0) -> dict[str, int | None]:
         # agents first, the recorder last, so the bag holds the end of the run
-        order = sorted(self.children, key=lambda c: (c.name == "recorder", not c.name.startswith("agent")))
+        order = sorted(self.children, key=lambda c: (c.name == "recorder", not c.robots))
         for c in order:
             if c.proc.poll() is None:
                 c.proc.send_signal(signal.SIGINT)
@@ -175,20 +207,13 @@ def launch(run: Run, scenario_file: Path) -> None:
         {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
          "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
          "seed": run.seed + 2})], essential=True)
-    agent = dict(sc.section("agent"))
-    if run.estimator:
-        agent["estimator"] = run.estimator
-    for k in range(sc.n_robots):
-        params = {"use_sim_time": True, "robot_id": k, "robot_model": sc.robot_model,
-                  "lambda_diag": [float(v) for v in sc.lambda_diag]}
-        params.update({key: agent[key] for key in agent})
-        run.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
-                                 *ros_args(params, ns=f"/epuck_{k}")], essential=False)
+    run.start_agents(list(range(sc.n_robots)))
 
 
 # ---------------------------------------------------------------- the run
 def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
-                   estimator: str | None = None, quiet: bool = False) -> int:
+                   estimator: str | None = None, quiet: bool = False,
+                   agents_per_process: int | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
@@ -207,7 +232,11 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     domain = int(os.environ.get("SWARM_DOMAIN_ID", 10 + os.getpid() % 200))
     if not 0 <= domain <= 232:
         raise ScenarioError(f"SWARM_DOMAIN_ID: expected a ROS domain id 0..232, got {domain}")
-    run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain)
+    per = int(sc.section("runtime")["agents_per_process"]) if agents_per_process is None else agents_per_process
+    if per < 0:
+        raise ScenarioError(f"agents_per_process: expected an integer >= 0 (0: all in one process), got {per}")
+    run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
+              agents_per_process=per)
     os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
 
     def say(msg: str) -> None:
@@ -251,11 +280,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
             cmd.action, cmd.robot_id = "add", int(ev.value["id"])
             cmd.x, cmd.y, cmd.theta = (float(v) for v in ev.value["pose"])
             pub_cmd.publish(cmd)
-            k = int(ev.value["id"])
-            params = {"use_sim_time": True, "robot_id": k, "robot_model": sc.robot_model,
-                      "lambda_diag": [float(v) for v in sc.lambda_diag], **sc.section("agent")}
-            run.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
-                                     *ros_args(params, ns=f"/epuck_{k}")], essential=False)
+            run.start_agents([int(ev.value["id"])])
         elif ev.kind == "radio":
             cfg = RadioConfig()
             cfg.range_m, cfg.loss_prob, cfg.latency_s, cfg.jitter_s = (
@@ -289,9 +314,9 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                     raise RuntimeError(f"{c.name} exited with code {c.proc.returncode}; see {out}/logs/{c.name}.log")
                 c.reported = True  # an agent that died before the start is not waited for
                 say(f"{c.name} exited with code {c.proc.returncode}; the run goes on without it")
-                rid = c.name.removeprefix("agent_")
-                need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{rid}/")}
-                need["/swarm/goal"] -= 1
+                for rid in c.robots:
+                    need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{rid}/")}
+                    need["/swarm/goal"] -= 1
             missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
             if not missing:
                 break
@@ -356,6 +381,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         "scenario": sc.name, "scenario_file": str(path), "seed": seed, "speed_requested": speed,
         "ros_domain_id": domain, "wall_time_s": wall, "interrupted": interrupted, "exit_codes": codes,
         "commands": {c.name: c.cmd for c in run.children}, "estimator_override": estimator,
+        "agents_per_process": per,
         "sim_time_reached_s": t_sim, "achieved_rtf": (t_sim - (t_first or 0.0)) / wall_run if wall_run > 0 else None,
         "resources": resources,
     }
@@ -385,18 +411,88 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
     say(f"real-time factor achieved: {metrics.get('run', {}).get('achieved_rtf', float('nan')):.2f}")
 
 
+PHASE_KEYS = (("final_error", "e", 100.0, "%"), ("final_centroid_error", "centroid", 1000.0, "mm"),
+              ("final_covariance_error", "covariance", 100.0, "%"))
+"""Per-phase results the multi-seed summary takes the worst case of: key, label, factor, unit."""
+
+
+def seeds_summary(results: dict[int, dict[str, Any]]) -> dict[str, Any]:
+    """The per-phase worst case over runs of one scenario with different seeds.
+
+    ``results`` maps seed -> that run's metrics.json. A missing value (a run stopped early,
+    a phase never reached) counts as the worst and is reported as None.
+    """
+    n_phases = max((len(m.get("phases", [])) for m in results.values()), default=0)
+    phases: list[dict[str, Any]] = []
+    for i in range(n_phases):
+        row: dict[str, Any] = {"index": i + 1, "per_seed": {}}
+        for key, _, _, _ in PHASE_KEYS:
+            vals = []
+            for seed, m in results.items():
+                ph = m.get("phases", [])
+                v = ph[i].get(key) if i < len(ph) else None
+                row["per_seed"].setdefault(str(seed), {})[key] = v
+                vals.append(v)
+            row[f"worst_{key}"] = None if any(v is None for v in vals) else max(vals)
+        phases.append(row)
+    return {"seeds": sorted(results), "phases": phases}
+
+
+def _fmt(v: Any, factor: float) -> str:
+    return "n/a" if v is None else f"{factor * float(v):.2f}"
+
+
+def run_seeds(path: Path, out: Path, seeds: list[int], say: Any, **kwargs: Any) -> int:
+    """Run the scenario once per seed (one after another) into ``out/seed-<s>``; write
+    ``out/seeds.json`` with the per-phase worst case and print it as a table."""
+    results: dict[int, dict[str, Any]] = {}
+    rc = 0
+    for i, seed in enumerate(seeds):
+        say(f"seed {seed} ({i + 1} of {len(seeds)})")
+        sub = out / f"seed-{seed}"
+        code = run_experiment(str(path), sub, seed=seed, **kwargs)
+        rc = rc or code
+        mfile = sub / "metrics.json"
+        results[seed] = json.loads(mfile.read_text()) if mfile.exists() else {}
+        if code == 130:
+            break
+    summary = seeds_summary(results)
+    (out / "seeds.json").write_text(json.dumps(summary, indent=2) + "\n")
+    head = "phase  " + "  ".join(f"{label} ({unit}) per seed / worst" for _, label, _, unit in PHASE_KEYS)
+    say(head)
+    for ph in summary["phases"]:
+        cells = []
+        for key, _, factor, _ in PHASE_KEYS:
+            per = " ".join(_fmt(ph["per_seed"][str(s)][key], factor) for s in summary["seeds"])
+            cells.append(f"{per} / {_fmt(ph[f'worst_{key}'], factor)}")
+        say(f"{ph['index']:>5}  " + "  ".join(cells))
+    return rc
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swarm run", description=__doc__.splitlines()[0])
     ap.add_argument("scenario", help="scenario YAML file, or the name of an installed scenario")
     ap.add_argument("--out", type=Path, default=None, help="output directory (default out/<name>-<time>)")
-    ap.add_argument("--speed", type=float, default=10.0, help="sim seconds per wall second (default 10)")
+    ap.add_argument("--speed", type=float, default=100.0,
+                    help="upper limit of sim seconds per wall second (default 100; in lock step the agents "
+                         "set the pace)")
     ap.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    ap.add_argument("--seeds", type=int, default=1, metavar="N",
+                    help="run N seeds one after another (the seed, seed + 1, ...) into DIR/seed-<s> and "
+                         "report the per-phase worst case (DIR/seeds.json)")
+    ap.add_argument("--agents-per-process", type=int, default=None, metavar="K",
+                    help="host K agents per process (composition; 0: all in one; 1: one process per agent, "
+                         "the ros2 run shape; default: the scenario's runtime.agents_per_process)")
     ap.add_argument("--estimator", choices=["PI", "P", "central"], default=None,
                     help="override the agents' estimator (central: perfect global knowledge of f)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     if not 0 < args.speed <= 1000:
         ap.error(f"--speed: expected 0 < X <= 1000, got {args.speed}")
+    if args.seeds < 1:
+        ap.error(f"--seeds: expected N >= 1, got {args.seeds}")
+    if args.agents_per_process is not None and args.agents_per_process < 0:
+        ap.error(f"--agents-per-process: expected K >= 0 (0: all in one process), got {args.agents_per_process}")
     try:
         path = scenario_path(args.scenario)
         sc = load_scenario(path)
@@ -404,8 +500,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"swarm run: error: {exc}", file=sys.stderr)
         return 2
     out = args.out or Path("out") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S")
-    rc = run_experiment(str(path), out, speed=args.speed, seed=args.seed, estimator=args.estimator,
-                        quiet=args.quiet)
+    kwargs: dict[str, Any] = {"speed": args.speed, "estimator": args.estimator, "quiet": args.quiet,
+                              "agents_per_process": args.agents_per_process}
+    if args.seeds > 1:
+        first = sc.seed if args.seed is None else args.seed
+        rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
+                       lambda m: print(f"[run] {m}", file=sys.stderr, flush=True), **kwargs)
+    else:
+        rc = run_experiment(str(path), out, seed=args.seed, **kwargs)
     print(out.resolve())
     return rc
 
