@@ -72,8 +72,9 @@ BAG_VERSION = 9
 COMPRESSIONS = ("zstd", "lz4", "none")
 """MCAP chunk compressions ``BagWriter`` writes."""
 DEFAULT_COMPRESSION = "zstd"
-"""zstd (level 3, rosbags' choice): on a recorded 60 s run 5.6x smaller than no compression and
-16 % smaller than lz4, for about 1 us more CPU per message than lz4 (see docs/bags.md)."""
+"""zstd (level 3, rosbags' choice): a 100 s fig5_pi run's bag is 5.2 times smaller than without
+compression and a quarter smaller than with lz4 (7.1 / 37.0 / 9.4 MB), for 0.8 us of CPU per
+message against lz4's 0.3 us, both within the noise of the recorder's ~100 us (docs/bags.md)."""
 
 _TYPE_RE = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/(?:(msg|srv|action)/)?([A-Za-z][A-Za-z0-9_]*)$")
 

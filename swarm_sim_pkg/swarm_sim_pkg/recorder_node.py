@@ -15,8 +15,8 @@ topic whose last name is ``tick``, and ``/sim/lockstep[/...]``. ``/clock`` is no
 it is the run's sim time, which ``ros2 bag play`` republishes, and is recorded.
 
 The bag's MCAP chunks are compressed (``compression``: ``zstd``, the default, ``lz4`` or
-``none``; see ``bagio``): zstd makes a run's bag about 5-6 times smaller for about 1 us of CPU
-per message, against the 40 us the rest of recording a message costs.
+``none``; see ``bagio`` and docs/bags.md): zstd makes a run's bag about 5 times smaller for
+about 1 us of CPU per message, against the 40-100 us the rest of recording a message costs.
 
 The subscription's QoS follows the publishers (``get_publishers_info_by_topic``), as rosbag2
 does: reliable only if every publisher is reliable (a reliable subscription never matches a
@@ -38,7 +38,7 @@ per topic is logged.
 The node spins on rclpy's EventsExecutor by default (``executor:=single`` for the
 SingleThreadedExecutor): on a loaded machine the recorder's CPU per message decides how far
 its receive times lag behind the publishers (measured here: about 40 us per message against
-110 us).
+110 us; 95-105 us with the machine's two cores loaded by other runs, docs/bags.md).
 
 Parameters (all read-only): ``output`` (bag directory, must not exist), ``include``,
 ``exclude``, ``record_lockstep`` (bool, default false), ``compression`` (``zstd`` | ``lz4`` |
