@@ -31,14 +31,14 @@ SCENARIO = ROOT / "tests" / "data" / "e2e_epuck.yaml"
 def run(out: Path, *extra: str, timeout: float = 900.0) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, SWARM_DOMAIN_ID=str(150 + os.getpid() % 50))
     return subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out", str(out),
-                           "--speed", "8", "--quiet", *extra], capture_output=True, text=True, timeout=timeout,
+                           "--speed", "100", "--quiet", *extra], capture_output=True, text=True, timeout=timeout,
                           env=env)
 
 
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
     out = tmp_path_factory.mktemp("e2e")
-    res = run(out)
+    res = run(out, "--record-lockstep")  # all agents in one process (the default), ticks recorded
     assert res.returncode == 0, res.stderr[-3000:]
     return out, res
 
@@ -63,8 +63,10 @@ def test_runner_prints_the_output_directory_last(finished):
 def test_every_process_ran_and_stopped_cleanly(finished):
     out, _ = finished
     info = json.loads((out / "run.json").read_text())
-    assert set(info["exit_codes"]) == {"recorder", "simulator", "radio", "localizer",
-                                       "agent_0", "agent_1", "agent_2", "agent_3"}
+    # composition (the default): the four agents share one process, each its own node
+    assert set(info["exit_codes"]) == {"recorder", "simulator", "radio", "localizer", "agents_0-3"}
+    assert info["agents_per_process"] == 0
+    assert info["bag"]["message_count"] > 0 and info["bag"]["mb_per_minute"] > 0
     assert all(code in (0, -2) for code in info["exit_codes"].values()), info["exit_codes"]
     assert info["sim_time_reached_s"] >= 120.0
 
@@ -129,6 +131,8 @@ def test_lockstep_every_agent_ran_every_control_cycle(finished):
     for topic, v in stamps.items():
         t = np.sort(np.asarray(v))
         assert t[-1] >= 119.9, topic
+        if topic == "/epuck_3/tick":  # robot 3 is switched off at 90 s: its agent is not waited for
+            t = t[t <= 90.0]
         np.testing.assert_allclose(np.diff(t), 0.1, atol=1e-6, err_msg=topic)
 
 
@@ -176,7 +180,8 @@ def test_a_killed_agent_does_not_stop_the_run(tmp_path):
     domain = str(100 + os.getpid() % 40)
     env = dict(os.environ, SWARM_DOMAIN_ID=domain)
     proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out",
-                             str(tmp_path), "--speed", "8", "--quiet"], stdout=subprocess.PIPE,
+                             str(tmp_path), "--speed", "8", "--quiet", "--agents-per-process", "1"],
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
     try:
         victim: list[int] = []

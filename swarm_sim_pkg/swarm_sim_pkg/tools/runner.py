@@ -85,6 +85,7 @@ class Run:
     estimator: str | None
     domain: int
     agents_per_process: int = 0
+    record_lockstep: bool = False
     children: list[Child] = field(default_factory=list)
 
     def env(self) -> dict[str, str]:
@@ -190,7 +191,7 @@ def launch(run: Run, scenario_file: Path) -> None:
     sc = run.sc
     bag = run.out / "bag"
     run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(
-        {"output": str(bag), "use_sim_time": True})], essential=True)
+        {"output": str(bag), "use_sim_time": True, "record_lockstep": run.record_lockstep})], essential=True)
     sim = sc.section("sim")
     run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(
         {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
@@ -213,7 +214,7 @@ def launch(run: Run, scenario_file: Path) -> None:
 # ---------------------------------------------------------------- the run
 def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    estimator: str | None = None, quiet: bool = False,
-                   agents_per_process: int | None = None) -> int:
+                   agents_per_process: int | None = None, record_lockstep: bool = False) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
@@ -236,7 +237,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     if per < 0:
         raise ScenarioError(f"agents_per_process: expected an integer >= 0 (0: all in one process), got {per}")
     run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
-              agents_per_process=per)
+              agents_per_process=per, record_lockstep=record_lockstep)
     os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
 
     def say(msg: str) -> None:
@@ -383,7 +384,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         "commands": {c.name: c.cmd for c in run.children}, "estimator_override": estimator,
         "agents_per_process": per,
         "sim_time_reached_s": t_sim, "achieved_rtf": (t_sim - (t_first or 0.0)) / wall_run if wall_run > 0 else None,
-        "resources": resources,
+        "resources": resources, "bag": _bag_info(out / "bag", t_sim),
     }
     (out / "run.json").write_text(json.dumps(info, indent=2) + "\n")
     say(f"processes stopped after {wall:.1f} s wall; analysing {out / 'bag'}")
@@ -393,6 +394,17 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                       run_info=info, length_scale=float(sc.section("units")["length_scale"]))
     summarize(metrics, sc, say)
     return 130 if interrupted else 0
+
+
+def _bag_info(bag: Path, t_sim: float) -> dict[str, Any] | None:
+    """Size, messages and MB per minute of sim time of the run's bag (None if unreadable)."""
+    from swarm_sim_pkg import bagio
+
+    try:
+        return bagio.bag_stats(bag, duration_s=t_sim if t_sim > 0 else None).as_dict()
+    except (bagio.BagError, OSError) as exc:
+        print(f"[run] bag statistics unavailable: {exc}", file=sys.stderr)
+        return None
 
 
 def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
@@ -485,6 +497,8 @@ def main(argv: list[str] | None = None) -> int:
                          "the ros2 run shape; default: the scenario's runtime.agents_per_process)")
     ap.add_argument("--estimator", choices=["PI", "P", "central"], default=None,
                     help="override the agents' estimator (central: perfect global knowledge of f)")
+    ap.add_argument("--record-lockstep", action="store_true",
+                    help="also record the lock-step bookkeeping (/epuck_<k>/tick), left out by default")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     if not 0 < args.speed <= 1000:
@@ -501,7 +515,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = args.out or Path("out") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S")
     kwargs: dict[str, Any] = {"speed": args.speed, "estimator": args.estimator, "quiet": args.quiet,
-                              "agents_per_process": args.agents_per_process}
+                              "agents_per_process": args.agents_per_process,
+                              "record_lockstep": args.record_lockstep}
     if args.seeds > 1:
         first = sc.seed if args.seed is None else args.seed
         rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
