@@ -47,7 +47,10 @@ control cycle) a cycle within the last ``lockstep_period`` of the published sim 
 run then behaves the same on any machine; ``speed`` becomes an upper limit. An agent that
 stays behind for ``lockstep_timeout`` wall seconds (killed, hung) is no longer waited for,
 with a warning, until it reports a current cycle again; robots that are switched off are
-not waited for.
+not waited for. The step that the last missing report unblocks is taken in that report's
+callback, not at the next stepping timer, so a lock-step cycle costs one round trip. While it
+waits the simulator repeats the current ``/clock`` every 0.2 s wall (subscribers take /clock
+best effort; an agent that lost the update would otherwise never run the awaited cycle).
 """
 
 from __future__ import annotations
@@ -80,6 +83,7 @@ __all__ = ["SimulatorNode", "main"]
 _NS = 1_000_000_000
 _MIN_PERIOD = 0.002  # s wall: the stepping timer never runs faster than this
 _CATCH_UP = 3  # steps a callback may do beyond its share before the backlog is given up
+_CLOCK_REPEAT_NS = 200_000_000  # wall: a lock-step wait repeats the current /clock this often
 
 
 
@@ -205,6 +209,7 @@ class SimulatorNode(Node):
         self.started = False
         self.paused = bool(self.get_parameter("start_paused").value)
         self.last_paused_pub = 0
+        self.last_clock_wall = 0  # wall time of the last /clock message
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.anchor_wall = self.wall.now().nanoseconds
         self.anchor_k = 0
@@ -273,6 +278,11 @@ class SimulatorNode(Node):
             self.wait_since = now
             return False
         if now - self.wait_since < self.lock_timeout_ns:
+            if now - self.last_clock_wall > _CLOCK_REPEAT_NS:
+                # /clock is best effort (rclpy's TimeSource subscribes it so): an agent that lost
+                # the update would never run the cycle this wait is for. Say the time again.
+                self.last_clock_wall = now
+                self.pub_clock.publish(ClockMsg(clock=_stamp(self.clock_ns)))
             return False
         self.unresponsive.update(late)
         self.wait_since = None
@@ -404,6 +414,7 @@ class SimulatorNode(Node):
         stamp = _stamp(t_ns)
         if k % self.clock_every == 0:
             self.pub_clock.publish(ClockMsg(clock=stamp))
+            self.last_clock_wall = self.wall.now().nanoseconds
             self.clock_ns = t_ns
         idx = math.floor(t * self.odom_rate + 1e-9)
         if idx > self.last_odom:
