@@ -40,7 +40,7 @@ def test_shipped_scenarios_validate(path):
 
 
 def test_epuck_goal_and_gains_are_converted_from_mm():
-    sc = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment"))
+    sc = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment_thesis"))
     assert np.allclose(sc.f_star, [0.1, 0.3, 0.13, 0.06, 0.12])
     assert np.allclose(sc.gamma_diag, [8, 8, 1e4, 1e4, 1e4])
     # the same conversion as the formation module's mm -> m helper
@@ -49,8 +49,8 @@ def test_epuck_goal_and_gains_are_converted_from_mm():
     assert [e.kind for e in sc.events] == ["goal", "robots_off"]
 
 
-def test_balanced_differs_from_epuck_experiment_only_in_the_centroid_gain():
-    thesis = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment"))
+def test_balanced_differs_from_epuck_experiment_thesis_only_in_the_centroid_gain():
+    thesis = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment_thesis"))
     balanced = load_scenario(next(p for p in SHIPPED if p.stem == "epuck_experiment_balanced"))
     assert np.allclose(balanced.gamma_diag, [500, 500, 1e4, 1e4, 1e4])
     a, b = copy.deepcopy(thesis.raw), copy.deepcopy(balanced.raw)
@@ -86,7 +86,7 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(goal={"f_star": [1, 2], "gamma_diag": [1] * 5}), r"'goal.f_star' must be a list of 5"),
         ({"name": "x", "robots": {"count": 2}}, r"missing required key 'duration'"),
         (minimal(sim={"lockstep": "yes"}), r"'sim.lockstep' must be true or false"),
-        (minimal(sim={"clock_every": 0}), r"'sim.clock_every' must be an integer in \[1, 1000\]"),
+        (minimal(sim={"clock_every": -1}), r"'sim.clock_every' must be an integer in \[0, 1000\]"),
         (minimal(sim={"clock_every": 1.5}), r"'sim.clock_every' must be an integer"),
     ],
 )
@@ -155,3 +155,14 @@ def test_base_errors_name_the_file(tmp_path, files, match):
 def test_base_is_refused_outside_a_file():
     with pytest.raises(ScenarioError, match="'base' is only understood in a scenario file"):
         parse_scenario(minimal(base="x.yaml"), path="my.yaml")
+
+
+@pytest.mark.parametrize(("sim", "rate", "every"), [
+    ({"step": 0.05}, 10.0, 2),  # 10 Hz agents, 20 Hz steps: /clock at 10 Hz
+    ({"step": 0.02}, 2.5, 20),
+    ({"step": 0.03}, 10.0, 1),  # the period is no whole number of steps: every step
+    ({"step": 0.05, "clock_every": 3}, 10.0, 3),  # given explicitly
+])
+def test_clock_every_defaults_to_the_agents_control_period(sim, rate, every):
+    sc = parse_scenario(minimal(sim=sim, agent={"rate_hz": rate}))
+    assert sc.clock_every == every

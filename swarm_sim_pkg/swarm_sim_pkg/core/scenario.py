@@ -77,7 +77,7 @@ SCHEMA: dict[str, Any] = {
     },
     "arena": {"width": 3.0, "height": 3.0},
     "sim": {"step": 0.02, "odom_rate": 10.0, "ground_truth_rate": 10.0, "point_order": 1,
-            "point_damping": 0.0, "point_max_speed": 0.0, "lockstep": True, "clock_every": 1},
+            "point_damping": 0.0, "point_max_speed": 0.0, "lockstep": True, "clock_every": 0},
     "drift": {"wheel_radius_std": 0.01, "axle_std": 0.02, "slip_std": 0.02},
     "agent": {
         "rate_hz": 2.5,
@@ -136,6 +136,17 @@ class Scenario:
     lambda_diag: FloatArray
     events: list[Event]
     raw: dict[str, Any] = field(repr=False)
+
+    @property
+    def clock_every(self) -> int:
+        """Publish /clock every n-th step: ``sim.clock_every``, or with 0 (the default) the
+        agents' control period in steps when it is a whole number of them (sim time is then
+        published no faster than its fastest consumer, the agents' control timers, needs), else 1."""
+        sim = self.raw["sim"]
+        if int(sim["clock_every"]) > 0:
+            return int(sim["clock_every"])
+        steps = 1.0 / (float(self.raw["agent"]["rate_hz"]) * float(sim["step"]))
+        return max(1, round(steps)) if abs(steps - round(steps)) < 1e-6 else 1
 
     def section(self, key: str) -> dict[str, Any]:
         """A defaults-filled section (``agent``, ``radio``, ``camera``, ``sim`` ...)."""
@@ -244,8 +255,9 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     if not isinstance(sim["lockstep"], bool):
         raise ScenarioError(f"{path}: 'sim.lockstep' must be true or false, got {sim['lockstep']!r}")
     every = sim["clock_every"]
-    if isinstance(every, bool) or not isinstance(every, int) or not 1 <= every <= 1000:
-        raise ScenarioError(f"{path}: 'sim.clock_every' must be an integer in [1, 1000], got {every!r}")
+    if isinstance(every, bool) or not isinstance(every, int) or not 0 <= every <= 1000:
+        raise ScenarioError(f"{path}: 'sim.clock_every' must be an integer in [0, 1000] (0: the agents' "
+                            f"control period), got {every!r}")
     app = raw["runtime"]["agents_per_process"]
     if isinstance(app, bool) or not isinstance(app, int) or app < 0:
         raise ScenarioError(f"{path}: 'runtime.agents_per_process' must be an integer >= 0 (0: all agents in "

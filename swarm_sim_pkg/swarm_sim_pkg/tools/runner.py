@@ -195,7 +195,7 @@ def launch(run: Run, scenario_file: Path) -> None:
     sim = sc.section("sim")
     run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(
         {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
-         "lockstep": bool(sim["lockstep"]), "clock_every": int(sim["clock_every"]),
+         "lockstep": bool(sim["lockstep"]), "clock_every": sc.clock_every,
          "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])})],
         essential=True)
     radio = sc.section("radio")
