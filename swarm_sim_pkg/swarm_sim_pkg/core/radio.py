@@ -8,32 +8,45 @@ either uniform on ``[0, jitter_s]`` or half-normal (a zero-mean normal of std ``
 truncated to ``>= 0``: mean ``jitter_s sqrt(2 / pi)``). Copies may overtake each other when
 the jitter is large. ``range_m = inf`` makes the channel all-to-all.
 
-``RadioChannel`` keeps the copies in flight in a priority queue; ``pop_due(t)`` hands out
-every copy due by ``t`` in order of delivery time (ties in send order). The model can be
+``RadioChannel`` handles the copies of a packet together, with numpy: one ``send`` gates the
+range of every other robot, draws the loss and the jitter of all in-range copies at once and
+queues the survivors as one block (their receivers and delivery times, sorted by delivery
+time) in a priority queue of blocks; ``pop_due(t)`` hands out every copy due by ``t`` as
+``Copies`` groups (one packet, its due receivers), one group per packet in order of its
+earliest due copy, or (``ordered=True``) every copy in order of delivery time (ties in send
+order, then receiver order). No Python work or object is spent per copy. The model can be
 replaced at any time (radio degradation events); copies already in flight keep their
 delivery times. Counters (``RadioCounters``) satisfy, at every moment,
 ``copies = delivered + in_flight + dropped_loss + dropped_range``.
 
 Randomness comes only from the generator given to the channel: for each send, one uniform
-(loss) and one jitter draw per in-range copy, in receiver order.
+(loss) and one jitter draw per in-range copy, in receiver order (drawn as two arrays).
+
+``DeliveryClock`` is a time base for the channel when the caller's own clock moves in steps
+(sim time, which advances with each ``/clock`` message): between steps it runs on with the wall
+clock, at most ``lead`` ahead, so that copies can be delivered on time instead of at the next
+step.
 """
 
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from dataclasses import KW_ONLY, dataclass, replace
-from typing import Literal
+from typing import Generic, Literal, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
 from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative
 
-__all__ = ["Delivery", "JitterKind", "RadioChannel", "RadioCounters", "RadioModel"]
+__all__ = ["Copies", "DeliveryClock", "JitterKind", "RadioChannel", "RadioCounters", "RadioModel"]
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 JitterKind = Literal["uniform", "normal"]
+P = TypeVar("P")
 
 
 @dataclass(frozen=True)
@@ -76,23 +89,26 @@ class RadioModel:
         return self.latency_s + self.jitter_s * math.sqrt(2.0 / math.pi)
 
 
-@dataclass(frozen=True)
-class Delivery:
-    """One copy of a broadcast, on its way to (or handed to) one receiver.
+@dataclass(frozen=True, eq=False)
+class Copies(Generic[P]):
+    """Copies of one packet to several receivers (read-only arrays).
 
     Attributes:
-        receiver: index of the receiving robot.
+        payload: the caller's packet, the same object for every copy of a send.
         sender: index of the sending robot.
-        payload_id: the caller's handle of the packet (the same for all copies of a send).
         send_time: time of the send (s).
-        deliver_time: time the copy arrives (s), ``>= send_time``.
+        receivers: ``(k,)`` indices of the receiving robots.
+        deliver_times: ``(k,)`` delivery time of each copy (s), ``>= send_time``.
     """
 
-    receiver: int
+    payload: P
     sender: int
-    payload_id: int
     send_time: float
-    deliver_time: float
+    receivers: IntArray
+    deliver_times: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.receivers.size)
 
 
 @dataclass(frozen=True)
@@ -116,7 +132,29 @@ class RadioCounters:
     dropped_range: int = 0
 
 
-class RadioChannel:
+class _Block(Generic[P]):
+    """The copies of one send still in flight, sorted by delivery time (ties in receiver order)."""
+
+    __slots__ = ("due", "payload", "receivers", "send_time", "sender")
+
+    def __init__(self, payload: P, sender: int, send_time: float, receivers: IntArray, due: FloatArray) -> None:
+        self.payload, self.sender, self.send_time = payload, sender, send_time
+        self.receivers, self.due = receivers, due
+
+
+def _frozen(a: npt.NDArray[np.generic]) -> None:
+    a.flags.writeable = False
+
+
+def _positions(positions: npt.ArrayLike) -> FloatArray:
+    """``positions`` as a finite ``(N, d)`` float64 array (fast path: such an array already)."""
+    if (isinstance(positions, np.ndarray) and positions.dtype == np.float64 and positions.ndim == 2
+            and math.isfinite(positions.sum())):
+        return positions
+    return as_array("positions", positions, ndim=2)  # converts, or raises naming the problem
+
+
+class RadioChannel(Generic[P]):
     """A broadcast channel between ``N`` robots under a ``RadioModel``.
 
     Args:
@@ -131,9 +169,10 @@ class RadioChannel:
             raise CoreValueError(f"rng: expected a numpy.random.Generator, got {rng!r}")
         self._model = model
         self._rng = rng
-        self._queue: list[tuple[float, int, Delivery]] = []
+        self._queue: list[tuple[float, int, _Block[P]]] = []  # (first due time, send number, block)
         self._seq = 0
-        self._counters = RadioCounters()
+        self._sent = self._copies = self._delivered = self._in_flight = 0
+        self._dropped_loss = self._dropped_range = 0
 
     # -- model ------------------------------------------------------------------------------
     @property
@@ -174,12 +213,19 @@ class RadioChannel:
     @property
     def counters(self) -> RadioCounters:
         """A snapshot of the statistics."""
-        return replace(self._counters, in_flight=len(self._queue))
+        return RadioCounters(
+            sent=self._sent,
+            copies=self._copies,
+            delivered=self._delivered,
+            in_flight=self._in_flight,
+            dropped_loss=self._dropped_loss,
+            dropped_range=self._dropped_range,
+        )
 
     @property
     def pending(self) -> int:
         """Copies in flight."""
-        return len(self._queue)
+        return self._in_flight
 
     def next_due(self) -> float | None:
         """Delivery time of the earliest copy in flight (s), or None."""
@@ -189,17 +235,17 @@ class RadioChannel:
         self,
         t: float,
         sender: int,
-        payload_id: int,
+        payload: P,
         positions: npt.ArrayLike,
         *,
         active: npt.ArrayLike | None = None,
-    ) -> list[Delivery]:
+    ) -> Copies[P]:
         """Broadcast one packet and schedule its surviving copies.
 
         Args:
             t: send time (s).
             sender: index of the sending robot, in ``[0, N)``.
-            payload_id: the caller's handle of the packet.
+            payload: the caller's packet (handed back with every copy).
             positions: ``(N, d)`` true positions at send time (m), one row per robot.
             active: ``(N,)`` bool, robots that can receive (switched-off ones cannot and are not
                 counted as copies). Default: all.
@@ -210,12 +256,10 @@ class RadioChannel:
         t_send = float(t)
         if not math.isfinite(t_send):
             raise CoreValueError(f"t: expected a finite time, got {t!r}")
-        pos = as_array("positions", positions, ndim=2)
+        pos = _positions(positions)
         n = pos.shape[0]
         if isinstance(sender, bool) or not isinstance(sender, int | np.integer) or not 0 <= sender < n:
             raise CoreValueError(f"sender: expected a robot index in [0, {n}), got {sender!r}")
-        if isinstance(payload_id, bool) or not isinstance(payload_id, int | np.integer):
-            raise CoreValueError(f"payload_id: expected an integer, got {payload_id!r}")
         s = int(sender)
         if active is None:
             listening = np.ones(n, dtype=bool)
@@ -225,49 +269,162 @@ class RadioChannel:
                 raise CoreValueError(f"active: expected ({n},) booleans, got {active!r}")
             listening = a.astype(bool)
         listening[s] = False
-        candidates = np.flatnonzero(listening)
+        candidates = listening.nonzero()[0]
         m = self._model
         if math.isinf(m.range_m):
             in_range = candidates
         else:
-            dist = np.linalg.norm(pos[candidates] - pos[s], axis=1)
-            in_range = candidates[dist <= m.range_m]
+            d = pos[candidates] - pos[s]
+            in_range = candidates[np.sqrt((d * d).sum(axis=1)) <= m.range_m]
         k = in_range.size
         lost = self._rng.random(k) < m.loss_prob
         if m.jitter == "uniform":
             jit = self._rng.uniform(0.0, m.jitter_s, k)
         else:
             jit = np.abs(self._rng.normal(0.0, m.jitter_s, k))
-        out: list[Delivery] = []
-        for rcv, delay in zip(in_range[~lost], (m.latency_s + jit)[~lost], strict=True):
-            d = Delivery(
-                receiver=int(rcv),
-                sender=s,
-                payload_id=int(payload_id),
-                send_time=t_send,
-                deliver_time=t_send + float(delay),
-            )
-            heapq.heappush(self._queue, (d.deliver_time, self._seq, d))
+        kept = ~lost
+        receivers = in_range[kept]
+        due = t_send + (m.latency_s + jit[kept])
+        _frozen(receivers)
+        _frozen(due)
+        n_kept = receivers.size
+        if n_kept:
+            if n_kept > 1 and m.jitter_s > 0.0:
+                order = due.argsort(kind="stable")
+                block = _Block(payload, s, t_send, receivers[order], due[order])
+            else:
+                block = _Block(payload, s, t_send, receivers, due)
+            heapq.heappush(self._queue, (float(block.due[0]), self._seq, block))
             self._seq += 1
-            out.append(d)
-        c = self._counters
-        self._counters = replace(
-            c,
-            sent=c.sent + 1,
-            copies=c.copies + int(candidates.size),
-            dropped_range=c.dropped_range + int(candidates.size - k),
-            dropped_loss=c.dropped_loss + int(np.count_nonzero(lost)),
-        )
-        return out
+            self._in_flight += n_kept
+        self._sent += 1
+        self._copies += int(candidates.size)
+        self._dropped_range += int(candidates.size - k)
+        self._dropped_loss += k - n_kept
+        return Copies(payload, s, t_send, receivers, due)
 
-    def pop_due(self, t: float) -> list[Delivery]:
-        """Hand out every copy due by ``t`` (s), earliest first (ties in send order)."""
+    def pop_due(self, t: float, *, ordered: bool = False) -> list[Copies[P]]:
+        """Hand out every copy due by ``t`` (s), grouped by packet.
+
+        Args:
+            t: the time (s).
+            ordered: False (default): one group per packet with all its copies due by ``t``
+                (in delivery-time order, ties in receiver order), the groups in order of their
+                earliest copy (ties in send order). Copies of different packets handed out by
+                one call may then come out of delivery-time order among themselves (all of
+                them are due); across calls the order is always kept. True: every copy in
+                delivery-time order (ties in send order, then receiver order), consecutive
+                copies of one packet sharing a group, so that jitter that interleaves packets
+                makes more and smaller groups.
+        """
         now = float(t)
         if math.isnan(now):
             raise CoreValueError(f"t: expected a time, got {t!r}")
-        out: list[Delivery] = []
-        while self._queue and self._queue[0][0] <= now:
-            out.append(heapq.heappop(self._queue)[2])
-        if out:
-            self._counters = replace(self._counters, delivered=self._counters.delivered + len(out))
+        queue = self._queue
+        if not queue or queue[0][0] > now:
+            return []
+        parts: list[tuple[int, _Block[P], IntArray, FloatArray]] = []
+        while queue and queue[0][0] <= now:
+            _, seq, block = queue[0]
+            due = block.due
+            if due[-1] <= now:
+                heapq.heappop(queue)
+                parts.append((seq, block, block.receivers, due))
+            else:
+                k = int(np.searchsorted(due, now, side="right"))
+                parts.append((seq, block, block.receivers[:k], due[:k]))
+                block.receivers, block.due = block.receivers[k:], due[k:]
+                heapq.heapreplace(queue, (float(block.due[0]), seq, block))
+        total = sum(p[2].size for p in parts)
+        self._delivered += total
+        self._in_flight -= total
+        if ordered and len(parts) > 1 and not all(
+            (a[3][-1], a[0]) < (b[3][0], b[0]) for a, b in itertools.pairwise(parts)
+        ):
+            return self._merge(parts)
+        return [Copies(b.payload, b.sender, b.send_time, r, d) for _, b, r, d in parts]
+
+    @staticmethod
+    def _merge(parts: list[tuple[int, _Block[P], IntArray, FloatArray]]) -> list[Copies[P]]:
+        """Interleave the due copies of several blocks by (delivery time, send, receiver)."""
+        sizes = [p[2].size for p in parts]
+        owner = np.repeat(np.arange(len(parts)), sizes)
+        seq = np.repeat(np.array([p[0] for p in parts]), sizes)
+        rcv = np.concatenate([p[2] for p in parts])
+        due = np.concatenate([p[3] for p in parts])
+        order = np.lexsort((rcv, seq, due))
+        owner, rcv, due = owner[order], rcv[order], due[order]
+        _frozen(rcv)
+        _frozen(due)
+        cuts = [0, *(np.flatnonzero(owner[1:] != owner[:-1]) + 1).tolist(), owner.size]
+        out: list[Copies[P]] = []
+        for a, b in itertools.pairwise(cuts):
+            block = parts[int(owner[a])][1]
+            out.append(Copies(block.payload, block.sender, block.send_time, rcv[a:b], due[a:b]))
         return out
+
+
+class DeliveryClock:
+    """The channel's time when the caller's clock moves in steps (sim time from ``/clock``).
+
+    Between two values of the node clock ``t`` (s), the delivery time runs on with the steady
+    wall clock ``w`` (s), at most ``lead`` past ``t``::
+
+        e = max(e_before, t + min(w - w_t, lead))
+
+    where ``w_t`` is the wall time at which the current ``t`` was first seen. So
+    ``t <= e <= t + lead``; ``e`` does not go back while ``t`` does not (a node clock that goes
+    back, a restarted simulation, restarts ``e`` at ``t``); ``lead = 0`` gives ``e = t``; and on a
+    node clock that runs with the wall clock (real time, seen anew at every call) ``e = t`` for
+    any lead, where ``lead = inf`` lets ``wall_time_at`` plan any delay ahead.
+
+    A copy due at ``e`` on this clock arrives on time in wall time when the simulation runs at
+    least as fast as real time; when it runs slower (or waits, in lock step), the copy may
+    arrive up to ``lead`` early in sim time instead of at the next step.
+
+    Args:
+        lead: how far the delivery time may run ahead of the node clock (s), >= 0 or inf.
+    """
+
+    def __init__(self, lead: float) -> None:
+        self._lead = 0.0
+        self.lead = lead
+        self._t: float | None = None  # the latest node time seen
+        self._w = 0.0  # the wall time it was first seen at
+        self._e = -math.inf
+
+    @property
+    def lead(self) -> float:
+        """How far (s) the delivery time may run ahead of the node clock."""
+        return self._lead
+
+    @lead.setter
+    def lead(self, value: float) -> None:
+        v = float(value)
+        if math.isnan(v) or v < 0.0:
+            raise CoreValueError(f"lead: expected a value >= 0 (s) or inf, got {value!r}")
+        self._lead = v
+
+    def now(self, t: float, w: float) -> float:
+        """The delivery time (s) at node time ``t`` (s) and wall time ``w`` (s, steady clock)."""
+        if t != self._t:
+            if self._t is not None and t < self._t:
+                self._e = -math.inf
+            self._t, self._w = t, w
+        e = t + min(max(w - self._w, 0.0), self._lead)
+        if e > self._e:
+            self._e = e
+        return self._e
+
+    def wall_time_at(self, e: float) -> float | None:
+        """The wall time (s) at which ``now`` reaches ``e`` (s) if the node clock stays where it is.
+
+        None when only a later value of the node clock can get it there (``e`` beyond the lead).
+        A result in the past means that ``e`` is already reached.
+        """
+        if self._t is None:
+            return None
+        ahead = e - self._t
+        if ahead > self._lead:
+            return None
+        return self._w + ahead
