@@ -9,11 +9,21 @@ latest ground truth neither send nor receive.
 A packet on ``/epuck_<k>/radio/tx`` gets ``sender = k`` (whatever it said: no agent can speak
 for another). Packets whose arrays are inconsistent (``len(layout_names) != len(layout_sizes)``,
 ``sum(layout_sizes) != len(data)``) or that hold non-finite ``x``, ``y`` or ``data`` are dropped
-and counted as ``dropped_invalid``. Valid packets go to the channel
+and counted as ``dropped_invalid``. A valid packet is serialized once and handed to the channel
 (``swarm_sim_pkg.core.radio``: range between true positions at send time, independent loss
-per copy, latency plus jitter per copy); copies due now are delivered at once, later ones on a
-sim-time timer every ``delivery_period`` (so delivery times are also rounded up to the next
-``/clock`` update).
+per copy, latency plus jitter per copy, all copies of a packet drawn at once); each copy is
+that serialized message published on the receiver's ``radio/rx``.
+
+Timing. The channel runs on a ``DeliveryClock``: the node clock, and between two updates of
+sim time (``/clock``) the steady wall clock, at most ``wall_lead`` past the last update.
+Copies due at once (delay 0) are published in the tx callback; later ones by a steady-clock
+timer set for the earliest copy in flight (running at most every ``delivery_period``), and,
+for copies due beyond the lead, as soon as ``/clock`` gets there (a clock-jump callback sets
+the timer). So in real time (``use_sim_time`` false) and in a simulation running at least as
+fast as real time a copy arrives after its modeled delay in wall time, not at the next
+``/clock`` message; when the simulation runs slower than real time or waits (lock step), a
+copy may arrive up to ``wall_lead`` early in sim time. ``wall_lead`` 0 delivers strictly on the
+node clock (sim time: at the first ``/clock`` message at or past the copy's delivery time).
 
 ``/radio/stats`` (swarm_msgs/RadioStats, 1 Hz on the node clock): cumulative ``sent`` (valid
 packets handed to the channel), ``delivered`` (copies published), ``dropped_loss``,
@@ -33,18 +43,29 @@ from typing import Any
 
 import numpy as np
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockChange, ClockType, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.serialization import serialize_message
 
 from swarm_agent_pkg import qos
 from swarm_agent_pkg.node_util import float_param, spin_node
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState
-from swarm_sim_pkg.core.radio import RadioChannel, RadioModel
+from swarm_sim_pkg.core.radio import DeliveryClock, RadioChannel, RadioModel
 
 __all__ = ["RadioNode", "check_packet", "main"]
 
 JITTER_MODELS = ("normal", "uniform")
 
+
+def _all_finite(data: Any) -> bool:
+    """Whether a float64 sequence (rclpy: ``array.array('d')``) holds no NaN or inf."""
+    # Measured (docs/radio.md): below ~200 values one Python sum beats numpy's call overhead;
+    # finite values have a finite sum unless it overflows, which the exact check then settles.
+    if len(data) <= 200 and math.isfinite(sum(data)):
+        return True
+    return bool(np.isfinite(np.asarray(data, dtype=np.float64)).all())  # a view of the buffer
 
 
 def check_packet(msg: RadioPacket) -> str | None:
@@ -52,11 +73,12 @@ def check_packet(msg: RadioPacket) -> str | None:
     names, sizes, data = msg.layout_names, msg.layout_sizes, msg.data
     if len(names) != len(sizes):
         return f"{len(names)} layout_names but {len(sizes)} layout_sizes"
-    if sum(int(s) for s in sizes) != len(data):
-        return f"layout_sizes add up to {sum(int(s) for s in sizes)} but data has {len(data)} values"
+    total = sum(sizes)
+    if total != len(data):
+        return f"layout_sizes add up to {total} but data has {len(data)} values"
     if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
         return f"x/y: expected finite values, got ({msg.x}, {msg.y})"
-    if len(data) and not np.all(np.isfinite(np.asarray(data, dtype=float))):
+    if not _all_finite(data):
         return "data: expected finite values, got NaN or inf"
     return None
 
@@ -83,7 +105,12 @@ class RadioNode(Node):
         d("seed", 1, ParameterDescriptor(
             description="seed of the loss and jitter draws", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        d("delivery_period", 0.005, float_param("period of the delivery timer (s, node clock)", 1e-4, 1.0, True))
+        d("wall_lead", 0.05, float_param(
+            "on sim time, how far (s) delivery may run ahead of the last /clock update on the wall clock, so "
+            "that copies arrive after their delay in wall time rather than at the next /clock; 0: strictly "
+            "on the node clock", 0.0, 10.0, True))
+        d("delivery_period", 0.001, float_param(
+            "shortest interval between two runs of the delivery timer (s, steady clock)", 1e-4, 1.0, True))
         d("stats_period", 1.0, float_param("period of /radio/stats (s, node clock)", 0.01, 3600.0, True))
 
         g = self.get_parameter
@@ -95,24 +122,36 @@ class RadioNode(Node):
         model = RadioModel(range_m=math.inf if rng_m == 0.0 else rng_m, loss_prob=float(g("loss").value),
                            latency_s=float(g("latency").value), jitter_s=float(g("jitter").value),
                            jitter="normal" if jitter_model == "normal" else "uniform")
-        self.channel = RadioChannel(model, np.random.default_rng(int(g("seed").value)))
+        self.channel: RadioChannel[bytes] = RadioChannel(model, np.random.default_rng(int(g("seed").value)))
 
         self.ids: list[int] = []  # robot ids in channel index order (never reordered)
         self.index: dict[int, int] = {}
         self.positions = np.zeros((0, 2))
         self.active = np.zeros(0, dtype=bool)
         self.pub_rx: dict[int, Publisher] = {}
-        self.in_flight: dict[int, list[Any]] = {}  # payload id -> [packet, copies left]
-        self.next_payload = 0
+        self._pubs: list[Publisher] = []  # radio/rx by channel index
         self.dropped_invalid = 0
         self.dropped_off = 0  # copies whose receiver was switched off while in flight
         self.delivered = 0
         self.ignored_inactive = 0  # packets from switched-off senders (not counted as sent)
 
+        # delivery: the channel's clock, and a steady-clock timer set for the next copy due
+        self._lead = float(g("wall_lead").value)
+        self.delivery_clock = DeliveryClock(self._lead if self.get_clock().ros_time_is_active else math.inf)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._min_period = float(g("delivery_period").value)
+        self._timer = self.create_timer(1.0, self._on_delivery_timer, clock=self._steady)
+        self._timer.cancel()
+        self._armed: float | None = None  # the steady time the timer is set for
+        self._last_run = -math.inf
+        self._jump = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=True),
+            post_callback=self._on_clock_jump)
+
         self.pub_stats = self.create_publisher(RadioStats, "radio/stats", qos.COMMAND)
         self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
         self.create_subscription(RadioConfig, "radio/config", self._on_config, qos.COMMAND)
-        self.create_timer(float(g("delivery_period").value), self._deliver)
         self.create_timer(float(g("stats_period").value), self._publish_stats)
         self.get_logger().info(f"radio: {self._describe(model)}")
 
@@ -121,8 +160,9 @@ class RadioNode(Node):
         return (f"range {m.range_m:g} m, loss {m.loss_prob:g}, latency {m.latency_s:g} s, "
                 f"jitter {m.jitter_s:g} s ({m.jitter})")
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+    def destroy_node(self) -> None:
+        self._jump.unregister()
+        super().destroy_node()
 
     # -- robots -----------------------------------------------------------------------------------
     def _on_truth(self, msg: SwarmState) -> None:
@@ -149,11 +189,17 @@ class RadioNode(Node):
         self.positions = np.vstack([self.positions, np.zeros((1, 2))])
         self.active = np.append(self.active, False)
         self.pub_rx[k] = self.create_publisher(RadioPacket, f"epuck_{k}/radio/rx", qos.RADIO)
+        self._pubs.append(self.pub_rx[k])
         self.create_subscription(RadioPacket, f"epuck_{k}/radio/tx", lambda m, k=k: self._on_tx(k, m),
                                  qos.RADIO)
         self.get_logger().info(f"robot {k} joined the radio")
 
     # -- traffic ----------------------------------------------------------------------------------
+    def _now(self) -> tuple[float, float]:
+        """(the channel's time, the steady time), both in s."""
+        w = self._steady.now().nanoseconds * 1e-9
+        return self.delivery_clock.now(self.get_clock().now().nanoseconds * 1e-9, w), w
+
     def _on_tx(self, k: int, msg: RadioPacket) -> None:
         i = self.index[k]
         if not self.active[i]:
@@ -165,28 +211,53 @@ class RadioNode(Node):
             self.get_logger().warning(f"packet from epuck_{k} dropped: {reason}", throttle_duration_sec=5.0)
             return
         msg.sender = k
-        pid = self.next_payload
-        self.next_payload += 1
-        now = self._now()
-        copies = self.channel.send(now, i, pid, self.positions, active=self.active)
-        if copies:
-            self.in_flight[pid] = [msg, len(copies)]
-        self._deliver_due(now)
+        now, wall = self._now()
+        self.channel.send(now, i, serialize_message(msg), self.positions, active=self.active)
+        self._deliver(now)
+        self._arm(wall)
 
-    def _deliver(self) -> None:
-        self._deliver_due(self._now())
-
-    def _deliver_due(self, now: float) -> None:
+    def _deliver(self, now: float) -> None:
+        active, pubs = self.active, self._pubs
         for c in self.channel.pop_due(now):
-            entry = self.in_flight[c.payload_id]
-            entry[1] -= 1
-            if entry[1] == 0:
-                del self.in_flight[c.payload_id]
-            if self.active[c.receiver]:
-                self.pub_rx[self.ids[c.receiver]].publish(entry[0])
-                self.delivered += 1
-            else:
-                self.dropped_off += 1
+            rcv = c.receivers
+            on = rcv[active[rcv]]
+            data = c.payload
+            for i in on.tolist():
+                pubs[i].publish(data)
+            self.delivered += on.size
+            self.dropped_off += rcv.size - on.size
+
+    def _arm(self, wall: float) -> None:
+        """Set the delivery timer for the earliest copy in flight, or stop it."""
+        nxt = self.channel.next_due()
+        at = None if nxt is None else self.delivery_clock.wall_time_at(nxt)
+        if at is None:  # nothing in flight, or only a later /clock gets there
+            if self._armed is not None:
+                self._timer.cancel()
+                self._armed = None
+            return
+        at = max(at, self._last_run + self._min_period)
+        if self._armed is not None and self._armed <= at:
+            return
+        self._timer.timer_period_ns = max(round((at - wall) * 1e9), 1000)
+        self._timer.reset()
+        self._armed = at
+
+    def _on_delivery_timer(self) -> None:
+        self._timer.cancel()
+        self._armed = None
+        now, wall = self._now()
+        self._last_run = wall
+        self._deliver(now)
+        self._arm(wall)
+
+    def _on_clock_jump(self, jump: TimeJump) -> None:
+        if jump.clock_change == ClockChange.ROS_TIME_ACTIVATED:
+            self.delivery_clock.lead = self._lead
+        elif jump.clock_change == ClockChange.ROS_TIME_DEACTIVATED:
+            self.delivery_clock.lead = math.inf
+        _, wall = self._now()  # the new node time, seen now
+        self._arm(wall)
 
     def _on_config(self, msg: RadioConfig) -> None:
         m = self.channel.model

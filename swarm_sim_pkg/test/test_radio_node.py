@@ -1,4 +1,9 @@
-"""The radio node spun in-process with real rclpy: range, loss, latency, invalid packets, stats."""
+"""The radio node spun in-process with real rclpy: range, loss, latency, invalid packets, stats,
+delivery between /clock updates, on both executors the stack may run (node_util.make_executor).
+
+No test asserts an upper bound on a time; the lower bounds (a copy never arrives before its
+delay) hold on any machine.
+"""
 
 from __future__ import annotations
 
@@ -12,13 +17,22 @@ rclpy = pytest.importorskip("rclpy")
 from builtin_interfaces.msg import Time  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from swarm_agent_pkg import qos  # noqa: E402
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState  # noqa: E402
-from swarm_sim_pkg.radio_node import RadioNode  # noqa: E402
+from swarm_sim_pkg.radio_node import RadioNode, check_packet  # noqa: E402
 
 DOMAIN_ID = 222  # outside the runner's 10..209 so a concurrent run cannot cross-talk
+
+try:
+    from rclpy.experimental import EventsExecutor
+except ImportError:  # older rclpy
+    EventsExecutor = None
+
+EXECUTORS = ["single", pytest.param("events", marks=pytest.mark.skipif(EventsExecutor is None,
+                                                                       reason="rclpy has no EventsExecutor"))]
 
 
 @pytest.fixture
@@ -30,6 +44,11 @@ def ctx(monkeypatch):
     rclpy.try_shutdown()
 
 
+@pytest.fixture(params=EXECUTORS)
+def executor(request):
+    return request.param
+
+
 def packet(sender=99, seq=0, names=("v",), sizes=(2,), data=(1.0, 2.0), x=0.1, y=0.2):
     p = RadioPacket()
     p.sender, p.seq, p.x, p.y, p.degree = sender, seq, x, y, 1
@@ -38,10 +57,10 @@ def packet(sender=99, seq=0, names=("v",), sizes=(2,), data=(1.0, 2.0), x=0.1, y
 
 
 class Rig:
-    """A radio node on sim time, a fake world (clock, ground truth) and every robot's tx / rx."""
+    """A radio node (on sim time by default), a fake world (clock, ground truth) and every robot's tx / rx."""
 
-    def __init__(self, robots, params):
-        self.radio = RadioNode(parameter_overrides=[Parameter("use_sim_time", value=True),
+    def __init__(self, robots, params, executor="single", sim_time=True):
+        self.radio = RadioNode(parameter_overrides=[Parameter("use_sim_time", value=sim_time),
                                                     *(Parameter(k, value=v) for k, v in params.items())])
         self.io = rclpy.create_node("io")
         self.t = 10.0
@@ -51,12 +70,15 @@ class Rig:
         self.stats: list[RadioStats] = []
         self.io.create_subscription(RadioStats, "/radio/stats", self.stats.append, qos.COMMAND)
         self.rx: dict[int, list[RadioPacket]] = {}
+        self.rx_wall: dict[int, list[float]] = {}
         self.tx = {}
         for k in robots:
-            self.rx[k] = []
-            self.io.create_subscription(RadioPacket, f"/epuck_{k}/radio/rx", self.rx[k].append, qos.RADIO)
+            self.rx[k], self.rx_wall[k] = [], []
+            self.io.create_subscription(RadioPacket, f"/epuck_{k}/radio/rx",
+                                        lambda m, k=k: (self.rx[k].append(m), self.rx_wall[k].append(time.monotonic())),
+                                        qos.RADIO)
             self.tx[k] = self.io.create_publisher(RadioPacket, f"/epuck_{k}/radio/tx", qos.RADIO)
-        self.ex = SingleThreadedExecutor()
+        self.ex = EventsExecutor() if executor == "events" else SingleThreadedExecutor()
         self.ex.add_node(self.radio)
         self.ex.add_node(self.io)
 
@@ -105,20 +127,50 @@ class Rig:
             self.ex.spin_once(timeout_sec=0.002)
         return cond()
 
+    def spin_without_clock_until(self, cond, timeout=10.0):
+        end = time.monotonic() + timeout
+        while not cond() and time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.002)
+        return cond()
+
     def close(self):
         self.ex.shutdown()
         self.radio.destroy_node()
         self.io.destroy_node()
 
 
-def test_sender_range_inactive_invalid_and_stats(ctx):
-    rig = Rig([0, 1, 2, 3], {"range": 1.0})
+# -- the packet check (no spinning) -----------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("pkt", "reason"),
+    [
+        (packet(), None),
+        (packet(names=(), sizes=(), data=()), None),
+        (packet(data=(1e308, 1e308)), None),  # finite; their sum overflows: settled by the exact check
+        (packet(names=("v", "w"), sizes=(2,)), "layout_names"),
+        (packet(sizes=(3,)), "layout_sizes add up to 3"),
+        (packet(x=math.nan), "x/y"),
+        (packet(y=-math.inf), "x/y"),
+        (packet(data=(1.0, math.inf)), "data"),
+        (packet(data=(math.nan, 0.0)), "data"),
+        (packet(data=(1e308, 1e308, -math.inf), sizes=(3,)), "data"),
+        (packet(data=[0.5] * 300, sizes=(300,)), None),  # long data: the numpy check
+        (packet(data=[0.5] * 299 + [math.nan], sizes=(300,)), "data"),
+    ],
+)
+def test_check_packet(pkt, reason):
+    got = check_packet(deserialize_message(serialize_message(pkt), RadioPacket))  # as rclpy hands it over
+    assert (got is None) if reason is None else (reason in got)
+
+
+# -- the node ---------------------------------------------------------------------------------------
+def test_sender_range_inactive_invalid_and_stats(ctx, executor):
+    rig = Rig([0, 1, 2, 3], {"range": 1.0}, executor)
     try:
         # 0 and 1 in range; 2 far from everyone; 3 next to 0 but switched off
         rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True), 2: (5.0, 0.0, True), 3: (0.2, 0.0, False)})
         n = 20
         for i in range(n):
-            rig.tx[0].publish(packet(sender=99, seq=i))  # claims to be robot 99
+            rig.tx[0].publish(packet(sender=99, seq=i, data=(i, -1.5)))  # claims to be robot 99
             rig.tx[2].publish(packet(sender=0, seq=i))  # out of range of all
             rig.tx[3].publish(packet(sender=3, seq=i))  # switched off: not sent at all
             rig.spin(0.005)
@@ -134,6 +186,10 @@ def test_sender_range_inactive_invalid_and_stats(ctx):
         assert rig.spin_until(lambda: bool(rig.stats) and rig.stats[-1].dropped_invalid == 4, tick=0.25)
         rig.spin(0.2)
         assert [p.sender for p in rig.rx[1]] == [0] * n and [p.seq for p in rig.rx[1]] == list(range(n))
+        # the rest of the packet arrives as sent
+        assert [list(p.data) for p in rig.rx[1]] == [[float(i), -1.5] for i in range(n)]
+        assert all(list(p.layout_names) == ["v"] and list(p.layout_sizes) == [2] and (p.x, p.y) == (0.1, 0.2)
+                   for p in rig.rx[1])
         assert rig.rx[0] == [] and rig.rx[2] == [] and rig.rx[3] == []  # nothing from 1, 2 or 3
         s = rig.stats[-1]
         assert s.sent == 2 * n  # valid packets of active senders
@@ -144,9 +200,9 @@ def test_sender_range_inactive_invalid_and_stats(ctx):
         rig.close()
 
 
-def test_loss_rate_over_hundreds_of_copies(ctx):
+def test_loss_rate_over_hundreds_of_copies(ctx, executor):
     p_loss, n = 0.3, 300
-    rig = Rig([0, 1, 2], {"loss": p_loss, "seed": 7})
+    rig = Rig([0, 1, 2], {"loss": p_loss, "seed": 7}, executor)
     try:
         rig.world({0: (0.0, 0.0, True), 1: (10.0, 0.0, True), 2: (-10.0, 5.0, True)})  # range inf
         for i in range(n):
@@ -169,8 +225,31 @@ def test_loss_rate_over_hundreds_of_copies(ctx):
         rig.close()
 
 
-def test_latency_on_sim_time_and_runtime_config(ctx):
-    rig = Rig([0, 1], {"latency": 0.5, "range": 2.0})
+def test_jittered_traffic_balances_the_counters_once_nothing_is_in_flight(ctx, executor):
+    # 4 robots, one out of range of the others, one switched off; jitter reorders copies
+    rig = Rig([0, 1, 2, 3], {"range": 0.9, "loss": 0.2, "latency": 0.01, "jitter": 0.02, "seed": 3}, executor)
+    try:
+        rig.world({0: (0.0, 0.0, True), 1: (0.6, 0.0, True), 2: (0.0, 0.7, True), 3: (0.3, 0.3, False)})
+        n = 40
+        for i in range(n):
+            for k in (0, 1, 2, 3):
+                rig.tx[k].publish(packet(seq=i))
+            rig.spin_until(lambda i=i: rig.radio.channel.counters.sent == 3 * (i + 1), timeout=5.0, tick=0.01)
+        assert rig.spin_until(lambda: rig.radio.channel.pending == 0, tick=0.01)
+        c = rig.radio.channel.counters
+        assert c.sent == 3 * n and c.copies == 3 * n * 2  # 3 active senders, 2 other active robots each
+        s = rig.radio.stats()
+        assert s.delivered + s.dropped_loss + s.dropped_range == c.copies
+        assert s.dropped_range == 2 * n  # 1 and 2 are 0.92 m apart: 1 -> 2 and 2 -> 1
+        assert rig.spin_until(lambda: sum(len(v) for v in rig.rx.values()) == s.delivered)
+        assert rig.rx[3] == []
+        assert {p.sender for p in rig.rx[0]} <= {1, 2} and {p.sender for p in rig.rx[1]} <= {0}
+    finally:
+        rig.close()
+
+
+def test_latency_on_sim_time_and_runtime_config(ctx, executor):
+    rig = Rig([0, 1], {"latency": 0.5, "range": 2.0}, executor)
     try:
         rig.world({0: (0.0, 0.0, True), 1: (1.5, 0.0, True)})
         rig.clock(20.0)
@@ -207,6 +286,85 @@ def test_latency_on_sim_time_and_runtime_config(ctx):
         rig.tx[0].publish(packet(seq=30))
         assert rig.spin_until(lambda: len(rig.rx[1]) == 2)  # zero latency: delivered in the callback
         assert rig.rx[1][-1].seq == 30
+    finally:
+        rig.close()
+
+
+def test_a_short_delay_is_served_by_the_wall_clock_while_sim_time_stands_still(ctx, executor):
+    latency = 0.08
+    rig = Rig([0, 1], {"latency": latency, "wall_lead": 0.2}, executor)
+    try:
+        rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True)})
+        rig.clock(30.0)
+        assert rig.spin_without_clock_until(lambda: rig.radio.get_clock().now().nanoseconds == 30 * 10**9)
+        sent = time.monotonic()
+        rig.tx[0].publish(packet(seq=1))
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[1]) == 1)  # no further /clock needed
+        assert rig.rx_wall[1][0] - sent >= latency - 1e-3  # never before its delay
+        assert rig.radio.get_clock().now().nanoseconds == 30 * 10**9
+    finally:
+        rig.close()
+
+
+def test_a_delay_beyond_the_lead_waits_for_sim_time_then_the_wall_clock(ctx, executor):
+    rig = Rig([0, 1], {"latency": 0.5, "wall_lead": 0.2}, executor)
+    try:
+        rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True)})
+        rig.clock(40.0)
+        rig.spin(0.3)  # the delivery clock runs up to 40.2 on the wall clock
+        rig.tx[0].publish(packet(seq=1))
+        assert rig.spin_without_clock_until(lambda: rig.radio.channel.pending == 1)
+        due = rig.radio.channel.next_due()
+        assert 40.5 <= due <= 40.7 + 1e-9
+        rig.spin(0.5)
+        assert rig.rx[1] == []  # sim time stands at 40.0: the delivery clock cannot pass 40.2
+        rig.clock(due - 0.1)  # now within the lead: the wall clock does the rest, no further /clock
+        at = time.monotonic()
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[1]) == 1)
+        assert rig.rx_wall[1][0] - at >= 0.1 - 2e-3
+    finally:
+        rig.close()
+
+
+def test_wall_lead_zero_delivers_only_when_sim_time_gets_there(ctx, executor):
+    rig = Rig([0, 1], {"latency": 0.01, "wall_lead": 0.0}, executor)
+    try:
+        rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True)})
+        rig.clock(50.0)
+        rig.spin(0.1)
+        rig.tx[0].publish(packet(seq=1))
+        assert rig.spin_without_clock_until(lambda: rig.radio.channel.pending == 1)
+        rig.spin(0.3)
+        assert rig.rx[1] == []  # 0.3 s of wall time, but sim time stands still
+        rig.clock(50.005)
+        rig.spin(0.1)
+        assert rig.rx[1] == []
+        rig.clock(50.05)
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[1]) == 1)
+    finally:
+        rig.close()
+
+
+def test_real_time_delay_and_a_receiver_switched_off_in_flight(ctx, executor):
+    latency = 0.15
+    rig = Rig([0, 1, 2], {"latency": latency}, executor, sim_time=False)
+    try:
+        rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True), 2: (1.0, 0.0, True)})
+        sent = time.monotonic()
+        rig.tx[0].publish(packet(seq=1))
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[1]) == 1 and len(rig.rx[2]) == 1)
+        assert min(rig.rx_wall[1][0], rig.rx_wall[2][0]) - sent >= latency - 1e-3
+        # robot 2 switched off while a packet is in flight: that copy is dropped (counted as range)
+        rig.radio.channel.update(latency_s=2.0)
+        rig.tx[0].publish(packet(seq=2))
+        assert rig.spin_without_clock_until(lambda: rig.radio.channel.pending == 2)
+        rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True), 2: (1.0, 0.0, False)})
+        assert rig.spin_without_clock_until(lambda: rig.radio.channel.pending == 0)
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[1]) == 2)
+        rig.spin(0.1)
+        assert len(rig.rx[2]) == 1
+        s = rig.radio.stats()
+        assert (s.sent, s.delivered, s.dropped_loss, s.dropped_range) == (2, 3, 0, 1)
     finally:
         rig.close()
 
