@@ -15,15 +15,18 @@ per copy, latency plus jitter per copy, all copies of a packet drawn at once); e
 that serialized message published on the receiver's ``radio/rx``.
 
 Timing. The channel runs on a ``DeliveryClock``: the node clock, and between two updates of
-sim time (``/clock``) the steady wall clock, at most ``wall_lead`` past the last update.
-Copies due at once (delay 0) are published in the tx callback; later ones by a steady-clock
-timer set for the earliest copy in flight (running at most every ``delivery_period``), and,
-for copies due beyond the lead, as soon as ``/clock`` gets there (a clock-jump callback sets
-the timer). So in real time (``use_sim_time`` false) and in a simulation running at least as
-fast as real time a copy arrives after its modeled delay in wall time, not at the next
-``/clock`` message; when the simulation runs slower than real time or waits (lock step), a
-copy may arrive up to ``wall_lead`` early in sim time. ``wall_lead`` 0 delivers strictly on the
-node clock (sim time: at the first ``/clock`` message at or past the copy's delivery time).
+sim time (``/clock``) the steady wall clock, at most a lead past the last update: by default
+one ``/clock`` period (the latest step of sim time; steps over 1 s are taken for jumps and
+leave it), or ``wall_lead`` seconds. Copies due at once (delay 0) are published in the tx
+callback; later ones by a steady-clock timer set for the earliest copy in flight (running at
+most every ``delivery_period``), and, for copies due beyond the lead, as soon as ``/clock``
+gets there (a clock-jump callback sets the timer). So in real time (``use_sim_time`` false)
+and in a simulation running at real time a copy arrives after its modeled delay in wall time,
+not at the next ``/clock`` message. Faster than real time, it arrives at the first moment
+either clock gets there; slower (or waiting in lock step), at most the lead early in sim time,
+i.e. with the default lead within the sim step it is due in instead of at the next one.
+``wall_lead`` 0 delivers strictly on the node clock (at the first ``/clock`` message at or
+past the copy's delivery time).
 
 ``/radio/stats`` (swarm_msgs/RadioStats, 1 Hz on the node clock): cumulative ``sent`` (valid
 packets handed to the channel), ``delivered`` (copies published), ``dropped_loss``,
@@ -57,6 +60,7 @@ from swarm_sim_pkg.core.radio import DeliveryClock, RadioChannel, RadioModel
 __all__ = ["RadioNode", "check_packet", "main"]
 
 JITTER_MODELS = ("normal", "uniform")
+MAX_AUTO_LEAD = 1.0  # s: the longest step of sim time taken for the /clock period
 
 
 def _all_finite(data: Any) -> bool:
@@ -105,10 +109,10 @@ class RadioNode(Node):
         d("seed", 1, ParameterDescriptor(
             description="seed of the loss and jitter draws", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        d("wall_lead", 0.05, float_param(
+        d("wall_lead", -1.0, float_param(
             "on sim time, how far (s) delivery may run ahead of the last /clock update on the wall clock, so "
-            "that copies arrive after their delay in wall time rather than at the next /clock; 0: strictly "
-            "on the node clock", 0.0, 10.0, True))
+            "that copies arrive after their delay in wall time rather than at the next /clock; < 0: one "
+            "/clock period (the latest step of sim time); 0: strictly on the node clock", -1.0, 10.0, True))
         d("delivery_period", 0.001, float_param(
             "shortest interval between two runs of the delivery timer (s, steady clock)", 1e-4, 1.0, True))
         d("stats_period", 1.0, float_param("period of /radio/stats (s, node clock)", 0.01, 3600.0, True))
@@ -136,7 +140,9 @@ class RadioNode(Node):
         self.ignored_inactive = 0  # packets from switched-off senders (not counted as sent)
 
         # delivery: the channel's clock, and a steady-clock timer set for the next copy due
-        self._lead = float(g("wall_lead").value)
+        lead = float(g("wall_lead").value)
+        self._auto_lead = lead < 0.0  # follow the /clock period
+        self._lead = 0.0 if self._auto_lead else lead  # until a first step of sim time is seen
         self.delivery_clock = DeliveryClock(self._lead if self.get_clock().ros_time_is_active else math.inf)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._min_period = float(g("delivery_period").value)
@@ -256,6 +262,10 @@ class RadioNode(Node):
             self.delivery_clock.lead = self._lead
         elif jump.clock_change == ClockChange.ROS_TIME_DEACTIVATED:
             self.delivery_clock.lead = math.inf
+        elif self._auto_lead and jump.clock_change == ClockChange.ROS_TIME_NO_CHANGE:
+            step = jump.delta.nanoseconds * 1e-9
+            if 0.0 < step <= MAX_AUTO_LEAD:  # a larger step is a jump (start, seek), not a period
+                self._lead = self.delivery_clock.lead = step
         _, wall = self._now()  # the new node time, seen now
         self._arm(wall)
 

@@ -249,7 +249,7 @@ def test_jittered_traffic_balances_the_counters_once_nothing_is_in_flight(ctx, e
 
 
 def test_latency_on_sim_time_and_runtime_config(ctx, executor):
-    rig = Rig([0, 1], {"latency": 0.5, "range": 2.0}, executor)
+    rig = Rig([0, 1], {"latency": 0.5, "range": 2.0, "wall_lead": 0.0}, executor)  # strictly on sim time
     try:
         rig.world({0: (0.0, 0.0, True), 1: (1.5, 0.0, True)})
         rig.clock(20.0)
@@ -302,6 +302,23 @@ def test_a_short_delay_is_served_by_the_wall_clock_while_sim_time_stands_still(c
         assert rig.spin_without_clock_until(lambda: len(rig.rx[1]) == 1)  # no further /clock needed
         assert rig.rx_wall[1][0] - sent >= latency - 1e-3  # never before its delay
         assert rig.radio.get_clock().now().nanoseconds == 30 * 10**9
+    finally:
+        rig.close()
+
+
+def test_by_default_the_lead_is_one_clock_period(ctx, executor):
+    rig = Rig([0, 1], {"latency": 0.04}, executor)
+    try:
+        rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True)})
+        assert rig.radio.delivery_clock.lead == 0.0  # no step seen yet: /clock stood at 10 s
+        rig.clock(60.0)  # a jump, not a period
+        assert rig.spin_without_clock_until(lambda: rig.radio.get_clock().now().nanoseconds == 60 * 10**9)
+        assert rig.radio.delivery_clock.lead == 0.0
+        rig.clock(60.1)
+        assert rig.spin_without_clock_until(lambda: rig.radio.get_clock().now().nanoseconds == 60_100_000_000)
+        assert rig.radio.delivery_clock.lead == pytest.approx(0.1)
+        rig.tx[0].publish(packet(seq=1))
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[1]) == 1)  # within the step: no /clock needed
     finally:
         rig.close()
 
