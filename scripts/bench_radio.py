@@ -14,19 +14,22 @@ test scenario's: loss 0.2, latency 5 ms, half-normal jitter of std 2 ms, range i
   callback, and ``publish_floor_us_per_round``, the same number of bare ``publish(bytes)`` calls
   (the DDS writes, which no change to the radio can avoid). us per round and per copy.
 * ``e2e``: the radio node in its own process on sim time; this process plays the simulator
-  (``/clock`` every 50 ms paced to wall time, ground truth) and the agents (a burst of ``n``
-  packets at every 0.1 s of sim time, just after the ``/clock`` message, as agents on sim-time
-  timers send) and receives the copies (all receivers up to 8 agents, the first 4 above: the
+  (``/clock`` every ``--clock-step`` = 50 ms of sim time paced to wall time, ground truth) and the
+  agents (a burst of ``n`` packets at every 0.1 s of sim time, just after the ``/clock`` message,
+  as agents on sim-time timers send) and receives the copies on raw (undeserialized)
+  subscriptions on the EventsExecutor (all receivers up to 8 agents, the first 4 above: the
   others' topics have subscribers in this process that are never read, so the radio pays for
-  every copy). Reports the radio process's CPU time per round and per copy, and the latency
-  from publishing a packet to receiving a copy in wall time and in sim time (receipt clock minus
-  stamp, what an agent measures), p50 / p99; ``received_fraction`` (copies received in the
+  every copy). ``--latency 0 --jitter 0`` leaves the overhead alone. Reports the radio
+  process's CPU time per round and per copy, and the latency from publishing a packet to
+  receiving a copy in wall time and in sim time (receipt clock minus stamp, what an agent
+  measures), p50 / p99; ``received_fraction`` (copies received in the
   window over the expected ``(n - 1)(1 - loss)`` per probed receiver and round) falls below 1 when
   the radio falls behind. ``--profile DIR`` records the radio process with py-spy (raw stacks).
 
 The code under test is whatever ``swarm_sim_pkg`` is first on ``PYTHONPATH``; the benchmark
 only uses ``RadioChannel.send`` / ``pop_due`` / ``counters`` and ``RadioNode._on_truth`` /
-``_on_tx``, so that it measures earlier versions too.
+``_on_tx`` / ``pub_rx``, so that it measures earlier versions too. The radio process spins on
+the executor ``SWARM_EXECUTOR`` names (node_util; default the EventsExecutor).
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-STEP = 0.05  # sim s per /clock message (the end-to-end scenario's sim.step)
+STEP = 0.05  # sim s per /clock message by default (the end-to-end scenario's sim.step)
 ROUND = 0.1  # sim s between broadcasts (10 Hz)
 
 
@@ -245,7 +248,8 @@ def unpack_ids(raw: bytes) -> tuple[int, int, int, int]:
 
 
 def bench_e2e(n: int, seconds: float, domain: int, radio: Radio, *, profile: Path | None = None,
-              radio_params: tuple[str, ...] = (), radio_env: dict[str, str] | None = None) -> dict[str, Any]:
+              radio_params: tuple[str, ...] = (), radio_env: dict[str, str] | None = None,
+              step: float = STEP) -> dict[str, Any]:
     import rclpy
     from builtin_interfaces.msg import Time
     from rclpy.executors import SingleThreadedExecutor
@@ -308,13 +312,13 @@ def bench_e2e(n: int, seconds: float, domain: int, radio: Radio, *, profile: Pat
         def publish_tick(traffic: bool) -> None:
             k = tick[0]
             tick[0] += 1
-            t = k * STEP
+            t = k * step
             state["sim"] = t
             sec = math.floor(t)
             pub_clock.publish(Clock(clock=Time(sec=sec, nanosec=round((t - sec) * 1e9))))
             pub_gt.publish(gt)
-            if traffic and k % round(ROUND / STEP) == 0:
-                seq = k // round(ROUND / STEP)
+            if traffic and k % round(ROUND / step) == 0:
+                seq = k // round(ROUND / step)
                 raws = []
                 for p in pkts:
                     p.seq = seq
@@ -335,8 +339,8 @@ def bench_e2e(n: int, seconds: float, domain: int, radio: Radio, *, profile: Pat
                 if now >= nxt:
                     before = tick[0]
                     publish_tick(traffic)
-                    rounds += int(traffic and before % round(ROUND / STEP) == 0)
-                    nxt += STEP
+                    rounds += int(traffic and before % round(ROUND / step) == 0)
+                    nxt += step
                     continue
                 ex.spin_once(timeout_sec=min(nxt, end) - now)
 
@@ -399,6 +403,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="measurement window per size (e2e: wall s)")
     ap.add_argument("--domain", type=int, default=227, help="ROS_DOMAIN_ID of the node parts (<= 232)")
     ap.add_argument("--profile", type=Path, default=None, help="py-spy the e2e radio process into DIR")
+    ap.add_argument("--clock-step", type=float, default=STEP, help="e2e: sim s per /clock message, a divisor of 0.1")
     ap.add_argument("--loss", type=float, default=Radio.loss)
     ap.add_argument("--latency", type=float, default=Radio.latency, help="s")
     ap.add_argument("--jitter", type=float, default=Radio.jitter, help="s, std of the half-normal jitter")
@@ -415,7 +420,7 @@ def main() -> int:
     radio_env = dict(kv.split("=", 1) for kv in args.radio_env)
     report: dict[str, Any] = {"model": {**asdict(radio), "jitter_model": "normal", "range": "inf"},
                               "radio_params": args.radio_param, "radio_env": radio_env,
-                              "executor": os.environ.get("SWARM_EXECUTOR", "events")}
+                              "executor": os.environ.get("SWARM_EXECUTOR", "events"), "clock_step_s": args.clock_step}
     if "channel" in args.parts:
         report["channel"] = []
         for n in args.sizes:
@@ -427,7 +432,8 @@ def main() -> int:
         report["e2e"] = []
         for n in args.sizes:
             report["e2e"].append(bench_e2e(n, args.seconds, args.domain, radio, profile=args.profile,
-                                           radio_params=tuple(args.radio_param), radio_env=radio_env))
+                                           radio_params=tuple(args.radio_param), radio_env=radio_env,
+                                           step=args.clock_step))
             print(f"[bench_radio] e2e {json.dumps(report['e2e'][-1])}", file=sys.stderr, flush=True)
     text = json.dumps(report, indent=2)
     if args.out is not None:
