@@ -12,6 +12,8 @@ All mathematics lives in ``swarm_agent_pkg.core``; this node converts messages a
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
@@ -37,11 +39,12 @@ from swarm_agent_pkg.core.packets import (
     unpack_blocks,
 )
 from swarm_agent_pkg.core.pose_filter import PoseFilter
-from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weight
+from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weights
 from swarm_agent_pkg.node_util import float_param, spin_node, spin_nodes, yaw_of
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 ESTIMATORS = ("PI", "P", "central")
+DISTANCE_SCHEMES = ("distance", "inverse_distance")
 EXCHANGES = ("ledger", "plain")
 ROBOT_MODELS = ("epuck", "point")
 
@@ -136,6 +139,7 @@ class AgentNode(Node):
         self.seq = 0
         self.rejected = 0
         self.latency: list[float] = []  # recent radio latencies (s, node clock): sender stamp to receipt
+        self.latency_pct: list[float] | None = None
 
         self.pub_cmd = self.create_publisher(Twist, "cmd_vel", qos.COMMAND)
         self.pub_tx = self.create_publisher(RadioPacket, "radio/tx", qos.RADIO)
@@ -210,7 +214,8 @@ class AgentNode(Node):
             return
         now = self._now()
         self.neighbors.update(Received(sender=int(msg.sender), t=now, ref=ref,
-                                       degree=int(msg.degree), blocks=blocks, entry=entry))
+                                       degree=int(msg.degree), blocks=blocks, entry=entry,
+                                       message=np.concatenate([blocks[n] for n, _ in self.layout])))
         if entry is not None and self.state is not None:
             self.state = self.est.reconcile(self.state, int(msg.sender), entry)
         self.latency.append(now - _seconds(msg.header.stamp))
@@ -266,11 +271,11 @@ class AgentNode(Node):
         if self.state is None:
             self.state = self.est.init(r)
         k = len(nbrs)
-        msgs = np.array([np.concatenate([p.blocks[n] for n, _ in self.layout]) for p in nbrs]).reshape(
-            k, self.est.message_size)
+        msgs = np.array([p.message for p in nbrs]).reshape(k, self.est.message_size)
         nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
-        base = np.array([edge_weight(self.scheme, max(k, 1), int(dj), float(np.hypot(*(p.ref - ref))))
-                         for p, dj in zip(nbrs, nd, strict=True)])
+        dist = np.hypot(*(np.array([p.ref for p in nbrs]).reshape(k, 2) - ref).T) if self.scheme in DISTANCE_SCHEMES \
+            else None
+        base = edge_weights(self.scheme, max(k, 1), nd, dist)
         self.state = self.est.step(self.state, r, msgs, self.a0 * base, dt,
                                    b=self.b0 * base if self.est.kind == "PI" else None,
                                    degree=k, neighbor_degrees=nd,
@@ -310,8 +315,9 @@ class AgentNode(Node):
         est.ref_x, est.ref_y = float(ref[0]), float(ref[1])
         est.neighbor_count, est.rejected_packets = len(held), self.rejected
         if self.latency:
-            lat = np.percentile(self.latency, [50, 99])
-            est.layout_names, est.layout_sizes, est.data = ["rx_latency_p50_p99"], [2], [float(v) for v in lat]
+            if self.latency_pct is None or self.cycle % 10 == 0:  # a 500-sample percentile: once a second
+                self.latency_pct = [float(v) for v in np.percentile(self.latency, [50, 99])]
+            est.layout_names, est.layout_sizes, est.data = ["rx_latency_p50_p99"], [2], self.latency_pct
         self.pub_est.publish(est)
 
     def _broadcast(self, stamp: object, ref: np.ndarray, degree: int, peers: list[int], states: np.ndarray) -> None:
@@ -385,7 +391,7 @@ def group_main(args: list[str] | None = None) -> None:
         raise SystemExit(2) from exc
     shared = ros if ros else ["--ros-args"]
 
-    def factory(k: int) -> object:
+    def factory(k: int) -> Callable[[], AgentNode]:
         return lambda: AgentNode(cli_args=[*shared, "-r", f"__ns:=/epuck_{k}", "-p", f"robot_id:={k}"],
                                  use_global_arguments=False)
 

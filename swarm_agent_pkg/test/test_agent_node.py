@@ -126,3 +126,54 @@ def test_invalid_parameter_is_refused_with_reason(ctx):
             AgentNode(namespace="/epuck_8", parameter_overrides=[Parameter("weight_scheme", value="bogus")])
     finally:
         agent.destroy_node()
+
+
+# -- composition ------------------------------------------------------------------------------
+def test_group_args_split_ids_from_the_shared_ros_arguments():
+    from swarm_agent_pkg.agent_node import group_args
+
+    assert group_args(["--ids", "0", "4", "--ros-args", "-p", "rate_hz:=10.0"]) == (
+        [0, 4], ["--ros-args", "-p", "rate_hz:=10.0"])
+    assert group_args(["--ids", "2"]) == ([2], [])
+    for argv, match in ((["--ids"], "expected --ids K"), (["0", "1"], "expected --ids K"),
+                        (["--ids", "1", "x"], "got 'x'"), (["--ids", "1", "1"], "robot 1 given twice"),
+                        (["--ids", "1", "--ros-args", "-r", "__ns:=/a"], "namespace is /epuck_<K>"),
+                        (["--ids", "1", "--ros-args", "-p", "robot_id:=3"], "robot_id comes from --ids")):
+        with pytest.raises(ValueError, match=match):
+            group_args(argv)
+
+
+def test_agent_group_hosts_each_agent_as_its_own_node(tmp_path):
+    """A real agent_group process: two nodes, /epuck_2/agent and /epuck_5/agent, each with its
+    own robot_id and the shared parameters, each with its own topics."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(170 + os.getpid() % 40), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.Popen([sys.executable, "-c", "from swarm_agent_pkg.agent_node import group_main; group_main()",
+                             "--ids", "2", "5", "--ros-args", "-p", "rate_hz:=5.0"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    rclpy.init()
+    try:
+        probe = rclpy.create_node("probe")
+        want = {("agent", "/epuck_2"), ("agent", "/epuck_5")}
+        deadline = time.monotonic() + 30
+        names: set[tuple[str, str]] = set()
+        while time.monotonic() < deadline and not want <= names:
+            rclpy.spin_once(probe, timeout_sec=0.2)
+            names = set(probe.get_node_names_and_namespaces())
+        assert want <= names, names
+        topics = dict(probe.get_topic_names_and_types())
+        for k in (2, 5):
+            assert f"/epuck_{k}/cmd_vel" in topics and f"/epuck_{k}/radio/tx" in topics
+            pubs = probe.get_publishers_info_by_topic(f"/epuck_{k}/estimate")
+            assert [(p.node_name, p.node_namespace) for p in pubs] == [("agent", f"/epuck_{k}")]
+        probe.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+        proc.send_signal(2)
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert "agent 2: PI estimator, equal weights, 5 Hz" in out and "agent 5: PI estimator" in out

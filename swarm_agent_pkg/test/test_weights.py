@@ -23,6 +23,7 @@ from swarm_agent_pkg.core.weights import (
     degree_sum,
     distance_proportional,
     edge_weight,
+    edge_weights,
     equal,
     haar_basis,
     inverse_degree,
@@ -139,6 +140,19 @@ def test_edge_weight_is_symmetric_and_matches_matrix(name: str) -> None:
         wji = edge_weight(name, int(deg[j]), int(deg[i]), float(d[j, i]))
         assert wij == wji  # bit for bit: both ends compute the same number
         assert wij == pytest.approx(w[i, j], rel=1e-12)
+
+
+@pytest.mark.parametrize("name", EDGE_SCHEMES)
+def test_edge_weights_equal_edge_weight_bit_for_bit(name: str) -> None:
+    rng = np.random.default_rng(3)
+    dj = rng.integers(1, 40, size=25)
+    dist = rng.uniform(0.01, 3.0, size=25)
+    got = edge_weights(name, 7, dj, dist)
+    want = [edge_weight(name, 7, int(a), float(b)) for a, b in zip(dj, dist, strict=True)]
+    assert got.tolist() == want
+    assert edge_weights(name, 3, np.zeros(0), np.zeros(0)).shape == (0,)
+    with pytest.raises(CoreValueError, match="d_j: expected integer degrees >= 1"):
+        edge_weights(name, 3, [2, 0], [1.0, 1.0])
 
 
 @pytest.mark.parametrize(

@@ -120,6 +120,8 @@ class Received:
         degree: the sender's neighbour count.
         blocks: the checked payload blocks.
         entry: the sender's edge-ledger entry for the receiver, if the packet carried one.
+        message: the estimator blocks concatenated in layout order (the ``(message_size,)``
+            row the estimator's step takes), made once at receipt rather than every cycle.
     """
 
     sender: int
@@ -128,6 +130,7 @@ class Received:
     degree: int
     blocks: dict[str, FloatArray]
     entry: FloatArray | None = None
+    message: FloatArray | None = None
 
 
 class NeighborTable:

@@ -72,6 +72,7 @@ __all__ = [
     "degree_sum",
     "distance_proportional",
     "edge_weight",
+    "edge_weights",
     "equal",
     "haar_basis",
     "havel_hakimi",
@@ -318,6 +319,37 @@ def edge_weight(scheme: str, d_i: int, d_j: int, distance: float | None = None) 
         want = "> 0" if scheme == "inverse_distance" else ">= 0"
         raise CoreValueError(f"distance: expected a finite distance {want}, got {distance!r}")
     return dist if scheme == "distance" else 1.0 / dist
+
+
+def edge_weights(scheme: str, d_i: int, d_j: npt.ArrayLike, distance: npt.ArrayLike | None = None) -> FloatArray:
+    """:func:`edge_weight` of one agent's ``k`` links at once: ``d_j`` and ``distance`` have shape ``(k,)``.
+
+    The same values as ``k`` calls of :func:`edge_weight` (bit for bit, so both ends of a link
+    still agree), without a Python call per link for the degree-based schemes.
+    """
+    if scheme not in EDGE_SCHEMES:
+        raise CoreValueError(f"scheme: expected one of {', '.join(EDGE_SCHEMES)}, got {scheme!r}")
+    dj = np.asarray(d_j, dtype=np.float64).reshape(-1)
+    di = float(_check_degree("d_i", d_i))
+    if dj.size and (not np.all(np.isfinite(dj)) or np.any(dj < 1) or np.any(dj != np.round(dj))):
+        raise CoreValueError(f"d_j: expected integer degrees >= 1, got {dj.tolist()}")
+    if scheme == "equal":
+        return np.ones(dj.size)
+    if scheme == "inverse_degree":
+        out: FloatArray = 1.0 / (di + dj)
+        return out
+    if scheme == "metropolis":
+        out = 1.0 / (1.0 + np.maximum(di, dj))
+        return out
+    if scheme == "degree_sum":
+        out = di + dj
+        return out
+    if distance is None:
+        raise CoreValueError(f"distance: expected the link lengths for scheme {scheme!r}, got None")
+    dist = np.asarray(distance, dtype=np.float64).reshape(-1)
+    if dist.shape != dj.shape:
+        raise CoreValueError(f"distance: expected shape {dj.shape} like d_j, got {dist.shape}")
+    return np.array([edge_weight(scheme, int(di), int(a), float(b)) for a, b in zip(dj, dist, strict=True)])
 
 
 # --------------------------------------------------------------------------- convergence speed

@@ -439,13 +439,13 @@ def seeds_summary(results: dict[int, dict[str, Any]]) -> dict[str, Any]:
     for i in range(n_phases):
         row: dict[str, Any] = {"index": i + 1, "per_seed": {}}
         for key, _, _, _ in PHASE_KEYS:
-            vals = []
+            vals: list[float | None] = []
             for seed, m in results.items():
                 ph = m.get("phases", [])
                 v = ph[i].get(key) if i < len(ph) else None
                 row["per_seed"].setdefault(str(seed), {})[key] = v
                 vals.append(v)
-            row[f"worst_{key}"] = None if any(v is None for v in vals) else max(vals)
+            row[f"worst_{key}"] = None if any(v is None for v in vals) else max(float(v) for v in vals if v is not None)
         phases.append(row)
     return {"seeds": sorted(results), "phases": phases}
 
