@@ -50,7 +50,7 @@ def test_agents_are_grouped_into_processes(monkeypatch, per, names):
     run.start_agents(list(range(5)))
     assert [n for n, _, _ in run.started] == names
     assert sorted(k for _, _, robots in run.started for k in robots) == [0, 1, 2, 3, 4]
-    for name, cmd, robots in run.started:
+    for _, cmd, robots in run.started:
         assert "-p" in cmd and "estimator:=central" in cmd and "use_sim_time:=true" in cmd
         if per == 1:
             assert cmd[0] == "/bin/agent_node" and f"__ns:=/epuck_{robots[0]}" in cmd
