@@ -1,16 +1,29 @@
 """Swarm benchmarks (not tests): run real multi-process experiments and measure them.
 
-``./scripts/swarm bench-swarm [--sizes 4 8 12 16] [--out DIR]`` reports:
+``./scripts/swarm bench-swarm [--sizes 8 16 32 64] [--groupings 1 half 0] [--out DIR]`` reports,
+for each swarm size and each way of grouping agents into processes (``--agents-per-process``
+K: ``1`` one process per agent, the ``ros2 run`` shape; ``half`` two processes; ``0`` all
+agents in one process):
 
-* the largest swarm of agent processes that keeps a 10 Hz control rate with < 5 % late
-  cycles (speed 1, lock step off: sim time paced to wall time; a cycle is late when the interval between
-  two of an agent's estimates, by their stamps, exceeds 1.5 periods, or when the simulator
-  itself cannot hold real time);
-* CPU (share of one core) and resident memory per agent process;
-* radio latency p50 / p99 (sender stamp to receipt, as each agent measures it);
-* decentralized (PI) vs central (true f) time to goal on the same scenario, as a ratio.
+* **free running** (lock step off, speed 1: sim time paced to wall time, as on real robots):
+  the fraction of late control cycles (an agent's consecutive estimate stamps more than 1.5
+  periods apart; 10 Hz control, the e-pucks' 2.5 Hz broadcasts, all-to-all radio with 20 %
+  loss) and whether the simulator held real time (achieved real-time factor >= 0.95); the
+  largest size with < 5 % late cycles;
+* CPU (share of one core) and resident memory per agent (a process's numbers divided by the
+  agents it hosts);
+* radio latency in **wall time**: a probe process subscribes every ``radio/tx`` and
+  ``radio/rx`` and stamps each on receipt with the steady clock; latency = receipt of a copy
+  minus receipt of its packet (the model's 5 ms latency and 2 ms jitter included; the probe is
+  one more reader on every radio topic, so this is a slight overestimate);
+* a **lock-step** run of 32 point-robot agents at 10 Hz for 60 s of sim time: wall time of the
+  whole run including start-up and analysis, for each grouping;
+* decentralized (PI) vs central (true f) time to goal on the end-to-end scenario, as a ratio.
 
-Everything is read back from the runs' bags and ``run.json``.
+Everything is read back from the runs' bags, ``run.json`` and the probe's records, and written to
+``DIR/bench_swarm.json`` and ``DIR/bench_swarm.png``.
+
+``python scripts/bench_swarm.py --probe N FILE`` is the probe itself (started by the bench).
 """
 
 from __future__ import annotations
@@ -18,6 +31,9 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
+import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -26,93 +42,259 @@ from typing import Any
 import numpy as np
 import yaml
 
-from swarm_sim_pkg import bagio
-from swarm_sim_pkg.tools.runner import run_experiment
-
 ROOT = Path(__file__).resolve().parents[1]
 E2E = ROOT / "tests" / "data" / "e2e_epuck.yaml"
 
 
+# ------------------------------------------------------------------ scenarios
 def scaling_scenario(n: int, duration: float) -> dict[str, Any]:
-    base = yaml.safe_load(E2E.read_text())
-    sc = copy.deepcopy(base)
+    """``n`` e-pucks, free running, 10 Hz control, 2.5 Hz broadcasts, the e2e radio and camera."""
+    sc = copy.deepcopy(yaml.safe_load(E2E.read_text()))
     sc["name"] = f"bench_n{n}"
     sc["duration"] = duration
-    sc["robots"] = {"count": n, "placement": "random", "area": [-1.2, 1.2, -1.2, 1.2], "min_separation": 0.2}
+    half = 1.2 if n <= 32 else 1.4
+    sc["robots"] = {"count": n, "placement": "random", "area": [-half, half, -half, half], "min_separation": 0.2}
     sc["agent"]["rate_hz"] = 10.0
-    sc["agent"]["broadcast_hz"] = 10.0
+    sc["agent"]["broadcast_hz"] = 2.5
     sc["events"] = []
     # Free running, as on real robots: in lock step the simulator waits for every agent, no
     # cycle is ever late and the late-cycle count would measure nothing.
-    sc["sim"] = {**sc.get("sim", {}), "lockstep": False}
+    sc["sim"] = {**sc.get("sim", {}), "lockstep": False, "clock_every": 2}
     return sc
 
 
-def late_fraction(bag: Path, n: int, rate: float, t_skip: float) -> tuple[float, list[float]]:
+def lockstep_scenario(n: int, duration: float) -> dict[str, Any]:
+    """``n`` point robots in lock step at 10 Hz (2.5 Hz broadcasts, 20 % loss)."""
+    sc = scaling_scenario(n, duration)
+    sc["name"] = f"bench_lockstep_point_n{n}"
+    sc["robot_model"] = "point"
+    sc["sim"] = {"step": 0.05, "odom_rate": 10.0, "ground_truth_rate": 10.0, "lockstep": True, "clock_every": 2}
+    sc["goal"] = {"f_star": [0.0, 0.0, 0.25, 0.0, 0.25], "gamma_diag": [1.0, 1.0, 2.0, 2.0, 2.0],
+                  "lambda_diag": [0.0, 0.0, 0.0, 0.0, 0.0]}
+    return sc
+
+
+def groupings(n: int, spec: list[str]) -> list[int]:
+    out: list[int] = []
+    for s in spec:
+        k = max(1, (n + 1) // 2) if s == "half" else int(s)
+        if k == 1 and n > 16:
+            continue  # one interpreter per agent beyond 16 agents only measures memory exhaustion
+        if k not in out and not (k == n and 0 in out):
+            out.append(k)
+    return out
+
+
+# ------------------------------------------------------------------ the probe
+def probe_main(n: int, path: Path) -> int:
+    """Stamp every radio/tx packet and radio/rx copy of robots 0..n-1 on the steady clock."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from swarm_agent_pkg import qos
+    from swarm_agent_pkg.node_util import make_executor
+    from swarm_msgs.msg import RadioPacket
+
+    rclpy.init()
+    node = rclpy.create_node("bench_radio_probe")
+    sent: dict[tuple[int, int], int] = {}
+    lat: list[float] = []
+
+    from bench_radio import unpack_ids  # scripts/ is on sys.path when this file runs as a script
+
+    # raw subscriptions: the probe reads sender and seq from the CDR bytes and deserializes
+    # nothing, so its own queueing adds as little as it can to what it measures
+    def on_tx(k: int, raw: bytes) -> None:
+        sent[(k, unpack_ids(raw)[3])] = time.monotonic_ns()
+
+    def on_rx(raw: bytes) -> None:
+        t = time.monotonic_ns()
+        _, _, sender, seq = unpack_ids(raw)
+        t0 = sent.get((sender, seq))
+        if t0 is not None:
+            lat.append((t - t0) * 1e-9)
+
+    for k in range(n):
+        node.create_subscription(RadioPacket, f"/epuck_{k}/radio/tx", lambda m, k=k: on_tx(k, m), qos.RADIO,
+                                 raw=True)
+        node.create_subscription(RadioPacket, f"/epuck_{k}/radio/rx", on_rx, qos.RADIO, raw=True)
+    ex = make_executor()
+    ex.add_node(node)
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    try:
+        while not stop and rclpy.ok():
+            ex.spin_once(timeout_sec=0.2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    path.write_text(json.dumps({"latencies_s": lat}))
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+class Probe:
+    def __init__(self, n: int, out: Path, domain: str) -> None:
+        self.path = out / "probe.json"
+        out.mkdir(parents=True, exist_ok=True)
+        env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        self.proc = subprocess.Popen([sys.executable, __file__, "--probe", str(n), str(self.path)], env=env)
+
+    def stop(self) -> list[float]:
+        self.proc.send_signal(signal.SIGTERM)
+        try:
+            self.proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+        if not self.path.exists():
+            return []
+        return list(json.loads(self.path.read_text())["latencies_s"])
+
+
+# ------------------------------------------------------------------ reading the runs back
+def late_fraction(bag: Path, n: int, rate: float, t_skip: float) -> float:
+    from swarm_sim_pkg import bagio
+
     stamps: dict[str, list[float]] = {}
-    lat: list[tuple[float, float]] = []
     topics = [f"/epuck_{k}/estimate" for k in range(n)]
     for topic, _, msg in bagio.read_bag(bag, topics=topics):
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        stamps.setdefault(topic, []).append(t)
-        if list(msg.layout_names) == ["rx_latency_p50_p99"]:
-            lat.append((float(msg.data[0]), float(msg.data[1])))
+        stamps.setdefault(topic, []).append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
     late = total = 0
-    for ts in stamps.values():
-        d = np.diff(np.asarray([t for t in ts if t >= t_skip]))
+    for k in range(n):
+        ts = np.asarray([t for t in stamps.get(f"/epuck_{k}/estimate", []) if t >= t_skip])
+        d = np.diff(ts)
         total += d.size
         late += int(np.count_nonzero(d > 1.5 / rate))
-    p50 = float(np.median([a for a, _ in lat])) if lat else float("nan")
-    p99 = float(np.median([b for _, b in lat])) if lat else float("nan")
-    return (late / total if total else 1.0), [p50, p99]
+    return late / total if total else 1.0
 
 
+def per_agent(info: dict[str, Any], n: int) -> tuple[float | None, float | None]:
+    """CPU (share of a core) and RSS (MB) per agent from run.json: agent processes / agents."""
+    wall = max(float(info.get("sim_time_reached_s") or 0.0), 1e-9) / max(float(info.get("achieved_rtf") or 1.0), 1e-9)
+    procs = {k: v for k, v in info["resources"].items() if k.startswith("agent")}
+    if not procs:
+        return None, None
+    return (sum(v["cpu_s"] for v in procs.values()) / wall / n, sum(v["rss_mb"] for v in procs.values()) / n)
+
+
+def pct(v: list[float], q: float) -> float | None:
+    return float(np.percentile(v, q)) if v else None
+
+
+# ------------------------------------------------------------------ the bench
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[4, 8, 12, 16])
-    ap.add_argument("--duration", type=float, default=30.0, help="sim seconds per scaling run")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[8, 16, 32, 64])
+    ap.add_argument("--groupings", nargs="+", default=["1", "half", "0"],
+                    help="agents per process to try: integers, 'half' (two processes); 0 = all in one")
+    ap.add_argument("--duration", type=float, default=20.0, help="sim seconds per free-running run")
+    ap.add_argument("--lockstep-agents", type=int, default=32)
+    ap.add_argument("--lockstep-duration", type=float, default=60.0)
+    ap.add_argument("--skip-ttg", action="store_true", help="skip the PI vs central time-to-goal runs")
     ap.add_argument("--out", type=Path, default=Path("out") / "bench-swarm")
+    ap.add_argument("--probe", nargs=2, metavar=("N", "FILE"), help=argparse.SUPPRESS)
     args = ap.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    report: dict[str, Any] = {"scaling": []}
-    largest_ok = 0
-    for n in args.sizes:
-        print(f"[bench] {n} agents at 10 Hz, speed 1 ...", file=sys.stderr, flush=True)
-        d = args.out / f"n{n}"
-        scen = args.out / f"bench_n{n}.yaml"
-        scen.write_text(yaml.safe_dump(scaling_scenario(n, args.duration)))
-        run_experiment(str(scen), d, speed=1.0, seed=None, quiet=True)
-        info = json.loads((d / "run.json").read_text())
-        wall = float(info["wall_time_s"])
-        frac, (p50, p99) = late_fraction(d / "bag", n, 10.0, t_skip=2.0)
-        agents = {k: v for k, v in info["resources"].items() if k.startswith("agent_")}
-        cpu = [v["cpu_s"] / max(wall, 1e-9) for v in agents.values()]
-        rss = [v["rss_mb"] for v in agents.values()]
-        rtf = info.get("achieved_rtf") or 0.0
-        ok = frac < 0.05 and rtf >= 0.95
-        largest_ok = n if ok else largest_ok
-        row = {"agents": n, "late_fraction": frac, "achieved_rtf": rtf, "ok": ok,
-               "cpu_per_agent_core_share": float(np.mean(cpu)) if cpu else None,
-               "rss_mb_per_agent": float(np.mean(rss)) if rss else None,
-               "radio_latency_p50_s": p50, "radio_latency_p99_s": p99}
-        report["scaling"].append(row)
-        print(f"[bench] {json.dumps(row)}", file=sys.stderr, flush=True)
-    report["largest_swarm_at_10hz_under_5pct_late"] = largest_ok
+    if args.probe:
+        return probe_main(int(args.probe[0]), Path(args.probe[1]))
+    for g in args.groupings:
+        if g != "half" and not (g.isdigit()):
+            ap.error(f"--groupings: expected integers >= 0 or 'half', got {g!r}")
 
-    ttg: dict[str, Any] = {}
-    for est in ("PI", "central"):
-        print(f"[bench] time to goal, estimator {est} ...", file=sys.stderr, flush=True)
-        d = args.out / f"ttg_{est}"
-        run_experiment(str(E2E), d, speed=4.0, seed=None, estimator=est, quiet=True)
-        m = json.loads((d / "metrics.json").read_text())
-        ttg[est] = [ph.get("time_to_settle") for ph in m["phases"]]
-    report["time_to_goal_s"] = ttg
-    report["decentralized_over_central_per_phase"] = [
-        (d / c) if d is not None and c else None for d, c in zip(ttg["PI"], ttg["central"], strict=False)]
+    from swarm_sim_pkg.tools.runner import run_experiment
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    domain = str(60 + os.getpid() % 60)
+    os.environ["SWARM_DOMAIN_ID"] = domain
+    report: dict[str, Any] = {"machine": {"cpus": os.cpu_count(), "load_avg_at_start": os.getloadavg()},
+                              "free_running": [], "lockstep": []}
+
+    def say(msg: str) -> None:
+        print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+    t_start = time.monotonic()
+    for n in args.sizes:
+        for k in groupings(n, args.groupings):
+            say(f"{n} agents, {k or 'all'} per process, free running at 10 Hz ...")
+            d = args.out / f"free_n{n}_k{k}"
+            scen = args.out / f"bench_n{n}.yaml"
+            scen.write_text(yaml.safe_dump(scaling_scenario(n, args.duration)))
+            probe = Probe(n, d, domain)
+            run_experiment(str(scen), d, speed=1.0, seed=None, quiet=True, agents_per_process=k)
+            lat = probe.stop()
+            info = json.loads((d / "run.json").read_text())
+            frac = late_fraction(d / "bag", n, 10.0, t_skip=2.0)
+            cpu, rss = per_agent(info, n)
+            rtf = float(info.get("achieved_rtf") or 0.0)
+            row = {"agents": n, "agents_per_process": k, "late_fraction": frac, "achieved_rtf": rtf,
+                   "ok": frac < 0.05 and rtf >= 0.95, "cpu_per_agent_core_share": cpu, "rss_mb_per_agent": rss,
+                   "radio_latency_wall_p50_s": pct(lat, 50), "radio_latency_wall_p99_s": pct(lat, 99),
+                   "radio_copies_probed": len(lat)}
+            report["free_running"].append(row)
+            say(json.dumps(row))
+    ok = [r["agents"] for r in report["free_running"] if r["ok"]]
+    report["largest_swarm_at_10hz_under_5pct_late"] = max(ok) if ok else 0
+
+    n = args.lockstep_agents
+    for k in groupings(n, args.groupings):
+        say(f"lock step: {n} point robots, {k or 'all'} per process, {args.lockstep_duration:g} s sim ...")
+        d = args.out / f"lockstep_n{n}_k{k}"
+        scen = args.out / f"bench_lockstep_n{n}.yaml"
+        scen.write_text(yaml.safe_dump(lockstep_scenario(n, args.lockstep_duration)))
+        t0 = time.monotonic()
+        run_experiment(str(scen), d, speed=1000.0, seed=None, quiet=True, agents_per_process=k)
+        wall = time.monotonic() - t0
+        info = json.loads((d / "run.json").read_text())
+        cpu, rss = per_agent(info, n)
+        row = {"agents": n, "agents_per_process": k, "wall_incl_startup_and_analysis_s": wall,
+               "achieved_rtf": info.get("achieved_rtf"), "cpu_per_agent_core_share": cpu, "rss_mb_per_agent": rss,
+               "bag_mb_per_minute": (info.get("bag") or {}).get("mb_per_minute")}
+        report["lockstep"].append(row)
+        say(json.dumps(row))
+
+    if not args.skip_ttg:
+        ttg: dict[str, Any] = {}
+        for est in ("PI", "central"):
+            say(f"time to goal, estimator {est} ...")
+            d = args.out / f"ttg_{est}"
+            run_experiment(str(E2E), d, speed=100.0, seed=None, estimator=est, quiet=True)
+            m = json.loads((d / "metrics.json").read_text())
+            ttg[est] = [ph.get("time_to_settle") for ph in m["phases"]]
+        report["time_to_goal_s"] = ttg
+        report["decentralized_over_central_per_phase"] = [
+            (a / c) if a is not None and c else None for a, c in zip(ttg["PI"], ttg["central"], strict=False)]
+    report["bench_wall_s"] = time.monotonic() - t_start
     text = json.dumps(report, indent=2)
     (args.out / "bench_swarm.json").write_text(text + "\n")
+    plot(report, args.out / "bench_swarm.png")
     print(text)
     return 0
+
+
+def plot(report: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+    rows = report["free_running"]
+    for k in sorted({r["agents_per_process"] for r in rows}):
+        rs = sorted((r for r in rows if r["agents_per_process"] == k), key=lambda r: r["agents"])
+        label = "1 per process" if k == 1 else ("all in one" if k == 0 else f"{k} per process")
+        x = [r["agents"] for r in rs]
+        ax[0].plot(x, [100 * r["late_fraction"] for r in rs], "o-", label=label)
+        ax[1].plot(x, [100 * (r["cpu_per_agent_core_share"] or np.nan) for r in rs], "o-", label=label)
+        ax[2].plot(x, [1000 * (r["radio_latency_wall_p99_s"] or np.nan) for r in rs], "o-", label=label)
+    ax[0].axhline(5, color="k", lw=0.8, ls="--")
+    ax[0].set(xlabel="agents", ylabel="late control cycles (%)", title="free running, 10 Hz")
+    ax[1].set(xlabel="agents", ylabel="CPU per agent (% of a core)", title="cost per agent")
+    ax[2].set(xlabel="agents", ylabel="radio latency p99 (ms, wall)", title="radio latency")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
