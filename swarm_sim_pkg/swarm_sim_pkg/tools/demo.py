@@ -1,8 +1,10 @@
 """``./scripts/swarm demo``: the project's main job - the thesis's e-puck formation experiment.
 
-Runs the installed ``epuck_experiment`` scenario (8 simulated e-pucks, every robot its own
-agent process, radio with 20 % loss, 1 Hz camera) through the runner, writes the bag,
-``metrics.json`` and plots, and prints the output directory on its last line.
+Runs the installed ``epuck_experiment`` scenario (8 simulated e-pucks, two goals, two robots
+switched off; every robot its own agent node, all agents hosted in one process by default;
+radio with 20 % loss, 1 Hz camera, lock step) through the runner, writes the bag,
+``metrics.json`` and plots, prints per phase the goal error e, the centroid error and the
+covariance error read from the bag's ground truth, and the output directory on its last line.
 """
 
 from __future__ import annotations
@@ -18,13 +20,20 @@ from swarm_sim_pkg.tools import runner
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="swarm demo", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="output directory (default out/demo-<time>)")
-    parser.add_argument("--speed", type=float, default=8.0, help="sim seconds per wall second (default 8)")
+    parser.add_argument("--speed", type=float, default=100.0,
+                        help="upper limit of sim seconds per wall second (default 100; the lock step sets the pace)")
     parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    parser.add_argument("--seeds", type=int, default=1, metavar="N", help="run N seeds, report the worst case")
+    parser.add_argument("--agents-per-process", type=int, default=None, metavar="K",
+                        help="agents per process (default: the scenario's, all in one; 1: one process per agent)")
     parser.add_argument("--scenario", default="epuck_experiment", help="scenario to run (default epuck_experiment)")
     args = parser.parse_args(argv)
     out = args.out or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
     extra = ["--seed", str(args.seed)] if args.seed is not None else []
-    return runner.main([args.scenario, "--out", str(out), "--speed", str(args.speed), *extra])
+    if args.agents_per_process is not None:
+        extra += ["--agents-per-process", str(args.agents_per_process)]
+    return runner.main([args.scenario, "--out", str(out), "--speed", str(args.speed),
+                        "--seeds", str(args.seeds), *extra])
 
 
 if __name__ == "__main__":

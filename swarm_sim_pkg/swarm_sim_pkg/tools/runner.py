@@ -413,13 +413,14 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
         fe = ph.get("final_error")
         st = ph.get("time_to_settle")
         ok = fe is not None and fe <= limit
-        si, cen = ph.get("final_error_si"), ph.get("final_centroid_error")
+        si, cen, cov = ph.get("final_error_si"), ph.get("final_centroid_error"), ph.get("final_covariance_error")
         say(f"phase {ph.get('index')} [{ph.get('t_start', 0):.0f}, {ph.get('t_end', 0):.0f}] s: "
             f"final e = {100 * fe if fe is not None else float('nan'):.2f} % "
             f"({'<=' if ok else '>'} {100 * limit:g} %), settled "
             f"{f'{st:.0f} s after the phase began' if st is not None else 'never'}; "
-            f"in SI e = {100 * si if si is not None else float('nan'):.2f} %, centroid off by "
-            f"{1000 * cen if cen is not None else float('nan'):.0f} mm")
+            f"centroid off by {1000 * cen if cen is not None else float('nan'):.1f} mm, covariance off by "
+            f"{100 * cov if cov is not None else float('nan'):.2f} %; in SI e = "
+            f"{100 * si if si is not None else float('nan'):.2f} %")
     say(f"real-time factor achieved: {metrics.get('run', {}).get('achieved_rtf', float('nan')):.2f}")
 
 
@@ -437,7 +438,7 @@ def seeds_summary(results: dict[int, dict[str, Any]]) -> dict[str, Any]:
     n_phases = max((len(m.get("phases", [])) for m in results.values()), default=0)
     phases: list[dict[str, Any]] = []
     for i in range(n_phases):
-        row: dict[str, Any] = {"index": i + 1, "per_seed": {}}
+        row: dict[str, Any] = {"index": i, "per_seed": {}}  # 0-based, as in metrics.json
         for key, _, _, _ in PHASE_KEYS:
             vals: list[float | None] = []
             for seed, m in results.items():
