@@ -24,6 +24,7 @@ import argparse
 import collections
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -101,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=60.0, help="sim seconds to run (default 60)")
     ap.add_argument("--agents-per-process", type=int, default=None, metavar="K")
     ap.add_argument("--rate", type=int, default=100, help="py-spy samples per second (default 100)")
+    ap.add_argument("--speed", type=float, default=None,
+                    help="the runner's --speed (default: 100 in lock step, 1 for a free-running scenario)")
     ap.add_argument("--out", type=Path, default=Path("out") / "profile")
     args = ap.parse_args(argv)
     from swarm_sim_pkg.tools.runner import scenario_path
@@ -116,10 +119,13 @@ def main(argv: list[str] | None = None) -> int:
     scen.write_text(yaml.safe_dump(sc))
     raw = args.out / "pyspy.txt"
     run_dir = args.out / "run"
+    shutil.rmtree(run_dir, ignore_errors=True)  # the recorder refuses an existing bag
     cmd = ["py-spy", "record", "--subprocesses", "--format", "raw", "-r", str(args.rate), "-o", str(raw), "--",
            sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(scen), "--out", str(run_dir), "--quiet"]
     if args.agents_per_process is not None:
         cmd += ["--agents-per-process", str(args.agents_per_process)]
+    lockstep = (sc.get("sim") or {}).get("lockstep", True)
+    cmd += ["--speed", str(args.speed if args.speed is not None else (100.0 if lockstep else 1.0))]
     print(f"[profile] {' '.join(cmd)}", file=sys.stderr, flush=True)
     subprocess.run(cmd, check=True)
     info = json.loads((run_dir / "run.json").read_text())

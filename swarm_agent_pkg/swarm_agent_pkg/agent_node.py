@@ -67,6 +67,11 @@ class AgentNode(Node):
         d("broadcast_hz", 0.0, float_param(
             "radio broadcast rate (Hz); 0 = rate_hz; rounded to every k-th control cycle",
                                     0.0, 200.0, True))
+        d("broadcast_stagger", True, ParameterDescriptor(
+            description="broadcast on the cycles robot_id mod k (k = control cycles per broadcast), so that "
+                        "the robots do not all transmit in the same cycle (real radios are not synchronised; "
+                        "in one process a synchronised round is a burst of n (n - 1) copies); false: every "
+                        "robot on cycles 0, k, 2k, ...", read_only=True))
         d("estimator", "PI", ParameterDescriptor(
             description="PI | P | central (true f from /sim/ground_truth)", read_only=True))
         d("gamma", 0.02, float_param("estimator forgetting factor gamma (1/s)", 0.0, 1000.0, True))
@@ -107,6 +112,7 @@ class AgentNode(Node):
         bc = float(g("broadcast_hz").value)
         self.broadcast_every = max(1, round(float(g("rate_hz").value) / bc)) if bc > 0 else 1
         self.cycle = 0
+        self.broadcast_phase = self.robot_id % self.broadcast_every if bool(g("broadcast_stagger").value) else 0
         hold = float(g("edge_hold").value)
         self.edge_hold = hold if hold > 0 else float("inf")
         self.last_tick: float | None = None
@@ -240,7 +246,7 @@ class AgentNode(Node):
     # -- the loop ---------------------------------------------------------------------------
     def _on_clock_advance(self, _jump: object) -> None:
         now = self.get_clock().now().nanoseconds
-        if now < self.next_ns:
+        if now < self.next_ns or not self.context.ok():  # not ok: Ctrl-C is shutting the process down
             return
         # one cycle however far the clock jumped (as a late timer fires once), then the next due
         self.next_ns = (now // self.period_ns + 1) * self.period_ns
@@ -305,7 +311,7 @@ class AgentNode(Node):
 
         stamp = self.get_clock().now().to_msg()
         self.cycle += 1
-        if (self.cycle - 1) % self.broadcast_every == 0:
+        if (self.cycle - 1 - self.broadcast_phase) % self.broadcast_every == 0:
             self._broadcast(stamp, ref, k, [p.sender for p in held], self.est.message(self.state, r))
 
         est = AgentEstimate()

@@ -86,6 +86,7 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(goal={"f_star": [1, 2], "gamma_diag": [1] * 5}), r"'goal.f_star' must be a list of 5"),
         ({"name": "x", "robots": {"count": 2}}, r"missing required key 'duration'"),
         (minimal(sim={"lockstep": "yes"}), r"'sim.lockstep' must be true or false"),
+        (minimal(agent={"broadcast_stagger": 1}), r"'agent.broadcast_stagger' must be true or false"),
         (minimal(sim={"clock_every": -1}), r"'sim.clock_every' must be an integer in \[0, 1000\]"),
         (minimal(sim={"clock_every": 1.5}), r"'sim.clock_every' must be an integer"),
     ],

@@ -82,6 +82,7 @@ SCHEMA: dict[str, Any] = {
     "agent": {
         "rate_hz": 2.5,
         "broadcast_hz": 0.0,
+        "broadcast_stagger": True,
         "estimator": "PI",
         "gamma": 0.02,
         "a0": 0.23,
@@ -251,6 +252,9 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
               "zeta_gain", "edge_hold"):
         _num(path, f"agent.{k}", agent[k], lo=0.0)
     _num(path, "agent.rate_hz", agent["rate_hz"], lo=0.0, inclusive=False)
+    if not isinstance(agent["broadcast_stagger"], bool):
+        raise ScenarioError(f"{path}: 'agent.broadcast_stagger' must be true or false, "
+                            f"got {agent['broadcast_stagger']!r}")
     sim = raw["sim"]
     if not isinstance(sim["lockstep"], bool):
         raise ScenarioError(f"{path}: 'sim.lockstep' must be true or false, got {sim['lockstep']!r}")
