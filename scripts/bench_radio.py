@@ -8,6 +8,8 @@ test scenario's: loss 0.2, latency 5 ms, half-normal jitter of std 2 ms, range i
 
 * ``channel``: the ROS-free ``RadioChannel``: ``send`` for every sender, ``pop_due`` after each
   send and once at the end of the round (as the node calls them); us per round and per copy.
+  The in-process parts count CPU time of this process (``wall_us_per_round`` beside it), which
+  other load on the machine inflates less than wall time.
 * ``node``: the radio node's tx callback in-process (validation, channel, publishing every copy to
   subscribers in another process), with latency and jitter 0 so that every copy is published inside
   the callback; plus ``take_us_per_packet``, what rclpy pays to deserialize one packet before the
@@ -93,18 +95,18 @@ def bench_channel(n: int, seconds: float, radio: Radio) -> dict[str, Any]:
         one_round(r)
     c0 = ch.counters
     rounds, r = 0, 3
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     while time.perf_counter() - start < seconds or rounds < 5:
         one_round(r)
         r += 1
         rounds += 1
-    el = time.perf_counter() - start
+    el, cpu = time.perf_counter() - start, time.process_time() - cpu
     c1 = ch.counters
     copies = (c1.copies - c0.copies) / rounds
-    us = el / rounds * 1e6
+    us = cpu / rounds * 1e6
     return {"n": n, "rounds": rounds, "copies_per_round": copies,
             "delivered_per_round": (c1.delivered - c0.delivered) / rounds,
-            "us_per_round": us, "us_per_copy": us / copies}
+            "us_per_round": us, "us_per_copy": us / copies, "wall_us_per_round": el / rounds * 1e6}
 
 
 # -- ROS helpers --------------------------------------------------------------------------------
@@ -198,30 +200,30 @@ def bench_node(sizes: list[int], seconds: float, domain: int, radio: Radio) -> l
                 for k in range(n):
                     on_tx(k, pkts[k])
                 c0, d0 = node.channel.counters, node.delivered
-                rounds, start = 0, time.perf_counter()
+                rounds, start, cpu = 0, time.perf_counter(), time.process_time()
                 while time.perf_counter() - start < seconds or rounds < 5:
                     for k in range(n):
                         on_tx(k, pkts[k])
                     rounds += 1
-                el = time.perf_counter() - start
+                el, cpu = time.perf_counter() - start, time.process_time() - cpu
                 c1 = node.channel.counters
                 copies = (c1.copies - c0.copies) / rounds
                 published = (node.delivered - d0) / rounds
                 raw = serialize_message(pkts[0])
-                m, t0 = 2000, time.perf_counter()
+                m, t0 = 2000, time.process_time()
                 for _ in range(m):
                     deserialize_message(raw, RadioPacket)
-                take = (time.perf_counter() - t0) / m * 1e6
+                take = (time.process_time() - t0) / m * 1e6
                 # the floor: the DDS writes alone, the same number per round, serialized once
                 pubs = [node.pub_rx[k] for k in range(n)]
                 m = max(int(published) * 5, 200)
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 for j in range(m):
                     pubs[j % n].publish(raw)
-                floor = (time.perf_counter() - t0) / m * 1e6
-                us = el / rounds * 1e6
+                floor = (time.process_time() - t0) / m * 1e6
+                us = cpu / rounds * 1e6
                 out.append({"n": n, "rounds": rounds, "copies_per_round": copies, "published_per_round": published,
-                            "us_per_round": us, "us_per_copy": us / copies,
+                            "us_per_round": us, "us_per_copy": us / copies, "wall_us_per_round": el / rounds * 1e6,
                             "publish_floor_us_per_round": floor * published, "publish_us_per_copy": floor,
                             "take_us_per_packet": take, "bytes_per_packet": len(raw)})
                 print(f"[bench_radio] node {json.dumps(out[-1])}", file=sys.stderr, flush=True)
