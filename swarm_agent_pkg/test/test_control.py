@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from swarm_agent_pkg.core import formation
-from swarm_agent_pkg.core.control import commanded_velocity
+from swarm_agent_pkg.core.control import CONTROLLERS, FIRST_ORDER_LAWS, commanded_velocity
 
 
 def test_first_order_is_the_thesis_law():
@@ -17,6 +17,22 @@ def test_first_order_is_the_thesis_law():
     J = np.array([[1, 0], [0, 1], [2 * p[0], 0], [p[1], p[0]], [0, 2 * p[1]]])
     want = np.linalg.solve(np.eye(2) + J.T @ np.diag(lam) @ J, J.T @ np.diag(g) @ (f - y))
     assert np.allclose(v, want)
+
+
+def test_first_order_central_is_the_central_moment_law():
+    """W and Lambda come in as gamma_diag / lambda_diag; the formula written out by hand."""
+    p, y = np.array([0.3, -0.2]), np.array([0.1, 0.05, 0.2, 0.01, 0.1])
+    f, w, lam = np.array([0.1, 0.3, 0.13, 0.06, 0.12]), np.array([0.1, 0.1, 2.0, 4.0, 2.0]), np.full(5, 0.01)
+    v = commanded_velocity("first_order_central", p, np.zeros(2), y, f, gamma_diag=w, lambda_diag=lam, dt=0.1)
+    dx, dy = p - y[:2]
+    J = np.array([[1, 0], [0, 1], [2 * dx, 0], [dy, dx], [0, 2 * dy]])
+    g = np.array([y[0], y[1], y[2] - y[0] ** 2, y[3] - y[0] * y[1], y[4] - y[1] ** 2])
+    g_star = np.array([0.1, 0.3, 0.13 - 0.01, 0.06 - 0.03, 0.12 - 0.09])
+    want = np.linalg.solve(np.eye(2) + J.T @ np.diag(lam) @ J, J.T @ np.diag(w) @ (g_star - g))
+    np.testing.assert_allclose(v, want, rtol=1e-12)
+    # the vectorised law the offline tools call is the same function
+    np.testing.assert_allclose(FIRST_ORDER_LAWS["first_order_central"](p[None], y, f, w, lam)[0], v)
+    assert set(FIRST_ORDER_LAWS) < set(CONTROLLERS)
 
 
 @pytest.mark.parametrize("b", [0.0, 2.0, 100.0])

@@ -18,13 +18,18 @@ from scipy.integrate import solve_ivp
 from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.formation import (
     EPUCK_GAMMA_MM,
+    central_cost,
+    central_moment_jacobian,
+    central_moments,
     centroid_and_covariance,
+    first_order_central_velocity,
     first_order_velocity,
     formation_cost,
     gains_m_to_mm,
     gains_mm_to_m,
     moment_jacobian,
     moments,
+    moments_from_central,
     moments_m_to_mm,
     moments_mm_to_m,
     p_acceleration,
@@ -523,6 +528,13 @@ def test_theorem7_bad_critical_points_are_saddles(g0, config):
         (lambda: moments_mm_to_m(np.ones(4)), "f_mm: expected shape"),
         (lambda: theorem7_gamma([0.0, 0.0, 1.0, 2.0, 1.0]), "f_star: expected realisable moments"),
         (lambda: theorem7_gamma(GOAL_M, gamma0_diag=np.zeros(5)), "gamma0_diag: expected entries > 0"),
+        (lambda: first_order_central_velocity([0, 0], GOAL_M, GOAL_M, -GAMMA_M), "w_diag: expected a nonneg"),
+        (lambda: first_order_central_velocity([0, 0], GOAL_M, GOAL_M, GAMMA_M, -np.eye(5)), "lambda_diag"),
+        (lambda: first_order_central_velocity(np.zeros((3, 2)), np.zeros((2, 5)), GOAL_M, GAMMA_M),
+         r"y: expected shape \(5,\) or \(3, 5\)"),
+        (lambda: central_moment_jacobian(np.zeros((3, 2)), np.zeros((2, 2))), r"mu: expected shape"),
+        (lambda: central_moments(np.ones(4)), r"f: expected shape \(5,\) or \(N, 5\)"),
+        (lambda: central_cost(GOAL_M, GOAL_M, np.ones(3)), "w_diag: expected shape"),
     ],
 )
 def test_validation_errors_name_the_argument(call, match):
@@ -530,9 +542,184 @@ def test_validation_errors_name_the_argument(call, match):
         call()
 
 
-
 def test_centroid_and_covariance_are_the_points_mean_and_covariance():
     pts = np.random.default_rng(7).normal(size=(50, 2)) @ np.array([[0.3, 0.1], [0.0, 0.2]]) + [0.1, -0.4]
     mu, cov = centroid_and_covariance(statistics(pts))
     assert np.allclose(mu, pts.mean(0))
     assert np.allclose(cov, np.cov(pts.T, bias=True))  # numpy's covariance of the points themselves
+
+
+# -- first-order law on the central moments (ours) -------------------------------------------
+
+
+def central_cost_ref(pts: np.ndarray, f_star: np.ndarray, w: np.ndarray) -> float:
+    """J_c from the points' own mean and (population) covariance, by numpy."""
+    cov = np.cov(pts.T, bias=True)
+    g = np.array([*pts.mean(axis=0), cov[0, 0], cov[0, 1], cov[1, 1]])
+    mx, my = f_star[0], f_star[1]
+    g_star = np.array([mx, my, f_star[2] - mx * mx, f_star[3] - mx * my, f_star[4] - my * my])
+    return float((g - g_star) @ np.diag(w) @ (g - g_star))
+
+
+# W_t on the centroid, W_s on the covariance, W_xy = 2 W_s (the Frobenius norm of C - C*)
+W_M = np.array([0.1, 0.1, 2.0, 4.0, 2.0])
+
+
+def test_central_moments_are_the_points_mean_and_covariance_and_invert():
+    pts = np.random.default_rng(8).normal(size=(30, 2)) @ np.array([[0.4, 0.0], [0.2, 0.1]]) + [0.3, -0.2]
+    cov = np.cov(pts.T, bias=True)
+    np.testing.assert_allclose(central_moments(statistics(pts)), [*pts.mean(0), cov[0, 0], cov[0, 1], cov[1, 1]],
+                               rtol=1e-12, atol=1e-14)
+    rows = np.random.default_rng(9).normal(size=(4, 5))
+    np.testing.assert_allclose(moments_from_central(central_moments(rows)), rows, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(central_moments(rows)[2], central_moments(rows[2]))
+    # the goal of the thesis's phase 1: C* = [[0.12, 0.03], [0.03, 0.03]] m^2
+    np.testing.assert_allclose(central_moments(GOAL_M), [0.1, 0.3, 0.12, 0.03, 0.03], atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_central_jacobian_is_the_chain_rule(seed):
+    """(dg/df) Jphi(p) from finite differences of g(f) against Jphi(p - mu)."""
+    rng = np.random.default_rng(20 + seed)
+    f, p = rng.normal(size=5), rng.normal(size=2)
+    h = 1e-6
+    dg_df = np.column_stack([(central_moments(f + e) - central_moments(f - e)) / (2 * h) for e in np.eye(5) * h])
+    np.testing.assert_allclose(central_moment_jacobian(p, f[:2]), dg_df @ moment_jacobian(p), rtol=1e-6, atol=1e-8)
+    pts = rng.normal(size=(4, 2))
+    mus = rng.normal(size=(4, 2))
+    rows = central_moment_jacobian(pts, mus)
+    assert rows.shape == (4, 5, 2)
+    np.testing.assert_allclose(rows[1], central_moment_jacobian(pts[1], mus[1]))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_central_law_is_the_gradient_flow_of_the_central_cost(seed):
+    """y = true f, Lambda = 0: p_i' = -(n / 2) dJ_c/dp_i, J_c from numpy's covariance of the points."""
+    rng = np.random.default_rng(30 + seed)
+    pts = rng.uniform(-1.5, 1.5, size=(8, 2))
+    vel = first_order_central_velocity(pts, phi_ref(pts).mean(axis=0), GOAL_M, W_M)
+    h = 1e-6
+    grad = np.empty_like(pts)
+    for i in range(8):
+        for d in range(2):
+            up, dn = pts.copy(), pts.copy()
+            up[i, d] += h
+            dn[i, d] -= h
+            grad[i, d] = (central_cost_ref(up, GOAL_M, W_M) - central_cost_ref(dn, GOAL_M, W_M)) / (2 * h)
+    np.testing.assert_allclose(vel, -4.0 * grad, rtol=1e-6, atol=1e-8)
+    assert central_cost(statistics(pts), GOAL_M, W_M) == pytest.approx(central_cost_ref(pts, GOAL_M, W_M),
+                                                                         rel=1e-12)
+
+
+@pytest.mark.parametrize("lam", list(LAMBDAS), ids=list(LAMBDAS))
+@pytest.mark.parametrize("seed", range(3))
+def test_central_law_descends_the_central_cost(lam, seed):
+    rng = np.random.default_rng(40 + seed)
+    pts = rng.uniform(-1.5, 1.5, size=(8, 2))
+    y = phi_ref(pts).mean(axis=0)
+    vel = first_order_central_velocity(pts, y, GOAL_M, W_M, LAMBDAS[lam])
+    jc = central_moment_jacobian(pts, y[:2])
+    grad = (2.0 / 8.0) * np.einsum("nkd,k->nd", jc, np.diag(W_M) @ (central_moments(y) - central_moments(GOAL_M)))
+    assert np.all(np.einsum("nd,nd->n", vel, grad) < 0.0)  # each agent moving alone lowers J_c
+    if LAMBDAS[lam] is not None:  # the damped system, solved by hand
+        full = np.diag(LAMBDAS[lam]) if LAMBDAS[lam].ndim == 1 else LAMBDAS[lam]
+        for i in range(8):
+            want = np.linalg.solve(np.eye(2) + jc[i].T @ full @ jc[i], -4.0 * grad[i])
+            np.testing.assert_allclose(vel[i], want, rtol=1e-10, atol=1e-14)
+
+
+def test_central_law_is_the_thesis_law_when_both_centroids_are_at_the_origin():
+    """mu(y) = mu* = 0: g(y) = y, g* = f*, Jc = Jphi(p): (5.32) with Gamma = W, Lambda and all."""
+    rng = np.random.default_rng(50)
+    pts = rng.uniform(-1.0, 1.0, size=(6, 2))
+    ys = rng.uniform(0.05, 0.3, size=(6, 5))
+    ys[:, :2] = 0.0
+    f_star = np.array([0.0, 0.0, 0.2, -0.05, 0.1])
+    for lam in LAMBDAS.values():
+        np.testing.assert_allclose(first_order_central_velocity(pts, ys, f_star, W_M, lam),
+                                   first_order_velocity(pts, ys, f_star, W_M, lam), rtol=1e-12, atol=1e-15)
+    # elsewhere they differ: (5.32) is not translation invariant, the central law is
+    shift = np.array([0.5, -0.3])
+    moved = ys.copy()
+    moved[:, 0], moved[:, 1] = shift
+    moved[:, 2:] = central_moments(moments_from_central(ys))[:, 2:]
+    moved = moments_from_central(moved)
+    goal = moments_from_central(np.array([*shift, *f_star[2:]]))
+    lam = LAMBDAS["diag"]
+    np.testing.assert_allclose(first_order_central_velocity(pts + shift, moved, goal, W_M, lam),
+                               first_order_central_velocity(pts, ys, f_star, W_M, lam), rtol=1e-10, atol=1e-13)
+    assert not np.allclose(first_order_velocity(pts + shift, moved, goal, W_M, lam),
+                           first_order_velocity(pts, ys, f_star, W_M, lam), rtol=1e-3)
+
+
+def test_central_cost_agrees_with_theorem7_cost_to_second_order():
+    """Near f*, J_c(f) = (f - f*)^T Gamma7 (f - f*) + O(|f - f*|^3), Gamma7 = theorem7_gamma(f*, W)."""
+    gamma7 = theorem7_gamma(GOAL_M, gamma0_diag=W_M)
+    mx, my = GOAL_M[:2]
+    dg_df = np.eye(5)
+    dg_df[2, 0], dg_df[3, 0], dg_df[3, 1], dg_df[4, 1] = -2 * mx, -my, -mx, -2 * my
+    np.testing.assert_allclose(gamma7, dg_df.T @ np.diag(W_M) @ dg_df, rtol=1e-12, atol=1e-14)
+    d = np.random.default_rng(51).normal(size=5)
+    for eps in (1e-3, 1e-4):
+        assert central_cost(GOAL_M + eps * d, GOAL_M, W_M) / eps**2 == pytest.approx(float(d @ gamma7 @ d),
+                                                                                       rel=20 * eps)
+    # the same f gives zero in both spaces, and only the same f: g is a bijection
+    assert central_cost(GOAL_M, GOAL_M, W_M) == 0.0
+    assert central_cost(GOAL_M + 1e-3 * d, GOAL_M, W_M) > 0.0
+
+
+def central_closed_loop(w, lam, f_star, p0, t_end, t_eval):
+    n = p0.shape[0]
+
+    def rhs(t, z):
+        pts = z.reshape(n, 2)
+        return first_order_central_velocity(pts, phi_ref(pts).mean(axis=0), f_star, w, lam).ravel()
+
+    sol = solve_ivp(rhs, (0.0, t_end), p0.ravel(), method="LSODA", rtol=1e-10, atol=1e-12, t_eval=t_eval)
+    assert sol.success, sol.message
+    return sol
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_central_closed_loop_decouples_centroid_and_covariance(seed):
+    """True f, Lambda = 0: mu(t) = mu* + exp(-W_t t) (mu0 - mu*) exactly, and C follows
+    C' = 2 W_s ((C* - C) C + C (C* - C)) (integrated here on its own, 3 states)."""
+    rng = np.random.default_rng(60 + seed)
+    p0 = rng.uniform(-0.8, 0.8, size=(8, 2))
+    ts = np.linspace(0.0, 60.0, 61)
+    sol = central_closed_loop(W_M, None, GOAL_M, p0, 60.0, ts)
+    _, c_star = centroid_and_covariance(GOAL_M)
+    mu0, c0 = p0.mean(axis=0), np.cov(p0.T, bias=True)
+
+    def cov_rhs(t, z):
+        c = np.array([[z[0], z[1]], [z[1], z[2]]])
+        dc = 2.0 * W_M[2] * ((c_star - c) @ c + c @ (c_star - c))
+        return [dc[0, 0], dc[0, 1], dc[1, 1]]
+
+    cov_sol = solve_ivp(cov_rhs, (0.0, 60.0), [c0[0, 0], c0[0, 1], c0[1, 1]], t_eval=ts, rtol=1e-10, atol=1e-13)
+    for k, t in enumerate(ts):
+        pts = sol.y[:, k].reshape(8, 2)
+        np.testing.assert_allclose(pts.mean(axis=0), GOAL_M[:2] + math.exp(-W_M[0] * t) * (mu0 - GOAL_M[:2]),
+                                   rtol=1e-6, atol=1e-8)
+        cov = np.cov(pts.T, bias=True)
+        np.testing.assert_allclose([cov[0, 0], cov[0, 1], cov[1, 1]], cov_sol.y[:, k], rtol=1e-5, atol=1e-8)
+    final = sol.y[:, -1].reshape(8, 2)
+    assert np.linalg.norm(final.mean(axis=0) - GOAL_M[:2]) < 0.01 * np.linalg.norm(mu0 - GOAL_M[:2])
+    assert np.linalg.norm(np.cov(final.T, bias=True) - c_star) < 1e-4 * np.linalg.norm(c_star)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_central_closed_loop_with_damping_reaches_the_goal_in_mm_gains(seed):
+    """Gains in mm converted like (5.32)'s; with Lambda the decoupling is only approximate, the
+    fixed point is still the goal's centroid and covariance (and f*)."""
+    rng = np.random.default_rng(70 + seed)
+    p0 = rng.uniform(-0.8, 0.8, size=(8, 2))
+    w = gains_mm_to_m([0.1, 0.1, 2e-6, 4e-6, 2e-6])
+    lam = gains_mm_to_m([0.5, 0.5, 1e-5, 1e-5, 1e-5])
+    np.testing.assert_allclose(w, [0.1, 0.1, 2.0, 4.0, 2.0])
+    sol = central_closed_loop(w, lam, GOAL_M, p0, 800.0, [0.0, 800.0])
+    final = sol.y[:, -1].reshape(8, 2)
+    _, c_star = centroid_and_covariance(GOAL_M)
+    assert np.linalg.norm(final.mean(axis=0) - GOAL_M[:2]) < 1e-5
+    assert np.linalg.norm(np.cov(final.T, bias=True) - c_star) < 1e-5 * np.linalg.norm(c_star)
+    assert rel_err_ref(final, GOAL_M) < 1e-5

@@ -17,6 +17,10 @@ estimate ``y_i`` of ``f(p)`` (from a consensus estimator, see ``estimators``):
 
 * second-order with the PI estimator (5.28): (5.15) plus ``-c zeta(p_i) p_i'``.
 
+and a first-order law of ours on the *central* moments, ``first_order_central_velocity``
+(``control.CONTROLLERS`` name ``first_order_central``), which decouples the centroid from
+the shape (its docstring has the derivation).
+
 ``theorem7_gamma`` builds the thesis's Theorem 7 gain ``Gamma = A^T Gamma0 A`` under which no
 bad critical point of ``J`` is a local minimum (for ``n >= 3`` agents).
 
@@ -66,13 +70,18 @@ __all__ = [
     "EPUCK_GAMMA_MM",
     "MOMENT_DEGREES",
     "N_MOMENTS",
+    "central_cost",
+    "central_moment_jacobian",
+    "central_moments",
     "centroid_and_covariance",
+    "first_order_central_velocity",
     "first_order_velocity",
     "formation_cost",
     "gains_m_to_mm",
     "gains_mm_to_m",
     "moment_jacobian",
     "moments",
+    "moments_from_central",
     "moments_m_to_mm",
     "moments_mm_to_m",
     "p_acceleration",
@@ -275,6 +284,152 @@ def first_order_velocity(
     g = _gain("gamma_diag", gamma_diag, definite=True)
     jac = moment_jacobian(pts).reshape(n, N_MOMENTS, 2)
     rhs = np.einsum("nkd,nk->nd", jac, (fs - yv) @ g.T)
+    if lambda_diag is not None:
+        lam = _gain("lambda_diag", lambda_diag, definite=False)
+        m = np.eye(2)[None, :, :] + np.einsum("nkd,kl,nle->nde", jac, lam, jac)
+        rhs = np.linalg.solve(m, rhs[:, :, None])[:, :, 0]
+    out: FloatArray = rhs[0] if single else rhs
+    return out
+
+
+def central_moments(f: npt.ArrayLike) -> FloatArray:
+    """The centroid and the covariance of statistics ``f``:
+    ``g(f) = [mu_x, mu_y, Sxx, Sxy, Syy] = [f1, f2, f3 - f1^2, f4 - f1 f2, f5 - f2^2]``.
+
+    The same numbers as ``centroid_and_covariance``, as one vector in the order of ``f``
+    (degrees 1, 1, 2, 2, 2, so gains on ``g`` carry the units of gains on ``f``).
+    ``moments_from_central`` is the inverse: ``g`` is a bijection of the moment space, so
+    ``g(f) = g(f*)`` exactly when ``f = f*``.
+
+    Args:
+        f: statistics, shape ``(5,)`` or ``N x 5`` (any length unit L: L, L, L^2, L^2, L^2).
+
+    Returns:
+        Same shape (L, L, L^2, L^2, L^2).
+    """
+    arr = _moment_rows("f", f)
+    rows = arr.reshape(-1, N_MOMENTS)
+    mx, my = rows[:, 0], rows[:, 1]
+    out = np.stack([mx, my, rows[:, 2] - mx * mx, rows[:, 3] - mx * my, rows[:, 4] - my * my], axis=1)
+    res: FloatArray = out.reshape(arr.shape)
+    return res
+
+
+def moments_from_central(g: npt.ArrayLike) -> FloatArray:
+    """Inverse of ``central_moments``: ``f = [mu_x, mu_y, Sxx + mu_x^2, Sxy + mu_x mu_y, Syy + mu_y^2]``.
+
+    Args:
+        g: ``[mu_x, mu_y, Sxx, Sxy, Syy]``, shape ``(5,)`` or ``N x 5``.
+
+    Returns:
+        Same shape.
+    """
+    arr = _moment_rows("g", g)
+    rows = arr.reshape(-1, N_MOMENTS)
+    mx, my = rows[:, 0], rows[:, 1]
+    out = np.stack([mx, my, rows[:, 2] + mx * mx, rows[:, 3] + mx * my, rows[:, 4] + my * my], axis=1)
+    res: FloatArray = out.reshape(arr.shape)
+    return res
+
+
+def central_moment_jacobian(p: npt.ArrayLike, mu: npt.ArrayLike) -> FloatArray:
+    """``Jc = (dg/df) Jphi(p) = Jphi(p - mu)``: rows ``[1, 0], [0, 1], [2 dx, 0], [dy, dx], [0, 2 dy]``
+    with ``(dx, dy) = p - mu``.
+
+    Args:
+        p: position(s), ``(2,)`` or ``N x 2``.
+        mu: the centroid, ``(2,)`` (shared) or ``N x 2`` (one per row of ``p``).
+
+    Returns:
+        Shape ``(5, 2)`` for one point, ``N x 5 x 2`` otherwise.
+    """
+    pts, single = _points("p", p)
+    mus = _per_agent("mu", mu, pts.shape[0], 2)
+    jac = moment_jacobian(pts - mus)
+    return jac[0] if single else jac
+
+
+def central_cost(f: npt.ArrayLike, f_star: npt.ArrayLike, w_diag: npt.ArrayLike) -> float:
+    """``J_c = (g(f) - g(f*))^T W (g(f) - g(f*))`` (``g`` = ``central_moments``).
+
+    Args:
+        f: statistics, shape ``(5,)``.
+        f_star: goal, shape ``(5,)``.
+        w_diag: ``diag(W)``, shape ``(5,)``, or the full symmetric PSD ``5 x 5`` ``W``.
+    """
+    dg = central_moments(as_array("f", f, shape=(N_MOMENTS,))) - central_moments(
+        as_array("f_star", f_star, shape=(N_MOMENTS,)))
+    w = _gain("w_diag", w_diag, definite=True)
+    return float(dg @ w @ dg)
+
+
+def first_order_central_velocity(
+    p: npt.ArrayLike,
+    y: npt.ArrayLike,
+    f_star: npt.ArrayLike,
+    w_diag: npt.ArrayLike,
+    lambda_diag: npt.ArrayLike | None = None,
+) -> FloatArray:
+    """First-order law on the central moments (ours): the centroid and the shape decoupled.
+
+    ``p_i' = [I + Jc^T Lambda Jc]^-1 Jc^T W (g* - g(y_i))``, ``Jc = Jphi(p_i - mu_i)``,
+    ``mu_i = y_i[:2]``, ``g* = g(f*)``, with ``g(f) = [mu_x, mu_y, Sxx, Sxy, Syy]``
+    (``central_moments``).
+
+    Derivation. The cost is ``J_c = (g(f) - g*)^T W (g(f) - g*)``: the centroid's distance
+    from the goal's and the covariance's, weighted separately. By the chain rule, with
+    ``f = (1/n) sum_j phi(p_j)``, ``dJ_c/dp_i = (2/n) Jphi(p_i)^T (dg/df)^T W (g - g*)``, and
+    ``(dg/df) Jphi(p_i)`` (``dg/df`` has rows ``e1, e2, e3 - 2 mu_x e1, e4 - mu_y e1 - mu_x e2,
+    e5 - 2 mu_y e2``) is the moment Jacobian at the *relative* position ``p_i - mu``. So
+    with ``y_i = f`` and ``Lambda = 0`` the law is ``p_i' = -(n/2) dJ_c/dp_i``, a gradient
+    flow of ``J_c``; ``Lambda`` with ``Lambda + Lambda^T >= 0`` keeps it a descent direction
+    (``[I + M]^-1`` has a positive definite symmetric part when ``M + M^T >= 0``). Each agent
+    needs only its own position and its estimate ``y_i`` of ``f``: the information of (5.32).
+
+    What changes against (5.32) (``W`` diagonal, ``W_t`` on the centroid, ``W_s`` on the
+    covariance): the velocity is ``W_t (mu* - mu) + 2 W_s Delta (p_i - mu)`` (for
+    ``W_xy = 2 W_s``; ``Delta = C* - C``): a translation common to every agent plus a linear
+    field about the centroid, whose sum over the agents is zero. With a common ``y`` and
+    ``Lambda = 0`` the centroid obeys ``mu' = W_t (mu* - mu)`` exactly and the covariance
+    ``C' = 2 W_s (Delta C + C Delta)``: the centroid gain no longer competes with the second
+    moments' (``Gamma_s`` of (5.32) moves the centroid too, and ``4 r^2 Lambda_s`` damps its
+    translation at a distance ``r`` from the *origin*). The damping ``Jc^T Lambda Jc =
+    Lambda_t I + Lambda_s [[4 dx^2 + dy^2, dx dy], [dx dy, dx^2 + 4 dy^2]]`` grows with the
+    distance from the centroid, not from the origin, so the law is the same wherever the
+    goal is. ``W_xy = 2 W_s`` makes the covariance term the Frobenius norm
+    ``W_s |C - C*|_F^2``, invariant under rotations; to second order at ``f*`` the cost is
+    then (5.1) with ``Gamma = (dg/df)^T W (dg/df) = theorem7_gamma(f*, gamma0_diag=diag(W))``
+    (Theorem 7's gain). Critical points: the
+    translation part sums to ``n W_t (mu* - mu)`` over the agents, so ``mu = mu*``; then
+    ``Delta d_i = 0`` for every ``d_i = p_i - mu``, so ``C = C*`` unless the agents are
+    collinear (or all at the centroid), where ``Delta`` stretches the empty direction: those
+    critical points are unstable.
+
+    Units (``L`` length): ``W_kk`` 1 / (s L^(2 q - 2)) and ``Lambda_kk`` 1 / L^(2 q - 2)
+    with ``q`` the degree of ``g_k``, exactly those of ``Gamma`` and ``Lambda`` in (5.32)
+    (``g`` has the degrees of ``f``), so ``gains_mm_to_m`` converts them the same way. On the
+    goal topic (``FormationGoal``) this controller reads ``gamma_diag`` as ``diag(W)`` and
+    ``lambda_diag`` as ``diag(Lambda)``.
+
+    Args:
+        p: own position, shape ``(2,)``, or ``N x 2`` for ``N`` agents at once (L).
+        y: estimate of ``f(p)``, shape ``(5,)`` (shared) or ``N x 5``; its first two entries
+            are the agent's centroid estimate.
+        f_star: goal statistics ``f*``, shape ``(5,)`` (the goal is ``g* = g(f*)``).
+        w_diag: ``diag(W)`` (shape ``(5,)``, >= 0) or a symmetric PSD ``5 x 5`` ``W``.
+        lambda_diag: ``diag(Lambda)`` or a ``5 x 5`` matrix with ``Lambda + Lambda^T >= 0``;
+            ``None`` means ``Lambda = 0``.
+
+    Returns:
+        Velocity command (L/s), shape ``(2,)`` for one agent, ``N x 2`` otherwise.
+    """
+    pts, single = _points("p", p)
+    n = pts.shape[0]
+    yv = _per_agent("y", y, n, N_MOMENTS)
+    fs = as_array("f_star", f_star, shape=(N_MOMENTS,))
+    w = _gain("w_diag", w_diag, definite=True)
+    jac = moment_jacobian(pts - yv[:, :2]).reshape(n, N_MOMENTS, 2)
+    rhs = np.einsum("nkd,nk->nd", jac, (central_moments(fs)[None, :] - central_moments(yv)) @ w.T)
     if lambda_diag is not None:
         lam = _gain("lambda_diag", lambda_diag, definite=False)
         m = np.eye(2)[None, :, :] + np.einsum("nkd,kl,nle->nde", jac, lam, jac)
