@@ -1,4 +1,6 @@
-# The thesis's e-puck formation experiment (Ch. 5.7) on simulated e-pucks.
+# The thesis's e-puck formation experiment (Ch. 5.7) on simulated e-pucks, with the thesis's
+# own law (5.32), Gamma and estimator gains: the reference the default demo
+# (epuck_experiment.yaml) departs from, kept to show why it does (docs/formation-gains.md).
 # Goals and gains are written in the thesis's millimetre units; `units.length_scale: 0.001`
 # converts them to SI so that the closed loop is the thesis's trajectory / 1000:
 #   f* (100, 300, 130000, 60000, 120000) mm  -> (0.1, 0.3, 0.13, 0.06, 0.12) m, m^2
@@ -7,22 +9,34 @@
 # Estimator gains a0 = 0.23, b0 = 0.03, gamma = 0.02 (1/s) are unit-free.
 # Control and estimation run at 10 Hz, broadcasts at the e-pucks' 2.5 Hz.
 #
-# Lambda and the start area are ours (README "Known limitations" has the study,
-# scripts/epuck_offline.py reproduces it). The PI estimate lags the true mean by
-# 1/gamma = 50 s and the agents' estimates disagree by ~1 % of their own moments' spread;
-# with little damping (Lambda = 5e-4 mm) the robots contract to one point before the
-# estimate catches up and jam (offline: 82 / 54 / 47 %). Lambda = 0.1 I damps the
-# second-moment motion so that the robots do not outrun their estimate (the thesis: the
-# wheels were not always saturated), and the robots start at random in the central
-# 1.6 m x 1.6 m of the arena: offline 1.40 / 1.89 / 0.44 %, 1 contact (from the whole
-# +-1.2 m square phase 1 ends at 7.0 %, still converging). The price: with the thesis's
-# Gamma the centroid then converges ~450x slower than the spread, whatever Lambda is - the
-# demo ends its phases at 0.34 / 0.51 / 0.43 % (mm units) with the centroid 192 / 252 /
-# 156 mm off. epuck_experiment_balanced raises the centroid gain to 500 and ends at
-# 1.46 / 0.64 / 0.30 %, 18 / 1 / 2 mm (its header and the README explain).
+# Lambda and the start area are ours (scripts/epuck_offline.py reproduces the study). The PI
+# estimate lags the true mean by 1/gamma = 50 s and the agents' estimates disagree by ~1 % of
+# their own moments' spread; with little damping (Lambda = 5e-4 mm) the robots contract to one
+# point before the estimate catches up and jam (offline: 82 / 54 / 47 %). Lambda = 0.1 I damps
+# the second-moment motion so that the robots do not outrun their estimate, and the robots
+# start at random in the central 1.6 m x 1.6 m of the arena.
+#
+# Known limitation: the centroid lags. Where Lambda dominates (5.32), an agent at distance r
+# from the origin is damped by ~4 r^2 Lambda_s on every motion of its own, translation
+# included: the spread converges at ~0.4 Gamma_s / Lambda_s, the centroid at
+# ~Gamma_t / (4 r^2 Lambda_s), ~450x slower with the thesis's Gamma (r ~ 0.3 m), whatever
+# Lambda is. The multi-process demo ended its phases at e = 0.34 / 0.51 / 0.43 % (mm units)
+# with the centroid 192 / 252 / 156 mm off (and, issue 9, the covariance ~40 % off): in mm the raw
+# second moments (~1e5 mm^2) match because they contain the misplaced centroid, so e does not
+# see it. Offline (scripts/epuck_offline.py --scenario this file --seeds 1 2 3 4 5: the demo's
+# start poses, exact poses, ledger exchange) at the end of phase 1 / 2 / 3, centroid mm /
+# covariance % (relative Frobenius) / e % (mm units):
+#   seed 1: 140 / 48 / 1.06 | 263 / 37 / 0.34 | 274 / 39 / 0.18
+#   seed 2: 291 / 76 / 0.31 | 282 / 34 / 0.45 | 235 / 36 / 0.26
+#   seed 3: 510 / 56 / 0.55 | 244 / 41 / 0.28 | 246 / 44 / 0.31
+#   seed 4:  34 / 13 / 0.36 | 366 / 25 / 0.43 | 392 / 26 / 0.46
+#   seed 5: 292 / 76 / 0.70 | 238 / 36 / 0.19 | 177 / 35 / 0.20
+# epuck_experiment_balanced raises the centroid gain; epuck_experiment (the demo)
+# replaces the law by one on the central moments (first_order_central) and the estimator
+# gains, and converges in every phase within a minute.
 # Phases are 500 s like the thesis's first phase.
-name: epuck_experiment
-description: 8 e-pucks, goal 1, goal 2, then two robots switched off (thesis Fig 5.12-5.13)
+name: epuck_experiment_thesis
+description: the e-puck experiment with the thesis's gains and law (5.32); the centroid lags (see the header)
 duration: 1500.0
 seed: 1
 robot_model: epuck
