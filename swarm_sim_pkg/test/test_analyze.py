@@ -224,6 +224,7 @@ def test_cli_with_events_file_and_no_contacts(tmp_path, capsys):
     assert rc == 0
     printed = capsys.readouterr().out
     assert "phase 2 [20.0, 30.0] s (robot 3 off)" in printed and printed.strip().endswith("metrics.json")
+    assert "centroid 0 mm off, covariance 1.07 % off" in printed  # phase 2's, from the test above
     res = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert res["run"]["contacts"] is None and all(p["contacts"] is None for p in res["phases"])
     assert res["plots"] == [] and len(res["phases"]) == 3
@@ -242,3 +243,19 @@ def test_errors(tmp_path):
     with pytest.raises(an.AnalyzeError, match="JSON"):
         an.load_events("not json")
     assert an.load_events('[1.5, {"t": 2, "kind": "radio"}]') == [Event(1.5), Event(2.0, "radio")]
+
+
+def test_phases_carry_centroid_and_covariance_errors(analysed):
+    """metrics.json's per-phase centroid (m) and relative covariance errors, from numpy here."""
+    _, (t, refs, active, _, _), res = analysed
+    for ph, f_star in zip(res["phases"], [fsq(S1), fsq(S2), fsq(S2)], strict=True):
+        last = ph["t_end"] == res["phases"][-1]["t_end"]
+        k = max(k for k in range(t.size) if t[k] <= ph["t_end"] and (last or t[k] < ph["t_end"]))
+        pts = refs[k, active[k]]
+        c_star = np.array([[f_star[2] - C[0] ** 2, f_star[3] - C[0] * C[1]],
+                           [f_star[3] - C[0] * C[1], f_star[4] - C[1] ** 2]])
+        want_cov = np.linalg.norm(np.cov(pts.T, bias=True) - c_star) / np.linalg.norm(c_star)
+        assert ph["final_centroid_error"] == pytest.approx(np.linalg.norm(pts.mean(0) - C), rel=1e-6, abs=1e-12)
+        assert ph["final_covariance_error"] == pytest.approx(want_cov, rel=1e-6)
+    # every phase of the construction ends near its goal's covariance (within 2 %), not at it
+    assert all(0.0 < ph["final_covariance_error"] < 0.02 for ph in res["phases"])

@@ -332,3 +332,54 @@ def test_goal_error_in_the_scenario_length_unit():
     np.testing.assert_allclose(mt.in_units(f_star, 1e-3), f_star * mm)
     with pytest.raises(CoreValueError, match="length_scale"):
         mt.in_units(f_star, 0.0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_formation_errors_against_numpys_covariance_of_the_points(seed):
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(8, 2)) @ np.array([[0.3, 0.1], [0.0, 0.15]]) + rng.uniform(-0.5, 0.5, 2)
+    goal_pts = rng.normal(size=(8, 2)) @ np.array([[0.35, 0.0], [0.05, 0.2]]) + rng.uniform(-0.5, 0.5, 2)
+
+    def stats(p):
+        return np.array([p[:, 0].mean(), p[:, 1].mean(), (p[:, 0] ** 2).mean(), (p[:, 0] * p[:, 1]).mean(),
+                         (p[:, 1] ** 2).mean()])
+
+    cen, cov = mt.formation_errors(stats(pts), stats(goal_pts))
+    c, c_star = np.cov(pts.T, bias=True), np.cov(goal_pts.T, bias=True)
+    assert cen == pytest.approx(float(np.linalg.norm(pts.mean(0) - goal_pts.mean(0))), rel=1e-12)
+    assert cov == pytest.approx(float(np.linalg.norm(c - c_star, "fro") / np.linalg.norm(c_star, "fro")), rel=1e-10)
+    # the covariance error is unit-free, the centroid error scales with the unit
+    mm = np.array([1e3, 1e3, 1e6, 1e6, 1e6])
+    cen_mm, cov_mm = mt.formation_errors(stats(pts) * mm, stats(goal_pts) * mm)
+    assert cen_mm == pytest.approx(1e3 * cen, rel=1e-12) and cov_mm == pytest.approx(cov, rel=1e-9)
+
+
+def test_formation_errors_edge_cases():
+    f = square_f((0.1, 0.2), 0.3)
+    assert mt.formation_errors(f, f) == (0.0, 0.0)
+    # a goal with every robot at one point has no relative covariance error
+    cen, cov = mt.formation_errors(f, square_f((0.1, 0.2), 0.0))
+    assert cen == 0.0 and math.isnan(cov)
+    # a translated copy: only the centroid is off (the raw second moments differ too)
+    cen, cov = mt.formation_errors(square_f((0.4, -0.2), 0.3), f)
+    assert cen == pytest.approx(math.hypot(0.3, 0.4), rel=1e-12) and cov == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(CoreValueError, match=r"f: expected shape \(5\), got \(4,\)"):
+        mt.formation_errors(np.zeros(4), f)
+
+
+def test_phase_summary_reports_centroid_and_covariance_errors():
+    """Final errors against numpy's covariance of the reference points, also in the JSON."""
+    t = np.array([0.0, 1.0, 2.0])
+    truth = square_truth(t, (0.15, 0.3), np.array([0.5, 0.4, 0.35]), theta=(0.2, 1.0, -2.0, 2.5))
+    f_star = square_f((0.1, 0.3), 0.3)
+    goals = Goals(t=np.array([0.0]), f_star=f_star[None])
+    refs = mt.reference_points(truth, h=H)[-1]
+    c = np.cov(refs.T, bias=True)
+    want = np.linalg.norm(c - 0.09 * np.eye(2)) / np.linalg.norm(0.09 * np.eye(2))
+    assert want == pytest.approx((0.35**2 - 0.09) / 0.09, rel=1e-9)  # the square's covariance is half^2 I
+    ph = mt.phase_summaries(truth, goals, length_scale=1e-3)[0]
+    assert ph.final_covariance_error == pytest.approx(want, rel=1e-9)
+    assert ph.final_centroid_error == pytest.approx(np.linalg.norm(refs.mean(0) - [0.1, 0.3]), rel=1e-9)
+    d = mt.metrics_dict(truth, goals, length_scale=1e-3)
+    assert d["phases"][0]["final_covariance_error"] == pytest.approx(want, rel=1e-9)
+    assert d["phases"][0]["final_centroid_error"] == pytest.approx(0.05, rel=1e-9)

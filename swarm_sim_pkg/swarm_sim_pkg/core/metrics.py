@@ -21,8 +21,10 @@ the length unit: with ``length_scale`` ``s`` metres, both vectors are taken in u
 their goal is written in: millimetres for the thesis's e-puck experiment (where the second
 moments, ~1e5 mm^2, outweigh the centroid, ~1e2 mm, in ``|f*|``, as in the thesis's gains
 Gamma = diag(8, 8, 0.01, 0.01, 0.01)), the thesis's own length unit for the Ch. 5.5 figures.
-Every phase also reports ``e`` in SI and the centroid error in metres, so nothing the unit
-choice hides is lost.
+Every phase also reports ``e`` in SI, the centroid error in metres and the covariance's
+relative error (``formation_errors``), so nothing the unit choice hides is lost: in mm units
+the second moments (~1e5 mm^2) also contain the centroid, and ``e`` can be below 1 % with
+the centroid 0.2 m off and the spread about it 40 % wrong.
 
 A run is split into *phases* at every goal change (a goal message whose ``goal_id`` or
 ``f_star`` differs from the previous one) and at given event times (robots switched off,
@@ -33,6 +35,9 @@ end``. Per phase (``PhaseSummary``):
 * settle time: the first sample time after which ``e`` stays ``<= tol`` (2 %) up to the end
   of the phase, ``None`` if the last sample is above it (NaN counts as above);
 * final ``e``: at the phase's last sample;
+* final centroid and covariance errors at the phase's last sample (``formation_errors``):
+  ``|mu - mu*|`` (m) and ``|C - C*|_F / |C*|_F`` with ``mu``, ``C`` the mean and the
+  (population) covariance of the active robots' reference points;
 * estimate spread: over the agents active at the phase's last sample, each agent's last
   estimate in the phase; the largest pairwise distance ``|f_hat_i - f_hat_j|`` and the largest
   ``|f_hat_i - f(t_i)| / |f(t_i)|`` (``f(t_i)`` the true statistics at the last ground-truth
@@ -69,6 +74,7 @@ __all__ = [
     "PhaseSummary",
     "Separation",
     "estimate_spread",
+    "formation_errors",
     "goal_at",
     "goal_error",
     "in_units",
@@ -328,6 +334,8 @@ class PhaseSummary:
         final_error_si: ``e`` at the last sample with f and f* in SI (= ``final_error`` when the
             length scale is 1 m).
         final_centroid_error: ``|centroid - centroid*|`` at the last sample (m).
+        final_covariance_error: ``|C - C*|_F / |C*|_F`` at the last sample (``C`` the covariance
+            of the active robots' reference points; ``None`` if ``C* = 0``).
         n_estimators: agents whose estimates entered the spread.
         estimate_spread: largest ``|f_hat_i - f_hat_j|`` (``None`` without estimates).
         estimate_max_rel_error: largest ``|f_hat_i - f| / |f|``.
@@ -352,6 +360,7 @@ class PhaseSummary:
     final_f: tuple[float, ...] | None
     final_error_si: float | None
     final_centroid_error: float | None
+    final_covariance_error: float | None
     n_estimators: int
     estimate_spread: float | None
     estimate_max_rel_error: float | None
@@ -413,6 +422,29 @@ def in_units(f: npt.ArrayLike, length_scale: float) -> FloatArray:
     """
     s = check_positive("length_scale", length_scale)
     return np.asarray(f, dtype=np.float64) / np.array([s, s, s * s, s * s, s * s])
+
+
+def formation_errors(f: npt.ArrayLike, f_star: npt.ArrayLike) -> tuple[float, float]:
+    """The centroid's and the covariance's error of statistics ``f`` against the goal ``f*``.
+
+    With ``(mu, C) = formation.centroid_and_covariance(f)`` (the mean and the population
+    covariance of the points whose statistics ``f`` is) and ``(mu*, C*)`` the goal's:
+    ``(|mu - mu*|, |C - C*|_F / |C*|_F)``. The first is in the length unit of ``f`` (m for SI
+    statistics), the second is unit-free (NaN when ``C* = 0``, a goal with every robot at
+    one point).
+
+    Args:
+        f: statistics ``[x, y, x^2, x y, y^2]``, shape ``(5,)``.
+        f_star: goal statistics, shape ``(5,)``, same unit.
+
+    Returns:
+        ``(centroid_error, relative_covariance_error)``.
+    """
+    mu, cov = formation.centroid_and_covariance(as_array("f", f, shape=(_N,)))
+    mu_s, cov_s = formation.centroid_and_covariance(as_array("f_star", f_star, shape=(_N,)))
+    norm = float(np.linalg.norm(cov_s))
+    rel = float(np.linalg.norm(cov - cov_s)) / norm if norm > 0.0 else math.nan
+    return float(np.linalg.norm(mu - mu_s)), rel
 
 
 def goal_error(
@@ -645,7 +677,7 @@ def phase_summaries(
     f = true_statistics(truth, h=h)
     e = goal_error(truth, goals, h=h, f_true=f, length_scale=length_scale)
     e_si = e if length_scale == 1.0 else goal_error(truth, goals, h=h, f_true=f)
-    centroid = np.linalg.norm(f[:, :2] - goal_at(truth.t, goals)[:, :2], axis=1)
+    f_goal = goal_at(truth.t, goals)
     out = []
     ph = phases(goals, end=run_end, events=events, merge_window=merge_window)
     for p in ph:
@@ -653,13 +685,16 @@ def phase_summaries(
         m = _in_phase(truth.t, p.start, p.end, last)
         ks = np.nonzero(m)[0]
         settle = settle_time(truth.t, e, tol=tol, start=p.start, end=p.end, closed=last)
-        n_active, final_e, max_e, final_f, final_si, final_c = 0, None, None, None, None, None
+        n_active, final_e, max_e, final_f, final_si, final_c, final_cov = 0, None, None, None, None, None, None
         agents: list[int] | None = None
         if ks.size:
             k_end = int(ks[-1])
             n_active = int(np.sum(truth.active[k_end]))
             final_e = _maybe(float(e[k_end]))
-            final_si, final_c = _maybe(float(e_si[k_end])), _maybe(float(centroid[k_end]))
+            final_si = _maybe(float(e_si[k_end]))
+            if np.all(np.isfinite(f[k_end])) and np.all(np.isfinite(f_goal[k_end])):
+                cen, cov = formation_errors(f[k_end], f_goal[k_end])
+                final_c, final_cov = _maybe(cen), _maybe(cov)
             max_e = _maybe(float(np.nanmax(e[ks]))) if np.any(np.isfinite(e[ks])) else None
             final_f = tuple(float(v) for v in f[k_end]) if np.all(np.isfinite(f[k_end])) else None
             agents = [int(i) for i in truth.ids[truth.active[k_end]]]
@@ -680,7 +715,7 @@ def phase_summaries(
             goal_id=p.goal_id, f_star=p.f_star, samples=int(ks.size), n_active=n_active,
             settle_time=settle, time_to_settle=None if settle is None else settle - p.start,
             final_error=final_e, max_error=max_e, final_f=final_f, final_error_si=final_si,
-            final_centroid_error=final_c, n_estimators=n_est,
+            final_centroid_error=final_c, final_covariance_error=final_cov, n_estimators=n_est,
             estimate_spread=None if spread is None else _maybe(spread), estimate_max_rel_error=rel,
             min_separation=min_separation(truth, start=p.start, end=p.end, closed=last),
             contacts=n_contacts, radio={} if radio is None else radio.increase(p.start, p.end),

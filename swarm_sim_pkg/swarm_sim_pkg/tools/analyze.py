@@ -3,8 +3,9 @@
 Reads the bag (``/sim/ground_truth``, ``/swarm/goal``, every ``swarm_msgs/AgentEstimate``
 topic (``/epuck_<k>/estimate``), ``/radio/stats`` and, if present, ``/sim/contacts``), computes
 the run's metrics (``swarm_sim_pkg.core.metrics``: per phase the settle time of the relative
-goal error ``e(t)`` at 2 %, the final error, the spread of the agents' estimates, the closest
-approach, contacts, radio counts) and writes ``DIR/metrics.json`` and ``DIR/*.png``
+goal error ``e(t)`` at 2 %, the final error, the final centroid error (m) and relative
+covariance error (``final_centroid_error``, ``final_covariance_error``), the spread of the
+agents' estimates, the closest approach, contacts, radio counts) and writes ``DIR/metrics.json`` and ``DIR/*.png``
 (``swarm_sim_pkg.plots``).
 
 Times in the metrics are seconds on the bag's clock: sim time from 0 when the recorder ran on
@@ -163,6 +164,10 @@ def _pct(v: Any) -> str:
     return f"{100 * v:.2f} %" if isinstance(v, int | float) else "n/a"
 
 
+def _mm(v: Any) -> str:
+    return f"{1000 * v:.0f} mm" if isinstance(v, int | float) else "n/a"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="analyze", description=__doc__.splitlines()[0])
     ap.add_argument("bag", type=Path, help="the run's bag directory")
@@ -189,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
         st = ph["time_to_settle"]
         settled = f"after {st:.1f} s" if st is not None else "never"
         print(f"phase {ph['index']} [{ph['t_start']:.1f}, {ph['t_end']:.1f}] s ({', '.join(ph['labels'])}): "
-              f"final e {_pct(ph['final_error'])}, settled {settled}, {ph['n_active']} active")
+              f"final e {_pct(ph['final_error'])}, centroid {_mm(ph['final_centroid_error'])} off, "
+              f"covariance {_pct(ph['final_covariance_error'])} off, settled {settled}, {ph['n_active']} active")
     print(args.out / "metrics.json")
     return 0
 
