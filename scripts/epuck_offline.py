@@ -1,22 +1,26 @@
 """Offline what-if study of the e-puck formation loop (not a test, not the demo).
 
-``./scripts/swarm exec python scripts/epuck_offline.py [options]`` runs the closed loop of
-``epuck_experiment`` synchronously in one process - the same core functions the agents call
-(law 5.32, avoidance 5.42-5.43, the exact off-axis transform, wheel saturation, the arena's
-contact resolution) - about 60x faster than the multi-process run, so that gains and
-estimate models can be compared in seconds. Simplifications: kinematic unicycles (no step
-quantization, drift or camera: every agent knows its pose), one synchronous clock, and the
-thesis's plain exchange for the PI estimator (2.5 Hz broadcasts, each packet lost with
-``--loss``; neighbours' last packets held).
+``./scripts/swarm exec python scripts/epuck_offline.py [options]`` runs the closed loop of a
+scenario (default ``epuck_experiment``) synchronously in one process, driving the same core
+functions the agents call: the formation law named by ``agent.controller``
+(``control.FIRST_ORDER_LAWS``), the agents' ``ConsensusEstimator`` (step, stability cap,
+edge ledger), the neighbour timeout, avoidance (5.42-5.43), the exact off-axis transform,
+wheel saturation and the arena's contact resolution; the start poses are the simulator's
+(``scenario.initial_poses`` with the seed), the phase metrics the analyzer's
+(``metrics.formation_errors``). About 25 s of CPU per seed for the demo's 240 s, so gains and
+phase lengths can be compared over seeds in minutes (docs/formation-gains.md is such a study).
 
-Known duplication (kept so that the README's numbers stay reproducible): the start placement
-is this script's own (not ``scenario.initial_poses``, so the robots start elsewhere than in the
-demo with the same seed), and the PI step is written out inline (the same exact-factor update
-as ``ConsensusEstimator.step`` without its stability cap, which the e-puck gains never reach).
+What it leaves out: kinematic unicycles (no step quantization, no odometry drift), one
+synchronous clock (every agent steps at the same instants; broadcasts in the agents' slots,
+``--stagger``), delivery within one control cycle, and, by default, perfect poses
+(``--sensing camera``: each agent's pose is the agents' ``PoseFilter`` fed with exact
+odometry increments and the scenario's noisy camera fixes). ``--trace FILE`` writes every
+step's errors, estimate spread and pose error as CSV.
 
 ``--estimate`` chooses what each agent's controller is fed:
 
-* ``PI``: the agent's own PI estimate (the thesis's estimator, forward-exact steps);
+* ``PI``: the agent's own PI estimate (``--exchange ledger``, the agents' default, or
+  ``plain``, the thesis's exchange of states only);
 * ``central``: the true f of the active robots (no lag, no disagreement);
 * ``lagged``: one estimate shared by all, the true mean low-passed with 1/gamma - the PI
   estimator's network mean without the agents' disagreement.
@@ -27,9 +31,24 @@ Controller variants: ``--output neighbourhood`` feeds a PI agent the mean of its
 neighbours' last estimates; ``--deadband D`` stops a robot while its own estimate's relative
 goal error is below D and restarts it above 2 D; ``--warmup T`` holds every robot still for
 the first T s while the estimators run.
-``--lam`` / ``--gam`` replace the Lambda / Gamma diagonals (mm units), ``--area`` the start area.
-Goal error is relative, in the scenario's mm units, from the simulated ground truth; every
-phase also reports the centroid's distance from the goal's (m) and the error in SI units.
+``--controller``, ``--gamma``/``--a0``/``--b0``, ``--lam``/``--gam`` (the goal's
+``lambda_diag``/``gamma_diag`` in the scenario's units, mm for the e-puck scenarios: Gamma
+for ``first_order``, W for ``first_order_central``) and ``--area`` replace the scenario's;
+``--phases A B C`` sets the phase lengths (s; the scenario's events move to the boundaries).
+``--placement own --exchange plain`` is the closest to this script's earlier version, with
+which the README's older numbers were measured (its own start placement, so the robots start
+elsewhere than in the demo with the same seed); it is not bit-identical (the loss draws and the
+neighbour timeout differ): the thesis scenario's seed 1 ends at 1.61 / 1.85 / 0.35 % against
+the README's 1.40 / 1.89 / 0.44 %.
+
+Output: one JSON line per seed (``--seeds 1 2 3 4 5``), then with several seeds a line with
+the worst value of each phase metric over the seeds; ``--markdown`` prints the per-seed table
+instead. Per phase: the final goal error ``e`` in the scenario's unit (%), ``e`` in SI (%),
+the centroid's distance from the goal's (mm) and the covariance's relative Frobenius error
+(%) at the phase's last step (ground truth, active robots), the settle time of ``e`` at 2 %,
+and ``accept_s`` / ``margin_s``: the time from the phase's start after which centroid,
+covariance and ``e`` stay within ``--accept`` (default 30 mm, 5 %, 3 %) / ``--margin``
+(default 15 mm, 2.5 %, 1.5 %) to the phase's end (``null``: not at the end).
 """
 
 from __future__ import annotations
@@ -38,17 +57,31 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from swarm_agent_pkg.core import avoidance, formation, motion
+from swarm_agent_pkg.core import avoidance, control, formation, motion
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
+from swarm_agent_pkg.core.pose_filter import PoseFilter
+from swarm_sim_pkg.core import metrics
 from swarm_sim_pkg.core.arena import Arena
+from swarm_sim_pkg.core.camera import CameraModel
+from swarm_sim_pkg.core.scenario import Scenario, initial_poses, load_scenario, scale_gains
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "swarm_sim_pkg" / "scenarios" / "epuck_experiment.yaml"
 OFFSET = motion.DEFAULT_OFFSET
+
+
+@dataclass
+class Phase:
+    start: float
+    end: float
+    f_star: np.ndarray  # SI
+    gains: tuple[np.ndarray, np.ndarray]  # SI gamma_diag (or W), lambda_diag
+    off: list[int]  # robots switched off at the phase's start
 
 
 def _placement(rng: np.random.Generator, n: int, area: list[float], min_sep: float) -> np.ndarray:
@@ -60,94 +93,201 @@ def _placement(rng: np.random.Generator, n: int, area: list[float], min_sep: flo
     return np.array(pts)
 
 
-def run(args: argparse.Namespace) -> dict[str, object]:
-    sc = yaml.safe_load(Path(args.scenario).read_text())
-    ag = sc["agent"]
+def timeline(sc: Scenario, args: argparse.Namespace) -> list[Phase]:
+    """The phases: one per distinct event time, each with its goal, gains and switch-offs."""
+    scale = float(sc.section("units")["length_scale"])
+    gam = sc.gamma_diag if args.gam is None else scale_gains(np.array(args.gam, dtype=float), scale)
+    lam = sc.lambda_diag if args.lam is None else scale_gains(np.array(args.lam, dtype=float), scale)
+    times = sorted({ev.t for ev in sc.events if ev.t > 0.0})
+    if args.phases is not None:
+        if len(args.phases) != len(times) + 1:
+            raise SystemExit(f"--phases: the scenario has {len(times) + 1} phases, got {len(args.phases)} lengths")
+        bounds = list(np.cumsum(args.phases))
+        moved = dict(zip(times, bounds[:-1], strict=True))
+        end = float(bounds[-1])
+    else:
+        moved, end = {t: t for t in times}, sc.duration
+    starts = [0.0] + [moved[t] for t in times]
+    phases = []
+    f_star, cur = sc.f_star, (gam, lam)
+    for k, t0 in enumerate(starts):
+        off: list[int] = []
+        for ev in sc.events:
+            if (ev.t <= 0.0 and k == 0) or (k > 0 and ev.t == times[k - 1]):
+                if ev.kind == "goal":
+                    f_star = np.asarray(ev.value["f_star"], dtype=float)
+                    if args.gam is None and "gamma_diag" in ev.value:
+                        cur = (np.asarray(ev.value["gamma_diag"]), cur[1])
+                    if args.lam is None and "lambda_diag" in ev.value:
+                        cur = (cur[0], np.asarray(ev.value["lambda_diag"]))
+                elif ev.kind == "robots_off":
+                    off += list(ev.value)
+                else:
+                    raise SystemExit(f"event kind {ev.kind!r} is not modelled offline")
+        t1 = starts[k + 1] if k + 1 < len(starts) else end
+        phases.append(Phase(float(t0), float(t1), f_star.copy(), cur, off))
+    return phases
+
+
+def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
+    sc = load_scenario(args.scenario)
+    ag = sc.section("agent")
     gamma = args.gamma if args.gamma is not None else float(ag["gamma"])
     a0 = args.a0 if args.a0 is not None else float(ag["a0"])
     b0 = args.b0 if args.b0 is not None else float(ag["b0"])
-    lam_mm = args.lam if args.lam is not None else sc["goal"]["lambda_diag"]
-    gam_mm = args.gam if args.gam is not None else sc["goal"]["gamma_diag"]
-    g_si = formation.gains_mm_to_m(gam_mm)
-    l_si = formation.gains_mm_to_m(lam_mm)
-    goals = [formation.moments_mm_to_m(sc["goal"]["f_star"])]
-    goals += [formation.moments_mm_to_m(ev["goal"]["f_star"]) for ev in sc["events"] if "goal" in ev]
-    off = [k for ev in sc["events"] for k in ev.get("robots_off", [])]
-    rng = np.random.default_rng(args.seed)
-    n = int(sc["robots"]["count"])
-    xy = _placement(rng, n, args.area or sc["robots"]["area"], float(sc["robots"]["min_separation"]))
-    th = rng.uniform(-math.pi, math.pi, n)
-    arena = Arena(width=float(sc["arena"]["width"]), height=float(sc["arena"]["height"]))
+    controller = args.controller or str(ag["controller"])
+    law = control.FIRST_ORDER_LAWS[controller]
+    scale = float(sc.section("units")["length_scale"])
+    phases = timeline(sc, args)
+    n = sc.n_robots
+    robots = sc.section("robots")
+    if args.placement == "own":
+        rng = np.random.default_rng(seed)
+        xy = _placement(rng, n, args.area or robots["area"], float(robots["min_separation"]))
+        th = rng.uniform(-math.pi, math.pi, n)
+        radio_rng = rng
+    else:
+        if args.area:
+            robots["area"] = list(args.area)
+        poses = initial_poses(sc, np.random.default_rng(seed))
+        xy, th = poses[:, :2].copy(), poses[:, 2].copy()
+        radio_rng = np.random.default_rng(seed + 1)
+    arena = Arena(width=float(sc.section("arena")["width"]), height=float(sc.section("arena")["height"]))
     contacts = arena.init_contacts(n)
     cfg = avoidance.AvoidanceConfig(safe_dist=float(ag["safe_dist"]), alpha_wt=float(ag["alpha_wt"]))
     dt = 1.0 / float(ag["rate_hz"])
-    every = round(float(ag["rate_hz"]) / (args.broadcast_hz or float(ag["broadcast_hz"])))
+    broadcast_hz = args.broadcast_hz or float(ag["broadcast_hz"]) or float(ag["rate_hz"])
+    every = max(1, round(float(ag["rate_hz"]) / broadcast_hz))
+    stagger = args.stagger
+    if stagger == "scenario":
+        stagger = "id" if bool(ag["broadcast_stagger"]) else "off"
+    if stagger == "random":
+        offset_cycle = radio_rng.integers(0, every, n)
+    else:  # the agents' broadcast_stagger: robot k on the cycles k mod every
+        offset_cycle = np.arange(n) % every if stagger == "id" else np.zeros(n, dtype=int)
+    loss = float(sc.section("radio")["loss"]) if args.loss is None else args.loss
+    timeout = float(ag["neighbor_timeout"]) if args.timeout is None else args.timeout
+    ledger = args.exchange == "ledger"
+    est = ConsensusEstimator("PI", gamma, formation.N_MOMENTS)
     active = np.ones(n, dtype=bool)
 
-    def refs() -> np.ndarray:
-        out: np.ndarray = xy + OFFSET * np.column_stack([np.cos(th), np.sin(th)])
-        return out
+    cam = sc.section("camera")
+    camera = CameraModel(position_std=float(cam["noise"]), heading_std=float(cam["heading_noise"]),
+                         dropout_prob=float(cam["dropout"]))
+    cam_cov = camera.covariance_matrix()[np.ix_([0, 1, 5], [0, 1, 5])]
+    cam_every = max(1, round(1.0 / (float(cam["rate"]) * dt)))
+    cam_rng = np.random.default_rng(seed + 2)
+    filters = [PoseFilter() for _ in range(n)] if args.sensing == "camera" else []
 
-    phi = formation.moments(refs())
-    v, w = phi.copy(), np.zeros_like(phi)
-    held_v, held_w = np.repeat(v[None], n, 0), np.repeat(w[None], n, 0)
-    held_r = np.repeat(refs()[None], n, 0)
-    lagged = phi.mean(0)
+    def true_poses() -> np.ndarray:
+        return np.column_stack([xy, th])
+
+    def est_poses() -> np.ndarray:
+        if not filters:
+            return true_poses()
+        return np.array([pf.pose() for pf in filters])
+
+    if filters:
+        fix = camera.observe(true_poses(), cam_rng)
+        for i, pf in enumerate(filters):
+            pf.predict_odom(true_poses()[i], 0.0)
+            pf.update_fix(fix.poses[i], cam_cov, 0.0)
+
+    r0 = motion.reference_point(est_poses(), offset=OFFSET)
+    states: list[EstimatorState] = [est.init(formation.moments(r0[i])) for i in range(n)]
+    msg_size = est.message_size
+    held_msg = np.zeros((n, n, msg_size))
+    held_ref = np.zeros((n, n, 2))
+    held_deg = np.ones((n, n))
+    heard = np.full((n, n), -np.inf)  # when i last heard j
+    degree = np.zeros(n, dtype=int)
+    lagged = formation.statistics(motion.reference_point(true_poses(), offset=OFFSET))
     ou = np.zeros((n, 5))
     holding = np.zeros(n, dtype=bool)
-    scale = np.array([1 / 30, 1 / 30, 1.0, 1.0, 1.0]) * args.diff_noise
-    bounds = np.cumsum(args.phases)
-    samples: list[tuple[int, float]] = []
+    ou_scale = np.array([1 / 30, 1 / 30, 1.0, 1.0, 1.0]) * args.diff_noise
+    steps = round(phases[-1].end / dt)
+    bounds = np.array([p.end for p in phases])
+    rec_phase = np.zeros(steps, dtype=int)
+    rec_e = np.zeros(steps)
+    rec_e_si = np.zeros(steps)
+    rec_c = np.zeros(steps)
+    rec_cov = np.zeros(steps)
+    rec_spread = np.zeros(steps)
+    rec_contacts = np.zeros(steps, dtype=int)
+    rec_pose = np.zeros(steps)
     min_sep = math.inf
     decay = math.exp(-gamma * dt)
-    h = (1.0 - decay) / gamma
-    for k in range(round(float(bounds[-1]) / dt)):
+    cur = -1
+    for k in range(steps):
         t = k * dt
-        phase = int(np.searchsorted(bounds, t, side="right"))
-        if phase >= 2 and active[off].any():
-            active[off] = False
-        f_star = goals[min(phase, len(goals) - 1)]
-        r = refs()
+        phase = min(int(np.searchsorted(bounds, t + 1e-9, side="right")), len(phases) - 1)
+        if phase != cur:
+            cur = phase
+            active[phases[phase].off] = False
+        ph = phases[phase]
+        f_star, (g_si, l_si) = ph.f_star, ph.gains
+        tp = true_poses()
+        if filters:
+            if k > 0:
+                for i, pf in enumerate(filters):
+                    pf.predict_odom(tp[i], t)
+            if k % cam_every == 0 and k > 0:
+                fix = camera.observe(tp, cam_rng)
+                for i in np.nonzero(fix.seen & active)[0]:
+                    filters[i].update_fix(fix.poses[i], cam_cov, t)
+        pose = est_poses()
+        r = motion.reference_point(pose, offset=OFFSET)
         phi = formation.moments(r)
-        if k % every == 0:
-            ii, jj = np.nonzero((rng.random((n, n)) >= args.loss) & active[None, :])
-            held_v[ii, jj], held_w[ii, jj], held_r[ii, jj] = v[jj], w[jj], r[jj]
-        nv, nw = v.copy(), w.copy()
+        true_r = motion.reference_point(tp, offset=OFFSET)
+        f_true = formation.statistics(true_r[active])
+        nbrs = [np.nonzero(t - heard[i] <= timeout)[0] for i in range(n)]  # the neighbour table after expiry
         for i in np.nonzero(active)[0]:
-            nb = [j for j in range(n) if j != i and active[j]]
-            dv, dw = (v[i] - held_v[i, nb]).sum(0), (w[i] - held_w[i, nb]).sum(0)
-            nv[i] = decay * v[i] + (1.0 - decay) * phi[i] - h * (a0 * dv - b0 * dw)
-            nw[i] = w[i] - dt * b0 * dv
-        v, w = nv, nw
-        lagged = lagged + (1.0 - decay) * (phi[active].mean(0) - lagged)
+            nb = nbrs[i]
+            k_i = len(nb)
+            ones = np.ones(k_i)
+            states[i] = est.step(states[i], phi[i], held_msg[i, nb].reshape(k_i, msg_size), a0 * ones, dt,
+                                 b=b0 * ones, degree=k_i, neighbor_degrees=np.maximum(held_deg[i, nb], 1.0),
+                                 neighbor_ids=nb if ledger else None)
+            degree[i] = k_i
+        v = np.array([s.v for s in states])
+        lagged = lagged + (1.0 - decay) * (f_true - lagged)
         if args.estimate == "PI" and args.output == "neighbourhood":
             y = v.copy()
             for i in np.nonzero(active)[0]:
-                nb = [j for j in range(n) if j != i and active[j]]
-                y[i] = (v[i] + held_v[i, nb].sum(0)) / (len(nb) + 1)
+                nb = nbrs[i]
+                y[i] = (v[i] + held_msg[i, nb, :5].sum(0)) / (len(nb) + 1)
         elif args.estimate == "PI":
             y = v.copy()
         elif args.estimate == "lagged":
             y = np.repeat(lagged[None], n, 0)
         else:
-            y = np.repeat(phi[active].mean(0)[None], n, 0)
+            y = np.repeat(f_true[None], n, 0)
         if args.diff_noise:
             c = math.exp(-dt / 10.0)
-            ou = c * ou + math.sqrt(1.0 - c * c) * rng.normal(size=(n, 5)) * scale
+            ou = c * ou + math.sqrt(1.0 - c * c) * radio_rng.normal(size=(n, 5)) * ou_scale
             y = y + ou
-        vel = formation.first_order_velocity(r, y, f_star, g_si, l_si)
+        vel = law(r, y, f_star, g_si, l_si)
         if t < args.warmup:
             vel[:] = 0.0
         if args.deadband:
-            est = np.array([formation.relative_error(formation.moments_m_to_mm(y[i]), formation.moments_m_to_mm(f_star))
-                            for i in range(n)])
-            holding = np.where(holding, est < 2.0 * args.deadband, est < args.deadband)
+            e_own = np.array([formation.relative_error(metrics.in_units(y[i], scale), metrics.in_units(f_star, scale))
+                              for i in range(n)])
+            holding = np.where(holding, e_own < 2.0 * args.deadband, e_own < args.deadband)
             vel[holding] = 0.0
         fwd, turn = np.zeros(n), np.zeros(n)
         for i in np.nonzero(active)[0]:
-            nb = [j for j in range(n) if j != i and active[j]]
-            vi = avoidance.avoid(r[i], vel[i], held_r[i, nb], config=cfg).velocity
-            fwd[i], turn[i] = motion.saturate_unicycle(*motion.reference_velocity_to_unicycle(th[i], vi))
+            vi = avoidance.avoid(r[i], vel[i], held_ref[i, nbrs[i]], config=cfg).velocity
+            fwd[i], turn[i] = motion.saturate_unicycle(*motion.reference_velocity_to_unicycle(pose[i, 2], vi))
+        # broadcasts at the end of the cycle, delivered before the next one
+        for j in np.nonzero(active & ((k - offset_cycle) % every == 0))[0]:
+            msg = est.message(states[j], phi[j])
+            peers = nbrs[j]
+            for i in np.nonzero(active)[0]:
+                if i == j or radio_rng.random() < loss:
+                    continue
+                held_msg[i, j], held_ref[i, j], held_deg[i, j], heard[i, j] = msg, r[j], degree[j], t
+                if ledger and i in peers:
+                    states[i] = est.reconcile(states[i], int(j), est.ledger_entries(states[j], [i])[0])
         prev = xy.copy()
         straight = np.abs(turn) < 1e-9
         safe_turn = np.where(straight, 1.0, turn)
@@ -156,39 +296,112 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         dy = np.where(straight, fwd * dt * np.sin(th), -fwd / safe_turn * (np.cos(th_new) - np.cos(th)))
         res = arena.resolve(xy + np.column_stack([dx, dy]), contacts, previous=prev, active=active)
         xy, th, contacts = res.positions, th_new, res.contacts
-        f_true = formation.moments(refs()[active]).mean(0)
-        samples.append((phase, formation.relative_error(formation.moments_m_to_mm(f_true),
-                                                        formation.moments_m_to_mm(f_star)),
-                        float(np.hypot(*(f_true[:2] - f_star[:2]))), formation.relative_error(f_true, f_star)))
+        f_new = formation.statistics(motion.reference_point(true_poses(), offset=OFFSET)[active])
+        cen, cov = metrics.formation_errors(f_new, f_star)
+        rec_phase[k] = phase
+        rec_e[k] = formation.relative_error(metrics.in_units(f_new, scale), metrics.in_units(f_star, scale))
+        rec_e_si[k] = formation.relative_error(f_new, f_star)
+        rec_c[k], rec_cov[k] = cen, cov
+        rec_contacts[k] = contacts.total_pair_contacts
+        rec_pose[k] = float(np.sqrt(np.mean(np.sum((r - true_r)[active] ** 2, axis=1))))
+        ya = y[active]
+        rec_spread[k] = float(np.max(np.linalg.norm(ya[:, None] - ya[None], axis=2)))
         pa = xy[active]
         d = np.hypot(pa[:, None, 0] - pa[None, :, 0], pa[:, None, 1] - pa[None, :, 1])
         min_sep = min(min_sep, float((d + 9.0 * np.eye(len(pa))).min()))
         if args.progress and k % round(50.0 / dt) == 0:
-            print(f"t = {t:6.0f} s  phase {phase}  e = {100 * samples[-1][1]:6.2f} %", file=sys.stderr)
-    out: dict[str, object] = {"estimate": args.estimate, "gamma": gamma, "a0": a0, "b0": b0,
-                              "lambda_mm": list(lam_mm), "gamma_mm": list(gam_mm), "seed": args.seed}
-    for p in range(len(args.phases)):
-        e = np.array([s[1] for s in samples if s[0] == p])
-        above = np.nonzero(e > 0.02)[0]
-        settle = None if e[-1] > 0.02 else (float(above[-1] + 1) * dt if above.size else 0.0)
-        last = [s for s in samples if s[0] == p][-1]
-        out[f"phase{p}"] = {"final_error_pct": round(100 * float(e[-1]), 2), "settle_s": settle,
-                            "centroid_error_m": round(last[2], 3), "final_error_si_pct": round(100 * last[3], 1)}
+            print(f"seed {seed} t = {t:6.0f} s  phase {phase}  e = {100 * rec_e[k]:6.2f} %  "
+                  f"centroid {1000 * cen:5.0f} mm  covariance {100 * cov:5.1f} %", file=sys.stderr)
+    unit_gain = scale_gains(np.ones(5), scale)  # a gain of 1 in the scenario's units, in SI
+    out: dict[str, object] = {"seed": seed, "controller": controller, "estimate": args.estimate,
+                              "exchange": args.exchange, "sensing": args.sensing, "stagger": stagger,
+                              "gamma": gamma, "a0": a0, "b0": b0,
+                              "gain_diag": [float(v) for v in phases[0].gains[0] / unit_gain],
+                              "lambda_diag": [float(v) for v in phases[0].gains[1] / unit_gain],
+                              "phases_s": [p.end - p.start for p in phases]}
+    acc = np.array(args.accept) * np.array([1e-3, 1e-2, 1e-2])
+    mar = np.array(args.margin) * np.array([1e-3, 1e-2, 1e-2])
+    for p, ph in enumerate(phases):
+        m = rec_phase == p
+        e, c, cv, ts = rec_e[m], rec_c[m], rec_cov[m], np.arange(steps)[m] * dt + dt
+        first, last = int(np.nonzero(m)[0][0]), int(np.nonzero(m)[0][-1])
+        out[f"phase{p}"] = {
+            "final_error_pct": round(100 * float(rec_e[last]), 2),
+            "final_error_si_pct": round(100 * float(rec_e_si[last]), 2),
+            "centroid_mm": round(1000 * float(rec_c[last]), 1),
+            "covariance_pct": round(100 * float(rec_cov[last]), 2),
+            "settle_s": _settle(ts, e <= 0.02, ph.start),
+            "accept_s": _settle(ts, (c <= acc[0]) & (cv <= acc[1]) & (e <= acc[2]), ph.start),
+            "margin_s": _settle(ts, (c <= mar[0]) & (cv <= mar[1]) & (e <= mar[2]), ph.start),
+            "estimate_spread_final": float(f"{rec_spread[last]:.3g}"),
+            "pair_contacts": int(rec_contacts[last] - (rec_contacts[first - 1] if first > 0 else 0)),
+        }
     out["pair_contacts"] = int(contacts.total_pair_contacts)
+    if args.trace:
+        path = Path(str(args.trace).format(seed=seed))
+        cols = np.column_stack([np.arange(steps) * dt + dt, rec_phase, rec_e, rec_c, rec_cov, rec_spread, rec_pose])
+        np.savetxt(path, cols, fmt="%.6g", delimiter=",",
+                   header="t_s,phase,e,centroid_error_m,covariance_error,estimate_spread,pose_error_rms_m")
     out["min_separation_m"] = round(min_sep, 3)
     return out
+
+
+def _settle(ts: np.ndarray, ok: np.ndarray, start: float) -> float | None:
+    """Time from ``start`` after which ``ok`` holds to the end (``None`` if not at the end)."""
+    if not ok[-1]:
+        return None
+    bad = np.nonzero(~ok)[0]
+    return round(float(ts[bad[-1]]) - start, 1) if bad.size else 0.0
+
+
+def worst(results: list[dict[str, object]]) -> dict[str, object]:
+    """Per phase the worst value of each metric over the seeds (``None`` settle times win)."""
+    out: dict[str, object] = {"seeds": [r["seed"] for r in results]}
+    for key in [k for k in results[0] if k.startswith("phase") and k != "phases_s"]:
+        phs = [r[key] for r in results]
+        agg: dict[str, object] = {}
+        for name in phs[0]:  # type: ignore[union-attr]
+            vals = [ph[name] for ph in phs]  # type: ignore[index]
+            agg[name] = None if any(v is None for v in vals) else max(vals)
+        out[key] = agg
+    out["pair_contacts"] = max(int(r["pair_contacts"]) for r in results)  # type: ignore[call-overload]
+    out["min_separation_m"] = min(float(r["min_separation_m"]) for r in results)  # type: ignore[arg-type]
+    return out
+
+
+def markdown(results: list[dict[str, object]]) -> str:
+    """Per seed and phase (numbered from 1): the final errors, the two settle times, contacts."""
+    rows = ["| seed | phase | centroid (mm) | covariance (%) | e (%) | within --accept after (s) "
+            "| within --margin after (s) | pair contacts | closest centres in the run (m) |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        for key in [k for k in r if k.startswith("phase") and k != "phases_s"]:
+            ph = r[key]
+            rows.append(f"| {r['seed']} | {int(key[5:]) + 1} | {ph['centroid_mm']:.1f} | "  # type: ignore[index]
+                        f"{ph['covariance_pct']:.2f} | {ph['final_error_pct']:.2f} | "  # type: ignore[index]
+                        f"{ph['accept_s']} | {ph['margin_s']} | {ph['pair_contacts']} | "  # type: ignore[index]
+                        f"{r['min_separation_m']} |")
+    return "\n".join(rows)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(SCENARIO), help="scenario YAML (default: epuck_experiment)")
+    ap.add_argument("--controller", choices=sorted(control.FIRST_ORDER_LAWS), help="default: the scenario's")
     ap.add_argument("--estimate", choices=["PI", "central", "lagged"], default="PI")
+    ap.add_argument("--exchange", choices=["ledger", "plain"], default="ledger",
+                    help="PI exchange: the agents' edge ledger (default) or the thesis's plain states")
+    ap.add_argument("--sensing", choices=["truth", "camera"], default="truth",
+                    help="each agent's pose: the true one, or its PoseFilter fed by the noisy camera")
     ap.add_argument("--gamma", type=float, help="PI forgetting (1/s), default: the scenario's")
     ap.add_argument("--a0", type=float, help="default: the scenario's")
     ap.add_argument("--b0", type=float, help="default: the scenario's")
-    ap.add_argument("--lam", type=float, nargs=5, help="Lambda diagonal in mm units, default: the scenario's")
-    ap.add_argument("--gam", type=float, nargs=5, help="Gamma diagonal in mm units, default: the scenario's")
+    ap.add_argument("--lam", type=float, nargs=5, help="Lambda diagonal in the scenario's units (mm)")
+    ap.add_argument("--gam", type=float, nargs=5,
+                    help="the goal's gamma_diag in the scenario's units (mm): Gamma, or W for first_order_central")
     ap.add_argument("--area", type=float, nargs=4, help="start area x0 x1 y0 y1 (m), default: the scenario's")
+    ap.add_argument("--placement", choices=["scenario", "own"], default="scenario",
+                    help="start poses: the simulator's for the seed (default) or this script's earlier ones")
     ap.add_argument("--diff-noise", type=float, default=0.0, help="per-agent estimate error (m^2)")
     ap.add_argument("--output", choices=["own", "neighbourhood"], default="own",
                     help="PI: the own estimate, or its mean with the neighbours' last ones")
@@ -196,12 +409,33 @@ def main() -> int:
     ap.add_argument("--deadband", type=float, default=0.0,
                     help="stop while the own estimate's relative goal error is below this, resume above twice it")
     ap.add_argument("--broadcast-hz", type=float, help="default: the scenario's")
-    ap.add_argument("--loss", type=float, default=0.2)
-    ap.add_argument("--phases", type=float, nargs=3, default=[500.0, 500.0, 500.0], help="phase lengths (s)")
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--stagger", choices=["scenario", "id", "random", "off"], default="scenario",
+                    help="broadcast slots: the scenario's agent.broadcast_stagger (default; true = id: robot k "
+                         "on the cycles k mod k_b, as the agents do), a random slot per robot, or all in one cycle")
+    ap.add_argument("--loss", type=float, help="packet loss, default: the scenario's")
+    ap.add_argument("--timeout", type=float, help="neighbour timeout (s), default: the scenario's")
+    ap.add_argument("--phases", type=float, nargs="+", help="phase lengths (s), default: the scenario's time-line")
+    ap.add_argument("--seeds", type=int, nargs="+", help="seeds (default: the scenario's)")
+    ap.add_argument("--seed", type=int, help="one seed (same as --seeds SEED)")
+    ap.add_argument("--accept", type=float, nargs=3, default=[30.0, 5.0, 3.0],
+                    help="centroid (mm), covariance (%%), e (%%) for accept_s")
+    ap.add_argument("--margin", type=float, nargs=3, default=[15.0, 2.5, 1.5],
+                    help="centroid (mm), covariance (%%), e (%%) for margin_s")
+    ap.add_argument("--markdown", action="store_true", help="print the per-seed table instead of JSON")
+    ap.add_argument("--trace", help="write every step's errors to this CSV ({seed} is replaced by the seed)")
     ap.add_argument("--progress", action="store_true")
     args = ap.parse_args()
-    print(json.dumps(run(args)))
+    seeds = args.seeds or ([args.seed] if args.seed is not None else [load_scenario(args.scenario).seed])
+    results = []
+    for seed in seeds:
+        res = run(args, seed)
+        results.append(res)
+        if not args.markdown:
+            print(json.dumps(res), flush=True)
+    if args.markdown:
+        print(markdown(results))
+    elif len(results) > 1:
+        print(json.dumps({"worst": worst(results)}))
     return 0
 
 

@@ -1,8 +1,8 @@
 # The thesis's e-puck formation experiment (Ch. 5.7) on simulated e-pucks: the default demo.
 # The thesis's set-up (8 e-pucks from random starts, goal 1, goal 2, then two robots switched
-# off; 10 Hz control, 2.5 Hz broadcasts, 20 % packet loss, 1 Hz camera with 2 cm noise, all-to-
-# all PI consensus, lock step) with our law and gains; epuck_experiment_thesis.yaml keeps the
-# thesis's. The study is docs/formation-gains.md; scripts/epuck_offline.py reproduces it.
+# off; 10 Hz control, 2.5 Hz broadcasts, 20 % packet loss, 1 Hz camera with 2 cm noise,
+# all-to-all PI consensus, lock step) with our law and gains; epuck_experiment_thesis.yaml
+# keeps the thesis's. The study is docs/formation-gains.md; scripts/epuck_offline.py reproduces it.
 # Goals and gains are in the thesis's millimetre units (`units.length_scale: 0.001`):
 #   f* (100, 300, 130000, 60000, 120000) mm -> (0.1, 0.3, 0.13, 0.06, 0.12) m, m^2: centroid
 #      (100, 300) mm, covariance [[120000, 30000], [30000, 30000]] mm^2 (sigma 359 / 145 mm)
@@ -19,9 +19,9 @@
 # With a common estimate and Lambda = 0 the velocity is W_t (mu* - mu) + 2 W_s (C* - C)(p_i - mu):
 # one translation for all plus a linear field about the centroid that sums to zero, so the
 # centroid converges at W_t on its own (the thesis's Gamma with Lambda = 0.1 I left it ~450x
-# slower than the spread, 95-250 mm off at the phase ends). Lambda is not needed for stability
-# here (below) and only slows the robots far from the centroid (Lambda_s = 2e-6 mm: 30-40 s to
-# settle instead of 20-25 s).
+# slower than the spread, 0.1-0.3 m off at the demo's phase ends). Lambda is not needed for stability
+# here (below) and only slows the robots far from the centroid (Lambda_s = 2e-6 mm: within the
+# acceptance after up to 34 s instead of 20 s).
 #
 # Estimator: gamma = 0.6, a0 = 1.0, b0 = 0.5 (1/s; thesis 0.02, 0.23, 0.03). The PI network
 # mean tracks f with time constant 1/gamma (1.7 s instead of 50 s; it set the thesis's pace);
@@ -40,17 +40,17 @@
 # a row (4e-9); switched-off robots' last packets are then held 5 s instead of 2.
 #
 # Phases 90 / 75 / 75 s (duration 240 s; the thesis ran ~500 / 70 / ... s). Offline (the same
-# start poses as the demo per seed; kinematic e-pucks; --sensing camera --stagger: each agent's
-# pose from its PoseFilter fed by the 1 Hz, 2 cm camera, broadcasts in staggered slots) at the
+# start poses as the demo per seed; kinematic e-pucks; --sensing camera: each agent's pose
+# from its PoseFilter fed by the 1 Hz, 2 cm camera; broadcasts in the agents' slots) at the
 # end of phase 1 / 2 / 3, centroid mm / covariance % (relative Frobenius) / e % (mm units):
-#   seed 1: 1.2 / 0.18 / 0.19 | 0.8 / 0.59 / 0.59 | 0.9 / 0.64 / 0.74
-#   seed 2: 0.9 / 0.24 / 0.32 | 2.5 / 0.49 / 0.31 | 1.0 / 0.97 / 0.69
-#   seed 3: 1.3 / 0.40 / 0.25 | 2.1 / 0.18 / 0.44 | 1.3 / 0.71 / 0.51
-#   seed 4: 0.6 / 0.82 / 0.54 | 1.2 / 0.26 / 0.28 | 1.2 / 0.74 / 0.79
-#   seed 5: 0.7 / 0.63 / 0.57 | 0.7 / 0.81 / 0.53 | 0.8 / 0.29 / 0.32
-# (e in SI 0.29-0.92 %); within 30 mm / 5 % / 3 % after at most 23 / 17 / 23 s of each phase,
-# within 15 mm / 2.5 % / 1.5 % after at most 36 / 45 / 26 s; no contacts, closest centres 80 mm.
-# With exact poses and synchronous broadcasts every phase ends at 0.0 mm / 0.00 % / 0.00 %.
+#   seed 1: 1.2 / 0.18 / 0.17 | 0.8 / 0.56 / 0.57 | 0.9 / 0.66 / 0.75
+#   seed 2: 0.9 / 0.24 / 0.31 | 2.5 / 0.49 / 0.29 | 0.9 / 0.96 / 0.68
+#   seed 3: 1.3 / 0.40 / 0.24 | 2.1 / 0.12 / 0.37 | 1.3 / 0.74 / 0.50
+#   seed 4: 0.6 / 0.78 / 0.51 | 1.2 / 0.23 / 0.25 | 1.2 / 0.75 / 0.78
+#   seed 5: 0.7 / 0.70 / 0.62 | 0.7 / 0.82 / 0.54 | 0.8 / 0.34 / 0.36
+# (e in SI 0.29-0.92 %); within 30 mm / 5 % / 3 % after at most 24 / 17 / 23 s of each phase,
+# within 15 mm / 2.5 % / 1.5 % after at most 36 / 45 / 27 s (camera noise floor); no contacts,
+# closest centres 97 mm. With exact poses every phase ends at 0.0 mm / 0.00 % / 0.00 %.
 name: epuck_experiment
 description: 8 e-pucks, goal 1, goal 2, then two robots switched off (thesis Fig 5.12-5.13)
 duration: 240.0
