@@ -90,7 +90,9 @@ class AgentNode(Node):
             "(radius-limited graphs) but make edges flicker under packet loss",
             0.0, 3600.0, True))
         d("controller", "first_order", ParameterDescriptor(
-            description="first_order (5.32, the e-puck law) | second_order_p (5.15) | second_order_pi (5.28)",
+            description="first_order (5.32, the e-puck law) | first_order_central ((5.32) on the centroid and "
+                        "covariance; the goal's gamma/lambda are W/Lambda) | second_order_p (5.15) | "
+                        "second_order_pi (5.28)",
             read_only=True))
         d("robot_model", "epuck", ParameterDescriptor(
             description="epuck: unicycle cmd_vel for the reference point; point: holonomic world-frame "
