@@ -283,7 +283,14 @@ def first_order_velocity(
     fs = as_array("f_star", f_star, shape=(N_MOMENTS,))
     g = _gain("gamma_diag", gamma_diag, definite=True)
     jac = moment_jacobian(pts).reshape(n, N_MOMENTS, 2)
-    rhs = np.einsum("nkd,nk->nd", jac, (fs - yv) @ g.T)
+    return _damped_descent(jac, (fs - yv) @ g.T, lambda_diag, single)
+
+
+def _damped_descent(jac: FloatArray, force: FloatArray, lambda_diag: npt.ArrayLike | None,
+                    single: bool) -> FloatArray:
+    """``[I + J^T Lambda J]^-1 J^T force`` per agent (``jac`` ``N x 5 x 2``, ``force`` ``N x 5``):
+    the first-order laws' common step from a weighted moment error to a velocity."""
+    rhs = np.einsum("nkd,nk->nd", jac, force)
     if lambda_diag is not None:
         lam = _gain("lambda_diag", lambda_diag, definite=False)
         m = np.eye(2)[None, :, :] + np.einsum("nkd,kl,nle->nde", jac, lam, jac)
@@ -429,13 +436,7 @@ def first_order_central_velocity(
     fs = as_array("f_star", f_star, shape=(N_MOMENTS,))
     w = _gain("w_diag", w_diag, definite=True)
     jac = moment_jacobian(pts - yv[:, :2]).reshape(n, N_MOMENTS, 2)
-    rhs = np.einsum("nkd,nk->nd", jac, (central_moments(fs)[None, :] - central_moments(yv)) @ w.T)
-    if lambda_diag is not None:
-        lam = _gain("lambda_diag", lambda_diag, definite=False)
-        m = np.eye(2)[None, :, :] + np.einsum("nkd,kl,nle->nde", jac, lam, jac)
-        rhs = np.linalg.solve(m, rhs[:, :, None])[:, :, 0]
-    out: FloatArray = rhs[0] if single else rhs
-    return out
+    return _damped_descent(jac, (central_moments(fs)[None, :] - central_moments(yv)) @ w.T, lambda_diag, single)
 
 
 def _damping(value: object) -> FloatArray:
