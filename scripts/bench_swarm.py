@@ -191,6 +191,9 @@ def main() -> int:
     ap.add_argument("--lockstep-agents", type=int, default=32)
     ap.add_argument("--lockstep-duration", type=float, default=60.0)
     ap.add_argument("--skip-ttg", action="store_true", help="skip the PI vs central time-to-goal runs")
+    ap.add_argument("--record-exclude", default="/radio/rx$", metavar="REGEX",
+                    help="topics the free-running runs leave out of their bags (default '/radio/rx$': the "
+                         "n (n - 1) per-receiver copies, which /radio/stats counts; '' records everything)")
     ap.add_argument("--out", type=Path, default=Path("out") / "bench-swarm")
     ap.add_argument("--probe", nargs=2, metavar=("N", "FILE"), help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -219,13 +222,15 @@ def main() -> int:
             scen = args.out / f"bench_n{n}.yaml"
             scen.write_text(yaml.safe_dump(scaling_scenario(n, args.duration)))
             probe = Probe(n, d, domain)
-            run_experiment(str(scen), d, speed=1.0, seed=None, quiet=True, agents_per_process=k)
+            run_experiment(str(scen), d, speed=1.0, seed=None, quiet=True, agents_per_process=k,
+                           record_exclude=args.record_exclude or None)
             lat = probe.stop()
             info = json.loads((d / "run.json").read_text())
             frac = late_fraction(d / "bag", n, 10.0, t_skip=2.0)
             cpu, rss = per_agent(info, n)
             rtf = float(info.get("achieved_rtf") or 0.0)
-            row = {"agents": n, "agents_per_process": k, "late_fraction": frac, "achieved_rtf": rtf,
+            row = {"agents": n, "agents_per_process": k, "record_exclude": args.record_exclude or None,
+                   "late_fraction": frac, "achieved_rtf": rtf,
                    "ok": frac < 0.05 and rtf >= 0.95, "cpu_per_agent_core_share": cpu, "rss_mb_per_agent": rss,
                    "radio_latency_wall_p50_s": pct(lat, 50), "radio_latency_wall_p99_s": pct(lat, 99),
                    "radio_copies_probed": len(lat)}

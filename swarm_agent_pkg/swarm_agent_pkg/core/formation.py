@@ -293,8 +293,9 @@ def _damped_descent(jac: FloatArray, force: FloatArray, lambda_diag: npt.ArrayLi
     rhs = np.einsum("nkd,nk->nd", jac, force)
     if lambda_diag is not None:
         lam = _gain("lambda_diag", lambda_diag, definite=False)
-        m = np.eye(2)[None, :, :] + np.einsum("nkd,kl,nle->nde", jac, lam, jac)
-        rhs = np.linalg.solve(m, rhs[:, :, None])[:, :, 0]
+        if np.any(lam):  # Lambda = 0: [I]^-1 x is x exactly, no solve needed
+            m = np.eye(2)[None, :, :] + np.einsum("nkd,kl,nle->nde", jac, lam, jac)
+            rhs = np.linalg.solve(m, rhs[:, :, None])[:, :, 0]
     out: FloatArray = rhs[0] if single else rhs
     return out
 

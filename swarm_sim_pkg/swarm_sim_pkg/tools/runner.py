@@ -17,6 +17,7 @@ import argparse
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -86,6 +87,7 @@ class Run:
     domain: int
     agents_per_process: int = 0
     record_lockstep: bool = False
+    record_exclude: str | None = None
     children: list[Child] = field(default_factory=list)
 
     def env(self) -> dict[str, str]:
@@ -190,8 +192,12 @@ def _param_text(v: Any) -> str:
 def launch(run: Run, scenario_file: Path) -> None:
     sc = run.sc
     bag = run.out / "bag"
-    run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(
-        {"output": str(bag), "use_sim_time": True, "record_lockstep": run.record_lockstep})], essential=True)
+    from swarm_sim_pkg.recorder_node import DEFAULT_EXCLUDE
+
+    rec: dict[str, Any] = {"output": str(bag), "use_sim_time": True, "record_lockstep": run.record_lockstep}
+    if run.record_exclude:
+        rec["exclude"] = f"{DEFAULT_EXCLUDE}|{run.record_exclude}"
+    run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(rec)], essential=True)
     sim = sc.section("sim")
     run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(
         {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
@@ -214,7 +220,8 @@ def launch(run: Run, scenario_file: Path) -> None:
 # ---------------------------------------------------------------- the run
 def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    estimator: str | None = None, quiet: bool = False,
-                   agents_per_process: int | None = None, record_lockstep: bool = False) -> int:
+                   agents_per_process: int | None = None, record_lockstep: bool = False,
+                   record_exclude: str | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
@@ -237,7 +244,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     if per < 0:
         raise ScenarioError(f"agents_per_process: expected an integer >= 0 (0: all in one process), got {per}")
     run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
-              agents_per_process=per, record_lockstep=record_lockstep)
+              agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude)
     os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
 
     def say(msg: str) -> None:
@@ -382,7 +389,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         "scenario": sc.name, "scenario_file": str(path), "seed": seed, "speed_requested": speed,
         "ros_domain_id": domain, "wall_time_s": wall, "interrupted": interrupted, "exit_codes": codes,
         "commands": {c.name: c.cmd for c in run.children}, "estimator_override": estimator,
-        "agents_per_process": per,
+        "agents_per_process": per, "record_exclude": record_exclude,
         "sim_time_reached_s": t_sim, "achieved_rtf": (t_sim - (t_first or 0.0)) / wall_run if wall_run > 0 else None,
         "resources": resources, "bag": _bag_info(out / "bag", t_sim),
     }
@@ -500,8 +507,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="override the agents' estimator (central: perfect global knowledge of f)")
     ap.add_argument("--record-lockstep", action="store_true",
                     help="also record the lock-step bookkeeping (/epuck_<k>/tick), left out by default")
+    ap.add_argument("--record-exclude", default=None, metavar="REGEX",
+                    help="also leave topics matching REGEX (re.search) out of the bag, e.g. '/radio/rx$' (the "
+                         "per-receiver copies of the radio/tx packets; /radio/stats still counts them)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
+    if args.record_exclude:
+        try:
+            re.compile(args.record_exclude)
+        except re.error as exc:
+            ap.error(f"--record-exclude: not a regular expression: {exc}")
     if not 0 < args.speed <= 1000:
         ap.error(f"--speed: expected 0 < X <= 1000, got {args.speed}")
     if args.seeds < 1:
@@ -517,7 +532,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("out") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S")
     kwargs: dict[str, Any] = {"speed": args.speed, "estimator": args.estimator, "quiet": args.quiet,
                               "agents_per_process": args.agents_per_process,
-                              "record_lockstep": args.record_lockstep}
+                              "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude}
     if args.seeds > 1:
         first = sc.seed if args.seed is None else args.seed
         rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
