@@ -36,10 +36,10 @@ the first T s while the estimators run.
 for ``first_order``, W for ``first_order_central``) and ``--area`` replace the scenario's;
 ``--phases A B C`` sets the phase lengths (s; the scenario's events move to the boundaries).
 ``--placement own --exchange plain`` is the closest to this script's earlier version, with
-which the README's older numbers were measured (its own start placement, so the robots start
+which the older numbers of docs/formation-thesis-gains.md were measured (its own start placement, so the robots start
 elsewhere than in the demo with the same seed); it is not bit-identical (the loss draws and the
 neighbour timeout differ): the thesis scenario's seed 1 ends at 1.61 / 1.85 / 0.35 % against
-the README's 1.40 / 1.89 / 0.44 %.
+the 1.40 / 1.89 / 0.44 %.
 
 Output: one JSON line per seed (``--seeds 1 2 3 4 5``), then with several seeds a line with
 the worst value of each phase metric over the seeds; ``--markdown`` prints the per-seed table

@@ -3,7 +3,7 @@
 # 1e4): first-moment gains are unit-free under the length scaling. Everything else is the
 # base's (goals, Lambda, estimator, radio, camera, time-line, seed).
 #
-# Why (docs/formation-gains.md and the README have the numbers; scripts/epuck_offline.py
+# Why (docs/formation-gains.md and docs/formation-thesis-gains.md have the numbers; scripts/epuck_offline.py
 # --scenario swarm_sim_pkg/scenarios/epuck_experiment_thesis.yaml --placement own
 # --exchange plain --gam G G 0.01 0.01 0.01 is the set-up they were measured with). Where
 # Lambda dominates law (5.32), an agent at distance r from the origin has the damping
