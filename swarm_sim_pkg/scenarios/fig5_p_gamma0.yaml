@@ -47,9 +47,3 @@ camera: {rate: 2.0, noise: 0.0, heading_noise: 0.0, dropout: 0.0}
 events:
   - {t: 250.0, label: "one agent fails", robots_off: [6]}
 metrics: {settle_threshold: 0.02, pass_threshold: 0.005}
-# One process per agent: with all seven agents in one process (the runner's default) they run
-# each step's cycles one after another, and the later ones already hold the earlier ones' new
-# packets (20 Hz broadcasts, no radio latency); fig5_pi then ended its first phase at 0.92 %
-# instead of 0.49 % (issue 9, measured; after the failure 0.30 % and 0.35 %). Seven processes
-# cost nothing here: the two cores run them in parallel (real-time factor 3.9 against 3.7).
-runtime: {agents_per_process: 1}
