@@ -61,11 +61,12 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from swarm_agent_pkg.node_util import EXECUTORS, make_executor
 from swarm_sim_pkg.bagio import COMPRESSIONS, DEFAULT_COMPRESSION, BagError, BagWriter, make_qos
 
 __all__ = ["DEFAULT_EXCLUDE", "LOCKSTEP_TOPICS", "RecorderNode", "is_lockstep_topic", "main",
@@ -76,7 +77,6 @@ LOCKSTEP_TOPICS = r"/tick$|^/sim/lockstep(?:/|$)"
 """Lock-step bookkeeping (re.search): every ``.../tick`` (the agents' ``/epuck_<k>/tick``) and
 ``/sim/lockstep`` with the topics under it."""
 _LOCKSTEP_RE = re.compile(LOCKSTEP_TOPICS)
-EXECUTORS = ("events", "single")
 DRAIN_QUIET = 0.2
 """Draining ends when no message came for this long (s, wall)."""
 
@@ -291,18 +291,6 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
-
-
-def make_executor(kind: str) -> Any:
-    """``events``: rclpy's EventsExecutor (experimental in Jazzy, C++ event queue; falls back to
-    ``single`` where it is missing); ``single``: the SingleThreadedExecutor."""
-    if kind == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-        except ImportError:
-            return SingleThreadedExecutor()
-        return EventsExecutor()
-    return SingleThreadedExecutor()
 
 
 def main(args: list[str] | None = None) -> int:
