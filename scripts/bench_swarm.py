@@ -18,7 +18,10 @@ agents in one process):
   one more reader on every radio topic, so this is a slight overestimate);
 * a **lock-step** run of 32 point-robot agents at 10 Hz for 60 s of sim time: wall time of the
   whole run including start-up and analysis, for each grouping;
-* decentralized (PI) vs central (true f) time to goal on the end-to-end scenario, as a ratio.
+* decentralized (PI) vs central (true f) time to goal on the end-to-end scenario, as a ratio;
+* the demo (``epuck_experiment``): wall time with start-up and analysis, real-time factor, bag
+  size and the per-phase errors; ``fig5_pi``'s bag size (MB, MB per minute of sim time);
+  with ``--parts ... tests`` the wall time of ``./scripts/swarm test``.
 
 Everything is read back from the runs' bags, ``run.json`` and the probe's records, and written to
 ``DIR/bench_swarm.json`` and ``DIR/bench_swarm.png``.
@@ -43,6 +46,8 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+PARTS = ("free", "lockstep", "ttg", "demo", "bag", "tests")
+DEFAULT_PARTS = ("free", "lockstep", "ttg", "demo", "bag")
 E2E = ROOT / "tests" / "data" / "e2e_epuck.yaml"
 
 
@@ -190,7 +195,12 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="sim seconds per free-running run")
     ap.add_argument("--lockstep-agents", type=int, default=32)
     ap.add_argument("--lockstep-duration", type=float, default=60.0)
-    ap.add_argument("--skip-ttg", action="store_true", help="skip the PI vs central time-to-goal runs")
+    ap.add_argument("--parts", nargs="+", choices=PARTS, default=list(DEFAULT_PARTS),
+                    help="what to run (default: all but tests). free: the free-running scaling; lockstep: the "
+                         "32 point robots; ttg: PI vs central; demo: the demo scenario (wall time, real-time "
+                         "factor, errors); bag: fig5_pi's bag size; tests: ./scripts/swarm test's wall time. "
+                         "Parts not run keep their entries of an earlier bench_swarm.json in DIR")
+    ap.add_argument("--skip-ttg", action="store_true", help="the default parts without ttg")
     ap.add_argument("--record-exclude", default="/radio/rx$", metavar="REGEX",
                     help="topics the free-running runs leave out of their bags (default '/radio/rx$': the "
                          "n (n - 1) per-receiver copies, which /radio/stats counts; '' records everything)")
@@ -208,14 +218,19 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     domain = str(60 + os.getpid() % 60)
     os.environ["SWARM_DOMAIN_ID"] = domain
-    report: dict[str, Any] = {"machine": {"cpus": os.cpu_count(), "load_avg_at_start": os.getloadavg()},
-                              "free_running": [], "lockstep": []}
+    parts = [p for p in args.parts if not (args.skip_ttg and p == "ttg")]
+    old = args.out / "bench_swarm.json"
+    report: dict[str, Any] = json.loads(old.read_text()) if old.exists() else {}
+    report["machine"] = {"cpus": os.cpu_count(), "load_avg_at_start": os.getloadavg()}
+    report["parts_last_run"] = parts
 
     def say(msg: str) -> None:
         print(f"[bench] {msg}", file=sys.stderr, flush=True)
 
     t_start = time.monotonic()
-    for n in args.sizes:
+    if "free" in parts:
+        report["free_running"] = []
+    for n in (args.sizes if "free" in parts else []):
         for k in groupings(n, args.groupings):
             say(f"{n} agents, {k or 'all'} per process, free running at 10 Hz ...")
             d = args.out / f"free_n{n}_k{k}"
@@ -236,11 +251,14 @@ def main() -> int:
                    "radio_copies_probed": len(lat)}
             report["free_running"].append(row)
             say(json.dumps(row))
-    ok = [r["agents"] for r in report["free_running"] if r["ok"]]
-    report["largest_swarm_at_10hz_under_5pct_late"] = max(ok) if ok else 0
+    if "free" in parts:
+        ok = [r["agents"] for r in report["free_running"] if r["ok"]]
+        report["largest_swarm_at_10hz_under_5pct_late"] = max(ok) if ok else 0
 
     n = args.lockstep_agents
-    for k in groupings(n, args.groupings):
+    if "lockstep" in parts:
+        report["lockstep"] = []
+    for k in (groupings(n, args.groupings) if "lockstep" in parts else []):
         say(f"lock step: {n} point robots, {k or 'all'} per process, {args.lockstep_duration:g} s sim ...")
         d = args.out / f"lockstep_n{n}_k{k}"
         scen = args.out / f"bench_lockstep_n{n}.yaml"
@@ -256,7 +274,7 @@ def main() -> int:
         report["lockstep"].append(row)
         say(json.dumps(row))
 
-    if not args.skip_ttg:
+    if "ttg" in parts:
         ttg: dict[str, Any] = {}
         for est in ("PI", "central"):
             say(f"time to goal, estimator {est} ...")
@@ -267,12 +285,45 @@ def main() -> int:
         report["time_to_goal_s"] = ttg
         report["decentralized_over_central_per_phase"] = [
             (a / c) if a is not None and c else None for a, c in zip(ttg["PI"], ttg["central"], strict=False)]
+    if "demo" in parts:
+        say("the demo (epuck_experiment, lock step) ...")
+        report["demo"] = scenario_run(run_experiment, "epuck_experiment", args.out / "demo")
+        say(json.dumps(report["demo"]))
+    if "bag" in parts:
+        say("fig5_pi (500 s of sim time) for its bag ...")
+        report["fig5_pi"] = scenario_run(run_experiment, "fig5_pi", args.out / "fig5_pi")
+        say(json.dumps(report["fig5_pi"]))
+    if "tests" in parts:
+        say("./scripts/swarm test ...")
+        t0 = time.monotonic()
+        res = subprocess.run([str(ROOT / "scripts" / "swarm"), "test", "-q"], capture_output=True, text=True)
+        report["test_suite"] = {"wall_s": time.monotonic() - t0, "returncode": res.returncode,
+                                "summary": (res.stdout.strip().splitlines() or [""])[-1]}
+        say(json.dumps(report["test_suite"]))
     report["bench_wall_s"] = time.monotonic() - t_start
     text = json.dumps(report, indent=2)
     (args.out / "bench_swarm.json").write_text(text + "\n")
-    plot(report, args.out / "bench_swarm.png")
+    if report.get("free_running"):
+        plot(report, args.out / "bench_swarm.png")
     print(text)
     return 0
+
+
+def scenario_run(run_experiment: Any, name: str, d: Path) -> dict[str, Any]:
+    """One installed scenario through the runner: wall time (start-up and analysis included),
+    real-time factor, the bag, and per phase e, the centroid and the covariance error."""
+    import shutil
+
+    shutil.rmtree(d, ignore_errors=True)
+    t0 = time.monotonic()
+    run_experiment(name, d, speed=100.0, seed=None, quiet=True)
+    wall = time.monotonic() - t0
+    info = json.loads((d / "run.json").read_text())
+    m = json.loads((d / "metrics.json").read_text())
+    return {"scenario": name, "wall_incl_startup_and_analysis_s": wall, "achieved_rtf": info.get("achieved_rtf"),
+            "agents_per_process": info.get("agents_per_process"), "bag": info.get("bag"),
+            "phases": [{k: ph.get(k) for k in ("index", "final_error", "final_centroid_error",
+                                                "final_covariance_error")} for ph in m.get("phases", [])]}
 
 
 def plot(report: dict[str, Any], path: Path) -> None:
