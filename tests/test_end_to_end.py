@@ -66,7 +66,18 @@ def test_every_process_ran_and_stopped_cleanly(finished):
     # composition (the default): the four agents share one process, each its own node
     assert set(info["exit_codes"]) == {"recorder", "simulator", "radio", "localizer", "agents_0-3"}
     assert info["agents_per_process"] == 0
-    assert info["bag"]["message_count"] > 0 and info["bag"]["mb_per_minute"] > 0
+    # the bag statistics against the files themselves, read with Foxglove's mcap reader
+    from mcap.reader import make_reader
+
+    files = sorted((out / "bag").glob("*.mcap"))
+    count = 0
+    for path in files:
+        with open(path, "rb") as fh:
+            count += sum(1 for _ in make_reader(fh).iter_messages())
+    size = sum(p.stat().st_size for p in (out / "bag").iterdir())
+    assert info["bag"]["message_count"] == count > 1000
+    assert info["bag"]["size_bytes"] == size
+    assert info["bag"]["mb_per_minute"] == pytest.approx(size / 1e6 / (info["sim_time_reached_s"] / 60), rel=1e-2)
     assert all(code in (0, -2) for code in info["exit_codes"].values()), info["exit_codes"]
     assert info["sim_time_reached_s"] >= 120.0
 
