@@ -143,7 +143,7 @@ def test_group_args_split_ids_from_the_shared_ros_arguments():
             group_args(argv)
 
 
-def test_agent_group_hosts_each_agent_as_its_own_node(tmp_path):
+def test_agent_group_hosts_each_agent_as_its_own_node(monkeypatch):
     """A real agent_group process: two nodes, /epuck_2/agent and /epuck_5/agent, each with its
     own robot_id and the shared parameters, each with its own topics."""
     import os
@@ -154,7 +154,7 @@ def test_agent_group_hosts_each_agent_as_its_own_node(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", "from swarm_agent_pkg.agent_node import group_main; group_main()",
                              "--ids", "2", "5", "--ros-args", "-p", "rate_hz:=5.0"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    monkeypatch.setenv("ROS_DOMAIN_ID", env["ROS_DOMAIN_ID"])  # the probe below joins the group's domain
     rclpy.init()
     try:
         probe = rclpy.create_node("probe")
