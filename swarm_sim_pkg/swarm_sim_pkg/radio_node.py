@@ -1,16 +1,30 @@
 """The radio: relays every robot's broadcast to the robots that can hear it.
 
-Learns the robots and their true centre positions from ``/sim/ground_truth`` (in a real
-deployment the same node would gate on camera positions instead) and, for every id it sees,
-subscribes ``/epuck_<k>/radio/tx`` and publishes ``/epuck_<k>/radio/rx`` (swarm_msgs/RadioPacket,
-reliable: losses are the channel model's, not the transport's). Robots marked inactive in the
-latest ground truth neither send nor receive.
+Robot positions come from one of two sources (parameter ``pose_source``, read-only):
+
+- ``ground_truth`` (the default; the simulator): the node learns the robots and their true
+  centre positions from ``/sim/ground_truth`` (swarm_msgs/SwarmState). A robot is active while
+  the latest ground truth marks it so.
+- ``camera`` (real e-pucks: no ground truth): the robots are the ids of ``robot_ids`` (integer
+  array, read-only, required), their positions the latest ``/epuck_<k>/camera_pose`` of each
+  (geometry_msgs/PoseWithCovarianceStamped, sensor QoS, from an external localizer; only x and y
+  are used). A robot is active while its latest pose was received at most ``pose_timeout``
+  seconds ago on the node clock (default 5 s); one that never had a pose, or whose latest is
+  older (or, after the clock jumped back, newer than now), is inactive, as if switched off. The time of a pose is
+  the node clock's at receipt, not the message's header stamp: an external localizer may stamp
+  on another clock. A pose with a non-finite x or y is ignored (a warning, throttled to 5 s,
+  counts them).
+
+For every robot (as it appears in the ground truth, or from the start with ``camera``) the
+node subscribes ``/epuck_<k>/radio/tx`` and publishes ``/epuck_<k>/radio/rx``
+(swarm_msgs/RadioPacket, reliable: losses are the channel model's, not the transport's).
+Inactive robots neither send nor receive.
 
 A packet on ``/epuck_<k>/radio/tx`` gets ``sender = k`` (whatever it said: no agent can speak
 for another). Packets whose arrays are inconsistent (``len(layout_names) != len(layout_sizes)``,
 ``sum(layout_sizes) != len(data)``) or that hold non-finite ``x``, ``y`` or ``data`` are dropped
 and counted as ``dropped_invalid``. A valid packet is serialized once and handed to the channel
-(``swarm_sim_pkg.core.radio``: range between true positions at send time, independent loss
+(``swarm_sim_pkg.core.radio``: range between the positions at send time, independent loss
 per copy, latency plus jitter per copy, all copies of a packet drawn at once); each copy is
 that serialized message published on the receiver's ``radio/rx``.
 
@@ -31,8 +45,9 @@ past the copy's delivery time).
 ``/radio/stats`` (swarm_msgs/RadioStats, 1 Hz on the node clock): cumulative ``sent`` (valid
 packets handed to the channel), ``delivered`` (copies published), ``dropped_loss``,
 ``dropped_range`` (copies to active robots out of range, plus the rare copy whose receiver was
-switched off while it was in flight) and ``dropped_invalid``. Once nothing is in flight,
-``delivered + dropped_loss + dropped_range`` = the copies, one per other active robot per packet.
+switched off, or whose camera pose timed out, while it was in flight) and ``dropped_invalid``.
+Once nothing is in flight, ``delivered + dropped_loss + dropped_range`` = the copies, one per
+other active robot per packet.
 
 ``/radio/config`` (swarm_msgs/RadioConfig, in, reliable) changes the model at run time
 (radio degradation): a field that is NaN or < 0 keeps its value; ``range_m`` 0 or inf means
@@ -45,10 +60,12 @@ import math
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockChange, ClockType, JumpThreshold, TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.serialization import serialize_message
 
@@ -60,6 +77,7 @@ from swarm_sim_pkg.core.radio import DeliveryClock, RadioChannel, RadioModel
 __all__ = ["RadioNode", "check_packet", "main"]
 
 JITTER_MODELS = ("normal", "uniform")
+POSE_SOURCES = ("ground_truth", "camera")
 MAX_AUTO_LEAD = 1.0  # s: the longest step of sim time taken for the /clock period
 
 
@@ -116,12 +134,35 @@ class RadioNode(Node):
         d("delivery_period", 0.001, float_param(
             "shortest interval between two runs of the delivery timer (s, steady clock)", 1e-4, 1.0, True))
         d("stats_period", 1.0, float_param("period of /radio/stats (s, node clock)", 0.01, 3600.0, True))
+        d("pose_source", "ground_truth", ParameterDescriptor(
+            description="ground_truth (/sim/ground_truth) | camera (each robot's epuck_<k>/camera_pose)",
+            read_only=True))
+        d("robot_ids", Parameter.Type.INTEGER_ARRAY, ParameterDescriptor(
+            description="with pose_source camera (required): the robots' ids", read_only=True))
+        d("pose_timeout", 5.0, float_param(
+            "with pose_source camera: a robot whose latest camera pose was received more than this long "
+            "ago (s, node clock), or never, is inactive; > 0", 0.0, math.inf, True))
 
         g = self.get_parameter
         jitter_model = str(g("jitter_model").value)
         if jitter_model not in JITTER_MODELS:
             raise ValueError(f"parameter jitter_model: expected one of {', '.join(JITTER_MODELS)}, "
                              f"got {jitter_model!r}")
+        pose_source = str(g("pose_source").value)
+        if pose_source not in POSE_SOURCES:
+            raise ValueError(f"parameter pose_source: expected one of {', '.join(POSE_SOURCES)}, "
+                             f"got {pose_source!r}")
+        robot_ids = [int(k) for k in self.get_parameter_or("robot_ids").value or []]
+        self._camera = pose_source == "camera"
+        self._pose_timeout = float(g("pose_timeout").value)
+        if self._pose_timeout <= 0.0:
+            raise ValueError(f"parameter pose_timeout: expected a value > 0, got {self._pose_timeout!r}")
+        if self._camera:
+            if not robot_ids:
+                raise ValueError("parameter robot_ids: required with pose_source camera (there is no ground "
+                                 "truth to learn the robots from), got none")
+            if min(robot_ids) < 0 or len(set(robot_ids)) != len(robot_ids):
+                raise ValueError(f"parameter robot_ids: expected distinct ids >= 0, got {robot_ids}")
         rng_m = float(g("range").value)
         model = RadioModel(range_m=math.inf if rng_m == 0.0 else rng_m, loss_prob=float(g("loss").value),
                            latency_s=float(g("latency").value), jitter_s=float(g("jitter").value),
@@ -138,6 +179,7 @@ class RadioNode(Node):
         self.dropped_off = 0  # copies whose receiver was switched off while in flight
         self.delivered = 0
         self.ignored_inactive = 0  # packets from switched-off senders (not counted as sent)
+        self.ignored_poses = 0  # camera poses with a non-finite position
 
         # delivery: the channel's clock, and a steady-clock timer set for the next copy due
         lead = float(g("wall_lead").value)
@@ -156,10 +198,22 @@ class RadioNode(Node):
             post_callback=self._on_clock_jump)
 
         self.pub_stats = self.create_publisher(RadioStats, "radio/stats", qos.COMMAND)
-        self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
+        if self._camera:
+            for k in robot_ids:
+                self._add_robot(k)
+                self.create_subscription(PoseWithCovarianceStamped, f"epuck_{k}/camera_pose",
+                                         lambda m, k=k: self._on_camera_pose(k, m), qos.SENSOR)
+            self._seen = np.full(len(self.ids), -math.inf)  # node time (s) of each robot's latest pose
+        else:
+            if robot_ids:
+                self.get_logger().warning("parameter robot_ids ignored: the robots come from the ground truth")
+            self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
         self.create_subscription(RadioConfig, "radio/config", self._on_config, qos.COMMAND)
         self.create_timer(float(g("stats_period").value), self._publish_stats)
         self.get_logger().info(f"radio: {self._describe(model)}")
+        if self._camera:
+            self.get_logger().info(f"radio: positions from camera_pose of robots {robot_ids}, "
+                                   f"pose timeout {self._pose_timeout:g} s")
 
     @staticmethod
     def _describe(m: RadioModel) -> str:
@@ -189,6 +243,24 @@ class RadioNode(Node):
                 active[i] = bool(a)
         self.positions, self.active = pos, active
 
+    def _on_camera_pose(self, k: int, msg: PoseWithCovarianceStamped) -> None:
+        p = msg.pose.pose.position
+        if not (math.isfinite(p.x) and math.isfinite(p.y)):
+            self.ignored_poses += 1
+            self.get_logger().warning(
+                f"camera pose of epuck_{k} ignored: expected a finite position, got ({p.x}, {p.y}) "
+                f"({self.ignored_poses} ignored so far)", throttle_duration_sec=5.0)
+            return
+        i = self.index[k]
+        self.positions[i] = (p.x, p.y)
+        self._seen[i] = self.get_clock().now().nanoseconds * 1e-9
+        self._expire_poses()
+
+    def _expire_poses(self) -> None:
+        """With camera poses: active = the latest pose received within ``pose_timeout`` (node clock)."""
+        age = self.get_clock().now().nanoseconds * 1e-9 - self._seen
+        self.active = (age >= 0.0) & (age <= self._pose_timeout)
+
     def _add_robot(self, k: int) -> None:
         self.index[k] = len(self.ids)
         self.ids.append(k)
@@ -207,6 +279,8 @@ class RadioNode(Node):
         return self.delivery_clock.now(self.get_clock().now().nanoseconds * 1e-9, w), w
 
     def _on_tx(self, k: int, msg: RadioPacket) -> None:
+        if self._camera:
+            self._expire_poses()
         i = self.index[k]
         if not self.active[i]:
             self.ignored_inactive += 1
@@ -252,6 +326,8 @@ class RadioNode(Node):
     def _on_delivery_timer(self) -> None:
         self._timer.cancel()
         self._armed = None
+        if self._camera:
+            self._expire_poses()
         now, wall = self._now()
         self._last_run = wall
         self._deliver(now)

@@ -15,6 +15,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from builtin_interfaces.msg import Time  # noqa: E402
+from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
@@ -49,6 +50,14 @@ def executor(request):
     return request.param
 
 
+def camera_pose(x, y):
+    m = PoseWithCovarianceStamped()
+    m.header.frame_id = "world"
+    m.pose.pose.position.x, m.pose.pose.position.y = float(x), float(y)
+    m.pose.pose.orientation.w = 1.0
+    return m
+
+
 def packet(sender=99, seq=0, names=("v",), sizes=(2,), data=(1.0, 2.0), x=0.1, y=0.2):
     p = RadioPacket()
     p.sender, p.seq, p.x, p.y, p.degree = sender, seq, x, y, 1
@@ -57,7 +66,8 @@ def packet(sender=99, seq=0, names=("v",), sizes=(2,), data=(1.0, 2.0), x=0.1, y
 
 
 class Rig:
-    """A radio node (on sim time by default), a fake world (clock, ground truth) and every robot's tx / rx."""
+    """A radio node (on sim time by default), a fake world (clock, ground truth, camera poses) and every
+    robot's tx / rx."""
 
     def __init__(self, robots, params, executor="single", sim_time=True):
         self.radio = RadioNode(parameter_overrides=[Parameter("use_sim_time", value=sim_time),
@@ -72,7 +82,10 @@ class Rig:
         self.rx: dict[int, list[RadioPacket]] = {}
         self.rx_wall: dict[int, list[float]] = {}
         self.tx = {}
+        self.pub_pose = {}
         for k in robots:
+            self.pub_pose[k] = self.io.create_publisher(PoseWithCovarianceStamped, f"/epuck_{k}/camera_pose",
+                                                        qos.SENSOR)
             self.rx[k], self.rx_wall[k] = [], []
             self.io.create_subscription(RadioPacket, f"/epuck_{k}/radio/rx",
                                         lambda m, k=k: (self.rx[k].append(m), self.rx_wall[k].append(time.monotonic())),
@@ -108,6 +121,25 @@ class Rig:
         while not ready() and time.monotonic() < end:
             self.clock()
             self.pub_gt.publish(gt)
+            self.spin(0.02)
+        assert ready()
+
+    def poses(self, robots, active):
+        """Once the radio's clock is at ``t``, publish camera poses {id: (x, y)} (and /clock) until the
+        radio's active robots are ``active`` and all links are up."""
+        r = self.radio
+        assert self.spin_until(lambda: r.get_clock().now().nanoseconds == round(self.t * 1e9))
+
+        def ready():
+            return ([k for k in r.ids if r.active[r.index[k]]] == sorted(active)
+                    and all(r.pub_rx[k].get_subscription_count() > 0 for k in r.ids)
+                    and all(self.tx[k].get_subscription_count() > 0 for k in r.ids))
+
+        end = time.monotonic() + 15.0
+        while not ready() and time.monotonic() < end:
+            self.clock()
+            for k, (x, y) in robots.items():
+                self.pub_pose[k].publish(camera_pose(x, y))
             self.spin(0.02)
         assert ready()
 
@@ -389,3 +421,67 @@ def test_real_time_delay_and_a_receiver_switched_off_in_flight(ctx, executor):
 def test_bad_jitter_model_is_refused(ctx):
     with pytest.raises(ValueError, match="jitter_model"):
         RadioNode(parameter_overrides=[Parameter("jitter_model", value="gaussian")])
+
+
+def test_camera_poses_gate_the_radio_and_expire(ctx, executor):
+    timeout = 2.0
+    rig = Rig([0, 1, 2], {"pose_source": "camera", "robot_ids": [0, 1, 2], "range": 1.0,
+                          "pose_timeout": timeout}, executor)
+    r = rig.radio
+    try:
+        assert r.ids == [0, 1, 2] and not r.active.any()  # known from the start, inactive until a pose
+        # 0 and 1 in range, 2 far away; sim time stands at 10 s
+        rig.poses({0: (0.0, 0.0), 1: (0.5, 0.0), 2: (5.0, 0.0)}, active=[0, 1, 2])
+        assert r.positions.tolist() == [[0.0, 0.0], [0.5, 0.0], [5.0, 0.0]]
+        assert rig.pub_gt.get_subscription_count() == 0  # no ground truth with camera poses
+        # a non-finite pose is ignored (no crash, position and freshness kept)
+        rig.pub_pose[2].publish(camera_pose(math.nan, 1.0))
+        rig.pub_pose[2].publish(camera_pose(0.0, math.inf))
+        assert rig.spin_until(lambda: r.ignored_poses == 2)
+        assert r.positions[2].tolist() == [5.0, 0.0]
+        n = 10
+        for i in range(n):
+            rig.tx[0].publish(packet(seq=i))
+        assert rig.spin_until(lambda: len(rig.rx[1]) == n)
+        assert [p.sender for p in rig.rx[1]] == [0] * n and rig.rx[2] == []
+        c = r.channel.counters
+        assert (c.sent, c.copies, c.dropped_range) == (n, 2 * n, n)  # 0 -> 2 out of range
+        # 1's pose stops (its last one came at 10 s); within the timeout it still hears 0
+        rig.clock(10.0 + 0.75 * timeout)
+        rig.poses({0: (0.0, 0.0), 2: (5.0, 0.0)}, active=[0, 1, 2])
+        rig.tx[0].publish(packet(seq=50))
+        assert rig.spin_until(lambda: len(rig.rx[1]) == n + 1)
+        # sim time moves past 1's timeout while 0's and 2's poses keep coming
+        rig.clock(10.0 + 1.25 * timeout)
+        rig.poses({0: (0.0, 0.0), 2: (5.0, 0.0)}, active=[0, 2])
+        for i in range(n):
+            rig.tx[0].publish(packet(seq=n + i))
+            rig.tx[1].publish(packet(seq=n + i))  # timed out: not sent at all
+        assert rig.spin_until(lambda: r.channel.counters.sent == 2 * n + 1 and r.ignored_inactive == n)
+        c = r.channel.counters
+        # 0's packets now have one copy each, to 2, out of range; 1 gets none
+        assert (c.copies, c.dropped_range, r.delivered) == (2 * (n + 1) + n, 2 * n + 1, n + 1)
+        assert r.stats().dropped_range == 2 * n + 1
+        rig.spin(0.2)
+        assert len(rig.rx[1]) == n + 1 and rig.rx[0] == [] and rig.rx[2] == []
+        # 1 seen again: it hears 0 again
+        rig.poses({0: (0.0, 0.0), 1: (0.5, 0.0), 2: (5.0, 0.0)}, active=[0, 1, 2])
+        rig.tx[0].publish(packet(seq=100))
+        assert rig.spin_until(lambda: len(rig.rx[1]) == n + 2)
+        assert rig.rx[1][-1].seq == 100
+    finally:
+        rig.close()
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"pose_source": "camera"}, "robot_ids: required with pose_source camera"),
+        ({"pose_source": "mocap", "robot_ids": [0]}, "pose_source: expected one of ground_truth, camera, got 'mocap'"),
+        ({"pose_source": "camera", "robot_ids": [0, 0]}, "robot_ids: expected distinct ids"),
+        ({"pose_source": "camera", "robot_ids": [0], "pose_timeout": 0.0}, "pose_timeout: expected a value > 0"),
+    ],
+)
+def test_bad_pose_parameters_are_refused(ctx, params, match):
+    with pytest.raises(ValueError, match=match):
+        RadioNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
