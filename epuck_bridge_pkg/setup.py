@@ -17,7 +17,14 @@ setup(
     zip_safe=True,
     maintainer="swarm maintainers",
     maintainer_email="swarm@example.org",
-    description="Serial bridge to real e-puck robots (advanced sercom), same topics as the simulator.",
+    description=("Serial bridge to real e-puck robots (advanced sercom), same topics as the simulator; "
+                 "an e-puck emulator on pseudo-terminals."),
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "bridge_node = epuck_bridge_pkg.bridge_node:main",
+            "epuck_emulator = epuck_bridge_pkg.emulator_node:main",
+            "probe = epuck_bridge_pkg.tools.probe:main",
+        ]
+    },
 )

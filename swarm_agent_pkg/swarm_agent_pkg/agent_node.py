@@ -19,8 +19,6 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.clock import JumpThreshold
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
@@ -40,7 +38,7 @@ from swarm_agent_pkg.core.packets import (
 )
 from swarm_agent_pkg.core.pose_filter import PoseFilter
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weights
-from swarm_agent_pkg.node_util import float_param, spin_node, spin_nodes, yaw_of
+from swarm_agent_pkg.node_util import ClockCycle, float_param, spin_node, spin_nodes, yaw_of
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 ESTIMATORS = ("PI", "P", "central")
@@ -159,21 +157,8 @@ class AgentNode(Node):
         self.create_subscription(FormationGoal, "/swarm/goal", self._on_goal, qos.LATCHED)
         if self.mode == "central":
             self.create_subscription(SwarmState, "/sim/ground_truth", self._on_truth, qos.SENSOR)
-        # The control cycle. On sim time it is driven by the clock itself: a post-jump callback of
-        # the node's clock runs every cycle that falls due when /clock advances (the simulator's
-        # lock step waits for exactly these cycles). Deterministic under any executor: a sim-time
-        # timer on the Jazzy EventsExecutor, with several agents in one process, now and then
-        # fired with the clock still at the previous cycle and then missed the cycle due, which
-        # stalled the lock step. On wall time (real robots) it is an ordinary timer.
-        self.period_ns = round(self.dt * 1e9)
-        self.next_ns = self.period_ns  # the first cycle at t = one period, like a timer made at t = 0
-        self._jump_handle = None
-        if bool(self.get_parameter("use_sim_time").value):
-            self._jump_handle = self.get_clock().create_jump_callback(
-                JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None, on_clock_change=False),
-                post_callback=self._on_clock_advance)
-        else:
-            self.create_timer(self.dt, self._tick)
+        # The control cycle: on sim time driven by /clock itself (see ClockCycle), else a timer.
+        self.cycle_clock = ClockCycle(self, self.dt, self._tick)
         self.get_logger().info(
             f"agent {self.robot_id}: {self.mode} estimator, {self.scheme} weights, {1 / self.dt:g} Hz")
 
@@ -246,14 +231,6 @@ class AgentNode(Node):
         return np.asarray(pose)[..., :2].copy() if self.point else motion.reference_point(pose, offset=self.h)
 
     # -- the loop ---------------------------------------------------------------------------
-    def _on_clock_advance(self, _jump: object) -> None:
-        now = self.get_clock().now().nanoseconds
-        if now < self.next_ns or not self.context.ok():  # not ok: Ctrl-C is shutting the process down
-            return
-        # one cycle however far the clock jumped (as a late timer fires once), then the next due
-        self.next_ns = (now // self.period_ns + 1) * self.period_ns
-        self._tick()
-
     def _tick(self) -> None:
         stamp = self.get_clock().now().to_msg()
         try:

@@ -12,7 +12,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 
-__all__ = ["EXECUTORS", "float_param", "make_executor", "spin_node", "spin_nodes", "yaw_of"]
+__all__ = ["EXECUTORS", "ClockCycle", "float_param", "make_executor", "spin_node", "spin_nodes", "yaw_of"]
 
 EXECUTORS = ("events", "single")
 """``events``: rclpy's EventsExecutor (C++ event queue; experimental in Jazzy, handles sim-time
@@ -31,6 +31,51 @@ def float_param(desc: str, lo: float, hi: float, read_only: bool = False) -> Par
 def yaw_of(q: Any) -> float:
     """Yaw of a geometry_msgs/Quaternion (rad)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class ClockCycle:
+    """Calls ``callback()`` every ``period`` seconds of a node's clock, from ``period`` on.
+
+    On sim time (``use_sim_time``) it is driven by the clock itself: a post-jump callback of
+    the node's clock runs the cycle that falls due when /clock advances (one cycle however far
+    the clock jumped, as a late timer fires once; the simulator's lock step waits for exactly
+    these cycles). Deterministic under any executor: a sim-time timer on the Jazzy
+    EventsExecutor, with several nodes in one process, now and then fired with the clock still
+    at the previous cycle and then missed the cycle due, which stalled the lock step. On wall
+    time (real robots) it is an ordinary timer.
+    """
+
+    def __init__(self, node: Any, period: float, callback: Callable[[], None]) -> None:
+        from rclpy.clock import JumpThreshold
+        from rclpy.duration import Duration
+
+        self.node, self.callback = node, callback
+        self.period_ns = round(period * 1e9)
+        self.next_ns = self.period_ns  # the first cycle at t = one period, like a timer made at t = 0
+        self._jump_handle = None
+        self._timer = None
+        if bool(node.get_parameter("use_sim_time").value):
+            self._jump_handle = node.get_clock().create_jump_callback(
+                JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None, on_clock_change=False),
+                post_callback=self._on_clock_advance)
+        else:
+            self._timer = node.create_timer(period, callback)
+
+    def _on_clock_advance(self, _jump: object) -> None:
+        now = self.node.get_clock().now().nanoseconds
+        if now < self.next_ns or not self.node.context.ok():  # not ok: Ctrl-C is shutting down
+            return
+        self.next_ns = (now // self.period_ns + 1) * self.period_ns
+        self.callback()
+
+    def destroy(self) -> None:
+        """Stop calling (the jump callback is unregistered)."""
+        if self._jump_handle is not None:
+            self._jump_handle.unregister()
+            self._jump_handle = None
+        if self._timer is not None:
+            self.node.destroy_timer(self._timer)
+            self._timer = None
 
 
 def _context_stays_up(grace: float = 1.0) -> bool:

@@ -239,15 +239,19 @@ class SimulatorNode(Node):
 
     # -- robots ---------------------------------------------------------------------------------
     def _make_robot_topics(self, k: int) -> None:
+        self._make_robot_io(k)
+        if self.lockstep:
+            self.create_subscription(Header, f"epuck_{k}/tick", lambda m, k=k: self._on_tick_report(k, m),
+                                     qos.COMMAND)
+
+    def _make_robot_io(self, k: int) -> None:
+        """Robot ``k``'s command input and odometry output (``cmd_vel``, ``odom``)."""
         self.pub_odom[k] = self.create_publisher(Odometry, f"epuck_{k}/odom", qos.SENSOR)
         m = Odometry()  # one message per robot, refilled each time (publish copies it)
         m.header.frame_id = f"epuck_{k}/odom"
         m.child_frame_id = f"epuck_{k}/base_link"
         self.odom_msg[k] = m
         self.create_subscription(Twist, f"epuck_{k}/cmd_vel", lambda m, k=k: self._on_cmd(k, m), qos.COMMAND)
-        if self.lockstep:
-            self.create_subscription(Header, f"epuck_{k}/tick", lambda m, k=k: self._on_tick_report(k, m),
-                                     qos.COMMAND)
 
     def _on_tick_report(self, k: int, msg: Header) -> None:
         t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
@@ -388,10 +392,7 @@ class SimulatorNode(Node):
                                throttle_duration_sec=30.0)
 
     def _step(self) -> None:
-        t_ns = self.k * self.step_ns
-        cmd = self.cmd.copy()
-        stale = (t_ns - self.cmd_ns) > self.timeout_ns
-        cmd[stale | ~self.active] = 0.0
+        cmd = self._commands(self.k * self.step_ns)
         if isinstance(self.model, PointModel) and isinstance(self.state, PointState):
             before = self.state.position
             moved_p = self.model.step(self.state, cmd, self.dt)
@@ -407,6 +408,13 @@ class SimulatorNode(Node):
         self.contacts = res.contacts
         self.k += 1
         self._publish(self.k)
+
+    def _commands(self, t_ns: int) -> np.ndarray:
+        """The commands held over the next step: stale ones and those of switched-off robots 0."""
+        cmd = self.cmd.copy()
+        stale = (t_ns - self.cmd_ns) > self.timeout_ns
+        cmd[stale | ~self.active] = 0.0
+        return cmd
 
     def _publish(self, k: int) -> None:
         t_ns = k * self.step_ns

@@ -108,7 +108,11 @@ SCHEMA: dict[str, Any] = {
     # 1 = one process per agent, the ``ros2 run`` shape)
     "runtime": {"agents_per_process": 0},
 }
-EVENT_KEYS = {"t", "goal", "robots_off", "robots_on", "radio", "add_robot", "label"}
+EVENT_KEYS = {"t", "goal", "robots_off", "robots_on", "radio", "add_robot", "fault", "label"}
+FAULT_KINDS = ("drop", "delay", "corrupt")
+"""Serial-link faults of the ``fault`` event (``--backend emulated`` only): the device gone for
+``duration`` s; replies held ``delay`` s; ``bytes`` garbage bytes glued in front of every reply
+(for ``duration`` s, 0 or absent: until the end)."""
 ROBOT_MODELS = ("epuck", "point")
 
 
@@ -117,7 +121,7 @@ class Event:
     """One time-line entry (sim time ``t``, seconds); exactly one action is set."""
 
     t: float
-    kind: str  # goal | robots_off | robots_on | radio | add_robot
+    kind: str  # goal | robots_off | robots_on | radio | add_robot | fault
     value: Any
     label: str = ""
 
@@ -322,6 +326,20 @@ def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Ev
             pose = value["pose"]
             if not isinstance(value["id"], int) or not isinstance(pose, list) or len(pose) != 3:
                 raise ScenarioError(f"{path}: '{where}.add_robot' needs id (int) and pose [x, y, theta]")
+        elif kind == "fault":
+            value = _merge({"robot": None, "kind": None, "duration": None, "delay": None, "bytes": None}, value,
+                           f"{where}.fault", path)
+            if isinstance(value["robot"], bool) or not isinstance(value["robot"], int) or value["robot"] < 0:
+                raise ScenarioError(f"{path}: '{where}.fault.robot' must be a robot id, got {value['robot']!r}")
+            if value["kind"] not in FAULT_KINDS:
+                raise ScenarioError(f"{path}: '{where}.fault.kind' must be one of {', '.join(FAULT_KINDS)}, "
+                                    f"got {value['kind']!r}")
+            need = {"drop": "duration", "delay": "delay", "corrupt": "bytes"}[value["kind"]]
+            if value[need] is None:
+                raise ScenarioError(f"{path}: missing key '{where}.fault.{need}' (needed by kind {value['kind']})")
+            for k in ("duration", "delay", "bytes"):
+                if value[k] is not None:
+                    _num(path, f"{where}.fault.{k}", value[k], lo=0.0)
         out.append(Event(t=t, kind=kind, value=value, label=str(ev.get("label", ""))))
     return sorted(out, key=lambda e: e.t)
 

@@ -88,7 +88,14 @@ class Run:
     agents_per_process: int = 0
     record_lockstep: bool = False
     record_exclude: str | None = None
+    backend: str = "sim"
+    ports: dict[int, str] = field(default_factory=dict)  # epuck backend: robot id -> serial device
     children: list[Child] = field(default_factory=list)
+
+    @property
+    def sim_time(self) -> bool:
+        """Every node on /clock (the simulator or the emulator owns it); real robots run on wall time."""
+        return self.backend != "epuck"
 
     def env(self) -> dict[str, str]:
         env = dict(os.environ)
@@ -109,7 +116,7 @@ class Run:
     def agent_params(self, k: int | None = None) -> dict[str, Any]:
         """The agent parameters of this run (``robot_id`` too when ``k`` is given)."""
         sc = self.sc
-        params: dict[str, Any] = {"use_sim_time": True}
+        params: dict[str, Any] = {"use_sim_time": self.sim_time}
         if k is not None:
             params["robot_id"] = k
         params.update({"robot_model": sc.robot_model, "lambda_diag": [float(v) for v in sc.lambda_diag]})
@@ -135,6 +142,15 @@ class Run:
                 name = f"agents_{group[0]}" + (f"-{group[-1]}" if len(group) > 1 else "")
                 self.start(name, [executable("swarm_agent_pkg", "agent_group"), "--ids", *map(str, group),
                                   *ros_args(self.agent_params())], essential=False, robots=group)
+
+    def start_bridges(self, ids: list[int]) -> None:
+        """One ``bridge_node`` per robot (``ros2 run epuck_bridge_pkg bridge_node`` shape): to the
+        emulator's pseudo-terminals (``emulated``) or the robots file's devices (``epuck``)."""
+        for k in ids:
+            port = self.ports.get(k) or str(self.out / "ptys" / f"epuck_{k}")
+            self.start(f"bridge_{k}", [executable("epuck_bridge_pkg", "bridge_node"), *ros_args(
+                {"port": port, "robot_id": k, "use_sim_time": self.sim_time}, ns=f"/epuck_{k}")],
+                essential=False, robots=[k])
 
     def resources(self) -> dict[str, dict[str, float]]:
         """CPU seconds and resident memory (MB) of every live child, from /proc (Linux)."""
@@ -190,45 +206,86 @@ def _param_text(v: Any) -> str:
 
 
 def launch(run: Run, scenario_file: Path) -> None:
+    """Start the run's processes for its backend (see ``BACKENDS``)."""
     sc = run.sc
     bag = run.out / "bag"
     from swarm_sim_pkg.recorder_node import DEFAULT_EXCLUDE
 
-    rec: dict[str, Any] = {"output": str(bag), "use_sim_time": True, "record_lockstep": run.record_lockstep}
+    rec: dict[str, Any] = {"output": str(bag), "use_sim_time": run.sim_time, "record_lockstep": run.record_lockstep}
     if run.record_exclude:
         rec["exclude"] = f"{DEFAULT_EXCLUDE}|{run.record_exclude}"
     run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(rec)], essential=True)
-    sim = sc.section("sim")
-    run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(
-        {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
-         "lockstep": bool(sim["lockstep"]), "clock_every": sc.clock_every,
-         "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])})],
-        essential=True)
+    ids = list(range(sc.n_robots))
+    if run.backend != "epuck":
+        sim = sc.section("sim")
+        params = {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
+                  "lockstep": bool(sim["lockstep"]), "clock_every": sc.clock_every,
+                  "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])}
+        if run.backend == "sim":
+            run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(params)], essential=True)
+        else:
+            params["pty_dir"] = str(run.out / "ptys")
+            run.start("emulator", [executable("epuck_bridge_pkg", "epuck_emulator"), *ros_args(params)],
+                      essential=True)
     radio = sc.section("radio")
-    run.start("radio", [executable(PKG, "radio_node"), *ros_args(
-        {"use_sim_time": True, "range": float(radio["range"]), "loss": float(radio["loss"]),
-         "latency": float(radio["latency"]), "jitter": float(radio["jitter"]), "seed": run.seed + 1})],
-        essential=True)
-    cam = sc.section("camera")
-    run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(
-        {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
-         "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
-         "seed": run.seed + 2})], essential=True)
-    run.start_agents(list(range(sc.n_robots)))
+    rparams: dict[str, Any] = {
+        "use_sim_time": run.sim_time, "range": float(radio["range"]), "loss": float(radio["loss"]),
+        "latency": float(radio["latency"]), "jitter": float(radio["jitter"]), "seed": run.seed + 1}
+    if run.backend == "epuck":  # no ground truth: the radio gates on the external localizer's poses
+        rparams.update({"pose_source": "camera", "robot_ids": ids})
+    run.start("radio", [executable(PKG, "radio_node"), *ros_args(rparams)], essential=True)
+    if run.backend != "epuck":  # real robots: camera_pose comes from the lab's own localizer
+        cam = sc.section("camera")
+        run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(
+            {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
+             "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
+             "seed": run.seed + 2})], essential=True)
+    if run.backend != "sim":
+        run.start_bridges(ids)
+    run.start_agents(ids)
+
+
+BACKENDS = ("sim", "emulated", "epuck")
+"""``sim``: the simulator; ``emulated``: the e-puck emulator (the simulator's physics behind the
+serial protocol, one pseudo-terminal per robot) and one ``bridge_node`` per robot; ``epuck``:
+real robots from a robots file, one ``bridge_node`` each, no simulator and no localizer (the
+lab's localizer publishes ``/epuck_<k>/camera_pose``), everything on wall time."""
+
+
+def check_robots(path: Path, sc: Scenario, say: Any) -> dict[int, str]:
+    """The robots file's ports, every one of which answered ``V`` (else ``ScenarioError``)."""
+    from epuck_bridge_pkg.robots import RobotsFileError, check_ports, load_robots_file
+
+    try:
+        ports = load_robots_file(path, range(sc.n_robots))
+    except RobotsFileError as exc:
+        raise ScenarioError(str(exc)) from exc
+    say(f"asking {len(ports)} robots for their firmware version (V)")
+    answers = check_ports(ports)
+    bad = {k: v for k, v in answers.items() if not isinstance(v, str)}
+    for k, v in answers.items():
+        say(f"  robot {k} on {ports[k]}: {v if isinstance(v, str) else f'NO ANSWER: {v}'}")
+    if bad:
+        raise ScenarioError(f"{path}: robot(s) {', '.join(map(str, bad))} did not answer V: "
+                            + "; ".join(str(v) for v in bad.values()))
+    return ports
 
 
 # ---------------------------------------------------------------- the run
 def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    estimator: str | None = None, quiet: bool = False,
                    agents_per_process: int | None = None, record_lockstep: bool = False,
-                   record_exclude: str | None = None) -> int:
+                   record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None) -> int:
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseWithCovarianceStamped
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
     from swarm_agent_pkg import qos
     from swarm_agent_pkg.core import formation, motion
+    from swarm_agent_pkg.node_util import yaw_of
     from swarm_msgs.msg import FormationGoal, RadioConfig, SimCommand, SwarmState
     from swarm_sim_pkg.tools.analyze import analyze
 
@@ -243,23 +300,59 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     per = int(sc.section("runtime")["agents_per_process"]) if agents_per_process is None else agents_per_process
     if per < 0:
         raise ScenarioError(f"agents_per_process: expected an integer >= 0 (0: all in one process), got {per}")
-    run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
-              agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude)
-    os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    if backend not in BACKENDS:
+        raise ScenarioError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend == "emulated" and sc.robot_model != "epuck":
+        raise ScenarioError(f"{path}: --backend emulated emulates e-pucks; this scenario has robot_model "
+                            f"{sc.robot_model!r}")
 
     def say(msg: str) -> None:
         print(f"[run] {msg}", file=sys.stderr, flush=True)
 
-    say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots, {sc.duration:g} s sim time at speed {speed:g}, "
+    ports: dict[int, str] = {}
+    if backend == "epuck":
+        if robots is None:
+            raise ScenarioError("--backend epuck needs --robots FILE (YAML: robot id -> serial device)")
+        ports = check_robots(robots, sc, say)
+    run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
+              agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude,
+              backend=backend, ports=ports)
+    os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+
+    say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots ({backend} backend), {sc.duration:g} s "
+        f"{'sim time' if run.sim_time else 'wall time'} at speed {speed if run.sim_time else 1.0:g}, "
         f"seed {seed}, ROS_DOMAIN_ID {domain}, output {out}")
     rclpy.init()
-    node = rclpy.create_node("runner", parameter_overrides=[Parameter("use_sim_time", value=True)])
+    node = rclpy.create_node("runner", parameter_overrides=[Parameter("use_sim_time", value=run.sim_time)])
     pub_goal = node.create_publisher(FormationGoal, "/swarm/goal", qos.LATCHED)
     pub_cmd = node.create_publisher(SimCommand, "/sim/command", qos.COMMAND)
     pub_radio = node.create_publisher(RadioConfig, "/radio/config", qos.LATCHED)
     latest: dict[str, Any] = {"truth": None, "rtf": float("nan")}
     node.create_subscription(SwarmState, "/sim/ground_truth", lambda m: latest.__setitem__("truth", m), qos.SENSOR)
     node.create_subscription(Float64, "/sim/rtf", lambda m: latest.__setitem__("rtf", m.data), qos.COMMAND)
+    camera: dict[int, tuple[float, float, float]] = {}  # epuck backend: the lab localizer's poses
+    connected: dict[int, bool] = {}  # bridges' diagnostics
+
+    def on_camera(k: int, m: Any) -> None:
+        p = m.pose.pose
+        camera[k] = (p.position.x, p.position.y, yaw_of(p.orientation))
+        truth = SwarmState()
+        truth.ids = sorted(camera)
+        truth.active = [True] * len(camera)
+        truth.x, truth.y, truth.theta = ([camera[i][j] for i in truth.ids] for j in range(3))
+        latest["truth"] = truth
+
+    def on_diag(k: int, m: Any) -> None:
+        values = {kv.key: kv.value for st in m.status for kv in st.values}
+        connected[k] = values.get("connected") == "true"
+
+    for k in range(sc.n_robots):
+        if backend == "epuck":
+            node.create_subscription(PoseWithCovarianceStamped, f"/epuck_{k}/camera_pose",
+                                     lambda m, k=k: on_camera(k, m), qos.SENSOR)
+        if backend != "sim":
+            node.create_subscription(DiagnosticArray, f"/epuck_{k}/diagnostics", lambda m, k=k: on_diag(k, m),
+                                     qos.COMMAND)
 
     goal: dict[str, Any] = {"f_star": sc.f_star, "gamma_diag": sc.gamma_diag, "lambda_diag": sc.lambda_diag, "id": 0}
 
@@ -283,11 +376,26 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                 cmd = SimCommand()
                 cmd.action, cmd.robot_id = ("off" if ev.kind == "robots_off" else "on"), int(k)
                 pub_cmd.publish(cmd)
+        elif ev.kind == "fault":
+            if backend != "emulated":
+                say(f"  fault events need --backend emulated; ignored with the {backend} backend")
+                return
+            f = ev.value
+            cmd = SimCommand()
+            cmd.action, cmd.robot_id = f"link_{f['kind']}", int(f["robot"])
+            cmd.x = float({"drop": f["duration"], "delay": f["delay"], "corrupt": f["bytes"]}[f["kind"]])
+            cmd.y = float(f["duration"] or 0.0) if f["kind"] != "drop" else 0.0
+            pub_cmd.publish(cmd)
+        elif ev.kind in ("robots_off", "robots_on", "add_robot") and backend == "epuck":
+            say(f"  {ev.kind} has no effect on real robots; ignored")
+            return
         elif ev.kind == "add_robot":
             cmd = SimCommand()
             cmd.action, cmd.robot_id = "add", int(ev.value["id"])
             cmd.x, cmd.y, cmd.theta = (float(v) for v in ev.value["pose"])
             pub_cmd.publish(cmd)
+            if backend == "emulated":
+                run.start_bridges([int(ev.value["id"])])
             run.start_agents([int(ev.value["id"])])
         elif ev.kind == "radio":
             cfg = RadioConfig()
@@ -304,10 +412,14 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     interrupted = False
     codes: dict[str, int | None] = {}
     pending = list(sc.events)
+    nonlocal_wall0 = [time.monotonic()]  # wall time of the start (the epuck backend's time origin)
+
     def wait_for_graph(timeout: float = 120.0) -> None:
         """Block until every process is connected (counted subscriptions), then start sim time."""
         ids = list(range(sc.n_robots))
-        need = {"/swarm/goal": sc.n_robots + 1, "/sim/ground_truth": 3}
+        need = {"/swarm/goal": sc.n_robots + 1}
+        if backend != "epuck":
+            need["/sim/ground_truth"] = 3
         for k in ids:
             need.update({f"/epuck_{k}/camera_pose": 2, f"/epuck_{k}/odom": 2, f"/epuck_{k}/radio/rx": 2,
                          f"/epuck_{k}/radio/tx": 2, f"/epuck_{k}/cmd_vel": 2, f"/epuck_{k}/estimate": 1})
@@ -326,6 +438,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                     need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{rid}/")}
                     need["/swarm/goal"] -= 1
             missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
+            alive = {r for c in run.children if c.proc.poll() is None for r in c.robots if c.name.startswith("bridge")}
+            missing.update({f"bridge {k} connected": 1 for k in sorted(alive) if not connected.get(k)})
             if not missing:
                 break
         else:
@@ -335,6 +449,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         start = SimCommand()
         start.action = "start"
         pub_cmd.publish(start)
+        nonlocal_wall0[0] = time.monotonic()
 
     try:
         launch(run, path)
@@ -344,7 +459,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
         while t_sim < sc.duration:
             rclpy.spin_once(node, timeout_sec=0.05)
-            t_sim = node.get_clock().now().nanoseconds * 1e-9
+            t_sim = node.get_clock().now().nanoseconds * 1e-9 if run.sim_time else time.monotonic() - nonlocal_wall0[0]
             if t_first is None and t_sim > 0:
                 t_first, wall_first = t_sim, time.monotonic()
             if t_first is not None:
@@ -389,7 +504,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         "scenario": sc.name, "scenario_file": str(path), "seed": seed, "speed_requested": speed,
         "ros_domain_id": domain, "wall_time_s": wall, "interrupted": interrupted, "exit_codes": codes,
         "commands": {c.name: c.cmd for c in run.children}, "estimator_override": estimator,
-        "agents_per_process": per, "record_exclude": record_exclude,
+        "agents_per_process": per, "record_exclude": record_exclude, "backend": backend,
+        "ports": {str(k): v for k, v in ports.items()},
         "sim_time_reached_s": t_sim, "achieved_rtf": (t_sim - (t_first or 0.0)) / wall_run if wall_run > 0 else None,
         "resources": resources, "bag": _bag_info(out / "bag", t_sim),
     }
@@ -510,6 +626,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--record-exclude", default=None, metavar="REGEX",
                     help="also leave topics matching REGEX (re.search) out of the bag, e.g. '/radio/rx$' (the "
                          "per-receiver copies of the radio/tx packets; /radio/stats still counts them)")
+    ap.add_argument("--backend", choices=BACKENDS, default="sim",
+                    help="sim: the simulator (default); emulated: the e-puck emulator on pseudo-terminals behind one "
+                         "bridge_node per robot; epuck: real e-pucks (needs --robots; poses from the lab's localizer "
+                         "on /epuck_<k>/camera_pose)")
+    ap.add_argument("--robots", type=Path, default=None, metavar="FILE",
+                    help="--backend epuck: YAML robot id -> serial device, e.g. '0: /dev/rfcomm0'")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     if args.record_exclude:
@@ -521,6 +643,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--speed: expected 0 < X <= 1000, got {args.speed}")
     if args.seeds < 1:
         ap.error(f"--seeds: expected N >= 1, got {args.seeds}")
+    if args.backend == "epuck" and args.robots is None:
+        ap.error("--backend epuck: give the robots file with --robots FILE (YAML: robot id -> serial device)")
+    if args.robots is not None and args.backend != "epuck":
+        ap.error("--robots: only with --backend epuck")
     if args.agents_per_process is not None and args.agents_per_process < 0:
         ap.error(f"--agents-per-process: expected K >= 0 (0: all in one process), got {args.agents_per_process}")
     try:
@@ -532,7 +658,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("out") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S")
     kwargs: dict[str, Any] = {"speed": args.speed, "estimator": args.estimator, "quiet": args.quiet,
                               "agents_per_process": args.agents_per_process,
-                              "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude}
+                              "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude,
+                              "backend": args.backend, "robots": args.robots}
     if args.seeds > 1:
         first = sc.seed if args.seed is None else args.seed
         rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
