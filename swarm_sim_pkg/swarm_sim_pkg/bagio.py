@@ -24,7 +24,9 @@ is its type's ``ros2msg`` definition with the definitions it depends on appended
 (attribute access like the rclpy classes; arrays of numbers are numpy arrays). Types a bag
 contains that the typestore lacks, or whose stored definition differs from the installed one
 (the bag was recorded with an older ``swarm_msgs``), are decoded with the definition stored in
-the bag. ``load_run`` turns a run's bag into the arrays ``core.metrics`` takes.
+the bag. ``load_run`` turns a run's bag into the arrays ``core.metrics`` takes; its true poses
+are ``/sim/ground_truth``'s, or, in a bag without them (real e-pucks: no simulator), the
+overhead camera's ``/epuck_<k>/camera_pose`` (``camera_truth``).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from types import TracebackType
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -56,6 +59,8 @@ __all__ = [
     "RunData",
     "bag_size_bytes",
     "bag_stats",
+    "camera_pose_topics",
+    "camera_truth",
     "deserialize",
     "load_run",
     "make_qos",
@@ -83,6 +88,14 @@ TOPIC_GOAL = "/swarm/goal"
 TOPIC_RADIO_STATS = "/radio/stats"
 TOPIC_CONTACTS = "/sim/contacts"
 TYPE_ESTIMATE = "swarm_msgs/msg/AgentEstimate"
+TOPIC_CAMERA_POSE = "/epuck_<k>/camera_pose"
+"""The overhead camera's (external localizer's) pose of robot ``k``, as error messages name it."""
+CAMERA_POSE_RE = re.compile(r"^/epuck_(0|[1-9][0-9]*)/camera_pose$")
+"""A camera-pose topic; group 1 is the robot id (a decimal integer without leading zeros)."""
+TYPE_CAMERA_POSE = "geometry_msgs/msg/PoseWithCovarianceStamped"
+CAMERA_STALE_S = 3.0
+"""A robot whose latest camera pose is more than this old (s) is inactive in ``camera_truth``:
+three periods of the 1 Hz camera, so one or two missed frames do not switch it off."""
 
 
 class BagError(ValueError):
@@ -462,6 +475,8 @@ def read_bag(
     cache: dict[str, Typestore] = {}
     with Reader(p) as reader:
         conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        if not conns:
+            return  # (rosbags reads every connection when given none)
         stores = {c.id: _store_for(c, base, cache) for c in conns}
         for conn, t_ns, raw in reader.messages(connections=conns):
             yield conn.topic, int(t_ns), deserialize(stores[conn.id], raw, conn.msgtype)
@@ -587,7 +602,8 @@ class RunData:
     """What ``core.metrics`` needs from one run's bag (times in s since ``t0_ns``).
 
     Attributes:
-        truth: ``/sim/ground_truth`` (``None`` if the bag has none).
+        truth: the true poses: ``/sim/ground_truth``, or, without it, the ``/epuck_<k>/camera_pose``
+            topics (``camera_truth``); ``None`` if the bag has neither.
         goals: ``/swarm/goal`` (``None`` if none).
         estimates: every ``swarm_msgs/AgentEstimate`` topic with a 5-vector ``f_hat``.
         radio: ``/radio/stats`` cumulative counters (``None`` if none).
@@ -597,6 +613,8 @@ class RunData:
         topics: ``{topic: (msgtype, count)}``.
         skipped_estimates: estimates ignored because ``f_hat`` was not 5 values.
         stamps: how messages were timed (``load_run``'s ``stamps``).
+        truth_source: where ``truth`` came from: ``"ground_truth"`` (``/sim/ground_truth``),
+            ``"camera_pose"`` (the ``/epuck_<k>/camera_pose`` topics) or ``"none"`` (no truth).
     """
 
     truth: GroundTruth | None
@@ -609,6 +627,7 @@ class RunData:
     topics: dict[str, tuple[str, int]] = field(default_factory=dict)
     skipped_estimates: int = 0
     stamps: str = "header"
+    truth_source: str = "ground_truth"
 
 
 RADIO_FIELDS = ("sent", "delivered", "dropped_loss", "dropped_range", "dropped_invalid")
@@ -641,10 +660,34 @@ def _times_for(rows: list[tuple[int, int | None, Any]], sim_bag: bool, stamps: s
     return [h if h != 0 else t for h, t in zip(hdr, recv, strict=True)]
 
 
+def _yaw(q: Any) -> float:
+    """Yaw (rad) of a ``geometry_msgs/Quaternion`` ``(x, y, z, w)``; its norm does not matter."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def camera_pose_topics(counts: Mapping[str, tuple[str, int]]) -> dict[str, int]:
+    """``{topic: robot id}`` of the ``/epuck_<k>/camera_pose`` topics of type
+    ``geometry_msgs/msg/PoseWithCovarianceStamped`` in ``counts`` (``topic_counts``'s)."""
+    out: dict[str, int] = {}
+    for topic, (mt, _) in counts.items():
+        m = CAMERA_POSE_RE.match(topic)
+        if m is not None and mt == TYPE_CAMERA_POSE:
+            out[topic] = int(m.group(1))
+    return out
+
+
 def load_run(
-    path: str | Path, *, t0_ns: int | None = None, stamps: str = "header", typestore: Typestore | None = None
+    path: str | Path, *, t0_ns: int | None = None, stamps: str = "header", typestore: Typestore | None = None,
+    camera_stale_s: float = CAMERA_STALE_S,
 ) -> RunData:
     """Read a run's bag into metric inputs.
+
+    The true poses are ``/sim/ground_truth``'s. A bag without ground-truth messages (real
+    e-pucks: no simulator) but with ``/epuck_<k>/camera_pose`` topics (the overhead camera's /
+    external localizer's poses, ``geometry_msgs/PoseWithCovarianceStamped``) gets its truth
+    from those (``camera_truth``; ``RunData.truth_source`` says which). Camera topics are not
+    read when the bag has ground truth: ground truth wins.
 
     Args:
         path: bag directory.
@@ -659,19 +702,25 @@ def load_run(
             topic stamped on another clock (stamps more than an hour from its receive times)
             uses receive times.
             ``"receive"``: every message is timed by the recorder's receive time.
+            Each camera-pose topic is timed by these rules on its own.
         typestore: default ``make_typestore()``.
+        camera_stale_s: ``camera_truth``'s staleness limit (s, > 0).
     """
     if stamps not in STAMPS:
         raise BagError(f"stamps: expected one of {', '.join(STAMPS)}, got {stamps!r}")
+    if not (math.isfinite(camera_stale_s) and camera_stale_s > 0):
+        raise BagError(f"camera_stale_s: expected a finite time > 0 s, got {camera_stale_s!r}")
     store = typestore if typestore is not None else make_typestore()
     counts = topic_counts(path)
     est_topics = [t for t, (mt, _) in counts.items() if mt == TYPE_ESTIMATE]
     topics = [t for t in (TOPIC_GROUND_TRUTH, TOPIC_GOAL, TOPIC_RADIO_STATS, TOPIC_CONTACTS) if t in counts]
+    has_truth = counts.get(TOPIC_GROUND_TRUTH, ("", 0))[1] > 0
+    cam_topics = {} if has_truth else camera_pose_topics(counts)
 
     per_topic: dict[str, list[tuple[int, int | None, Any]]] = {}
     skipped = 0
     first = last = None
-    for topic, t, msg in read_bag(path, [*topics, *est_topics], typestore=store):
+    for topic, t, msg in read_bag(path, [*topics, *est_topics, *cam_topics], typestore=store):
         first = t if first is None else min(first, t)
         last = t if last is None else max(last, t)
         if topic == TOPIC_GROUND_TRUTH:
@@ -683,6 +732,9 @@ def load_run(
             item = [int(getattr(msg, k)) for k in RADIO_FIELDS]
         elif topic == TOPIC_CONTACTS:
             item = int(msg.data)
+        elif topic in cam_topics:
+            pose = msg.pose.pose
+            item = (float(pose.position.x), float(pose.position.y), _yaw(pose.orientation))
         elif len(msg.f_hat) == 5:
             item = (int(msg.id), [float(v) for v in msg.f_hat])
         else:
@@ -705,6 +757,10 @@ def load_run(
 
     truth_rows = rows_of(TOPIC_GROUND_TRUTH)
     truth = _truth(truth_rows) if truth_rows else None
+    source = "ground_truth" if truth is not None else "none"
+    if truth is None and cam_topics:
+        truth = camera_truth({rid: rows_of(topic) for topic, rid in cam_topics.items()}, stale_s=camera_stale_s)
+        source = "camera_pose" if truth is not None else "none"
     goals = None
     good_goals = [g for g in rows_of(TOPIC_GOAL) if len(g[1][0]) == 5]
     if good_goals:
@@ -730,7 +786,64 @@ def load_run(
                             values={"contacts": np.array([r[1] for r in contact_rows], dtype=float)})
     return RunData(truth=truth, goals=goals, estimates=estimates, radio=radio, contacts=contacts,
                    t0_ns=int(t0_ns), end_s=(last - t0_ns) * 1e-9, topics=counts, skipped_estimates=skipped,
-                   stamps=stamps)
+                   stamps=stamps, truth_source=source)
+
+
+def camera_truth(
+    poses: Mapping[int, Sequence[tuple[float, tuple[float, float, float]]]], *, stale_s: float = CAMERA_STALE_S
+) -> GroundTruth | None:
+    """True poses from per-robot camera poses, on one time grid (``load_run`` without ground truth).
+
+    The grid is every time at which any robot's pose arrives (the union of the robots' pose
+    times, each distinct time once; a localizer that stamps all robots of one camera frame
+    alike, as the simulated one does, gives one sample per frame). In the sample at time ``t``
+    each robot's pose is its latest pose at or before ``t`` (sample and hold; of several at
+    the same time the last given):
+
+    * a robot with no pose at or before ``t`` is absent (NaN pose, inactive);
+    * a robot whose latest pose is more than ``stale_s`` older than ``t`` keeps that pose but
+      is inactive (it stopped being seen: switched off, off the arena or lost by the camera),
+      like a switched-off robot in ground truth; a new pose makes it active again;
+    * otherwise it is active.
+
+    Staleness is only judged at grid times, so while every robot is silent there are no
+    samples. Poses with a non-finite coordinate are ignored (as if not received).
+
+    Args:
+        poses: ``{robot id: [(t, (x, y, yaw)), ...]}``, times in s.
+        stale_s: the staleness limit (s).
+
+    Returns:
+        ``None`` if there is no pose at all.
+    """
+    series: dict[int, tuple[npt.NDArray[np.float64], list[tuple[float, float, float]]]] = {}
+    for rid in sorted(poses):
+        good = [(float(t), p) for t, p in poses[rid] if all(math.isfinite(v) for v in (t, *p))]
+        good.sort(key=lambda r: r[0])  # stable: equal times keep their order
+        if good:
+            series[rid] = (np.array([t for t, _ in good]), [p for _, p in good])
+    if not series:
+        return None
+    grid = np.unique(np.concatenate([ts for ts, _ in series.values()]))
+    latest = {rid: np.searchsorted(ts, grid, side="right") - 1 for rid, (ts, _) in series.items()}
+    rows: list[tuple[float, Any]] = []
+    for k, t in enumerate(grid.tolist()):
+        ids: list[int] = []
+        act: list[bool] = []
+        xs: list[float] = []
+        ys: list[float] = []
+        ths: list[float] = []
+        for rid, (ts, ps) in series.items():
+            j = int(latest[rid][k])
+            if j < 0:
+                continue
+            ids.append(rid)
+            act.append(bool(t - float(ts[j]) <= stale_s))
+            xs.append(ps[j][0])
+            ys.append(ps[j][1])
+            ths.append(ps[j][2])
+        rows.append((t, (ids, act, xs, ys, ths)))
+    return _truth(rows)
 
 
 def _truth(rows: list[tuple[float, Any]]) -> GroundTruth:

@@ -10,6 +10,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import UInt32  # noqa: E402
 
@@ -194,6 +195,7 @@ def test_run_level_numbers(analysed):
     assert run["radio"] == {"sent": 360.0, "delivered": 330.0, "dropped_loss": 30.0, "dropped_range": 0.0,
                             "dropped_invalid": 0.0}
     assert run["achieved_rtf"] == 3.5 and res["run_info"]["scenario"] == "unit_square"
+    assert run["truth_source"] == "ground_truth"
     assert run["final_error"] == pytest.approx(res["phases"][-1]["final_error"])
     assert run["estimate_messages"] == sum(4 if k < T_OFF - 0.01 else 3 for k in t[1::4])
     # per-phase counters: value at the end minus value at the start
@@ -236,7 +238,7 @@ def test_cli_with_events_file_and_no_contacts(tmp_path, capsys):
 def test_errors(tmp_path):
     with bagio.BagWriter(tmp_path / "empty") as w:
         w.add_topic("/swarm/goal", "swarm_msgs/msg/FormationGoal")
-    with pytest.raises(an.AnalyzeError, match="ground_truth"):
+    with pytest.raises(an.AnalyzeError, match=r"/sim/ground_truth or /epuck_<k>/camera_pose .* found neither"):
         an.analyze(tmp_path / "empty", tmp_path / "out")
     with pytest.raises(an.AnalyzeError, match=r"events\[0\]"):
         an.load_events([{"label": "no time"}])
@@ -259,3 +261,31 @@ def test_phases_carry_centroid_and_covariance_errors(analysed):
         assert ph["final_covariance_error"] == pytest.approx(want_cov, rel=1e-6)
     # every phase of the construction ends near its goal's covariance (within 2 %), not at it
     assert all(0.0 < ph["final_covariance_error"] < 0.02 for ph in res["phases"])
+
+
+def test_a_bag_with_camera_poses_only(tmp_path):
+    """Real e-pucks: no /sim/ground_truth; the true poses are the camera's (1 Hz, held between frames)."""
+    corners = C + S1 * SQUARE
+    with bagio.BagWriter(tmp_path / "bag") as w:
+        w.add_topic("/swarm/goal", "swarm_msgs/msg/FormationGoal")
+        g = FormationGoal()
+        g.f_star, g.gamma_diag, g.lambda_diag, g.goal_id = list(fsq(S1)), [8.0] * 5, [], 1
+        w.write("/swarm/goal", ns(0.5), serialize_message(g))
+        for i in range(4):
+            w.add_topic(f"/epuck_{i}/camera_pose", "geometry_msgs/msg/PoseWithCovarianceStamped")
+        for k in range(11):  # frames at 0..10 s; robot 3 is last seen at 5 s, 5 s before the end
+            for i in range(4 if k <= 5 else 3):
+                m = PoseWithCovarianceStamped()
+                m.header.stamp.sec, m.header.frame_id = k, "world"
+                m.pose.pose.position.x, m.pose.pose.position.y = corners[i]
+                m.pose.pose.orientation.w = 1.0
+                w.write(f"/epuck_{i}/camera_pose", ns(k + 0.05), serialize_message(m))
+    res = an.analyze(tmp_path / "bag", tmp_path / "out", h=0.0, make_plots=False)
+    run = res["run"]
+    assert run["truth_source"] == "camera_pose"
+    assert run["robots"] == [0, 1, 2, 3] and run["n_active_final"] == 3
+    f3 = phi(corners[:3]).mean(axis=0)  # the three robots still seen at the end
+    assert run["final_error"] == pytest.approx(np.linalg.norm(f3 - fsq(S1)) / np.linalg.norm(fsq(S1)), rel=1e-9)
+    assert res["bag"]["topics"]["/epuck_3/camera_pose"] == {"type": "geometry_msgs/msg/PoseWithCovarianceStamped",
+                                                           "count": 6}
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["run"]["truth_source"] == "camera_pose"

@@ -462,3 +462,120 @@ def test_compression_is_validated(tmp_path, store):
     with pytest.raises(bagio.BagError, match=r"compression: expected one of zstd, lz4, none, got 'gzip'"):
         bagio.BagWriter(tmp_path / "bag", compression="gzip", typestore=store)
     assert not (tmp_path / "bag").exists()
+
+
+# --------------------------------------------------------------------------- truth from camera poses
+
+
+def _cam(t, x, y, yaw, scale=1.0):
+    m = PoseWithCovarianceStamped()
+    m.header.frame_id = "world"
+    _stamped(m, t)
+    m.pose.pose.position.x, m.pose.pose.position.y = x, y
+    m.pose.pose.orientation.z, m.pose.pose.orientation.w = scale * math.sin(yaw / 2), scale * math.cos(yaw / 2)
+    return m
+
+
+CAM_LAG = 0.2  # the recorder receives each pose 0.2 s after its stamp
+# robot 0 is seen every second from 0 to 9 s, robot 2 from 3 s on (starts late), robot 5 every
+# second from 0.5 s to 3.5 s and then never again (stops early; its frames are offset by half a period)
+CAM_TIMES = {0: [float(k) for k in range(10)], 2: [float(k) for k in range(3, 10)], 5: [0.5, 1.5, 2.5, 3.5]}
+
+
+def cam_pose(rid, t):
+    """Robot rid's camera pose at time t: x, y (m), yaw in (-pi, pi]."""
+    yaw = math.remainder(0.9 * t + rid, 2 * math.pi)
+    return 0.1 * t + rid, -0.2 * t + 0.01 * rid, yaw
+
+
+def _camera_bag(path, times=CAM_TIMES, with_truth=False):
+    with bagio.BagWriter(path) as w:
+        for rid in times:
+            w.add_topic(f"/epuck_{rid}/camera_pose", "geometry_msgs/msg/PoseWithCovarianceStamped")
+        w.add_topic("/epuck_9/camera_pose/raw", "geometry_msgs/msg/PoseWithCovarianceStamped")  # not a robot's
+        w.write("/epuck_9/camera_pose/raw", 1_000_000_000, serialize_message(_cam(1.0, 9.0, 9.0, 0.0)))
+        if with_truth:
+            w.add_topic("/sim/ground_truth", "swarm_msgs/msg/SwarmState")
+            for k in range(3):
+                st = SwarmState()
+                st.ids, st.active, st.x, st.y, st.theta = [7], [True], [0.5 * k], [1.0], [0.25]
+                w.write("/sim/ground_truth", round((k + 0.1) * 1e9), serialize_message(_stamped(st, k + 0.1)))
+        for rid, ts in times.items():
+            for t in ts:
+                w.write(f"/epuck_{rid}/camera_pose", round((t + CAM_LAG) * 1e9),
+                        serialize_message(_cam(t, *cam_pose(rid, t))))
+
+
+def test_load_run_without_ground_truth_uses_camera_poses(tmp_path, store):
+    _camera_bag(tmp_path / "cam")
+    run = bagio.load_run(tmp_path / "cam", typestore=store)
+    assert run.truth_source == "camera_pose"
+    tr = run.truth
+    assert tr.ids.tolist() == [0, 2, 5]
+    # the grid: every time a pose arrives (by its header stamp), each once
+    want_t = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]
+    np.testing.assert_allclose(tr.t, want_t, atol=1e-9)
+    row = {t: k for k, t in enumerate(want_t)}
+    col = {0: 0, 2: 1, 5: 2}
+    # (time, robot) -> the stamp of the pose it holds (None: not seen yet) and whether it is active;
+    # written out by hand from CAM_TIMES and the 3 s limit
+    expect = {
+        (0.0, 0): (0.0, True), (0.0, 2): (None, False), (0.0, 5): (None, False),
+        (0.5, 0): (0.0, True), (0.5, 5): (0.5, True),
+        (2.5, 0): (2.0, True), (2.5, 2): (None, False), (2.5, 5): (2.5, True),
+        (3.0, 2): (3.0, True), (3.0, 5): (2.5, True),
+        (6.0, 5): (3.5, True),  # 2.5 s old: still active
+        (7.0, 5): (3.5, False),  # 3.5 s old: stale, keeps its last pose but is inactive
+        (9.0, 0): (9.0, True), (9.0, 2): (9.0, True), (9.0, 5): (3.5, False),
+    }
+    for (t, rid), (held, active) in expect.items():
+        k, c = row[t], col[rid]
+        assert bool(tr.active[k, c]) is active, (t, rid)
+        if held is None:
+            assert math.isnan(tr.x[k, c]) and math.isnan(tr.y[k, c]) and math.isnan(tr.theta[k, c]), (t, rid)
+        else:
+            x, y, yaw = cam_pose(rid, held)
+            assert (tr.x[k, c], tr.y[k, c]) == (pytest.approx(x, abs=1e-12), pytest.approx(y, abs=1e-12)), (t, rid)
+            assert tr.theta[k, c] == pytest.approx(yaw, abs=1e-12), (t, rid)
+    # active robots per sample: 0 throughout, 5 from 0.5 s to 6 s, 2 from 3 s
+    assert tr.active.sum(axis=1).tolist() == [1, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 2, 2, 2]
+    assert run.end_s == pytest.approx(9.0 + CAM_LAG) and run.t0_ns == 0
+    # each camera topic follows the stamp rules: with receive times the grid moves by the lag
+    recv = bagio.load_run(tmp_path / "cam", stamps="receive", typestore=store)
+    np.testing.assert_allclose(recv.truth.t, [t + CAM_LAG for t in want_t], atol=1e-9)
+    assert recv.truth_source == "camera_pose"
+    # a shorter staleness limit: robot 5 is off from 6 s (2.5 s old) on
+    short = bagio.load_run(tmp_path / "cam", camera_stale_s=2.0, typestore=store)
+    assert not short.truth.active[row[6.0], 2] and short.truth.active[row[4.0], 2]
+    with pytest.raises(bagio.BagError, match="camera_stale_s"):
+        bagio.load_run(tmp_path / "cam", camera_stale_s=0.0, typestore=store)
+
+
+def test_ground_truth_wins_over_camera_poses(tmp_path, store):
+    _camera_bag(tmp_path / "both", with_truth=True)
+    run = bagio.load_run(tmp_path / "both", typestore=store)
+    assert run.truth_source == "ground_truth"
+    assert run.truth.ids.tolist() == [7]
+    np.testing.assert_allclose(run.truth.t, [0.1, 1.1, 2.1])
+    np.testing.assert_allclose(run.truth.x[:, 0], [0.0, 0.5, 1.0])
+    assert run.truth.active.all()
+
+
+def test_no_truth_at_all(tmp_path, store):
+    _camera_bag(tmp_path / "none", times={})  # only the topic that is not a robot's camera pose
+    run = bagio.load_run(tmp_path / "none", typestore=store)
+    assert run.truth is None and run.truth_source == "none"
+    assert list(bagio.read_bag(tmp_path / "none", [], typestore=store)) == []  # no topics: no messages
+
+
+@pytest.mark.parametrize("yaw, scale", [(0.0, 1.0), (0.3, 1.0), (-1.2, 1.0), (math.pi / 2, 1.0), (3.1, 1.0),
+                                        (-3.1, 1.0), (2.0, 0.5), (-2.5, 3.0)])
+def test_camera_yaw_round_trips_through_the_quaternion(tmp_path, store, yaw, scale):
+    # z = s sin(yaw / 2), w = s cos(yaw / 2): the yaw comes back whatever the quaternion's norm s
+    with bagio.BagWriter(tmp_path / "bag", typestore=store) as w:
+        w.add_topic("/epuck_3/camera_pose", "geometry_msgs/msg/PoseWithCovarianceStamped")
+        w.write("/epuck_3/camera_pose", 2_000_000_000, serialize_message(_cam(2.0, 0.4, -0.3, yaw, scale)))
+    tr = bagio.load_run(tmp_path / "bag", typestore=store).truth
+    assert tr.ids.tolist() == [3] and tr.t.tolist() == [2.0] and tr.active.tolist() == [[True]]
+    assert (tr.x[0, 0], tr.y[0, 0]) == (0.4, -0.3)
+    assert tr.theta[0, 0] == pytest.approx(yaw, abs=1e-12)

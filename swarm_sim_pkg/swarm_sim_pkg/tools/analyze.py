@@ -8,6 +8,11 @@ covariance error (``final_centroid_error``, ``final_covariance_error``), the spr
 agents' estimates, the closest approach, contacts, radio counts) and writes ``DIR/metrics.json`` and ``DIR/*.png``
 (``swarm_sim_pkg.plots``).
 
+Without ``/sim/ground_truth`` (real e-pucks: no simulator) the true poses are the overhead
+camera's ``/epuck_<k>/camera_pose`` topics, sampled and held on a common time grid
+(``bagio.camera_truth``); ``run.truth_source`` in the JSON says which (``"ground_truth"`` or
+``"camera_pose"``).
+
 Times in the metrics are seconds on the bag's clock: sim time from 0 when the recorder ran on
 sim time, else seconds since the bag's first message (``bag.t0_ns`` in the JSON). Messages
 with a header are timed by its stamp (the publisher's clock when it was sent), not by when the
@@ -106,7 +111,7 @@ def analyze(
         The metrics dict (what ``metrics.json`` holds).
 
     Raises:
-        AnalyzeError: no ground truth in the bag, bad events.
+        AnalyzeError: neither ground truth nor camera poses in the bag, bad events.
     """
     out = Path(out_dir)
     evs = load_events(events)
@@ -115,13 +120,15 @@ def analyze(
     except bagio.BagError as exc:
         raise AnalyzeError(str(exc)) from exc
     if run.truth is None or run.truth.t.size == 0:
-        raise AnalyzeError(f"{bag_path}: expected {bagio.TOPIC_GROUND_TRUTH} messages, found none")
+        raise AnalyzeError(f"{bag_path}: expected {bagio.TOPIC_GROUND_TRUTH} or {bagio.TOPIC_CAMERA_POSE} "
+                           f"({bagio.TYPE_CAMERA_POSE}) messages for the true poses, found neither")
     summaries = _summaries(run, evs, h, settle_threshold, merge_window, length_scale)
     result: dict[str, Any] = metrics.metrics_dict(
         run.truth, run.goals, estimates=run.estimates, radio=run.radio, contacts=run.contacts,
         events=evs, h=h, tol=settle_threshold, merge_window=merge_window, summaries=summaries,
         length_scale=length_scale,
     )
+    result["run"]["truth_source"] = run.truth_source
     result["bag"] = {
         "path": str(Path(bag_path)),
         "t0_ns": run.t0_ns,
