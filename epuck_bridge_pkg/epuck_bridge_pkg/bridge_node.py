@@ -128,7 +128,11 @@ class BridgeNode(Node):
 
     def _run_cycle(self) -> None:
         now = self.get_clock().now()
-        if self.bridge.cycle(now.nanoseconds * 1e-9, time.monotonic()):
+        try:
+            fresh = self.bridge.cycle(now.nanoseconds * 1e-9, time.monotonic())
+        except KeyboardInterrupt:  # Ctrl-C in the middle of a blocking read: the node is stopping
+            return
+        if fresh:
             o = self.bridge.odom
             m = self.odom
             m.header.stamp = now.to_msg()
