@@ -3,7 +3,8 @@
 At ``rate`` Hz on the node clock (sim time when ``use_sim_time`` is set) it takes the latest
 ``/sim/ground_truth`` (swarm_msgs/SwarmState) and publishes, for every robot marked active in
 it and seen in this frame, ``/epuck_<k>/camera_pose`` (geometry_msgs/PoseWithCovarianceStamped,
-frame ``world``, stamped with the ground truth's time). Noise, dropouts and the 36-float
+frame ``world``, stamped with the ground truth's time, or with ``restamp`` the node clock's time
+of the frame, as an external camera system on wall time stamps its fixes). Noise, dropouts and the 36-float
 covariance (x, y, yaw variances on the diagonal; z, roll and pitch unobserved) come from
 ``swarm_sim_pkg.core.camera``; variances below ``variance_floor`` are raised to it, so a
 zero-noise camera still reports a positive-definite covariance a filter can use.
@@ -49,6 +50,9 @@ class LocalizerNode(Node):
         d("seed", 1, ParameterDescriptor(
             description="seed of the noise and dropout draws", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
+        d("restamp", False, ParameterDescriptor(
+            description="stamp fixes with the node clock at the frame instead of the ground truth's stamp "
+                        "(an external localizer on wall time, e.g. in front of the e-puck emulator)", read_only=True))
         d("variance_floor", 1e-8, float_param("smallest x, y (m^2) and yaw (rad^2) variance reported",
                                        1e-15, 1.0, True))
         g = self.get_parameter
@@ -61,6 +65,7 @@ class LocalizerNode(Node):
         for j in _DIAG:
             cov[j] = max(cov[j], floor)
         self.covariance = [float(c) for c in cov]
+        self.restamp = bool(g("restamp").value)
         self.truth: SwarmState | None = None
         self.pub: dict[int, Publisher] = {}
         self.frames = 0
@@ -92,11 +97,12 @@ class LocalizerNode(Node):
         fixes = self.camera.observe(np.where(ok[:, None], poses, 0.0), self.rng)
         quat = yaw_to_quaternion(np.nan_to_num(fixes.poses[:, 2]))
         self.frames += 1
+        stamp = self.get_clock().now().to_msg() if self.restamp else gt.header.stamp
         for i, k in enumerate(gt.ids):
             if not (gt.active[i] and fixes.seen[i] and ok[i]):
                 continue
             m = PoseWithCovarianceStamped()
-            m.header.stamp = gt.header.stamp
+            m.header.stamp = stamp
             m.header.frame_id = "world"
             p = m.pose.pose
             p.position.x, p.position.y = float(fixes.poses[i, 0]), float(fixes.poses[i, 1])

@@ -201,7 +201,8 @@ def _param_text(v: Any) -> str:
     if isinstance(v, float) and math.isinf(v):
         return ".inf" if v > 0 else "-.inf"
     if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ",".join(_param_text(float(x)) for x in v) + "]"
+        ints = all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in v) and len(v) > 0
+        return "[" + ",".join(str(int(x)) if ints else _param_text(float(x)) for x in v) + "]"
     return str(v)
 
 
@@ -544,7 +545,8 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
             f"centroid off by {1000 * cen if cen is not None else float('nan'):.1f} mm, covariance off by "
             f"{100 * cov if cov is not None else float('nan'):.2f} %; in SI e = "
             f"{100 * si if si is not None else float('nan'):.2f} %")
-    say(f"real-time factor achieved: {metrics.get('run', {}).get('achieved_rtf', float('nan')):.2f}")
+    rtf = metrics.get("run", {}).get("achieved_rtf")
+    say(f"real-time factor achieved: {rtf if rtf is not None else float('nan'):.2f}")
 
 
 PHASE_KEYS = (("final_error", "e", 100.0, "%"), ("final_centroid_error", "centroid", 1000.0, "mm"),
@@ -660,12 +662,16 @@ def main(argv: list[str] | None = None) -> int:
                               "agents_per_process": args.agents_per_process,
                               "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude,
                               "backend": args.backend, "robots": args.robots}
-    if args.seeds > 1:
-        first = sc.seed if args.seed is None else args.seed
-        rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
-                       lambda m: print(f"[run] {m}", file=sys.stderr, flush=True), **kwargs)
-    else:
-        rc = run_experiment(str(path), out, seed=args.seed, **kwargs)
+    try:
+        if args.seeds > 1:
+            first = sc.seed if args.seed is None else args.seed
+            rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
+                           lambda m: print(f"[run] {m}", file=sys.stderr, flush=True), **kwargs)
+        else:
+            rc = run_experiment(str(path), out, seed=args.seed, **kwargs)
+    except ScenarioError as exc:  # a robots file, a backend that does not fit the scenario ...
+        print(f"swarm run: error: {exc}", file=sys.stderr)
+        return 2
     print(out.resolve())
     return rc
 
