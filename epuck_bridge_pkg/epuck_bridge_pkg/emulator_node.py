@@ -59,6 +59,7 @@ _IR_RANGE = 0.06  # m beyond the body: the sensors see nothing further away
 _IR_AMBIENT = 40
 _IR_PEAK = 3700
 _IR_LENGTH = 0.008  # m: the reflected light falls off about this fast with the gap
+_IR_CONE = np.radians(25.0)  # half-angle of a sensor's field of view
 
 
 class _Robot:
@@ -245,8 +246,9 @@ class EmulatorNode(SimulatorNode):
 
     # -- proximity sensors ---------------------------------------------------------------------
     def proximity(self, k: int) -> tuple[int, ...]:
-        """Eight IR readings of robot ``k``: ambient plus a reflection that falls off with the gap
-        to the nearest robot or wall along each sensor's ray (a coarse model; no noise)."""
+        """Eight IR readings of robot ``k``: ambient (40) plus a reflection of 3700 exp(-gap / 8 mm)
+        from the nearest wall along each sensor's axis or robot within its 25-degree cone, up to
+        6 cm away (a coarse model of the e-puck's sensors, no noise: about 300 at 2 cm)."""
         st = self.state
         assert isinstance(st, EpuckState)
         i = self.index[k]
@@ -266,13 +268,13 @@ class EmulatorNode(SimulatorNode):
                     t = np.where(comp > 1e-9, sign * (wall - start[:, axis]) / comp, np.inf)
                 gap = np.minimum(gap, np.maximum(t, 0.0))
         others = np.delete(st.pose[:, :2], i, axis=0)
-        for q in others:
-            rel = q - start
-            along = rel @ d.T
-            perp2 = np.sum(rel * rel) - along**2
-            hit = (along > 0) & (perp2 < r * r)
-            t = along - np.sqrt(np.maximum(r * r - perp2, 0.0))
-            gap = np.where(hit, np.minimum(gap, np.maximum(t, 0.0)), gap)
+        for q in others:  # another robot is seen when its disc overlaps a sensor's cone
+            rel = q - start  # (8, 2): from each sensor to the other robot's centre
+            dist = np.hypot(rel[:, 0], rel[:, 1])
+            cos = np.sum(rel * d, axis=1) / np.maximum(dist, 1e-12)
+            off_axis = np.arccos(np.clip(cos, -1.0, 1.0))
+            reach = _IR_CONE + np.arcsin(np.clip(r / np.maximum(dist, 1e-12), 0.0, 1.0))
+            gap = np.where(off_axis <= reach, np.minimum(gap, np.maximum(dist - r, 0.0)), gap)
         val = np.where(gap < _IR_RANGE, _IR_PEAK * np.exp(-gap / _IR_LENGTH), 0.0) + _IR_AMBIENT
         return tuple(int(v) for v in np.round(val))
 
