@@ -102,6 +102,7 @@ class BridgeStats:
     open_failures: int = 0
     nonfinite_cmds: int = 0
     watchdog_stops: int = 0
+    pushes: int = 0  # commands sent at once, between two exchanges
     rtt_last: float = math.nan
     rtt_max: float = 0.0
     rtt_sum: float = 0.0
@@ -241,6 +242,28 @@ class Bridge:
             s.implausible += 1
             self.log("warn", f"counters {raw} implausible after {self.odom.ref}; reading rejected")
             return False
+        return True
+
+    def push(self, now: float, wall: float) -> bool:
+        """Send the latest command's wheel speeds at once (no reply read), if connected and they
+        changed; the next ``cycle`` reads the counters. True when something was sent."""
+        if not self.link.is_open or self._watchdog_expired(now, wall):
+            return False
+        wheels = self.wheel_speeds(*self.cmd)
+        if wheels == self.wheels:
+            return False
+        try:
+            self.link.set_speeds(*wheels)
+        except LinkLostError as exc:
+            self._count(exc)
+            self._lost(str(exc), wall)
+            return False
+        except LinkError as exc:
+            self._count(exc)
+            return False
+        self.wheels = wheels
+        self.stopped_by_watchdog = False
+        self.stats.pushes += 1
         return True
 
     def _count(self, exc: Exception | None) -> None:

@@ -17,11 +17,16 @@ Topics (relative to the namespace; the same contract as the simulator for that r
   and bytes, implausible readings, reconnects, link losses, failed opens, ignored commands,
   watchdog stops, the last error.
 
-Timing. Exchanges run on the node clock (``use_sim_time``: driven by /clock like every node of
-the stack; else a wall timer). Opening the port and the back-off between attempts run on the
-wall clock, so a bridge whose robot is away keeps trying even while sim time stands still.
-The watchdog stops the robot within ``watchdog`` seconds of the last ``cmd_vel`` (either
-clock), also after a reconnect. The logic is ``epuck_bridge_pkg.bridge.Bridge`` (ROS-free).
+Timing. Exchanges are due on the node clock (``use_sim_time``: driven by /clock like every node
+of the stack; else a wall timer). Opening the port and the back-off between attempts run on
+the wall clock, so a bridge whose robot is away keeps trying even while sim time stands still.
+All serial I/O happens in one worker thread, so a slow or blocking port (a Bluetooth connect
+can take seconds) never holds up the executor: commands, diagnostics and shutdown go on.
+With ``send_on_command`` (binary mode, default) a new ``cmd_vel`` whose wheel speeds differ
+from the last sent is written to the robot at once (set speed only, no reply), instead of
+waiting up to one cycle for the next exchange. The watchdog stops the robot within
+``watchdog`` seconds of the last ``cmd_vel`` (either clock), also after a reconnect. The logic
+is ``epuck_bridge_pkg.bridge.Bridge`` (ROS-free).
 
 The e-puck1 firmware has no watchdog: while the link is down the robot keeps its last speed.
 """
@@ -29,6 +34,7 @@ The e-puck1 firmware has no watchdog: while the link is down the robot keeps its
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import Any
 
@@ -70,6 +76,8 @@ class BridgeNode(Node):
         d("verify_echo", True, ParameterDescriptor(
             description="binary mode: read the speeds back with the counters and reject replies that do not echo "
                         "them (shifted by garbage)", **ro))
+        d("send_on_command", True, ParameterDescriptor(
+            description="binary mode: write a new command's wheel speeds at once, not at the next exchange", **ro))
         d("wheel_radius", 0.0205, float_param("nominal wheel radius (m)", 1e-3, 1.0, True))
         d("axle_length", 0.053, float_param("nominal wheel separation (m)", 1e-3, 1.0, True))
         d("steps_per_rev", 1000, ParameterDescriptor(description="motor steps per wheel revolution",
@@ -91,6 +99,7 @@ class BridgeNode(Node):
             wheel_radius=float(g("wheel_radius").value), axle_length=float(g("axle_length").value),
             steps_per_rev=int(g("steps_per_rev").value), max_step_rate=float(g("max_step_rate").value))
         self.bridge = Bridge(cfg, log=self._log)
+        self.push_commands = bool(g("send_on_command").value) and cfg.mode == "binary"
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub_odom = self.create_publisher(Odometry, "odom", qos.SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", qos.COMMAND)
@@ -98,6 +107,13 @@ class BridgeNode(Node):
         self.odom = Odometry()
         self.odom.header.frame_id = f"epuck_{rid}/odom"
         self.odom.child_frame_id = f"epuck_{rid}/base_link"
+        # the serial worker: woken for a due cycle or a new command; the executor never blocks on I/O
+        self._wake = threading.Event()
+        self._cycle_due = False
+        self._cmd_due = False
+        self._stop = False
+        self.worker = threading.Thread(target=self._work, name=f"epuck_{rid}-serial", daemon=True)
+        self.worker.start()
         self.cycle = ClockCycle(self, 1.0 / cfg.rate_hz, self._on_cycle)
         self.create_timer(1.0 / cfg.rate_hz, self._on_wall_tick, clock=self.wall)
         self.create_timer(1.0, self._publish_diagnostics, clock=self.wall)
@@ -117,22 +133,41 @@ class BridgeNode(Node):
         if not self.bridge.command(msg.linear.x, msg.angular.z, self._now(), time.monotonic()):
             self.get_logger().warning(f"cmd_vel ignored: non-finite ({msg.linear.x}, {msg.angular.z}) "
                                       f"({self.bridge.stats.nonfinite_cmds} so far)", throttle_duration_sec=5.0)
+            return
+        if self.push_commands:
+            self._cmd_due = True
+            self._wake.set()
 
     def _on_cycle(self) -> None:
         if self.bridge.link.is_open:
-            self._run_cycle()
+            self._cycle_due = True
+            self._wake.set()
 
     def _on_wall_tick(self) -> None:
         if not self.bridge.link.is_open:
-            self._run_cycle()  # connection attempts (with back-off) go on while sim time stands still
+            self._cycle_due = True  # connection attempts (with back-off) go on while sim time stands still
+            self._wake.set()
+
+    def _work(self) -> None:
+        while not self._stop:
+            self._wake.wait(0.5)
+            self._wake.clear()
+            if self._stop or not self.context.ok():
+                break
+            try:
+                if self._cycle_due:
+                    self._cycle_due = self._cmd_due = False
+                    self._run_cycle()
+                elif self._cmd_due:
+                    self._cmd_due = False
+                    self.bridge.push(self._now(), time.monotonic())
+            except Exception as exc:  # a bug must not silently kill the robot's link: say it, go on
+                if self.context.ok():
+                    self.get_logger().error(f"serial worker: {type(exc).__name__}: {exc}", throttle_duration_sec=2.0)
 
     def _run_cycle(self) -> None:
         now = self.get_clock().now()
-        try:
-            fresh = self.bridge.cycle(now.nanoseconds * 1e-9, time.monotonic())
-        except KeyboardInterrupt:  # Ctrl-C in the middle of a blocking read: the node is stopping
-            return
-        if fresh:
+        if self.bridge.cycle(now.nanoseconds * 1e-9, time.monotonic()):
             o = self.bridge.odom
             m = self.odom
             m.header.stamp = now.to_msg()
@@ -141,7 +176,8 @@ class BridgeNode(Node):
             q = yaw_to_quaternion(o.pose[:, 2])[0]
             p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(v) for v in q)
             m.twist.twist.linear.x, m.twist.twist.angular.z = float(o.twist[0]), float(o.twist[1])
-            self.pub_odom.publish(m)
+            if self.context.ok():
+                self.pub_odom.publish(m)
 
     def _publish_diagnostics(self) -> None:
         s = self.bridge.stats
@@ -170,7 +206,8 @@ class BridgeNode(Node):
             "bytes_rejected": str(s.bytes_rejected), "implausible_readings": str(s.implausible),
             "reconnects": str(s.reconnects), "link_losses": str(s.link_losses),
             "open_failures": str(s.open_failures), "nonfinite_cmds": str(s.nonfinite_cmds),
-            "watchdog_stops": str(s.watchdog_stops), "wheels": f"{self.bridge.wheels[0]},{self.bridge.wheels[1]}",
+            "watchdog_stops": str(s.watchdog_stops), "commands_sent_at_once": str(s.pushes),
+            "wheels": f"{self.bridge.wheels[0]},{self.bridge.wheels[1]}",
             "last_error": s.last_error,
         }
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
@@ -180,6 +217,9 @@ class BridgeNode(Node):
         self.pub_diag.publish(msg)
 
     def destroy_node(self) -> None:
+        self._stop = True
+        self._wake.set()
+        self.worker.join(timeout=5.0)
         self.bridge.close()  # stop the robot if it can be reached
         self.cycle.destroy()
         super().destroy_node()
