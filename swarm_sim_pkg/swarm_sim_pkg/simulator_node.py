@@ -32,6 +32,8 @@ Topics (names relative to the node's namespace; in the root namespace they are t
 Collisions and contacts come from ``swarm_sim_pkg.core.arena`` (discs of ``body_radius``,
 the e-puck's 35 mm by default for both models; switched-off robots are static obstacles),
 motion from ``swarm_sim_pkg.core.epuck``. The node only converts messages and calls them.
+``epuck_bridge_pkg.emulator_node`` is this node with its robots behind the e-puck serial
+protocol (it overrides ``_make_robot_io``, ``_commands``, ``_publish_odom`` and ``_lagging``).
 
 Cost: every ``/clock`` message wakes every node on sim time, so at high ``speed`` and small
 ``step`` the subscribers, not the simulator, use most of the CPU; ``clock_every`` > 1 trades

@@ -89,6 +89,16 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(agent={"broadcast_stagger": 1}), r"'agent.broadcast_stagger' must be true or false"),
         (minimal(sim={"clock_every": -1}), r"'sim.clock_every' must be an integer in \[0, 1000\]"),
         (minimal(sim={"clock_every": 1.5}), r"'sim.clock_every' must be an integer"),
+        (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "unplug"}}]),
+         r"'events\[0\].fault.kind' must be one of drop, delay, corrupt"),
+        (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "drop"}}]),
+         r"missing key 'events\[0\].fault.duration' \(needed by kind drop\)"),
+        (minimal(events=[{"t": 1.0, "fault": {"robot": -1, "kind": "drop", "duration": 1}}]),
+         r"'events\[0\].fault.robot' must be a robot id"),
+        (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "delay", "delay": -0.1}}]),
+         r"'events\[0\].fault.delay' must be in"),
+        (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "corrupt", "byts": 3}}]),
+         r"unknown key 'events\[0\].fault.byts'"),
     ],
 )
 def test_bad_scenarios_name_the_key_and_the_file(data, match):
@@ -167,3 +177,12 @@ def test_base_is_refused_outside_a_file():
 def test_clock_every_defaults_to_the_agents_control_period(sim, rate, every):
     sc = parse_scenario(minimal(sim=sim, agent={"rate_hz": rate}))
     assert sc.clock_every == every
+
+
+def test_fault_events_parse() -> None:
+    sc = parse_scenario(minimal(events=[
+        {"t": 2.0, "fault": {"robot": 1, "kind": "corrupt", "bytes": 3, "duration": 1.5}, "label": "noise"},
+        {"t": 1.0, "fault": {"robot": 0, "kind": "drop", "duration": 2.0}}]))
+    assert [e.kind for e in sc.events] == ["fault", "fault"]
+    assert sc.events[0].value == {"robot": 0, "kind": "drop", "duration": 2.0, "delay": None, "bytes": None}
+    assert sc.events[1].value["bytes"] == 3 and sc.events[1].label == "noise"

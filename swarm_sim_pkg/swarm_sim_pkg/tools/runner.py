@@ -413,7 +413,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     interrupted = False
     codes: dict[str, int | None] = {}
     pending = list(sc.events)
-    nonlocal_wall0 = [time.monotonic()]  # wall time of the start (the epuck backend's time origin)
+    start_wall = [time.monotonic()]  # wall time of the start (the epuck backend's time origin)
 
     def wait_for_graph(timeout: float = 120.0) -> None:
         """Block until every process is connected (counted subscriptions), then start sim time."""
@@ -450,7 +450,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         start = SimCommand()
         start.action = "start"
         pub_cmd.publish(start)
-        nonlocal_wall0[0] = time.monotonic()
+        start_wall[0] = time.monotonic()
 
     try:
         launch(run, path)
@@ -460,7 +460,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
         while t_sim < sc.duration:
             rclpy.spin_once(node, timeout_sec=0.05)
-            t_sim = node.get_clock().now().nanoseconds * 1e-9 if run.sim_time else time.monotonic() - nonlocal_wall0[0]
+            t_sim = node.get_clock().now().nanoseconds * 1e-9 if run.sim_time else time.monotonic() - start_wall[0]
             if t_first is None and t_sim > 0:
                 t_first, wall_first = t_sim, time.monotonic()
             if t_first is not None:
