@@ -13,7 +13,7 @@ Topics (relative to the namespace; the same contract as the simulator for that r
   step counters (16-bit wrap undone), frame ``epuck_<k>/odom``, child ``epuck_<k>/base_link``,
   twist in the child frame. It starts at (0, 0, 0) and never resets or jumps at a reconnect.
 - ``diagnostics`` (diagnostic_msgs/DiagnosticArray, out, 1 Hz wall): connected, port, firmware
-  version, round-trip time (last / mean / max, ms), exchange rate, timeouts, rejected replies
+  version, round-trip time (last / mean / max, ms), exchange rate (over the last 5 s), timeouts, rejected replies
   and bytes, implausible readings, reconnects, link losses, failed opens, ignored commands,
   watchdog stops, the last error.
 
@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import deque
 import time
 from typing import Any
 
@@ -117,7 +118,7 @@ class BridgeNode(Node):
         self.cycle = ClockCycle(self, 1.0 / cfg.rate_hz, self._on_cycle)
         self.create_timer(1.0 / cfg.rate_hz, self._on_wall_tick, clock=self.wall)
         self.create_timer(1.0, self._publish_diagnostics, clock=self.wall)
-        self.diag_last = (time.monotonic(), 0)
+        self.diag_hist: deque[tuple[float, int]] = deque([(time.monotonic(), 0)], maxlen=6)
         self.rate_seen = 0.0
         self.get_logger().info(f"e-puck {rid} on {port} ({cfg.mode}, {cfg.rate_hz:g} Hz, watchdog {cfg.watchdog:g} s)")
 
@@ -182,9 +183,9 @@ class BridgeNode(Node):
     def _publish_diagnostics(self) -> None:
         s = self.bridge.stats
         t, n = time.monotonic(), s.exchanges
-        t0, n0 = self.diag_last
+        self.diag_hist.append((t, n))  # the rate over the last 5 s: one second's count jumps 9 <-> 11
+        t0, n0 = self.diag_hist[0]
         self.rate_seen = (n - n0) / (t - t0) if t > t0 else 0.0
-        self.diag_last = (t, n)
         st = DiagnosticStatus()
         st.name = f"epuck_{self.bridge.cfg.robot_id}: serial bridge"
         st.hardware_id = self.bridge.cfg.port
