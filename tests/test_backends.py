@@ -158,7 +158,7 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path) -> None:
     assert set(info["exit_codes"]) == {"recorder", "radio", "agents_0-3", *(f"bridge_{k}" for k in range(4))}
     assert "pose_source:=camera" in info["commands"]["radio"]
     counts = bagio.topic_counts(out / "bag")
-    assert "/sim/ground_truth" not in counts
+    assert "/sim/ground_truth" not in counts, sorted(counts)
     m = json.loads((out / "metrics.json").read_text())
     assert m["run"]["truth_source"] == "camera_pose"
     # the formation closes in on its goal, judged from the camera poses in the bag
@@ -173,7 +173,7 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path) -> None:
         refs = motion.reference_point(poses, offset=0.035)
         return float(formation.relative_error(formation.statistics(refs), f_star))
 
-    assert full.size > 10
+    assert full.size > 10, f"{full.size} camera frames with every robot seen"
     assert err(full[-1]) < 0.5 * err(full[0]), (err(full[0]), err(full[-1]))
     radio = [msg for _, _, msg in bagio.read_bag(out / "bag", topics=["/radio/stats"])]
-    assert radio and radio[-1].delivered > 100  # the radio relayed on camera poses
+    assert radio and radio[-1].delivered > 100, radio[-1:]  # the radio relayed on camera poses

@@ -454,8 +454,11 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
 
     try:
         launch(run, path)
-        publish_goal()
+        if run.sim_time:
+            publish_goal()  # sim time is paused until wait_for_graph starts it: nothing moves yet
         wait_for_graph()
+        if not run.sim_time:
+            publish_goal()  # real robots move as soon as their agents have a goal: only once all are up
         last_print = 0.0
         h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
         while t_sim < sc.duration:
