@@ -414,6 +414,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     codes: dict[str, int | None] = {}
     pending = list(sc.events)
     start_wall = [time.monotonic()]  # wall time of the start (the epuck backend's time origin)
+    start_epoch_ns = [time.time_ns()]  # the same as ROS (system) time: the epuck bag's time origin
 
     def wait_for_graph(timeout: float = 120.0) -> None:
         """Block until every process is connected (counted subscriptions), then start sim time."""
@@ -451,6 +452,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         start.action = "start"
         pub_cmd.publish(start)
         start_wall[0] = time.monotonic()
+        start_epoch_ns[0] = time.time_ns()
 
     try:
         launch(run, path)
@@ -517,6 +519,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     say(f"processes stopped after {wall:.1f} s wall; analysing {out / 'bag'}")
     events = [{"t": e.t, "kind": e.kind, "label": e.label} for e in sc.events]
     metrics = analyze(out / "bag", out, events=events, h=h if sc.robot_model == "epuck" else 0.0,
+                      t0_ns=None if run.sim_time else start_epoch_ns[0],
                       settle_threshold=float(sc.section("metrics")["settle_threshold"]),
                       run_info=info, length_scale=float(sc.section("units")["length_scale"]))
     summarize(metrics, sc, say)
