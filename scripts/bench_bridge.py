@@ -147,8 +147,8 @@ def main() -> int:
     from nav_msgs.msg import Odometry
     from rclpy.signals import SignalHandlerOptions
 
-    from swarm_agent_pkg import qos
-    from swarm_agent_pkg.node_util import make_executor
+    from swarm_common import qos
+    from swarm_common.node_util import make_executor
     from swarm_sim_pkg.core.scenario import load_scenario
     from swarm_sim_pkg.tools.runner import Run, executable, ros_args
 

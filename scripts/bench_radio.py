@@ -141,7 +141,7 @@ def sink_main(n: int, skip: int) -> int:
     """Child process: subscribe /epuck_<k>/radio/rx for k >= skip and never read them (until stdin closes)."""
     import rclpy
 
-    from swarm_agent_pkg import qos
+    from swarm_common import qos
     from swarm_msgs.msg import RadioPacket
 
     rclpy.init()
@@ -258,7 +258,7 @@ def bench_e2e(n: int, seconds: float, domain: int, radio: Radio, *, profile: Pat
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
 
-    from swarm_agent_pkg import qos
+    from swarm_common import qos
     from swarm_msgs.msg import RadioPacket, RadioStats, SwarmState
 
     os.environ.update(ros_env(domain))

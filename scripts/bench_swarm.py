@@ -96,8 +96,8 @@ def probe_main(n: int, path: Path) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from swarm_agent_pkg import qos
-    from swarm_agent_pkg.node_util import make_executor
+    from swarm_common import qos
+    from swarm_common.node_util import make_executor
     from swarm_msgs.msg import RadioPacket
 
     rclpy.init()

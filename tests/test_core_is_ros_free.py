@@ -14,13 +14,15 @@ CORES = {
     "swarm_agent_pkg.core": ROOT / "swarm_agent_pkg" / "swarm_agent_pkg" / "core",
     "swarm_sim_pkg.core": ROOT / "swarm_sim_pkg" / "swarm_sim_pkg" / "core",
 }
-MODULES = sorted(p for d in CORES.values() for p in d.glob("*.py"))
+#: ROS-free modules outside the cores that the cores import
+SHARED = {"swarm_common.validate": ROOT / "swarm_common" / "swarm_common" / "validate.py"}
+MODULES = sorted([*(p for d in CORES.values() for p in d.glob("*.py")), *SHARED.values()])
 FORBIDDEN = ("rclpy", "std_msgs", "geometry_msgs", "nav_msgs", "swarm_msgs", "rosgraph_msgs")
 
 
 def test_core_has_modules():
     names = {p.stem for p in MODULES}
-    assert {"estimators", "graph", "_validate", "formation", "epuck", "radio", "scenario"} <= names
+    assert {"estimators", "graph", "validate", "formation", "epuck", "radio", "scenario"} <= names
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: f"{p.parent.parent.name}.{p.stem}")
@@ -38,8 +40,8 @@ def test_no_ros_import_statements(path):
 
 
 def test_importing_every_core_module_loads_no_ros():
-    mods = ", ".join(f"{pkg}.{p.stem}" for pkg, d in CORES.items() for p in sorted(d.glob("*.py"))
-                     if p.stem != "__init__")
+    mods = ", ".join([*(f"{pkg}.{p.stem}" for pkg, d in CORES.items() for p in sorted(d.glob("*.py"))
+                        if p.stem != "__init__"), *SHARED])
     code = (
         f"import sys, importlib\n"
         f"for m in '{mods}'.split(', '): importlib.import_module(m)\n"

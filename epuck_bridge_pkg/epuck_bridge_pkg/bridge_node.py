@@ -48,8 +48,8 @@ from rclpy.node import Node
 
 from epuck_bridge_pkg.bridge import Bridge, BridgeConfig
 from epuck_bridge_pkg.link import MODES
-from swarm_agent_pkg import qos
-from swarm_agent_pkg.node_util import ClockCycle, float_param, spin_node
+from swarm_common import qos
+from swarm_common.node_util import ClockCycle, float_param, spin_node
 from swarm_sim_pkg.core.camera import yaw_to_quaternion
 
 __all__ = ["BridgeNode", "main"]

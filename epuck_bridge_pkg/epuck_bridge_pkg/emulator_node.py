@@ -42,7 +42,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 
 from epuck_bridge_pkg.emulator import PtyPort, PtyServer, SercomDevice
-from swarm_agent_pkg.node_util import float_param, spin_node
+from swarm_common.node_util import float_param, spin_node
 from swarm_msgs.msg import SimCommand
 from swarm_sim_pkg.core.camera import wrap_angles
 from swarm_sim_pkg.core.epuck import EpuckModel, EpuckState

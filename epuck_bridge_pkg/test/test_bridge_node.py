@@ -26,8 +26,8 @@ from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
 from epuck_bridge_pkg.emulator import PtyPort, PtyServer, SercomDevice, WallClockRobot  # noqa: E402
-from swarm_agent_pkg import qos  # noqa: E402
-from swarm_agent_pkg.node_util import yaw_of  # noqa: E402
+from swarm_common import qos  # noqa: E402
+from swarm_common.node_util import yaw_of  # noqa: E402
 from swarm_sim_pkg.core.epuck import EpuckModel  # noqa: E402
 
 DOMAIN_ID = 218

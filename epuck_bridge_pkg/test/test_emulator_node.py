@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from epuck_bridge_pkg.emulator_node import EmulatorNode  # noqa: E402
 from epuck_bridge_pkg.link import LinkError, LinkTimeoutError, SerialLink  # noqa: E402
-from swarm_agent_pkg import qos  # noqa: E402
+from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SimCommand, SwarmState  # noqa: E402
 
 DOMAIN_ID = 217

@@ -23,7 +23,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
-from swarm_agent_pkg import qos
 from swarm_agent_pkg.core import avoidance, formation, motion
 from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
@@ -38,7 +37,8 @@ from swarm_agent_pkg.core.packets import (
 )
 from swarm_agent_pkg.core.pose_filter import PoseFilter
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weights
-from swarm_agent_pkg.node_util import ClockCycle, float_param, spin_node, spin_nodes, yaw_of
+from swarm_common import qos
+from swarm_common.node_util import ClockCycle, float_param, spin_node, spin_nodes, yaw_of
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 ESTIMATORS = ("PI", "P", "central")

@@ -14,9 +14,9 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, Twist  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from swarm_agent_pkg import qos  # noqa: E402
 from swarm_agent_pkg.agent_node import AgentNode  # noqa: E402
 from swarm_agent_pkg.core import formation, motion  # noqa: E402
+from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket  # noqa: E402
 
 NS = "/epuck_3"

@@ -9,7 +9,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.avoidance import (
     AvoidanceConfig,
     avoid,
@@ -17,6 +16,7 @@ from swarm_agent_pkg.core.avoidance import (
     safe_heading,
     wrap_angle,
 )
+from swarm_common.validate import CoreValueError
 
 
 def heading(v) -> float:

@@ -12,8 +12,8 @@ import heapq
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, simulate_network
+from swarm_common.validate import CoreValueError
 
 
 def run_async(est: ConsensusEstimator, r: np.ndarray, *, ledger: bool, t_end: float, seed: int,

@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, exact_factors, simulate_network
+from swarm_common.validate import CoreValueError
 
 # the thesis's two PI gain sets: simulation (Ch. 5.5, six neighbours) and e-puck (Ch. 5.7, seven)
 STIFF = {"a0": 20.0, "b0": 0.2, "gamma": 6.0, "n": 7}

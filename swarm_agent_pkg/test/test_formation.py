@@ -15,7 +15,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.formation import (
     EPUCK_GAMMA_MM,
     central_cost,
@@ -42,6 +41,7 @@ from swarm_agent_pkg.core.formation import (
     zeta,
     zeta_class_k,
 )
+from swarm_common.validate import CoreValueError
 
 GOAL_MM = np.array([100.0, 300.0, 130000.0, 60000.0, 120000.0])  # thesis Ch. 5.7.5, phase 1
 GOAL_M = np.array([0.1, 0.3, 0.13, 0.06, 0.12])

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.graph import (
     adjacency_from_edges,
     degrees,
@@ -17,6 +16,7 @@ from swarm_agent_pkg.core.graph import (
     radius_graph,
     spectrum,
 )
+from swarm_common.validate import CoreValueError
 
 
 def test_laplacian_rows_sum_to_zero_and_match_definition():

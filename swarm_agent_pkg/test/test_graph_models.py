@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.graph_models import (
     angular_distance,
     degree_sequence_graph,
@@ -20,6 +19,7 @@ from swarm_agent_pkg.core.graph_models import (
     triangular_degree_histogram,
     watts_strogatz,
 )
+from swarm_common.validate import CoreValueError
 
 
 def assert_simple(a: np.ndarray) -> None:

@@ -14,7 +14,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.motion import (
     EPUCK,
     DiffDrive,
@@ -32,6 +31,7 @@ from swarm_agent_pkg.core.motion import (
     wheel_speed_to_steps,
     wheels_to_unicycle,
 )
+from swarm_common.validate import CoreValueError
 
 H = 0.035
 

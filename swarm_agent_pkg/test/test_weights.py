@@ -12,7 +12,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.weights import (
     EDGE_SCHEMES,
     SCHEMES,
@@ -36,6 +35,7 @@ from swarm_agent_pkg.core.weights import (
     tau_of,
     watts_strogatz,
 )
+from swarm_common.validate import CoreValueError
 
 DATA = Path(__file__).parent / "data"
 

@@ -69,8 +69,8 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.serialization import serialize_message
 
-from swarm_agent_pkg import qos
-from swarm_agent_pkg.node_util import float_param, spin_node
+from swarm_common import qos
+from swarm_common.node_util import float_param, spin_node
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState
 from swarm_sim_pkg.core.radio import DeliveryClock, RadioChannel, RadioModel
 

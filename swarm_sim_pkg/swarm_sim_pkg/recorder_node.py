@@ -66,7 +66,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from swarm_agent_pkg.node_util import EXECUTORS, make_executor
+from swarm_common.node_util import EXECUTORS, make_executor
 from swarm_sim_pkg.bagio import COMPRESSIONS, DEFAULT_COMPRESSION, BagError, BagWriter, make_qos
 
 __all__ = ["DEFAULT_EXCLUDE", "LOCKSTEP_TOPICS", "RecorderNode", "is_lockstep_topic", "main",

@@ -72,8 +72,8 @@ from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Header, UInt32
 
-from swarm_agent_pkg import qos
-from swarm_agent_pkg.node_util import float_param, spin_node
+from swarm_common import qos
+from swarm_common.node_util import float_param, spin_node
 from swarm_msgs.msg import SimCommand, SwarmState
 from swarm_sim_pkg.core.arena import Arena, ContactState
 from swarm_sim_pkg.core.camera import wrap_angles, yaw_to_quaternion

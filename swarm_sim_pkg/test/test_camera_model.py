@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm_agent_pkg.core._validate import CoreValueError
+from swarm_common.validate import CoreValueError
 from swarm_sim_pkg.core.camera import CameraModel, wrap_angles, yaw_to_quaternion
 
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm_agent_pkg.core._validate import CoreValueError
+from swarm_common.validate import CoreValueError
 from swarm_sim_pkg.core.epuck import (
     EpuckModel,
     PointModel,

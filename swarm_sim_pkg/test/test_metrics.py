@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core._validate import CoreValueError
+from swarm_common.validate import CoreValueError
 from swarm_sim_pkg.core import metrics as mt
 from swarm_sim_pkg.core.metrics import Counters, Estimates, Event, Goals, GroundTruth, MetricsError
 

@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from swarm_agent_pkg.core._validate import CoreValueError
+from swarm_common.validate import CoreValueError
 from swarm_sim_pkg.core.radio import Copies, DeliveryClock, RadioChannel, RadioModel
 
 

@@ -21,7 +21,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from swarm_agent_pkg import qos  # noqa: E402
+from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState  # noqa: E402
 from swarm_sim_pkg.radio_node import RadioNode, check_packet  # noqa: E402
 

@@ -18,7 +18,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Header, UInt32  # noqa: E402
 
-from swarm_agent_pkg import qos  # noqa: E402
+from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import AgentEstimate, FormationGoal, SwarmState  # noqa: E402
 from swarm_sim_pkg import bagio  # noqa: E402
 from swarm_sim_pkg.recorder_node import (  # noqa: E402

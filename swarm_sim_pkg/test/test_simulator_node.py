@@ -19,7 +19,7 @@ from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy  # noqa
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Float64, UInt32  # noqa: E402
 
-from swarm_agent_pkg import qos  # noqa: E402
+from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SimCommand, SwarmState  # noqa: E402
 from swarm_sim_pkg.core.epuck import EpuckModel  # noqa: E402
 from swarm_sim_pkg.simulator_node import SimulatorNode  # noqa: E402

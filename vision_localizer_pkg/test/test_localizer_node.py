@@ -16,7 +16,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from swarm_agent_pkg import qos  # noqa: E402
+from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SwarmState  # noqa: E402
 from vision_localizer_pkg.localizer_node import LocalizerNode  # noqa: E402
 

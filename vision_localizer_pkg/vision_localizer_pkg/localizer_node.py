@@ -25,8 +25,8 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from swarm_agent_pkg import qos
-from swarm_agent_pkg.node_util import float_param, spin_node
+from swarm_common import qos
+from swarm_common.node_util import float_param, spin_node
 from swarm_msgs.msg import SwarmState
 from swarm_sim_pkg.core.camera import CameraModel, yaw_to_quaternion
 

@@ -51,7 +51,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative, check_positive
+from swarm_common.validate import CoreValueError, as_array, check_nonnegative, check_positive
 
 __all__ = [
     "DEFAULT_CONFIG",

@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarm_agent_pkg.core import formation
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative, check_positive
+from swarm_common.validate import CoreValueError, as_array, check_nonnegative, check_positive
 
 __all__ = ["CONTROLLERS", "FIRST_ORDER_LAWS", "commanded_velocity"]
 

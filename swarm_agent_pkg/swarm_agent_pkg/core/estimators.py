@@ -85,7 +85,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import (
+from swarm_common.validate import (
     CoreValueError,
     as_array,
     as_symmetric,

@@ -64,7 +64,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative, check_positive
+from swarm_common.validate import CoreValueError, as_array, check_nonnegative, check_positive
 
 __all__ = [
     "EPUCK_GAMMA_MM",

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, as_symmetric, check_positive
+from swarm_common.validate import CoreValueError, as_array, as_symmetric, check_positive
 
 __all__ = [
     "Spectrum",

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array
+from swarm_common.validate import CoreValueError, as_array
 
 __all__ = [
     "DegreeHistogram",

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, check_positive
+from swarm_common.validate import CoreValueError, check_positive
 
 __all__ = [
     "LEDGER_BLOCKS",

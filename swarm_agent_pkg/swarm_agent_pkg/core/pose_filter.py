@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative
+from swarm_common.validate import CoreValueError, as_array, check_nonnegative
 
 __all__ = ["PoseFilter", "PoseFilterConfig", "wrap_angle"]
 

@@ -38,7 +38,6 @@ from types import MappingProxyType
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, as_symmetric
 from swarm_agent_pkg.core.graph import is_connected, laplacian, spectrum
 from swarm_agent_pkg.core.graph_models import (
     DegreeHistogram,
@@ -54,6 +53,7 @@ from swarm_agent_pkg.core.graph_models import (
     triangular_degree_histogram,
     watts_strogatz,
 )
+from swarm_common.validate import CoreValueError, as_array, as_symmetric
 
 __all__ = [
     "EDGE_SCHEMES",

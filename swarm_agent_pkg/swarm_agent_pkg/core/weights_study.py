@@ -23,7 +23,6 @@ import numpy.typing as npt
 import scipy.linalg as sla
 from scipy.linalg import lapack
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.graph_models import (
     random_ring_radius_graph,
     triangular_degree_graph,
@@ -31,6 +30,7 @@ from swarm_agent_pkg.core.graph_models import (
     watts_strogatz,
 )
 from swarm_agent_pkg.core.weights import circulant_eigenvalues, circulant_lp
+from swarm_common.validate import CoreValueError
 
 __all__ = [
     "FIGURES",

@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_agent_pkg.core._validate import CoreValueError
 from swarm_agent_pkg.core.graph import adjacency_from_edges, is_connected, laplacian, spectrum
 from swarm_agent_pkg.core.weights import (
     circulant_eigenvalues,
@@ -46,6 +45,7 @@ from swarm_agent_pkg.core.weights import (
     optimal_lmi,
     tau_of,
 )
+from swarm_common.validate import CoreValueError
 
 __all__ = ["InputError", "main", "read_edges", "read_positions"]
 

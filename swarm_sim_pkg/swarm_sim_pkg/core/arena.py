@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_positive
+from swarm_common.validate import CoreValueError, as_array, check_positive
 
 __all__ = ["Arena", "ContactState", "Resolution"]
 

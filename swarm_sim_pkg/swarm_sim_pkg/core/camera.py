@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative, check_positive
+from swarm_common.validate import CoreValueError, as_array, check_nonnegative, check_positive
 
 __all__ = ["CameraFixes", "CameraModel", "wrap_angles", "yaw_to_quaternion"]
 

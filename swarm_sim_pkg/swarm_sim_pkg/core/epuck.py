@@ -42,7 +42,7 @@ from typing import overload
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import (
+from swarm_common.validate import (
     CoreValueError,
     as_array,
     check_nonnegative,

@@ -39,7 +39,7 @@ from typing import Generic, Literal, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core._validate import CoreValueError, as_array, check_nonnegative
+from swarm_common.validate import CoreValueError, as_array, check_nonnegative
 
 __all__ = ["Copies", "DeliveryClock", "JitterKind", "RadioChannel", "RadioCounters", "RadioModel"]
 

@@ -284,9 +284,9 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
-    from swarm_agent_pkg import qos
     from swarm_agent_pkg.core import formation, motion
-    from swarm_agent_pkg.node_util import yaw_of
+    from swarm_common import qos
+    from swarm_common.node_util import yaw_of
     from swarm_msgs.msg import FormationGoal, RadioConfig, SimCommand, SwarmState
     from swarm_sim_pkg.tools.analyze import analyze
 
@@ -425,6 +425,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         for k in ids:
             need.update({f"/epuck_{k}/camera_pose": 2, f"/epuck_{k}/odom": 2, f"/epuck_{k}/radio/rx": 2,
                          f"/epuck_{k}/radio/tx": 2, f"/epuck_{k}/cmd_vel": 2, f"/epuck_{k}/estimate": 1})
+        settle = 1.0  # wall s: every condition must hold this long before sim time starts
+        ready_since: float | None = None
         deadline = time.monotonic() + timeout
         missing = dict(need)
         while time.monotonic() < deadline:
@@ -440,12 +442,20 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                     need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{rid}/")}
                     need["/swarm/goal"] -= 1
             missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
+            # the publishers too: the localizer makes its camera_pose publishers only once it has
+            # seen the robots in the ground truth, and an agent without fixes stands still
+            pubs = [t for t in need if t.endswith(("/camera_pose", "/odom", "/sim/ground_truth"))]
+            missing.update({f"a publisher on {t}": 1 for t in pubs if node.count_publishers(t) < 1})
             alive = {r for c in run.children if c.proc.poll() is None for r in c.robots if c.name.startswith("bridge")}
             missing.update({f"bridge {k} connected": 1 for k in sorted(alive) if not connected.get(k)})
-            if not missing:
-                break
+            if missing:
+                ready_since = None
+            elif ready_since is None:
+                ready_since = time.monotonic()
+            elif time.monotonic() - ready_since >= settle:
+                break  # everyone is seen; DDS matching in the other processes has had time too
         else:
-            raise RuntimeError(f"processes did not connect within {timeout:.0f} s: waiting for subscribers on "
+            raise RuntimeError(f"processes did not connect within {timeout:.0f} s: still waiting for "
                                f"{', '.join(sorted(missing)[:6])}; see {out}/logs")
         say(f"all {len(run.children)} processes connected after {time.monotonic() - wall0:.1f} s; starting sim time")
         start = SimCommand()
@@ -517,7 +527,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     }
     (out / "run.json").write_text(json.dumps(info, indent=2) + "\n")
     say(f"processes stopped after {wall:.1f} s wall; analysing {out / 'bag'}")
-    events = [{"t": e.t, "kind": e.kind, "label": e.label} for e in sc.events]
+    # phases are the goal's and the robots': a link fault is a disturbance inside one
+    events = [{"t": e.t, "kind": e.kind, "label": e.label} for e in sc.events if e.kind != "fault"]
     metrics = analyze(out / "bag", out, events=events, h=h if sc.robot_model == "epuck" else 0.0,
                       t0_ns=None if run.sim_time else start_epoch_ns[0],
                       settle_threshold=float(sc.section("metrics")["settle_threshold"]),
