@@ -35,8 +35,8 @@ import yaml
 KINDS = (
     ("start-up (imports, node creation)", ("importlib", "Node.__init__", "_find_and_load")),
     ("bag write", ("BagWriter", "Writer.write", "Writer.close")),
-    ("control cycle: publish", ("AgentNode._cycle>publish", "AgentNode._tick>publish", "_broadcast>publish")),
-    ("control cycle: compute", ("AgentNode._cycle",)),
+    ("control cycle: publish", ("AgentNode._cycle>publish", "AgentNode._tick>publish")),
+    ("control cycle: compute", ("AgentNode._cycle", "Agent.step")),
     ("/clock handling", ("clock_callback", "TimeSource")),
     ("sim step (models, arena, publish)", ("SimulatorNode._step", "SimulatorNode._publish")),
     ("lock step", ("_on_tick_report", "_lockstep_ready", "_lagging")),

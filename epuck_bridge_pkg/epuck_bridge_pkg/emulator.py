@@ -348,6 +348,7 @@ class WallClockRobot:
         self.t = time.monotonic()
         self.lock = threading.Lock()
         self.log: list[tuple[float, int, int]] = []  # (wall time, left, right) of every speed change
+        self.reads: list[tuple[int, int]] = []  # every counter reading served, in order
         self.polls = 0
 
     def advance(self) -> None:
@@ -374,6 +375,7 @@ class WallClockRobot:
     def counters(self) -> tuple[int, int]:
         self.advance()
         c = self.state.counters[0]
+        self.reads.append((int(c[0]), int(c[1])))
         return int(c[0]), int(c[1])
 
     def set_counters(self, left: int, right: int) -> None:

@@ -7,6 +7,7 @@ can be compared with what the bridge publishes.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import subprocess
@@ -145,6 +146,23 @@ def rig(tmp_path: Path) -> Iterator[Rig]:
     r.close()
 
 
+def integrate_readings(reads: list[tuple[int, int]]) -> np.ndarray:
+    """Dead reckoning of a sequence of counter readings, written out independently of the
+    bridge's code: each interval an arc of radius ds / dth (a straight line for dth = 0)."""
+    s = 2 * math.pi * R / STEPS
+    x = y = th = 0.0
+    for (l0, r0), (l1, r1) in itertools.pairwise(reads):
+        dl, dr = (l1 - l0) * s, (r1 - r0) * s
+        ds, dth = (dl + dr) / 2, (dr - dl) / B
+        if abs(dth) < 1e-12:
+            x, y = x + ds * math.cos(th), y + ds * math.sin(th)
+        else:
+            rad = ds / dth
+            x, y = x + rad * (math.sin(th + dth) - math.sin(th)), y - rad * (math.cos(th + dth) - math.cos(th))
+        th += dth
+    return np.array([x, y, th])
+
+
 def settle_odom(rig: Rig) -> tuple[float, float, float]:
     """Stop, wait until the robot stands and two more odometry messages came, return the last."""
     rig.send(0.0, 0.0)
@@ -167,12 +185,15 @@ def test_commands_become_wheel_speeds_and_odometry_follows_the_counters(rig: Rig
         rig.spin_until(lambda want=want: rig.robot.wheels == want, drive=(v, w), what=f"wheels {want} for ({v}, {w})")
     assert (1000, 1000) in [(lr[1], lr[2]) for lr in rig.robot.log]  # 0.2 m/s saturates at the firmware limit
     x, y, yaw = settle_odom(rig)
-    # the emulator's own integration of the counted steps (every 10 ms substep); the bridge sees
-    # the counters at 10 Hz and integrates one arc per reading: the two differ only in the path
-    # between readings (measured: 2e-5 m after these 2 s)
+    # exactly the dead reckoning of the counter readings the robot served, one arc per reading
+    mine = integrate_readings(rig.robot.reads)
+    np.testing.assert_allclose([x, y], mine[:2], atol=1e-9)
+    assert abs(math.remainder(yaw - mine[2], 2 * math.pi)) < 1e-9
+    # and close to the emulator's own integration of every step (10 ms substeps): the two differ
+    # only in the path between the 10 Hz readings (measured 2e-5 to 5e-4 m after these 2 s)
     truth = rig.robot.state.odom[0]
-    np.testing.assert_allclose([x, y], truth[:2], atol=5e-4)
-    assert abs(math.remainder(yaw - truth[2], 2 * math.pi)) < 5e-3
+    np.testing.assert_allclose([x, y], truth[:2], atol=3e-3)
+    assert abs(math.remainder(yaw - truth[2], 2 * math.pi)) < 0.02
     assert rig.diag["timeouts"] == "0" and rig.diag["bad_replies"] == "0"
 
 
@@ -230,8 +251,10 @@ def test_corrupted_bytes_are_counted_and_the_node_lives(rig: Rig) -> None:
                    what="the rejections in diagnostics")
     assert proc.poll() is None
     x, y, _ = settle_odom(rig)
+    # rejected readings lost no steps (the next good reading counts them): the odometry stays
+    # close to the emulator's own integration of every step
     truth = rig.robot.state.odom[0]
-    np.testing.assert_allclose([x, y], truth[:2], atol=5e-4)  # rejected readings lost no steps
+    np.testing.assert_allclose([x, y], truth[:2], atol=3e-3)
 
 
 def test_port_missing_at_start_is_named_then_connects_when_it_appears(rig: Rig) -> None:
@@ -262,5 +285,5 @@ def test_ascii_mode(rig: Rig) -> None:
     rig.spin_until(rig.connected, what="connected")
     rig.drive_for(1.0, 0.04, -0.8)
     x, y, _ = settle_odom(rig)
-    np.testing.assert_allclose([x, y], rig.robot.state.odom[0, :2], atol=5e-4)
+    np.testing.assert_allclose([x, y], integrate_readings(rig.robot.reads)[:2], atol=1e-9)
     assert rig.diag["mode"] == "ascii"

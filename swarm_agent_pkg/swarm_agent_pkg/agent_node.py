@@ -7,7 +7,8 @@ the simulator's lockstep);
 ``/swarm/goal`` (latched) in; with ``estimator:=central`` also ``/sim/ground_truth`` in
 (perfect global knowledge, for measuring the cost of decentralization).
 
-All mathematics lives in ``swarm_agent_pkg.core``; this node converts messages and calls it.
+The per-cycle logic is ``swarm_agent_pkg.core.agent.Agent`` (ROS-free, also driven by the offline
+study and the tests); this node converts messages and calls it.
 """
 
 from __future__ import annotations
@@ -23,29 +24,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
-from swarm_agent_pkg.core import avoidance, formation, motion
-from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
-from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
-from swarm_agent_pkg.core.packets import (
-    NeighborTable,
-    PacketError,
-    Received,
-    ledger_entry,
-    pack_blocks,
-    pack_ledger,
-    unpack_blocks,
-)
-from swarm_agent_pkg.core.pose_filter import PoseFilter
-from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weights
+from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
+from swarm_agent_pkg.core.packets import PacketError, pack_blocks
+from swarm_agent_pkg.core.weights import EDGE_SCHEMES
 from swarm_common import qos
 from swarm_common.node_util import ClockCycle, float_param, spin_node, spin_nodes, yaw_of
+from swarm_common.validate import CoreValueError
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
-
-ESTIMATORS = ("PI", "P", "central")
-DISTANCE_SCHEMES = ("distance", "inverse_distance")
-EXCHANGES = ("ledger", "plain")
-ROBOT_MODELS = ("epuck", "point")
-
 
 
 def _seconds(stamp: Time) -> float:
@@ -108,44 +93,23 @@ class AgentNode(Node):
 
         g = self.get_parameter
         self.robot_id = int(g("robot_id").value)
-        self.dt = 1.0 / float(g("rate_hz").value)
-        bc = float(g("broadcast_hz").value)
-        self.broadcast_every = max(1, round(float(g("rate_hz").value) / bc)) if bc > 0 else 1
-        self.cycle = 0
-        self.broadcast_phase = self.robot_id % self.broadcast_every if bool(g("broadcast_stagger").value) else 0
-        hold = float(g("edge_hold").value)
-        self.edge_hold = hold if hold > 0 else float("inf")
-        self.last_tick: float | None = None
-        self.mode = str(g("estimator").value)
-        self.scheme = str(g("weight_scheme").value)
-        self.a0, self.b0 = float(g("a0").value), float(g("b0").value)
-        self.ledger = str(g("exchange").value) == "ledger"
-        for name, value, allowed in (("estimator", self.mode, ESTIMATORS),
-                                     ("exchange", str(g("exchange").value), EXCHANGES),
-                                     ("weight_scheme", self.scheme, EDGE_SCHEMES),
-                                     ("controller", str(g("controller").value), CONTROLLERS),
-                                     ("robot_model", str(g("robot_model").value), ROBOT_MODELS)):
-            if value not in allowed:
-                raise ValueError(f"parameter {name}: expected one of {', '.join(allowed)}, got {value!r}")
-        self.est = ConsensusEstimator("P" if self.mode == "P" else "PI", float(g("gamma").value), 5)
-        self.state: EstimatorState | None = None
-        self.layout = self.est.layout
-        self.controller = str(g("controller").value)
-        self.point = str(g("robot_model").value) == "point"
-        self.h = 0.0 if self.point else float(g("ref_offset").value)
-        self.damping, self.zeta_gain = float(g("damping").value), float(g("zeta_gain").value)
-        self.vel = np.zeros(2)
-        self.drive = motion.DiffDrive(max_steps_per_s=float(g("max_wheel_steps").value))
-
-        self.pose = PoseFilter()
-        self.have_fix = False
-        self.neighbors = NeighborTable(float(g("neighbor_timeout").value))
-        self.goal: FormationGoal | None = None
-        self.true_f: np.ndarray | None = None
-        self.seq = 0
-        self.rejected = 0
-        self.latency: list[float] = []  # recent radio latencies (s, node clock): sender stamp to receipt
-        self.latency_pct: list[float] | None = None
+        try:
+            self.cfg = AgentConfig(
+                robot_id=self.robot_id, rate_hz=float(g("rate_hz").value), broadcast_hz=float(g("broadcast_hz").value),
+                broadcast_stagger=bool(g("broadcast_stagger").value), estimator=str(g("estimator").value),
+                gamma=float(g("gamma").value), a0=float(g("a0").value), b0=float(g("b0").value),
+                exchange=str(g("exchange").value), weight_scheme=str(g("weight_scheme").value),
+                neighbor_timeout=float(g("neighbor_timeout").value), edge_hold=float(g("edge_hold").value),
+                controller=str(g("controller").value), robot_model=str(g("robot_model").value),
+                damping=float(g("damping").value), zeta_gain=float(g("zeta_gain").value),
+                ref_offset=float(g("ref_offset").value), max_wheel_steps=float(g("max_wheel_steps").value))
+        except CoreValueError as exc:
+            raise ValueError(f"parameter {exc}") from exc
+        self.dt = self.cfg.dt
+        self.agent = Agent(self.cfg)
+        self.mode = self.cfg.estimator
+        self.scheme = self.cfg.weight_scheme
+        self.point = self.agent.point
 
         self.pub_cmd = self.create_publisher(Twist, "cmd_vel", qos.COMMAND)
         self.pub_tx = self.create_publisher(RadioPacket, "radio/tx", qos.RADIO)
@@ -179,56 +143,37 @@ class AgentNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose
-        self.pose.predict_odom([p.position.x, p.position.y, yaw_of(p.orientation)], _seconds(msg.header.stamp))
+        self.agent.odometry([p.position.x, p.position.y, yaw_of(p.orientation)], _seconds(msg.header.stamp))
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
         p, c = msg.pose.pose, msg.pose.covariance
         cov = np.array([[c[0], c[1], c[5]], [c[6], c[7], c[11]], [c[30], c[31], c[35]]])
         try:
-            self.pose.update_fix([p.position.x, p.position.y, yaw_of(p.orientation)], cov,
-                                 _seconds(msg.header.stamp))
-            self.have_fix = True
+            self.agent.fix([p.position.x, p.position.y, yaw_of(p.orientation)], cov, _seconds(msg.header.stamp))
         except ValueError as exc:
             self.get_logger().warning(f"camera fix ignored: {exc}", throttle_duration_sec=5.0)
 
     def _on_packet(self, msg: RadioPacket) -> None:
-        if msg.sender == self.robot_id:
-            return
+        pkt = InPacket(sender=int(msg.sender), ref=(msg.x, msg.y), degree=int(msg.degree), names=msg.layout_names,
+                       sizes=msg.layout_sizes, data=msg.data, stamp=_seconds(msg.header.stamp))
         try:
-            size = self.est.message_size if self.ledger else 0
-            blocks = unpack_blocks(msg.layout_names, msg.layout_sizes, msg.data, self.layout, ledger_size=size)
-            entry = ledger_entry(blocks, self.robot_id, size) if self.ledger else None
-            ref = np.array([msg.x, msg.y], dtype=float)
-            if not np.all(np.isfinite(ref)):
-                raise PacketError("x/y: expected finite reference-point coordinates")
+            self.agent.receive(pkt, self._now())
         except PacketError as exc:
-            self.rejected += 1
             self.get_logger().warning(f"packet from {msg.sender} dropped: {exc}", throttle_duration_sec=5.0)
-            return
-        now = self._now()
-        self.neighbors.update(Received(sender=int(msg.sender), t=now, ref=ref,
-                                       degree=int(msg.degree), blocks=blocks, entry=entry,
-                                       message=np.concatenate([blocks[n] for n, _ in self.layout])))
-        if entry is not None and self.state is not None:
-            self.state = self.est.reconcile(self.state, int(msg.sender), entry)
-        self.latency.append(now - _seconds(msg.header.stamp))
-        del self.latency[:-500]
 
     def _on_goal(self, msg: FormationGoal) -> None:
         if len(msg.f_star) != 5 or len(msg.gamma_diag) != 5 or len(msg.lambda_diag) not in (0, 5):
             self.get_logger().error("goal ignored: expected 5 f_star, 5 gamma_diag, 0 or 5 lambda_diag")
             return
-        self.goal = msg
+        self.agent.set_goal(Goal(f_star=np.array(msg.f_star, dtype=float),
+                                 gamma_diag=np.array(msg.gamma_diag, dtype=float),
+                                 lambda_diag=np.array(msg.lambda_diag, dtype=float), goal_id=int(msg.goal_id)))
         self.get_logger().info(f"goal {msg.goal_id}: f* = {list(msg.f_star)}")
 
     def _on_truth(self, msg: SwarmState) -> None:
         poses = [[x, y, th] for x, y, th, a in zip(msg.x, msg.y, msg.theta, msg.active, strict=False) if a]
         if poses:
-            self.true_f = formation.statistics(self._ref(np.array(poses)))
-
-    def _ref(self, pose: np.ndarray) -> np.ndarray:
-        """Controlled point: the e-puck's reference point h ahead of the axle, a point robot itself."""
-        return np.asarray(pose)[..., :2].copy() if self.point else motion.reference_point(pose, offset=self.h)
+            self.agent.set_true_statistics(np.array(poses))
 
     # -- the loop ---------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -239,85 +184,38 @@ class AgentNode(Node):
             self.pub_tick.publish(Header(stamp=stamp))
 
     def _cycle(self, now: float) -> None:
-        # the time that really passed: a starved process (or a clock that jumps) skips cycles,
-        # and the estimator and the second-order controller must integrate the true interval
-        dt = self.dt if self.last_tick is None else min(max(now - self.last_tick, 1e-6), 5.0 * self.dt)
-        self.last_tick = now
-        self.neighbors.expire(now)
-        if not self.have_fix:
+        g = self.get_parameter  # the dynamic parameters, as they are now
+        t = self.agent.tuning
+        t.avoidance, t.safe_dist, t.alpha_wt = bool(g("avoidance").value), float(g("safe_dist").value), \
+            float(g("alpha_wt").value)
+        t.lambda_diag = np.array(g("lambda_diag").value, dtype=float)
+        res = self.agent.step(now)
+        if res is None:
             return  # no absolute position yet: stay still, say nothing
-        pose = self.pose.pose()
-        ref = self._ref(pose)
-        r = formation.moments(ref)
-        held = self.neighbors.current()
-        # couple only over edges heard from recently: integrating a flux against a packet held
-        # until the timeout, after the link broke, is flux the other end never computes
-        nbrs = [p for p in held if now - p.t <= self.edge_hold]
-        if self.state is None:
-            self.state = self.est.init(r)
-        k = len(nbrs)
-        msgs = np.array([p.message for p in nbrs]).reshape(k, self.est.message_size)
-        nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
-        dist = np.hypot(*(np.array([p.ref for p in nbrs]).reshape(k, 2) - ref).T) if self.scheme in DISTANCE_SCHEMES \
-            else None
-        base = edge_weights(self.scheme, max(k, 1), nd, dist)
-        self.state = self.est.step(self.state, r, msgs, self.a0 * base, dt,
-                                   b=self.b0 * base if self.est.kind == "PI" else None,
-                                   degree=k, neighbor_degrees=nd,
-                                   neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
-        y = self.est.output(self.state, r)
-        if self.mode == "central" and self.true_f is not None:
-            y = self.true_f
-
         twist = Twist()
-        if self.goal is not None:
-            lam = list(self.goal.lambda_diag) or list(self.get_parameter("lambda_diag").value)
-            vel = commanded_velocity(self.controller, ref, self.vel, y, np.array(self.goal.f_star),
-                                     gamma_diag=np.array(self.goal.gamma_diag), lambda_diag=np.array(lam),
-                                     dt=dt, damping=self.damping, zeta_gain=self.zeta_gain)
-            self.vel = vel
-            if bool(self.get_parameter("avoidance").value) and held:
-                cfg = avoidance.AvoidanceConfig(safe_dist=float(self.get_parameter("safe_dist").value),
-                                                alpha_wt=float(self.get_parameter("alpha_wt").value))
-                vel, _ = avoidance.avoid(ref, vel, np.array([p.ref for p in held]), config=cfg)
-            if self.point:
-                twist.linear.x, twist.linear.y = float(vel[0]), float(vel[1])
-            else:
-                v, w = motion.reference_velocity_to_unicycle(float(pose[2]), vel, offset=self.h)
-                v, w = motion.saturate_unicycle(v, w, drive=self.drive)
-                twist.linear.x, twist.angular.z = float(v), float(w)
+        if self.point:
+            twist.linear.x, twist.linear.y = float(res.command[0]), float(res.command[1])
+        else:
+            twist.linear.x, twist.angular.z = float(res.command[0]), float(res.command[1])
         self.pub_cmd.publish(twist)
-
         stamp = self.get_clock().now().to_msg()
-        self.cycle += 1
-        if (self.cycle - 1 - self.broadcast_phase) % self.broadcast_every == 0:
-            self._broadcast(stamp, ref, k, [p.sender for p in held], self.est.message(self.state, r))
-
+        if res.packet is not None:
+            pkt = RadioPacket()
+            pkt.header.stamp = stamp
+            pkt.sender, pkt.seq = self.robot_id, res.packet.seq
+            pkt.x, pkt.y, pkt.degree = float(res.packet.ref[0]), float(res.packet.ref[1]), res.packet.degree
+            pkt.layout_names, pkt.layout_sizes, pkt.data = res.packet.names, res.packet.sizes, res.packet.data
+            self.pub_tx.publish(pkt)
         est = AgentEstimate()
         est.header.stamp = stamp
-        est.id, est.f_hat = self.robot_id, [float(v) for v in y]
-        est.x, est.y, est.theta = (float(v) for v in pose)
-        est.ref_x, est.ref_y = float(ref[0]), float(ref[1])
-        est.neighbor_count, est.rejected_packets = len(held), self.rejected
-        if self.latency:
-            if self.latency_pct is None or self.cycle % 10 == 0:  # a 500-sample percentile: once a second
-                self.latency_pct = [float(v) for v in np.percentile(self.latency, [50, 99])]
-            est.layout_names, est.layout_sizes, est.data = ["rx_latency_p50_p99"], [2], self.latency_pct
+        est.id, est.f_hat = self.robot_id, [float(v) for v in res.f_hat]
+        est.x, est.y, est.theta = (float(v) for v in res.pose)
+        est.ref_x, est.ref_y = float(res.ref[0]), float(res.ref[1])
+        est.neighbor_count, est.rejected_packets = res.neighbors, res.rejected
+        if res.blocks:
+            names, sizes, data = pack_blocks(res.blocks)
+            est.layout_names, est.layout_sizes, est.data = names, sizes, data
         self.pub_est.publish(est)
-
-    def _broadcast(self, stamp: object, ref: np.ndarray, degree: int, peers: list[int], states: np.ndarray) -> None:
-        pkt = RadioPacket()
-        pkt.header.stamp = stamp
-        pkt.sender, pkt.seq = self.robot_id, self.seq
-        pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), degree
-        blocks: list[tuple[str, object]] = list(
-            zip([n for n, _ in self.layout], np.split(states, len(self.layout)), strict=True))
-        if self.ledger and self.state is not None:
-            blocks += pack_ledger(peers, self.est.ledger_entries(self.state, peers))
-        names, sizes, data = pack_blocks(blocks)
-        pkt.layout_names, pkt.layout_sizes, pkt.data = names, sizes, data
-        self.pub_tx.publish(pkt)
-        self.seq += 1
 
 
 def main(args: list[str] | None = None) -> None:

@@ -75,7 +75,7 @@ def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
         goal.gamma_diag = [1.0, 1.0, 0.0, 0.0, 0.0]
         goal.lambda_diag = [0.0] * 5
         pub_goal.publish(goal)
-        assert spin_until(ex, lambda: agent.goal is not None)
+        assert spin_until(ex, lambda: agent.agent.goal is not None)
         pub_fix.publish(fix)
         assert spin_until(ex, lambda: len(got["tx"]) >= 2 and len(got["cmd"]) >= 2)
         tx = got["tx"][-1]
@@ -101,7 +101,7 @@ def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
         pub_rx.publish(packet(8, [0.0] * 10, ledger=(math.nan,) + (0.0,) * 9))
         pub_rx.publish(packet(9, [0.0] * 10, sizes=(5, 5, 2, 20), peers=(3.0, 3.0), ledger=(0.0,) * 20))
         pub_rx.publish(packet(10, [0.0] * 10, names=("v", "w"), sizes=(5, 5)))
-        assert spin_until(ex, lambda: agent.rejected == 5 and len(agent.neighbors) == 1)
+        assert spin_until(ex, lambda: agent.agent.rejected == 5 and len(agent.agent.neighbors) == 1)
         n0, t0 = len(got["est"]), len(got["tx"])
         assert spin_until(ex, lambda: len(got["est"]) > n0 + 1 and len(got["tx"]) > t0)
         est = got["est"][-1]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -11,6 +13,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 __all__ = ["EXECUTORS", "ClockCycle", "float_param", "make_executor", "spin_node", "spin_nodes", "yaw_of"]
 
@@ -110,20 +113,24 @@ def make_executor(kind: str | None = None) -> Executor:
 def spin_nodes(factories: Sequence[Callable[[], Any]], args: list[str] | None = None) -> None:
     """The ``main()`` of a process hosting one or more nodes on one executor (composition).
 
-    init, make every node, spin until Ctrl-C / shutdown, destroy them, shut down. An rclpy
-    call that races with Ctrl-C shutting the context down counts as a clean stop, whichever
-    comes first: a take that fails while the signal handler is still shutting the context
-    down (seen at the end of a run: "Unable to convert call argument '0'") as well.
+    init, make every node, spin until SIGINT / SIGTERM or shutdown, destroy the nodes (with
+    the context still up, so a node can still say goodbye: the serial bridge stops its robot),
+    shut down. The signals only ask the loop to stop: rclpy's own handlers would shut the
+    context down under a running callback, and Python's would raise KeyboardInterrupt inside
+    one (seen: the EventsExecutor logged it and the process hung until killed). An rclpy call
+    that races with an external shutdown counts as a clean stop.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[Any] = []
     try:
         executor = make_executor()
         for factory in factories:
             nodes.append(factory())
             executor.add_node(nodes[-1])
-        while rclpy.ok():  # not executor.spin(): the Jazzy EventsExecutor's spin() ignores shutdown
-            executor.spin_once(timeout_sec=0.5)  # and busy-waits on sim time (measured: a core)
+        while not stop.is_set() and rclpy.ok():  # not executor.spin(): the Jazzy EventsExecutor's
+            executor.spin_once(timeout_sec=0.25)  # spin() ignores shutdown and busy-waits on sim time
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
@@ -133,6 +140,8 @@ def spin_nodes(factories: Sequence[Callable[[], Any]], args: list[str] | None = 
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def spin_node(factory: Callable[[], Any], args: list[str] | None = None) -> None:

@@ -1,0 +1,134 @@
+"""The ROS-free agent (``core.agent.Agent``) on its own: inputs, cycle, packets, against
+independent computations of what each cycle must give."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from swarm_agent_pkg.core import formation, motion
+from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
+from swarm_agent_pkg.core.estimators import ConsensusEstimator
+from swarm_agent_pkg.core.packets import PacketError, pack_blocks, pack_ledger
+from swarm_common.validate import CoreValueError
+
+COV = np.diag([1e-4, 1e-4, 4e-4])
+
+
+def packet(sender: int, est: ConsensusEstimator, states: np.ndarray, ref=(0.5, 0.0), peers=(), entries=None,
+           ledger: bool = True) -> InPacket:
+    blocks: list[tuple[str, object]] = list(
+        zip([n for n, _ in est.layout], np.split(states, len(est.layout)), strict=True))
+    if ledger:
+        blocks += pack_ledger(list(peers), np.zeros((len(peers), est.message_size)) if entries is None else entries)
+    names, sizes, data = pack_blocks(blocks)
+    return InPacket(sender=sender, ref=ref, degree=1, names=names, sizes=sizes, data=data, stamp=0.0)
+
+
+def test_config_names_a_bad_setting() -> None:
+    with pytest.raises(CoreValueError, match="controller: expected one of"):
+        AgentConfig(controller="pid")
+    with pytest.raises(CoreValueError, match="rate_hz"):
+        AgentConfig(rate_hz=0.0)
+    assert AgentConfig(rate_hz=10.0, broadcast_hz=2.5).broadcast_every == 4
+
+
+def test_no_fix_no_cycle_output() -> None:
+    a = Agent(AgentConfig(rate_hz=10.0))
+    a.odometry([0.0, 0.0, 0.0], 0.0)
+    assert a.step(0.1) is None
+    a.fix([0.0, 0.0, 0.0], COV, 0.1)
+    res = a.step(0.2)
+    assert res is not None and np.all(res.command == 0.0)  # no goal yet: stand still
+    assert res.packet is not None and res.packet.names == ["v", "w", "peers", "ledger"]
+
+
+def test_first_cycle_command_is_the_formation_law_through_the_unicycle_transform() -> None:
+    cfg = AgentConfig(rate_hz=10.0, gamma=0.6, a0=1.0, b0=0.5, controller="first_order")
+    a = Agent(cfg)
+    pose = np.array([0.2, -0.1, 0.4])
+    a.fix(pose, COV, 0.0)
+    goal = Goal(f_star=np.array([0.3, 0.0, 0.12, 0.0, 0.1]), gamma_diag=np.array([1.0, 1.0, 2.0, 2.0, 2.0]),
+                lambda_diag=np.zeros(5))
+    a.set_goal(goal)
+    res = a.step(0.1)
+    assert res is not None
+    # alone, the estimate after one step: exact forgetting of the initial state towards phi(p)
+    ref = motion.reference_point(pose, offset=cfg.ref_offset)
+    est = ConsensusEstimator("PI", 0.6, 5)
+    st = est.step(est.init(formation.moments(ref)), formation.moments(ref), np.zeros((0, 10)), np.ones(1), 0.1,
+                  b=0.5 * np.ones(1), degree=0, neighbor_degrees=np.zeros(0))
+    y = est.output(st, formation.moments(ref))
+    np.testing.assert_allclose(res.f_hat, y)
+    vel = formation.first_order_velocity(ref, y, goal.f_star, goal.gamma_diag, goal.lambda_diag)
+    v, w = motion.saturate_unicycle(*motion.reference_velocity_to_unicycle(pose[2], vel, offset=cfg.ref_offset))
+    np.testing.assert_allclose(res.command, [v, w])
+    np.testing.assert_allclose(res.ref, ref)
+
+
+def test_point_robot_commands_its_velocity() -> None:
+    a = Agent(AgentConfig(rate_hz=10.0, robot_model="point"))
+    a.fix([1.0, 0.0, 0.0], COV, 0.0)
+    a.set_goal(Goal(f_star=np.array([0.0, 0.0, 0.5, 0.0, 0.5]), gamma_diag=np.array([1.0, 1.0, 0, 0, 0]),
+                    lambda_diag=np.zeros(5)))
+    res = a.step(0.1)
+    assert res is not None and res.command[0] < 0 and res.command[1] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(res.ref, [1.0, 0.0])
+
+
+def test_packets_are_checked_counted_and_expire() -> None:
+    cfg = AgentConfig(robot_id=3, rate_hz=10.0, neighbor_timeout=0.5)
+    a = Agent(cfg)
+    est = a.formation.est
+    a.fix([0.0, 0.0, 0.0], COV, 0.0)
+    assert a.receive(packet(3, est, np.zeros(10)), 0.0) is False  # its own: ignored, not counted
+    assert a.receive(packet(5, est, np.arange(10.0) * 0.01), 0.0)
+    with pytest.raises(PacketError):
+        a.receive(packet(6, est, np.array([math.nan] + [0.0] * 9)), 0.0)
+    with pytest.raises(PacketError):
+        a.receive(packet(7, est, np.zeros(10), ledger=False), 0.0)
+    with pytest.raises(PacketError):
+        a.receive(packet(8, est, np.zeros(10), ref=(math.inf, 0.0)), 0.0)
+    assert a.rejected == 3 and len(a.neighbors) == 1
+    res = a.step(0.1)
+    assert res is not None and res.neighbors == 1 and res.rejected == 3
+    assert res.packet is not None and res.packet.degree == 1
+    assert res.packet.names[-2:] == ["peers", "ledger"] and res.packet.sizes[-2:] == [1, 10]
+    assert a.step(0.7) is not None and len(a.neighbors) == 0  # silent for longer than the timeout
+
+
+def test_broadcasts_are_staggered_by_robot_id() -> None:
+    sent = {}
+    for rid in (0, 1, 2, 3):
+        a = Agent(AgentConfig(robot_id=rid, rate_hz=10.0, broadcast_hz=2.5))
+        a.fix([0.0, 0.0, 0.0], COV, 0.0)
+        sent[rid] = [k for k in range(12) if (res := a.step(0.1 * (k + 1))) is not None and res.packet is not None]
+    assert sent == {0: [0, 4, 8], 1: [1, 5, 9], 2: [2, 6, 10], 3: [3, 7, 11]}
+
+
+def test_a_network_of_agents_agrees_on_the_true_statistics() -> None:
+    """Five static agents exchanging every cycle, all-to-all: every estimate converges to the
+    true f of the reference points (closed form: the average of phi), within the PI
+    estimator's steady-state bias (zero for static inputs)."""
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.uniform(-1, 1, (5, 2)), rng.uniform(-math.pi, math.pi, 5)])
+    agents = [Agent(AgentConfig(robot_id=i, rate_hz=10.0, gamma=0.1, a0=1.0, b0=0.5, neighbor_timeout=1.0))
+              for i in range(5)]
+    for a, p in zip(agents, poses, strict=True):
+        a.fix(p, COV, 0.0)
+    for k in range(600):
+        t = 0.1 * (k + 1)
+        out = [a.step(t) for a in agents]
+        for i, res in enumerate(out):
+            assert res is not None and res.packet is not None
+            pk = res.packet
+            msg = InPacket(sender=i, ref=(float(pk.ref[0]), float(pk.ref[1])), degree=pk.degree, names=pk.names,
+                           sizes=pk.sizes, data=pk.data, stamp=t)
+            for j, b in enumerate(agents):
+                if j != i:
+                    b.receive(msg, t)
+    truth = formation.statistics(motion.reference_point(np.array([a.pose.pose() for a in agents]), offset=0.035))
+    for a in agents:
+        np.testing.assert_allclose(a.formation.f_hat, truth, atol=1e-6)
