@@ -1,14 +1,21 @@
 """Offline what-if study of the e-puck formation loop (not a test, not the demo).
 
 ``./scripts/swarm exec python scripts/epuck_offline.py [options]`` runs the closed loop of a
-scenario (default ``epuck_experiment``) synchronously in one process, driving the same core
-functions the agents call: the formation law named by ``agent.controller``
-(``control.FIRST_ORDER_LAWS``), the agents' ``ConsensusEstimator`` (step, stability cap,
-edge ledger), the neighbour timeout, avoidance (5.42-5.43), the exact off-axis transform,
-wheel saturation and the arena's contact resolution; the start poses are the simulator's
+scenario (default ``epuck_experiment``) synchronously in one process: one
+``swarm_agent_pkg.core.agent.Agent`` per robot, the very object the agent nodes run (its
+estimator with the edge ledger, neighbour timeout, formation law named by
+``agent.controller``, avoidance (5.42-5.43), off-axis transform and wheel saturation, broadcast
+slots), with the packets delivered between the agents in this script, kinematic unicycles and
+the arena's contact resolution; the start poses are the simulator's
 (``scenario.initial_poses`` with the seed), the phase metrics the analyzer's
 (``metrics.formation_errors``). About 25 s of CPU per seed for the demo's 240 s, so gains and
 phase lengths can be compared over seeds in minutes (docs/formation-gains.md is such a study).
+The study's variants below are hooks on the agents' formation task (``estimate_hook``,
+``velocity_hook``). Since issue 11 the loop is the agents' own: a packet is composed when it is
+sent (before this cycle's deliveries), where the former inline loop composed a sender's packet
+after the deliveries of the lower-numbered senders of the same cycle, so the numbers measured
+with it differ slightly (seed 1 of the demo: settle times 23.7 / 16.0 / 18.7 s then, 24.9 /
+15.5 / 18.5 s now; final errors 0.00 % both, perfect sensing).
 
 What it leaves out: kinematic unicycles (no step quantization, no odometry drift), one
 synchronous clock (every agent steps at the same instants; broadcasts in the agents' slots,
@@ -59,12 +66,12 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from swarm_agent_pkg.core import avoidance, control, formation, motion
-from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
-from swarm_agent_pkg.core.pose_filter import PoseFilter
+from swarm_agent_pkg.core import control, formation, motion
+from swarm_agent_pkg.core.agent import Agent, AgentConfig, Cycle, Goal, InPacket, Tuning
 from swarm_sim_pkg.core import metrics
 from swarm_sim_pkg.core.arena import Arena
 from swarm_sim_pkg.core.camera import CameraModel
@@ -136,7 +143,6 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
     a0 = args.a0 if args.a0 is not None else float(ag["a0"])
     b0 = args.b0 if args.b0 is not None else float(ag["b0"])
     controller = args.controller or str(ag["controller"])
-    law = control.FIRST_ORDER_LAWS[controller]
     scale = float(sc.section("units")["length_scale"])
     phases = timeline(sc, args)
     n = sc.n_robots
@@ -154,7 +160,6 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
         radio_rng = np.random.default_rng(seed + 1)
     arena = Arena(width=float(sc.section("arena")["width"]), height=float(sc.section("arena")["height"]))
     contacts = arena.init_contacts(n)
-    cfg = avoidance.AvoidanceConfig(safe_dist=float(ag["safe_dist"]), alpha_wt=float(ag["alpha_wt"]))
     dt = 1.0 / float(ag["rate_hz"])
     broadcast_hz = args.broadcast_hz or float(ag["broadcast_hz"]) or float(ag["rate_hz"])
     every = max(1, round(float(ag["rate_hz"]) / broadcast_hz))
@@ -167,8 +172,6 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
         offset_cycle = np.arange(n) % every if stagger == "id" else np.zeros(n, dtype=int)
     loss = float(sc.section("radio")["loss"]) if args.loss is None else args.loss
     timeout = float(ag["neighbor_timeout"]) if args.timeout is None else args.timeout
-    ledger = args.exchange == "ledger"
-    est = ConsensusEstimator("PI", gamma, formation.N_MOMENTS)
     active = np.ones(n, dtype=bool)
 
     cam = sc.section("camera")
@@ -177,34 +180,71 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
     cam_cov = camera.covariance_matrix()[np.ix_([0, 1, 5], [0, 1, 5])]
     cam_every = max(1, round(1.0 / (float(cam["rate"]) * dt)))
     cam_rng = np.random.default_rng(seed + 2)
-    filters = [PoseFilter() for _ in range(n)] if args.sensing == "camera" else []
+
+    # the agents: the very objects the agent nodes run (core.agent), one per robot
+    acfg = dict(rate_hz=float(ag["rate_hz"]), broadcast_hz=float(broadcast_hz), gamma=gamma, a0=a0, b0=b0,
+                exchange=args.exchange, weight_scheme="equal", neighbor_timeout=timeout, edge_hold=0.0,
+                controller=controller, estimator="central" if args.estimate == "central" else "PI",
+                robot_model="epuck", ref_offset=OFFSET)
+    tuning = Tuning(avoidance=True, safe_dist=float(ag["safe_dist"]), alpha_wt=float(ag["alpha_wt"]))
+    agents = [Agent(AgentConfig(robot_id=i, **acfg), tuning) for i in range(n)]  # type: ignore[arg-type]
+    for i, a in enumerate(agents):
+        a.broadcast_phase = int(offset_cycle[i])
 
     def true_poses() -> np.ndarray:
         return np.column_stack([xy, th])
 
-    def est_poses() -> np.ndarray:
-        if not filters:
-            return true_poses()
-        return np.array([pf.pose() for pf in filters])
+    def localize(k: int, t: float) -> None:
+        tp = true_poses()
+        if args.sensing != "camera":
+            for i, a in enumerate(agents):
+                a.locate(tp[i])
+            return
+        for i, a in enumerate(agents):
+            a.odometry(tp[i], t)  # exact odometry increments
+        if k % cam_every == 0:
+            fix = camera.observe(tp, cam_rng)
+            # the first frame places every robot; later ones only the robots seen and switched on
+            for i in range(n) if k == 0 else np.nonzero(fix.seen & active)[0]:
+                agents[i].fix(fix.poses[i], cam_cov, t)
 
-    if filters:
-        fix = camera.observe(true_poses(), cam_rng)
-        for i, pf in enumerate(filters):
-            pf.predict_odom(true_poses()[i], 0.0)
-            pf.update_fix(fix.poses[i], cam_cov, 0.0)
-
-    r0 = motion.reference_point(est_poses(), offset=OFFSET)
-    states: list[EstimatorState] = [est.init(formation.moments(r0[i])) for i in range(n)]
-    msg_size = est.message_size
-    held_msg = np.zeros((n, n, msg_size))
-    held_ref = np.zeros((n, n, 2))
-    held_deg = np.ones((n, n))
-    heard = np.full((n, n), -np.inf)  # when i last heard j
-    degree = np.zeros(n, dtype=int)
-    lagged = formation.statistics(motion.reference_point(true_poses(), offset=OFFSET))
-    ou = np.zeros((n, 5))
-    holding = np.zeros(n, dtype=bool)
+    # the study's variants, as hooks on the agents' formation task
+    shared = {"lagged": formation.statistics(motion.reference_point(true_poses(), offset=OFFSET)),
+              "ou": np.zeros((n, 5)), "holding": np.zeros(n, dtype=bool), "t": 0.0}
     ou_scale = np.array([1 / 30, 1 / 30, 1.0, 1.0, 1.0]) * args.diff_noise
+
+    def estimate_hook(i: int):  # a closure per agent
+        def hook(y: np.ndarray, ctx: Cycle) -> np.ndarray:
+            if args.estimate == "lagged":
+                y = shared["lagged"].copy()
+            elif args.estimate == "PI" and args.output == "neighbourhood":
+                y = (y + sum((p.message[:5] for p in ctx.held), np.zeros(5))) / (len(ctx.held) + 1)
+            if args.diff_noise:
+                y = y + shared["ou"][i]
+            return y
+        return hook
+
+    def velocity_hook(i: int):
+        def hook(vel: np.ndarray, y: np.ndarray, ctx: Cycle) -> np.ndarray:
+            if ctx.now < args.warmup:
+                return np.zeros(2)
+            if args.deadband:
+                goal = ctx.goal
+                assert goal is not None
+                e_own = formation.relative_error(metrics.in_units(y, scale), metrics.in_units(goal.f_star, scale))
+                held = shared["holding"]
+                held[i] = e_own < (2.0 if held[i] else 1.0) * args.deadband
+                if held[i]:
+                    return np.zeros(2)
+            return vel
+        return hook
+
+    for i, a in enumerate(agents):
+        if args.estimate == "lagged" or args.output == "neighbourhood" or args.diff_noise:
+            a.formation.estimate_hook = estimate_hook(i)
+        if args.warmup or args.deadband:
+            a.formation.velocity_hook = velocity_hook(i)
+
     steps = round(phases[-1].end / dt)
     bounds = np.array([p.end for p in phases])
     rec_phase = np.zeros(steps, dtype=int)
@@ -224,78 +264,48 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
         if phase != cur:
             cur = phase
             active[phases[phase].off] = False
-        ph = phases[phase]
-        f_star, (g_si, l_si) = ph.f_star, ph.gains
+            ph = phases[phase]
+            for a in agents:
+                a.set_goal(Goal(f_star=ph.f_star, gamma_diag=ph.gains[0], lambda_diag=ph.gains[1]))
+        f_star = phases[phase].f_star
+        localize(k, t)
         tp = true_poses()
-        if filters:
-            if k > 0:
-                for i, pf in enumerate(filters):
-                    pf.predict_odom(tp[i], t)
-            if k % cam_every == 0 and k > 0:
-                fix = camera.observe(tp, cam_rng)
-                for i in np.nonzero(fix.seen & active)[0]:
-                    filters[i].update_fix(fix.poses[i], cam_cov, t)
-        pose = est_poses()
-        r = motion.reference_point(pose, offset=OFFSET)
-        phi = formation.moments(r)
         true_r = motion.reference_point(tp, offset=OFFSET)
         f_true = formation.statistics(true_r[active])
-        nbrs = [np.nonzero(t - heard[i] <= timeout)[0] for i in range(n)]  # the neighbour table after expiry
-        for i in np.nonzero(active)[0]:
-            nb = nbrs[i]
-            k_i = len(nb)
-            ones = np.ones(k_i)
-            states[i] = est.step(states[i], phi[i], held_msg[i, nb].reshape(k_i, msg_size), a0 * ones, dt,
-                                 b=b0 * ones, degree=k_i, neighbor_degrees=np.maximum(held_deg[i, nb], 1.0),
-                                 neighbor_ids=nb if ledger else None)
-            degree[i] = k_i
-        v = np.array([s.v for s in states])
-        lagged = lagged + (1.0 - decay) * (f_true - lagged)
-        if args.estimate == "PI" and args.output == "neighbourhood":
-            y = v.copy()
-            for i in np.nonzero(active)[0]:
-                nb = nbrs[i]
-                y[i] = (v[i] + held_msg[i, nb, :5].sum(0)) / (len(nb) + 1)
-        elif args.estimate == "PI":
-            y = v.copy()
-        elif args.estimate == "lagged":
-            y = np.repeat(lagged[None], n, 0)
-        else:
-            y = np.repeat(f_true[None], n, 0)
+        shared["lagged"] = shared["lagged"] + (1.0 - decay) * (f_true - shared["lagged"])
         if args.diff_noise:
             c = math.exp(-dt / 10.0)
-            ou = c * ou + math.sqrt(1.0 - c * c) * radio_rng.normal(size=(n, 5)) * ou_scale
-            y = y + ou
-        vel = law(r, y, f_star, g_si, l_si)
-        if t < args.warmup:
-            vel[:] = 0.0
-        if args.deadband:
-            e_own = np.array([formation.relative_error(metrics.in_units(y[i], scale), metrics.in_units(f_star, scale))
-                              for i in range(n)])
-            holding = np.where(holding, e_own < 2.0 * args.deadband, e_own < args.deadband)
-            vel[holding] = 0.0
+            shared["ou"] = c * shared["ou"] + math.sqrt(1.0 - c * c) * radio_rng.normal(size=(n, 5)) * ou_scale
         fwd, turn = np.zeros(n), np.zeros(n)
+        results: dict[int, Any] = {}
         for i in np.nonzero(active)[0]:
-            vi = avoidance.avoid(r[i], vel[i], held_ref[i, nbrs[i]], config=cfg).velocity
-            fwd[i], turn[i] = motion.saturate_unicycle(*motion.reference_velocity_to_unicycle(pose[i, 2], vi))
+            if args.estimate == "central":
+                agents[i].set_true_statistics(tp[active])
+            res = agents[i].step(t)
+            assert res is not None  # every agent is localized from the start
+            results[int(i)] = res
+            fwd[i], turn[i] = res.command
         # broadcasts at the end of the cycle, delivered before the next one
-        for j in np.nonzero(active & ((k - offset_cycle) % every == 0))[0]:
-            msg = est.message(states[j], phi[j])
-            peers = nbrs[j]
+        for j, res in results.items():
+            if res.packet is None:
+                continue
+            pk = res.packet
+            msg = InPacket(sender=j, ref=(float(pk.ref[0]), float(pk.ref[1])), degree=pk.degree, names=pk.names,
+                           sizes=pk.sizes, data=pk.data, stamp=t)
             for i in np.nonzero(active)[0]:
                 if i == j or radio_rng.random() < loss:
                     continue
-                held_msg[i, j], held_ref[i, j], held_deg[i, j], heard[i, j] = msg, r[j], degree[j], t
-                if ledger and i in peers:
-                    states[i] = est.reconcile(states[i], int(j), est.ledger_entries(states[j], [i])[0])
+                agents[i].receive(msg, t)
+        y = np.array([results[i].f_hat if i in results else agents[i].formation.f_hat for i in range(n)])
+        r = np.array([results[i].ref if i in results else true_r[i] for i in range(n)])
         prev = xy.copy()
         straight = np.abs(turn) < 1e-9
         safe_turn = np.where(straight, 1.0, turn)
         th_new = th + turn * dt
         dx = np.where(straight, fwd * dt * np.cos(th), fwd / safe_turn * (np.sin(th_new) - np.sin(th)))
         dy = np.where(straight, fwd * dt * np.sin(th), -fwd / safe_turn * (np.cos(th_new) - np.cos(th)))
-        res = arena.resolve(xy + np.column_stack([dx, dy]), contacts, previous=prev, active=active)
-        xy, th, contacts = res.positions, th_new, res.contacts
+        moved = arena.resolve(xy + np.column_stack([dx, dy]), contacts, previous=prev, active=active)
+        xy, th, contacts = moved.positions, th_new, moved.contacts
         f_new = formation.statistics(motion.reference_point(true_poses(), offset=OFFSET)[active])
         cen, cov = metrics.formation_errors(f_new, f_star)
         rec_phase[k] = phase

@@ -23,7 +23,7 @@ packets (``receive``), steps its estimators and gives its estimate and its contr
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,6 +52,7 @@ __all__ = [
     "ROBOT_MODELS",
     "Agent",
     "AgentConfig",
+    "Cycle",
     "CycleResult",
     "FormationTask",
     "Goal",
@@ -194,6 +195,10 @@ class FormationTask:
         self.true_f: FloatArray | None = None  # estimator "central": perfect global knowledge
         self.vel = np.zeros(2)
         self.f_hat = np.zeros(5)
+        # what-if studies (scripts/epuck_offline.py): replace the estimate the law is fed, or
+        # the velocity it gives; None in the running stack
+        self.estimate_hook: Callable[[FloatArray, Cycle], FloatArray] | None = None
+        self.velocity_hook: Callable[[FloatArray, FloatArray, Cycle], FloatArray] | None = None
 
     @property
     def layout(self) -> list[tuple[str, int]]:
@@ -207,7 +212,7 @@ class FormationTask:
         if entry is not None and self.state is not None:
             self.state = self.est.reconcile(self.state, sender, entry)
 
-    def step(self, ctx: _Cycle) -> FloatArray | None:
+    def step(self, ctx: Cycle) -> FloatArray | None:
         """Step the estimator; the velocity of the controlled point (None without a goal)."""
         r = formation.moments(ctx.ref)
         ctx.r = r
@@ -227,6 +232,8 @@ class FormationTask:
         y = self.est.output(self.state, r)
         if self.cfg.estimator == "central" and self.true_f is not None:
             y = self.true_f
+        if self.estimate_hook is not None:
+            y = self.estimate_hook(y, ctx)
         self.f_hat = y
         goal = ctx.goal
         if goal is None:
@@ -236,9 +243,11 @@ class FormationTask:
                                  gamma_diag=np.asarray(goal.gamma_diag), lambda_diag=np.asarray(lam),
                                  dt=ctx.dt, damping=self.cfg.damping, zeta_gain=self.cfg.zeta_gain)
         self.vel = vel
+        if self.velocity_hook is not None:
+            vel = self.velocity_hook(vel, y, ctx)
         return vel
 
-    def blocks(self, ctx: _Cycle) -> list[tuple[str, object]]:
+    def blocks(self, ctx: Cycle) -> list[tuple[str, object]]:
         assert self.state is not None and ctx.r is not None
         states = self.est.message(self.state, ctx.r)
         out: list[tuple[str, object]] = list(
@@ -250,8 +259,8 @@ class FormationTask:
 
 
 @dataclass
-class _Cycle:
-    """What a task sees of one cycle."""
+class Cycle:
+    """What a task (and a study's hook) sees of one cycle."""
 
     now: float
     dt: float
@@ -288,6 +297,12 @@ class Agent:
         self.last_tick: float | None = None
         self.latency: list[float] = []  # recent radio latencies (s): sender stamp to receipt
         self.latency_pct: list[float] | None = None
+        self.exact_pose: FloatArray | None = None  # set by locate(): perfect localization
+
+    def locate(self, pose: object) -> None:
+        """Perfect localization (offline studies): this pose, exactly, instead of the filter's."""
+        self.exact_pose = np.array(pose, dtype=float).reshape(3)
+        self.have_fix = True
 
     # -- inputs ---------------------------------------------------------------------------
     def odometry(self, pose: object, t: float | None = None) -> None:
@@ -344,12 +359,12 @@ class Agent:
         self.neighbors.expire(now)
         if not self.have_fix:
             return None
-        pose = self.pose.pose()
+        pose = self.exact_pose.copy() if self.exact_pose is not None else self.pose.pose()
         ref = self.controlled_point(pose)
         held = self.neighbors.current()
         # couple only over edges heard from recently: integrating a flux against a packet held
         # until the timeout, after the link broke, is flux the other end never computes
-        ctx = _Cycle(now=now, dt=dt, pose=pose, ref=ref, held=held,
+        ctx = Cycle(now=now, dt=dt, pose=pose, ref=ref, held=held,
                      coupled=[p for p in held if now - p.t <= self.edge_hold], goal=self.goal, tuning=self.tuning)
         vel = self.formation.step(ctx)
         command = np.zeros(2)
