@@ -1,4 +1,6 @@
-"""Benchmarks (not tests): estimator cost per agent-update and the weights-study wall time.
+"""Benchmarks (not tests): estimator cost per agent-update, one agent's whole control cycle
+(``core.agent.Agent``: packets in, estimator, law, avoidance, packet out) and the weights-study
+wall time.
 
 Run with ``./scripts/swarm bench [--study full|quick|none] [--out DIR]``. Prints a JSON report
 and writes it to ``DIR/bench.json``.
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, simulate_network
 
 
@@ -59,6 +62,34 @@ def bench_network(n: int, dim: int = 5) -> dict[str, float]:
     return {"n": n, "us_per_agent_update_vectorised": el / steps / n * 1e6}
 
 
+def bench_agent(neighbours: int) -> dict[str, float]:
+    """One agent's cycle with ``neighbours`` packets received per cycle (the agent node's work
+    without the messages): the cost the stack pays per robot per control period."""
+    rng = np.random.default_rng(2)
+    agent = Agent(AgentConfig(robot_id=0, rate_hz=10.0, gamma=0.6, a0=1.0, b0=0.5, controller="first_order_central",
+                              neighbor_timeout=5.0))
+    agent.fix([0.0, 0.0, 0.0], np.diag([1e-4, 1e-4, 4e-4]), 0.0)
+    agent.set_goal(Goal(f_star=np.array([0.0, 0.0, 0.1, 0.0, 0.1]), gamma_diag=np.array([0.15, 0.15, 1.5, 3, 1.5]),
+                        lambda_diag=np.zeros(5)))
+    others = [Agent(AgentConfig(robot_id=j, rate_hz=10.0, gamma=0.6, a0=1.0, b0=0.5)) for j in range(1, neighbours + 1)]
+    packets = []
+    for o in others:
+        o.fix([*rng.uniform(-0.5, 0.5, 2), 0.0], np.diag([1e-4, 1e-4, 4e-4]), 0.0)
+        pk = o.step(0.1).packet  # type: ignore[union-attr]
+        packets.append(InPacket(sender=o.cfg.robot_id, ref=(float(pk.ref[0]), float(pk.ref[1])), degree=pk.degree,
+                                names=pk.names, sizes=pk.sizes, data=pk.data, stamp=0.1))
+    clock = [0.0]
+
+    def one() -> None:
+        clock[0] += 0.1
+        for pk in packets:
+            agent.receive(pk, clock[0])
+        agent.step(clock[0])
+
+    us = time_per_call(one) * 1e6
+    return {"neighbours": neighbours, "us_per_agent_cycle": us}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", choices=["full", "quick", "none"], default="full")
@@ -69,6 +100,8 @@ def main() -> int:
     print("[bench] estimator step cost ...", file=sys.stderr)
     report["estimator"] = [bench_estimator(k, nb) for k in ("P", "PI") for nb in (1, 7, 20)]
     report["network"] = [bench_network(n) for n in (8, 50)]
+    print("[bench] agent cycle cost (core.agent.Agent) ...", file=sys.stderr)
+    report["agent_cycle"] = [bench_agent(nb) for nb in (1, 7, 31)]
     if args.study != "none":
         print(f"[bench] weights study ({args.study}) ...", file=sys.stderr)
         cmd = [sys.executable, "-m", "swarm_agent_pkg.tools.weights_study", "--out", str(args.out / "study")]
