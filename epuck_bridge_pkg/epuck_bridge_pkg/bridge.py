@@ -31,7 +31,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,6 +39,9 @@ from epuck_bridge_pkg.link import MODES, BadReplyError, LinkError, LinkLostError
 from swarm_sim_pkg.core.epuck import EpuckModel, arc_step, unwrap_counter
 
 __all__ = ["Bridge", "BridgeConfig", "BridgeStats", "Odometry"]
+
+
+_NOMINAL = EpuckModel()  # the mechanics defaults of shared/EPUCK.md, as the simulator has them
 
 
 @dataclass(frozen=True)
@@ -55,10 +58,10 @@ class BridgeConfig:
     backoff_min: float = 0.25
     backoff_max: float = 4.0
     verify_echo: bool = True
-    wheel_radius: float = 0.0205
-    axle_length: float = 0.053
-    steps_per_rev: int = 1000
-    max_step_rate: float = 1000.0
+    wheel_radius: float = _NOMINAL.wheel_radius
+    axle_length: float = _NOMINAL.axle_length
+    steps_per_rev: int = _NOMINAL.steps_per_rev
+    max_step_rate: float = _NOMINAL.max_step_rate
 
     def __post_init__(self) -> None:
         if not self.port:
@@ -108,7 +111,6 @@ class BridgeStats:
     rtt_sum: float = 0.0
     last_error: str = ""
     version: str = ""
-    rtts: list[float] = field(default_factory=list)  # the last few hundred round trips (s)
 
     @property
     def rtt_mean(self) -> float:
@@ -236,8 +238,6 @@ class Bridge:
         s = self.stats
         s.exchanges += 1
         s.rtt_last, s.rtt_max, s.rtt_sum = rtt, max(s.rtt_max, rtt), s.rtt_sum + rtt
-        s.rtts.append(rtt)
-        del s.rtts[:-500]
         if not self.odom.update(raw, now, wall, slack=2.0 * self.period):
             s.implausible += 1
             self.log("warn", f"counters {raw} implausible after {self.odom.ref}; reading rejected")

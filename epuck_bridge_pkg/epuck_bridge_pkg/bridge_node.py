@@ -54,6 +54,8 @@ from swarm_sim_pkg.core.camera import yaw_to_quaternion
 
 __all__ = ["BridgeNode", "main"]
 
+D = BridgeConfig(port="-")  # the parameters' defaults are the bridge's own
+
 
 class BridgeNode(Node):
     """ROS side of ``Bridge``: parameters in, messages in and out."""
@@ -65,27 +67,28 @@ class BridgeNode(Node):
         d("port", "", ParameterDescriptor(description="serial device of the robot, e.g. /dev/rfcomm0 (required)", **ro))
         d("robot_id", -1, ParameterDescriptor(description="the robot's id k (frames epuck_<k>/...; required)",
                                               integer_range=[IntegerRange(from_value=0, to_value=9999, step=1)], **ro))
-        d("mode", "binary", ParameterDescriptor(description=f"sercom mode: {' | '.join(MODES)}", **ro))
-        d("rate", 10.0, float_param("exchanges per second of the node clock", 0.1, 100.0, True))
-        d("timeout", 0.1, float_param("read timeout of one exchange (wall s)", 0.001, 10.0, True))
-        d("watchdog", 0.5, float_param("stop the robot when no cmd_vel came for this long (s)", 0.01, 60.0, True))
-        d("max_timeouts", 3, ParameterDescriptor(description="timeouts in a row that count as a lost link",
+        d("mode", D.mode, ParameterDescriptor(description=f"sercom mode: {' | '.join(MODES)}", **ro))
+        d("rate", D.rate_hz, float_param("exchanges per second of the node clock", 0.1, 100.0, True))
+        d("timeout", D.timeout, float_param("read timeout of one exchange (wall s)", 0.001, 10.0, True))
+        d("watchdog", D.watchdog, float_param("stop the robot when no cmd_vel came for this long (s)", 0.01, 60.0,
+                                              True))
+        d("max_timeouts", D.max_timeouts, ParameterDescriptor(description="timeouts in a row that count as a lost link",
                                                  integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)],
                                                  **ro))
-        d("backoff_min", 0.25, float_param("first retry after a failed open (wall s)", 0.01, 60.0, True))
-        d("backoff_max", 4.0, float_param("longest wait between open attempts (wall s)", 0.01, 600.0, True))
-        d("verify_echo", True, ParameterDescriptor(
+        d("backoff_min", D.backoff_min, float_param("first retry after a failed open (wall s)", 0.01, 60.0, True))
+        d("backoff_max", D.backoff_max, float_param("longest wait between open attempts (wall s)", 0.01, 600.0, True))
+        d("verify_echo", D.verify_echo, ParameterDescriptor(
             description="binary mode: read the speeds back with the counters and reject replies that do not echo "
                         "them (shifted by garbage)", **ro))
         d("send_on_command", True, ParameterDescriptor(
             description="binary mode: write a new command's wheel speeds at once, not at the next exchange", **ro))
-        d("wheel_radius", 0.0205, float_param("nominal wheel radius (m)", 1e-3, 1.0, True))
-        d("axle_length", 0.053, float_param("nominal wheel separation (m)", 1e-3, 1.0, True))
-        d("steps_per_rev", 1000, ParameterDescriptor(description="motor steps per wheel revolution",
+        d("wheel_radius", D.wheel_radius, float_param("nominal wheel radius (m)", 1e-3, 1.0, True))
+        d("axle_length", D.axle_length, float_param("nominal wheel separation (m)", 1e-3, 1.0, True))
+        d("steps_per_rev", D.steps_per_rev, ParameterDescriptor(description="motor steps per wheel revolution",
                                                      integer_range=[IntegerRange(from_value=1, to_value=100000,
                                                                                  step=1)], **ro))
-        d("max_step_rate", 1000.0, float_param("wheel speed limit (steps/s; the firmware's is 1000)", 1.0, 1000.0,
-                                               True))
+        d("max_step_rate", D.max_step_rate, float_param("wheel speed limit (steps/s; the firmware's is 1000)", 1.0,
+                                                        1000.0, True))
         g = self.get_parameter
         port, rid = str(g("port").value), int(g("robot_id").value)
         if not port:

@@ -14,6 +14,7 @@
   before every reply), ``corrupt`` (that many random bytes glued in front of every reply).
 - ``PtyServer`` runs the ports in one thread (``select`` on the pseudo-terminal masters); other
   threads change ports only through ``call`` (queued, executed in the server thread).
+- ``proximity_readings`` is the coarse IR model the emulator answers ``N`` with.
 - ``WallClockRobot`` moves one e-puck model (``swarm_sim_pkg.core.epuck``) on the wall clock,
   for a server without a simulator (tests, benchmarks).
 """
@@ -30,6 +31,7 @@ import threading
 import time
 import tty
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Protocol
 
@@ -46,7 +48,52 @@ from epuck_bridge_pkg.sercom import (
 )
 from swarm_sim_pkg.core.epuck import EpuckModel, EpuckState
 
-__all__ = ["PtyPort", "PtyServer", "Robot", "SercomDevice", "WallClockRobot"]
+__all__ = ["IR_ANGLES", "PtyPort", "PtyServer", "Robot", "SercomDevice", "WallClockRobot", "proximity_readings"]
+
+IR_ANGLES = np.radians([-17.0, -49.0, -90.0, -150.0, 150.0, 90.0, 49.0, 17.0])
+"""e-puck proximity sensor directions (rad, robot frame; IR0 front right ... IR7 front left)."""
+IR_RANGE = 0.06  # m beyond the body: the sensors see nothing further away
+IR_AMBIENT = 40
+IR_PEAK = 3700
+IR_LENGTH = 0.008  # m: the reflected light falls off about this fast with the gap
+IR_CONE = np.radians(25.0)  # half-angle of a sensor's field of view
+
+
+def proximity_readings(pose: object, others: object, radius: float,
+                       arena: tuple[float, float, float, float]) -> tuple[int, ...]:
+    """Eight IR readings of a robot at ``pose`` (x, y, theta): ambient (40) plus a reflection of
+    3700 exp(-gap / 8 mm) from the nearest wall along each sensor's axis or robot disc within
+    its 25-degree cone, up to 6 cm away (a coarse model of the e-puck's sensors, no noise:
+    about 300 at 2 cm).
+
+    Args:
+        pose: the robot's pose (m, m, rad).
+        others: ``(M, 2)`` centres of the other robots (m).
+        radius: body radius of every robot (m); the sensors sit on the body's edge.
+        arena: ``(centre x, centre y, width, height)`` of the walled arena (m).
+    """
+    p = np.asarray(pose, dtype=float).reshape(3)
+    q_all = np.asarray(others, dtype=float).reshape(-1, 2)
+    ang = p[2] + IR_ANGLES
+    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    start = p[:2] + radius * d
+    gap = np.full(8, np.inf)
+    cx, cy, width, height = arena
+    for axis, centre, half in ((0, cx, width / 2), (1, cy, height / 2)):
+        for sign in (1.0, -1.0):
+            comp = d[:, axis] * sign  # > 0: the axis heads for this wall
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(comp > 1e-9, sign * (centre + sign * half - start[:, axis]) / comp, np.inf)
+            gap = np.minimum(gap, np.maximum(t, 0.0))
+    for q in q_all:  # another robot is seen when its disc overlaps a sensor's cone
+        rel = q - start  # (8, 2): from each sensor to the other robot's centre
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        cos = np.sum(rel * d, axis=1) / np.maximum(dist, 1e-12)
+        off_axis = np.arccos(np.clip(cos, -1.0, 1.0))
+        reach = IR_CONE + np.arcsin(np.clip(radius / np.maximum(dist, 1e-12), 0.0, 1.0))
+        gap = np.where(off_axis <= reach, np.minimum(gap, np.maximum(dist - radius, 0.0)), gap)
+    val = np.where(gap < IR_RANGE, IR_PEAK * np.exp(-gap / IR_LENGTH), 0.0) + IR_AMBIENT
+    return tuple(int(v) for v in np.round(val))
 
 
 class Robot(Protocol):
@@ -69,8 +116,6 @@ class SercomDevice:
         self.hw_version = hw_version
         self.buf = bytearray()
         self.leds = [0] * 8
-        self.requests = 0
-        self.unknown = 0
 
     def feed(self, data: bytes) -> bytes:
         """Take request bytes; return the replies of every request they complete."""
@@ -97,7 +142,6 @@ class SercomDevice:
                 line = bytes(self.buf[:i])
                 del self.buf[: i + 1]
                 out += self._ascii(line)
-            self.requests += 1
         return bytes(out)
 
     # -- binary -------------------------------------------------------------------------------
@@ -118,8 +162,7 @@ class SercomDevice:
         while pos < len(req):
             c = req[pos]
             n = BINARY_ARGS.get(c)
-            if n is None:
-                self.unknown += 1
+            if n is None:  # unknown commands are ignored, as the firmware does
                 pos += 1
                 continue
             args = struct.unpack_from(f"<{n}h", req, pos + 1) if n else ()
@@ -177,7 +220,6 @@ class SercomDevice:
                 self.leds[i] = (1 - self.leds[i]) if a[1] == 2 else int(a[1] == 1)
             reply = "l"
         else:
-            self.unknown += 1
             reply = "z,Command not found"
         return (reply + "\r\n").encode("ascii")
 
@@ -349,7 +391,6 @@ class WallClockRobot:
         self.lock = threading.Lock()
         self.log: list[tuple[float, int, int]] = []  # (wall time, left, right) of every speed change
         self.reads: list[tuple[int, int]] = []  # every counter reading served, in order
-        self.polls = 0
 
     def advance(self) -> None:
         with self.lock:
@@ -380,12 +421,10 @@ class WallClockRobot:
 
     def set_counters(self, left: int, right: int) -> None:
         self.advance()
-        from dataclasses import replace
-
         self.state = replace(self.state, counters=np.array([[left, right]], dtype=np.int16))
 
     def proximity(self) -> tuple[int, ...]:
         return (0,) * 8
 
     def polled(self) -> None:
-        self.polls += 1
+        """Nothing to do here: ``reads`` records every reading."""

@@ -41,10 +41,9 @@ from typing import Any
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 
-from epuck_bridge_pkg.emulator import PtyPort, PtyServer, SercomDevice
+from epuck_bridge_pkg.emulator import PtyPort, PtyServer, SercomDevice, proximity_readings
 from swarm_common.node_util import float_param, spin_node
 from swarm_msgs.msg import SimCommand
-from swarm_sim_pkg.core.camera import wrap_angles
 from swarm_sim_pkg.core.epuck import EpuckModel, EpuckState
 from swarm_sim_pkg.simulator_node import SimulatorNode
 
@@ -52,15 +51,6 @@ __all__ = ["FAULTS", "EmulatorNode", "main"]
 
 FAULTS = ("link_drop", "link_delay", "link_corrupt")
 _NS = 1_000_000_000
-
-#: e-puck proximity sensor directions (rad, robot frame; IR0 front right ... IR7 front left)
-_IR_ANGLES = np.radians([-17.0, -49.0, -90.0, -150.0, 150.0, 90.0, 49.0, 17.0])
-_IR_RANGE = 0.06  # m beyond the body: the sensors see nothing further away
-_IR_AMBIENT = 40
-_IR_PEAK = 3700
-_IR_LENGTH = 0.008  # m: the reflected light falls off about this fast with the gap
-_IR_CONE = np.radians(25.0)  # half-angle of a sensor's field of view
-
 
 class _Robot:
     """The ``emulator.Robot`` of robot ``k``: the node's arrays, under the node's lock."""
@@ -246,37 +236,13 @@ class EmulatorNode(SimulatorNode):
 
     # -- proximity sensors ---------------------------------------------------------------------
     def proximity(self, k: int) -> tuple[int, ...]:
-        """Eight IR readings of robot ``k``: ambient (40) plus a reflection of 3700 exp(-gap / 8 mm)
-        from the nearest wall along each sensor's axis or robot within its 25-degree cone, up to
-        6 cm away (a coarse model of the e-puck's sensors, no noise: about 300 at 2 cm)."""
+        """Robot ``k``'s eight IR readings (``emulator.proximity_readings``)."""
         st = self.state
         assert isinstance(st, EpuckState)
         i = self.index[k]
-        pose = st.pose[i]
-        r = self.arena.robot_radius
-        ang = float(wrap_angles(np.array([pose[2]]))[0]) + _IR_ANGLES
-        d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-        start = pose[:2] + r * d
-        gap = np.full(8, np.inf)
-        hw, hh = self.arena.width / 2, self.arena.height / 2
-        c = self.arena.center
-        for axis, lim in ((0, hw), (1, hh)):
-            for sign in (1.0, -1.0):
-                comp = d[:, axis] * sign  # > 0: the ray heads for this wall
-                wall = c[axis] + sign * lim
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    t = np.where(comp > 1e-9, sign * (wall - start[:, axis]) / comp, np.inf)
-                gap = np.minimum(gap, np.maximum(t, 0.0))
-        others = np.delete(st.pose[:, :2], i, axis=0)
-        for q in others:  # another robot is seen when its disc overlaps a sensor's cone
-            rel = q - start  # (8, 2): from each sensor to the other robot's centre
-            dist = np.hypot(rel[:, 0], rel[:, 1])
-            cos = np.sum(rel * d, axis=1) / np.maximum(dist, 1e-12)
-            off_axis = np.arccos(np.clip(cos, -1.0, 1.0))
-            reach = _IR_CONE + np.arcsin(np.clip(r / np.maximum(dist, 1e-12), 0.0, 1.0))
-            gap = np.where(off_axis <= reach, np.minimum(gap, np.maximum(dist - r, 0.0)), gap)
-        val = np.where(gap < _IR_RANGE, _IR_PEAK * np.exp(-gap / _IR_LENGTH), 0.0) + _IR_AMBIENT
-        return tuple(int(v) for v in np.round(val))
+        a = self.arena
+        return proximity_readings(st.pose[i], np.delete(st.pose[:, :2], i, axis=0), a.robot_radius,
+                                  (a.center[0], a.center[1], a.width, a.height))
 
     def destroy_node(self) -> None:
         if self.server is not None:

@@ -22,14 +22,13 @@ Facts (``shared/EPUCK.md``; GCtronic e-puck library ``Asercom.c``):
 | get proximity | 0xB2 (``N``) | - | 8 x ``<h`` |
 
 The robot clamps speeds to +-1000 steps/s; step counters are signed 16 bit and wrap.
-``LineReader`` and ``BinaryReader`` take a byte stream in arbitrary pieces (partial reads).
+``LineReader`` takes a byte stream in arbitrary pieces (partial reads).
 """
 
 from __future__ import annotations
 
 import struct
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 
 __all__ = [
     "BANNER",
@@ -43,7 +42,6 @@ __all__ = [
     "SET_COUNTERS",
     "SET_SPEED",
     "VERSION_REPLY",
-    "BinaryReader",
     "LineReader",
     "SercomError",
     "binary_code",
@@ -220,25 +218,3 @@ class LineReader:
         n = len(self.buf)
         self.buf.clear()
         return n
-
-
-@dataclass
-class BinaryReader:
-    """Collects exactly ``size`` reply bytes from pieces of any size."""
-
-    size: int
-
-    def __post_init__(self) -> None:
-        self.buf = bytearray()
-
-    def feed(self, data: bytes) -> bytes | None:
-        """Add bytes; the reply once ``size`` bytes are in (further bytes stay in ``extra``)."""
-        self.buf += data
-        if len(self.buf) < self.size:
-            return None
-        return bytes(self.buf[: self.size])
-
-    @property
-    def extra(self) -> int:
-        """Bytes received beyond the reply (a sign of garbage or a misaligned stream)."""
-        return max(0, len(self.buf) - self.size)

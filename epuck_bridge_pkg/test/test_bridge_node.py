@@ -247,7 +247,11 @@ def test_corrupted_bytes_are_counted_and_the_node_lives(rig: Rig) -> None:
     rig.drive_for(1.0, 0.03, 0.5)
     rig.call(lambda: setattr(rig.port, "corrupt", 0))
     rig.drive_for(0.5, 0.03, 0.5)
-    rig.spin_until(lambda: int(rig.diag.get("bad_replies", 0)) >= 5 and int(rig.diag.get("bytes_rejected", 0)) >= 25,
+    # every garbage byte the emulator glued in front of a reply was rejected (the bridge also
+    # counts the replies it threw away with them, and the banner)
+    assert rig.port.corrupted_bytes >= 25
+    rig.spin_until(lambda: int(rig.diag.get("bad_replies", 0)) >= 5
+                   and int(rig.diag.get("bytes_rejected", 0)) >= rig.port.corrupted_bytes,
                    what="the rejections in diagnostics")
     assert proc.poll() is None
     x, y, _ = settle_odom(rig)

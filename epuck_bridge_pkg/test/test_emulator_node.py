@@ -7,6 +7,7 @@ time, ground truth moves accordingly, faults and switched-off robots behave as d
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -101,11 +102,22 @@ def test_counters_run_at_the_quantized_rate_in_sim_time(rig: Rig) -> None:
     t1 = rig.sim_time()
     rates = (np.array(c1) - np.array(c0)) / (t1 - t0)
     np.testing.assert_allclose(rates, [10000 / 33, 10000 / 14], rtol=0.02)
-    # ground truth moved on the arc those steps make (no calibration error in this scenario)
-    assert rig.spin(lambda: len(rig.gt) > 0)
-    i = list(rig.gt[-1].ids).index(2)
-    assert rig.gt[-1].x[i] != 1.0 or rig.gt[-1].y[i] != 1.0
+    # ground truth moved on the arc the counted steps make (no calibration error nor slip in
+    # this scenario): from (1, 1, 0), with the counters read once the robot stands still. Whole
+    # steps come unevenly per 10 ms step, so the true path is a chain of slightly different
+    # arcs: within a few micrometres of the one arc (measured 5e-6 m)
     link.exchange(0, 0)
+    n0 = len(rig.gt)
+    assert rig.spin(lambda: len(rig.gt) > n0 + 2)
+    c2, _ = link.exchange(0, 0)
+    s = 2 * math.pi * 0.0205 / 1000
+    dl, dr = c2[0] * s, c2[1] * s  # the counters started at 0
+    ds, dth = (dl + dr) / 2, (dr - dl) / 0.053
+    x, y = 1.0 + ds / dth * math.sin(dth), 1.0 - ds / dth * (math.cos(dth) - 1.0)
+    gt = rig.gt[-1]
+    i = list(gt.ids).index(2)
+    assert gt.x[i] == pytest.approx(x, abs=5e-5) and gt.y[i] == pytest.approx(y, abs=5e-5)
+    assert math.remainder(gt.theta[i] - dth, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
     link.close()
 
 

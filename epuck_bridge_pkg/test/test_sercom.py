@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import struct
 
 import numpy as np
@@ -16,7 +17,6 @@ from epuck_bridge_pkg.sercom import (
     GET_SPEEDS,
     SET_COUNTERS,
     SET_SPEED,
-    BinaryReader,
     LineReader,
     SercomError,
 )
@@ -103,14 +103,6 @@ def test_line_reader_partial_reads_and_all_line_ends() -> None:
     assert r.dropped_bytes == 300 and not r.buf
 
 
-def test_binary_reader_partial_reads() -> None:
-    r = BinaryReader(8)
-    assert r.feed(b"\x01\x00") is None
-    assert r.feed(b"\x02\x00\x03") is None
-    assert r.feed(b"\x00\x04\x00\xff") == b"\x01\x00\x02\x00\x03\x00\x04\x00"
-    assert r.extra == 1
-
-
 def test_clamp_speed() -> None:
     assert [sercom.clamp_speed(v) for v in (-5000, -1000, 0, 999, 1001)] == [-1000, -1000, 0, 999, 1000]
 
@@ -191,3 +183,26 @@ def test_device_mixed_ascii_and_binary_stream() -> None:
     robot.count = (1, 2)
     out = dev.feed(b"Q\r\xAF\x00E\r")
     assert out == b"q,1,2\r\n" + struct.pack("<hh", 1, 2) + b"e,0,0\r\n"
+
+
+# -- the emulator's proximity model, against the geometry worked out here ----------------------
+def test_proximity_sees_a_wall_ahead_and_a_robot_in_its_cone() -> None:
+    from epuck_bridge_pkg.emulator import proximity_readings
+
+    r = 0.035
+    # a robot at the origin facing +x, a wall 0.1 m ahead (arena 0.2 m wide, very tall)
+    got = proximity_readings([0.0, 0.0, 0.0], np.zeros((0, 2)), r, (0.0, 0.0, 0.2, 10.0))
+    for i, deg in ((0, -17.0), (7, 17.0), (1, -49.0), (6, 49.0)):
+        a = math.radians(deg)
+        gap = (0.1 - r * math.cos(a)) / math.cos(a)  # along the sensor's axis to the wall x = 0.1
+        want = 40 + (3700 * math.exp(-gap / 0.008) if gap < 0.06 else 0.0)
+        assert got[i] == round(want), (i, got[i], want)
+    # behind, the wall x = -0.1 is 8 cm along the +-150 degree axes: out of reach; sideways 5 m
+    assert (0.1 + r * math.cos(math.radians(150))) / -math.cos(math.radians(150)) > 0.06
+    assert got[2:6] == (40, 40, 40, 40)
+    # no walls in reach; another robot 9 cm ahead: a 2 cm gap in the front sensors' cones
+    got = proximity_readings([0.0, 0.0, math.pi / 2], np.array([[0.0, 0.09]]), r, (0.0, 0.0, 10.0, 10.0))
+    start = np.array([r * math.cos(math.pi / 2 - math.radians(17)), r * math.sin(math.pi / 2 - math.radians(17))])
+    gap = math.hypot(*(np.array([0.0, 0.09]) - start)) - r
+    assert got[0] == got[7] == round(40 + 3700 * math.exp(-gap / 0.008))
+    assert got[2:6] == (40, 40, 40, 40)
