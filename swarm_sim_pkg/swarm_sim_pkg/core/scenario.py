@@ -99,7 +99,18 @@ SCHEMA: dict[str, Any] = {
         "damping": 0.0,
         "zeta_gain": 0.0,
     },
+    # the agents' tasks: formation (needs a goal), connectivity (thesis Ch. 4), or both
+    "tasks": ["formation"],
     "goal": {"f_star": None, "gamma_diag": None, "lambda_diag": [0.0, 0.0, 0.0, 0.0, 0.0]},
+    # the connectivity task (swarm_agent_pkg/core/connectivity.py), SI units: gains a set name
+    # (fast | thesis | thesis_leaders) or a mapping {gamma, kp, ki, k1, k2, k3}; radius (m) of the
+    # Gaussian weights (null: radio.range); epsilon the weight at the radius; control_gain (m^2/s)
+    # the weight of the maintenance law (4.23) in the command (0: estimate only); leaders: robot ids
+    # that move by leader_velocity [vx (m/s), ay (m/s), kx (1/m)]: x' = vx, y' = ay cos(kx x),
+    # instead of by the tasks' laws; floor: the true lambda_2 the run must stay above (metrics);
+    # tolerance: relative error for "within" in the metrics (time to come within it)
+    "connectivity": {"gains": "fast", "radius": None, "epsilon": 0.01, "control_gain": 0.0, "leaders": [],
+                     "leader_velocity": [0.0, 0.0, 0.0], "floor": 0.0, "tolerance": 0.05},
     "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
     "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
     "events": [],
@@ -114,6 +125,9 @@ FAULT_KINDS = ("drop", "delay", "corrupt")
 ``duration`` s; replies held ``delay`` s; ``bytes`` garbage bytes glued in front of every reply
 (for ``duration`` s, 0 or absent: until the end)."""
 ROBOT_MODELS = ("epuck", "point")
+TASKS = ("formation", "connectivity")
+GAIN_KEYS = ("gamma", "kp", "ki", "k1", "k2", "k3")
+GAIN_SET_NAMES = ("fast", "thesis", "thesis_leaders")
 
 
 @dataclass(frozen=True)
@@ -141,6 +155,18 @@ class Scenario:
     lambda_diag: FloatArray
     events: list[Event]
     raw: dict[str, Any] = field(repr=False)
+    tasks: tuple[str, ...] = ("formation",)
+
+    @property
+    def has_formation(self) -> bool:
+        """Whether the agents run the formation task (and the run has a goal)."""
+        return "formation" in self.tasks
+
+    @property
+    def connectivity_radius(self) -> float:
+        """The Gaussian weights' radius (m): ``connectivity.radius``, else the radio range."""
+        r = self.raw["connectivity"]["radius"]
+        return float(self.raw["radio"]["range"] if r is None else r)
 
     @property
     def clock_every(self) -> int:
@@ -242,7 +268,14 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
         if not isinstance(area, list) or len(area) != 4:
             raise ScenarioError(f"{path}: 'robots.area' must be [xmin, xmax, ymin, ymax], got {area!r}")
     s = _num(path, "units.length_scale", raw["units"]["length_scale"], lo=0.0, inclusive=False)
+    tasks = _tasks(path, raw["tasks"])
+    _connectivity(path, raw, n, tasks)
     goal = raw["goal"]
+    if "formation" not in tasks:  # no formation task: no goal (the fields stay zero and unused)
+        for k in ("f_star", "gamma_diag"):
+            if goal[k] is not None:
+                raise ScenarioError(f"{path}: 'goal.{k}' is given but 'tasks' has no formation")
+            goal[k] = [0.0] * 5
     for k in ("f_star", "gamma_diag"):
         if goal[k] is None:
             raise ScenarioError(f"{path}: missing required key 'goal.{k}'")
@@ -280,7 +313,52 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     events = _events(raw["events"], path, s, n, duration)
     return Scenario(name=str(raw["name"]), path=path, duration=duration, seed=int(raw["seed"]),
                     robot_model=model, n_robots=n, f_star=f_star, gamma_diag=gamma_diag,
-                    lambda_diag=lambda_diag, events=events, raw=raw)
+                    lambda_diag=lambda_diag, events=events, raw=raw, tasks=tasks)
+
+
+def _tasks(path: str, value: Any) -> tuple[str, ...]:
+    if not isinstance(value, list) or not value or len(set(map(str, value))) != len(value):
+        raise ScenarioError(f"{path}: 'tasks' must be a non-empty list of distinct tasks ({', '.join(TASKS)}), "
+                            f"got {value!r}")
+    for i, t in enumerate(value):
+        if t not in TASKS:
+            raise ScenarioError(f"{path}: 'tasks[{i}]' must be one of {', '.join(TASKS)}, got {t!r}")
+    return tuple(str(t) for t in value)
+
+
+def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]) -> None:
+    c = raw["connectivity"]
+    g = c["gains"]
+    if isinstance(g, dict):
+        unknown = sorted(set(g) - set(GAIN_KEYS))
+        if unknown:
+            raise ScenarioError(f"{path}: unknown key 'connectivity.gains.{unknown[0]}' (known: {', '.join(GAIN_KEYS)})")
+        for k in GAIN_KEYS:
+            if k not in g:
+                raise ScenarioError(f"{path}: missing key 'connectivity.gains.{k}'")
+            _num(path, f"connectivity.gains.{k}", g[k], lo=0.0, inclusive=False)
+    elif g not in GAIN_SET_NAMES:
+        raise ScenarioError(f"{path}: 'connectivity.gains' must be one of {', '.join(GAIN_SET_NAMES)} or a mapping "
+                            f"{{{', '.join(GAIN_KEYS)}}}, got {g!r}")
+    if c["radius"] is not None:
+        _num(path, "connectivity.radius", c["radius"], lo=0.0, inclusive=False)
+    elif "connectivity" in tasks and not math.isfinite(float(raw["radio"]["range"])):
+        raise ScenarioError(f"{path}: 'connectivity.radius' is needed when the radio range is unlimited")
+    _num(path, "connectivity.epsilon", c["epsilon"], lo=0.0, hi=1.0, inclusive=False)
+    _num(path, "connectivity.control_gain", c["control_gain"], lo=0.0)
+    _num(path, "connectivity.floor", c["floor"], lo=0.0)
+    _num(path, "connectivity.tolerance", c["tolerance"], lo=0.0, inclusive=False)
+    lv = c["leader_velocity"]
+    if not isinstance(lv, list) or len(lv) != 3:
+        raise ScenarioError(f"{path}: 'connectivity.leader_velocity' must be [vx, ay, kx], got {lv!r}")
+    for i, v in enumerate(lv):
+        _num(path, f"connectivity.leader_velocity[{i}]", v)
+    leaders = c["leaders"]
+    if not isinstance(leaders, list):
+        raise ScenarioError(f"{path}: 'connectivity.leaders' must be a list of robot ids, got {leaders!r}")
+    for i, k in enumerate(leaders):
+        if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < n:
+            raise ScenarioError(f"{path}: 'connectivity.leaders[{i}]' must be a robot id in 0..{n - 1}, got {k!r}")
 
 
 def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Event]:

@@ -1,0 +1,479 @@
+"""Connectivity: decentralized estimation of lambda_2 and its maintenance (thesis Ch. 4), ROS-free.
+
+The network estimates the Fiedler vector of its weighted Laplacian ``L`` by the continuous
+power iteration (4.3), one component per agent::
+
+    x_i' = -k1 z1_i - k2 sum_j a_ij (x_i - x_j) - k3 (z2_i - 1) x_i
+
+where ``z1_i``, ``z2_i`` are agent ``i``'s PI average-consensus estimates (4.9-4.10) of
+``Ave(x)`` and ``Ave(x^2)``. Theorem 4: with ``k1 > k2 lambda_2`` and ``k3 > k2 lambda_2``
+(:func:`check_theorem4`) ``x`` converges to an eigenvector of ``lambda_2`` with
+``|x|^2 / n = (k3 - k2 lambda_2) / k3``, so every agent reads ``lambda_2^i = (k3 / k2)(1 - z2_i)``
+(4.12, :func:`readout`); (4.11), ``(L x)_i / x_i``, is given for comparison (:func:`readout_ratio`;
+the thesis prints it as ``-sum_j L_ij x^j / x^i``, whose sign is a misprint: ``L v_2 = lambda_2 v_2``).
+Weights are the Gaussian ``a_ij = exp(-d_ij^2 / (2 sigma^2))`` within the radius
+(``graph.gaussian_weight``), and the maintenance law (4.23), :func:`control`, moves agent ``k`` by
+``u_k = sum_j -a_kj (x_k - x_j)^2 (p_k - p_j) / sigma^2``.
+
+Discretization (ours; the thesis gives only continuous time). Each agent updates once per
+period ``dt`` from its own state and its neighbours' last packets ``[x_j, v_j, w_j]``:
+
+1. The consensus on ``alpha_i = [x_i, x_i^2]`` is ``estimators.ConsensusEstimator("PI", gamma, 2)``
+   with edge weights ``K_P`` and ``K_I`` (4.9-4.10 sum over neighbours unweighted): exact
+   forgetting, edge fluxes, the stability cap and, asynchronously, the edge ledger, all as for
+   the formation estimate. Its fixed point is the exact average at any gains and rate.
+2. The eigenvector update holds ``z`` and the neighbours' ``x_j`` over the step and integrates
+   the agent's own linear term exactly: with ``mu = k3 (z2_i - 1)`` and
+   ``u = -k1 z1_i - k2 sum_j a_ij (x_i - x_j)``,
+   ``x_i <- exp(-mu dt) x_i + h(mu) u``, ``h(mu) = (1 - exp(-mu dt)) / mu`` (``dt`` at ``mu = 0``).
+   A fixed point of this map is a fixed point of (4.3): ``mu x = u``. So the read-out (4.12) has
+   no discretization bias, and the stiff radial mode (rate ``2 (k3 - k2 lambda_2)``) does not set
+   the step. The Laplacian term is not capped: a cap would change the graph whose lambda_2 is
+   found.
+3. Stability condition for the rate (stated and tested): the linearisation of the synchronous
+   network map at its fixed point must have spectral radius below one
+   (:func:`spectral_radius`, computed from the map itself by finite differences). A sufficient
+   rule for the eigenvector part alone is ``k2 dt lambda_max(L) < 1``; with
+   ``lambda_max <= max_(i~j) (d_i + d_j)`` (weighted degrees, Anderson-Morley) every agent can
+   check it from its neighbourhood (:func:`laplacian_step_ok`).
+
+Gain sets (:data:`GAIN_SETS`): ``thesis`` is Example 1 (Fig 4.1: gamma = 25, K_P = 50, K_I = 10,
+k1 = 6, k2 = 1, k3 = 20), ``thesis_leaders`` Example 2 (gamma = 100, K_P = 50, K_I = 200, k1 = 18,
+k2 = 3, k3 = 60), ``fast`` the design of :func:`fast_gains` (see there), made for 10 Hz updates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
+from swarm_common.validate import CoreValueError, as_array, as_symmetric, check_positive
+
+__all__ = [
+    "GAIN_SETS",
+    "ConnectivityGains",
+    "ConnectivityRun",
+    "GainError",
+    "PowerIteration",
+    "PowerState",
+    "check_theorem4",
+    "control",
+    "fast_gains",
+    "laplacian_step_ok",
+    "readout",
+    "readout_ratio",
+    "simulate_connectivity",
+    "spectral_radius",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class GainError(CoreValueError):
+    """Gains that violate Theorem 4 (or the stability condition); the message says which."""
+
+
+@dataclass(frozen=True)
+class ConnectivityGains:
+    """The estimator's gains: PI consensus ``gamma, kp, ki`` (1/s) and power iteration ``k1..k3`` (1/s)."""
+
+    gamma: float
+    kp: float
+    ki: float
+    k1: float
+    k2: float
+    k3: float
+    cap: bool = True  # the consensus's edge-gain cap (estimators module docstring, 3)
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if name == "cap":
+                continue
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise CoreValueError(f"{name}: expected a finite gain > 0, got {value!r}")
+
+    def as_dict(self) -> dict[str, float]:
+        return {k: (bool(v) if k == "cap" else float(v)) for k, v in asdict(self).items()}
+
+
+def fast_gains(rate_hz: float = 10.0, lambda_max: float = 6.0) -> ConnectivityGains:
+    """Gains for updates at ``rate_hz`` on graphs whose Laplacian has ``lambda_max <= lambda_max``.
+
+    The design (for the default, ``lambda_max = 6``: every graph with weights <= 1 and degree
+    <= 3, such as Fig 4.1, whose true lambda_max is 4.48):
+
+    - Power iteration. The Fiedler direction separates from the next mode at rate
+      ``k2 (lambda_3 - lambda_2)``; the fastest Laplacian mode moves by ``k2 dt lambda_max`` per step.
+      ``k2 dt lambda_max = 1/2`` is the largest value that keeps that mode monotone with margin
+      (``< 1``, the sufficient condition of the module docstring): ``k2 = rate / (2 lambda_max)``
+      (0.83 /s at 10 Hz, against the thesis's 1).
+    - ``k1 = k3 = 1.5 k2 lambda_max``: Theorem 4 holds for every graph in the class
+      (``lambda_2 <= lambda_max``) with 50 % margin. The read-out (4.12) multiplies consensus
+      errors by ``k3 / k2 = 1.5 lambda_max`` (9, against the thesis's 20); the deflation and the
+      radial mode run at ``k1 - k2 lambda_2`` and ``2 (k3 - k2 lambda_2)``, several times faster
+      than the separation, and the radial mode is integrated exactly (module docstring, 2).
+    - Consensus. At 10 Hz the thesis's ``K_P = 50`` is far above what a sampled exchange can
+      realise (the estimators' cap limits it to about Metropolis weights), and its forgetting
+      ``gamma = 25`` makes the estimate mostly the agent's own input, with the integral state
+      left to remove the error slowly. Here the consensus runs at the cap (``K_P dt = 1``: the
+      cap, not the gain, sets each edge) and forgets slowly, ``gamma dt = 0.1``, with
+      ``K_I = 0.5 K_P`` (the PI stability rule ``rho <= 0.7``): it settles to the average of
+      a constant input in a few steps and tracks the slowly turning ``x`` with a lag that
+      the integral state cancels.
+
+    The resulting time to 1 % on Fig 4.1 at 10 Hz is measured in the tests and by the
+    ``lambda2`` command (``docs/connectivity.md``).
+    """
+    rate = check_positive("rate_hz", rate_hz)
+    lmax = check_positive("lambda_max", lambda_max)
+    k2 = rate / (2.0 * lmax)
+    k13 = 1.5 * k2 * lmax
+    kp = rate
+    return ConnectivityGains(gamma=0.1 * rate, kp=kp, ki=0.5 * kp, k1=k13, k2=k2, k3=k13)
+
+
+#: named gain sets: the thesis's two examples and the fast design at 10 Hz
+GAIN_SETS: dict[str, ConnectivityGains] = {
+    "thesis": ConnectivityGains(gamma=25.0, kp=50.0, ki=10.0, k1=6.0, k2=1.0, k3=20.0),
+    "thesis_leaders": ConnectivityGains(gamma=100.0, kp=50.0, ki=200.0, k1=18.0, k2=3.0, k3=60.0),
+    "fast": fast_gains(10.0),
+}
+
+
+def check_theorem4(gains: ConnectivityGains, lambda2: float) -> None:
+    """Raise ``GainError`` unless ``k1 > k2 lambda_2`` (4.7) and ``k3 > k2 lambda_2`` (4.8)."""
+    bad = []
+    if not gains.k1 > gains.k2 * lambda2:
+        bad.append(f"k1 > k2 lambda_2 (4.7): {gains.k1:g} <= {gains.k2:g} x {lambda2:g}")
+    if not gains.k3 > gains.k2 * lambda2:
+        bad.append(f"k3 > k2 lambda_2 (4.8): {gains.k3:g} <= {gains.k2:g} x {lambda2:g}")
+    if bad:
+        raise GainError("gains violate Theorem 4: " + "; ".join(bad))
+
+
+def fixed_point_norm(gains: ConnectivityGains, lambda2: float, n: int) -> float:
+    """Theorem 4's ``|v~_2| = sqrt(n (k3 - k2 lambda_2) / k3)``."""
+    return math.sqrt(n * (gains.k3 - gains.k2 * lambda2) / gains.k3)
+
+
+def readout(gains: ConnectivityGains, z2: object) -> FloatArray:
+    """(4.12): ``lambda_2^i = (k3 / k2) (1 - z2_i)``."""
+    return np.asarray((gains.k3 / gains.k2) * (1.0 - np.asarray(z2, dtype=np.float64)), dtype=np.float64)
+
+
+def readout_ratio(x_i: float, x_j: object, a_ij: object) -> float:
+    """(4.11) as ``(L x)_i / x_i = sum_j a_ij (x_i - x_j) / x_i``; NaN where ``x_i = 0``."""
+    lx = float(np.sum(np.asarray(a_ij, dtype=np.float64) * (x_i - np.asarray(x_j, dtype=np.float64))))
+    return lx / x_i if x_i != 0.0 else math.nan
+
+
+def control(p_k: object, x_k: float, p_j: object, x_j: object, a_kj: object, sigma: float) -> FloatArray:
+    """(4.23): ``u_k = sum_j -a_kj (x_k - x_j)^2 (p_k - p_j) / sigma^2`` for the ``k`` neighbours' rows."""
+    p = as_array("p_k", p_k, shape=(2,))
+    pj = as_array("p_j", p_j, ndim=2)
+    xj = np.asarray(x_j, dtype=np.float64).reshape(-1)
+    a = np.asarray(a_kj, dtype=np.float64).reshape(-1)
+    s = check_positive("sigma", sigma)
+    if not (pj.shape[0] == xj.size == a.size):
+        raise CoreValueError(f"p_j/x_j/a_kj: expected one row per neighbour, got {pj.shape[0]}, {xj.size}, {a.size}")
+    coef = -a * (x_k - xj) ** 2 / s**2
+    u: FloatArray = (coef[:, None] * (p[None, :] - pj)).sum(axis=0)
+    return u
+
+
+def laplacian_step_ok(gains: ConnectivityGains, dt: float, degree: float, neighbor_degrees: object) -> bool:
+    """The local sufficient rule ``k2 dt max_j (d_i + d_j) < 1`` (weighted degrees)."""
+    nd = np.asarray(neighbor_degrees, dtype=np.float64).reshape(-1)
+    bound = float(degree + (nd.max() if nd.size else 0.0))
+    return bool(gains.k2 * dt * bound < 1.0)
+
+
+# ------------------------------------------------------------------ one agent
+@dataclass
+class PowerState:
+    """One agent's estimator state: its eigenvector component ``x`` and the consensus on ``[x, x^2]``."""
+
+    x: float
+    est: EstimatorState
+
+    @property
+    def z(self) -> FloatArray:
+        """``[z1, z2]``: the estimates of ``Ave(x)`` and ``Ave(x^2)``."""
+        return self.est.v
+
+
+@dataclass(frozen=True)
+class PowerIteration:
+    """One agent's decentralized power iteration (module docstring)."""
+
+    gains: ConnectivityGains
+    consensus: ConsensusEstimator = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "consensus", ConsensusEstimator("PI", self.gains.gamma, 2, cap=self.gains.cap))
+
+    #: broadcast blocks: the component x, the consensus states v (= z) and w
+    LAYOUT = (("x", 1), ("v", 2), ("w", 2))
+
+    @property
+    def layout(self) -> list[tuple[str, int]]:
+        return list(self.LAYOUT)
+
+    @property
+    def message_size(self) -> int:
+        return 5
+
+    def init(self, x0: float) -> PowerState:
+        """A fresh state from the component ``x0`` (random, nonzero in the Fiedler direction)."""
+        x = float(x0)
+        if not math.isfinite(x):
+            raise CoreValueError(f"x0: expected a finite value, got {x0!r}")
+        return PowerState(x=x, est=self.consensus.init([x, x * x]))
+
+    def message(self, state: PowerState) -> FloatArray:
+        return np.concatenate([[state.x], self.consensus.message(state.est, [state.x, state.x**2])])
+
+    def lambda2(self, state: PowerState) -> float:
+        """This agent's estimate of lambda_2 by (4.12)."""
+        return float(readout(self.gains, state.est.v[1]))
+
+    def step(
+        self,
+        state: PowerState,
+        messages: object,
+        weights: object,
+        dt: float,
+        *,
+        degree: int | None = None,
+        neighbor_degrees: object | None = None,
+        neighbor_ids: Sequence[int] | None = None,
+    ) -> PowerState:
+        """Advance by ``dt`` from the ``k`` neighbours' messages ``(k, 5)`` and edge weights ``a_ij`` ``(k,)``."""
+        g = self.gains
+        msgs = np.asarray(messages, dtype=np.float64).reshape(-1, 5)
+        k = msgs.shape[0]
+        a = as_array("weights", weights).reshape(-1)
+        if a.size != k:
+            raise CoreValueError(f"weights: expected {k} edge weights, got {a.size}")
+        step = check_positive("dt", dt)
+        x = state.x
+        ones = np.ones(k)
+        est = self.consensus.step(state.est, [x, x * x], msgs[:, 1:], g.kp * ones, step, b=g.ki * ones,
+                                  degree=degree, neighbor_degrees=neighbor_degrees,
+                                  neighbor_ids=None if neighbor_ids is None else np.asarray(neighbor_ids, dtype=np.int64))
+        # the eigenvector step uses the averages just updated (one step less delay in the loop)
+        z1, z2 = float(est.v[0]), float(est.v[1])
+        u = -g.k1 * z1 - g.k2 * float(np.sum(a * (x - msgs[:, 0])))
+        mu = g.k3 * (z2 - 1.0)
+        arg = min(-mu * step, 700.0)  # a diverging run (gains unstable at this rate) ends in inf, not an exception
+        decay = math.exp(arg)
+        h = step if abs(mu * step) < 1e-12 else -math.expm1(arg) / mu
+        return PowerState(x=decay * x + h * u, est=est)
+
+
+# ------------------------------------------------------------------ a synchronous network
+@dataclass(frozen=True)
+class ConnectivityRun:
+    """Result of :func:`simulate_connectivity`.
+
+    Attributes:
+        t: ``(T,)`` times (s); ``x``: ``(T, n)`` eigenvector components; ``z``: ``(T, n, 2)``;
+        estimates: ``(T, n)`` every agent's lambda_2 by (4.12); ``ratio``: by (4.11);
+        lambda2: ``(T,)`` the true lambda_2 of the graph at each time (numpy eigenvalues);
+        delivered: fraction of the copies that arrived.
+        diverged: the time at which the estimator blew up (|x| > 1e6 or non-finite), else None;
+            samples after it are NaN.
+    """
+
+    t: FloatArray
+    x: FloatArray
+    z: FloatArray
+    estimates: FloatArray
+    ratio: FloatArray
+    lambda2: FloatArray
+    delivered: float
+    diverged: float | None = None
+
+    def time_within(self, tol: float = 0.01) -> float | None:
+        """The time after which every agent stays within ``tol`` (relative) of the truth, or None."""
+        rel = np.abs(self.estimates - self.lambda2[:, None]) / np.maximum(self.lambda2[:, None], 1e-12)
+        bad = np.flatnonzero(np.any(~(rel <= tol), axis=1))  # NaN (diverged) counts as outside
+        if bad.size == 0:
+            return float(self.t[0])
+        if bad[-1] == self.t.size - 1:
+            return None
+        return float(self.t[bad[-1] + 1])
+
+
+def simulate_connectivity(
+    weights: object | Callable[[float], object],
+    gains: ConnectivityGains,
+    *,
+    dt: float,
+    t_end: float,
+    loss: float = 0.0,
+    seed: int = 0,
+    x0: object | None = None,
+    ledger: bool | None = None,
+) -> ConnectivityRun:
+    """Run one :class:`PowerIteration` per node in synchronous rounds over the graph ``weights``.
+
+    Every round each agent broadcasts its message; each directed copy is lost with probability
+    ``loss`` (the receiver keeps the sender's last message it got, as the neighbour table does).
+    Then every agent steps from what it holds. With ``ledger`` (default: when ``loss > 0``) the
+    consensus keeps the edge ledger and reconciles with each received entry.
+
+    Args:
+        weights: ``n x n`` symmetric ``a_ij`` (or ``t -> n x n`` for a changing graph).
+        x0: ``(n,)`` initial components (default: uniform on [-1, 1] from ``seed``).
+    """
+    wfun = weights if callable(weights) else (lambda _t, w=as_symmetric("weights", weights): w)
+    a0 = as_symmetric("weights", wfun(0.0))
+    n = a0.shape[0]
+    if not 0.0 <= loss < 1.0:
+        raise CoreValueError(f"loss: expected a probability in [0, 1), got {loss!r}")
+    rng = np.random.default_rng(seed)
+    x_init = rng.uniform(-1.0, 1.0, n) if x0 is None else as_array("x0", x0, shape=(n,))
+    use_ledger = loss > 0.0 if ledger is None else ledger
+    pi = PowerIteration(gains)
+    states = [pi.init(float(v)) for v in x_init]
+    held: list[dict[int, FloatArray]] = [{} for _ in range(n)]  # receiver -> sender -> message
+    held_entry: list[dict[int, FloatArray]] = [{} for _ in range(n)]
+    steps = round(check_positive("t_end", t_end) / check_positive("dt", dt))
+    t = np.arange(steps + 1) * dt
+    xs = np.zeros((steps + 1, n))
+    zs = np.zeros((steps + 1, n, 2))
+    lam = np.zeros(steps + 1)
+    ratio = np.full((steps + 1, n), np.nan)
+    sent = got = 0
+    diverged = None
+    for s in range(steps + 1):
+        a = as_symmetric("weights(t)", wfun(float(t[s])), n).copy()
+        np.fill_diagonal(a, 0.0)
+        lap = np.diag(a.sum(axis=1)) - a
+        lam[s] = float(np.linalg.eigvalsh(lap)[1])
+        xs[s] = [st.x for st in states]
+        zs[s] = [st.est.v for st in states]
+        if not (np.all(np.isfinite(xs[s])) and np.all(np.isfinite(zs[s]))
+                and np.max(np.abs(xs[s])) < 1e6 and np.max(np.abs(zs[s])) < 1e12):
+            diverged = float(t[s])
+            xs[s:] = np.nan
+            zs[s:] = np.nan
+            break
+        lx = lap @ xs[s]
+        ratio[s] = np.where(xs[s] != 0.0, lx / np.where(xs[s] != 0.0, xs[s], 1.0), np.nan)
+        if s == steps:
+            break
+        msgs = [pi.message(st) for st in states]
+        for i in range(n):
+            for j in np.flatnonzero(a[i] > 0.0):
+                sent += 1
+                if loss == 0.0 or rng.random() >= loss:
+                    got += 1
+                    held[i][int(j)] = msgs[j]
+                    if use_ledger and i in states[j].est.ledger:
+                        held_entry[i][int(j)] = states[j].est.ledger[i].copy()
+                        states[i] = PowerState(states[i].x, pi.consensus.reconcile(states[i].est, int(j),
+                                                                                      held_entry[i][int(j)]))
+            # neighbours that left the graph are forgotten
+            for j in [j for j in held[i] if a[i, j] <= 0.0]:
+                del held[i][j]
+        deg = (a > 0.0).sum(axis=1)
+        new = []
+        for i in range(n):
+            ids = sorted(held[i])
+            m = np.array([held[i][j] for j in ids]).reshape(len(ids), 5)
+            new.append(pi.step(states[i], m, a[i, ids], dt, degree=int(deg[i]), neighbor_degrees=deg[ids].astype(float),
+                               neighbor_ids=ids if use_ledger else None))
+        states = new
+    return ConnectivityRun(t=t, x=xs, z=zs, estimates=readout(gains, zs[..., 1]), ratio=ratio, lambda2=lam,
+                           delivered=got / sent if sent else 1.0, diverged=diverged)
+
+
+def network_map(gains: ConnectivityGains, weights: object, dt: float) -> Callable[[FloatArray], FloatArray]:
+    """The synchronous lossless network update as a map on the stacked state ``[x, v1, v2, w1, w2]`` ``(5n,)``."""
+    a = as_symmetric("weights", weights).copy()
+    np.fill_diagonal(a, 0.0)
+    n = a.shape[0]
+    pi = PowerIteration(gains)
+    deg = (a > 0.0).sum(axis=1)
+
+    def f(s: FloatArray) -> FloatArray:
+        st = s.reshape(5, n)
+        states = [PowerState(float(st[0, i]), EstimatorState(w=st[3:5, i].copy(), v=st[1:3, i].copy()))
+                  for i in range(n)]
+        msgs = np.array([pi.message(q) for q in states])
+        out = np.zeros((5, n))
+        for i in range(n):
+            ids = np.flatnonzero(a[i] > 0.0)
+            q = pi.step(states[i], msgs[ids], a[i, ids], dt, degree=int(deg[i]), neighbor_degrees=deg[ids].astype(float))
+            out[:, i] = [q.x, *q.est.v, *q.est.w]
+        return out.ravel()
+
+    return f
+
+
+def fixed_point_guess(gains: ConnectivityGains, weights: object) -> FloatArray:
+    """Theorem 4's fixed point (numpy's Fiedler vector scaled to its norm, ``z = [0, |x|^2 / n]``,
+    ``w = 0``) as a stacked state of :func:`network_map`; exact in ``x`` and ``z``, while the PI
+    integral states of the true fixed point differ from 0 (they carry ``gamma (alpha_i - z)``)."""
+    a = as_symmetric("weights", weights).copy()
+    np.fill_diagonal(a, 0.0)
+    n = a.shape[0]
+    ev, vec = np.linalg.eigh(np.diag(a.sum(axis=1)) - a)
+    x = vec[:, 1] * fixed_point_norm(gains, float(ev[1]), n)
+    return np.concatenate([x, np.zeros(n), np.full(n, float(np.mean(x**2))), np.zeros(n), np.zeros(n)])
+
+
+def fixed_point(gains: ConnectivityGains, weights: object, dt: float) -> FloatArray:
+    """The fixed point of :func:`network_map` in the subspace ``sum(w) = 0``.
+
+    ``x`` and ``z`` are Theorem 4's (:func:`fixed_point_guess`); the map is linear in the PI
+    integral states ``w``, whose fixed values are solved for by least squares.
+    """
+    f = network_map(gains, weights, dt)
+    s0 = fixed_point_guess(gains, weights)
+    n = s0.size // 5
+    eps = 1e-3
+    res0 = f(s0) - s0
+    cols = []
+    for c in range(3 * n, 5 * n):
+        e = np.zeros(s0.size)
+        e[c] = eps
+        cols.append((f(s0 + e) - (s0 + e) - res0) / eps)
+    dw = np.linalg.lstsq(np.array(cols).T, -res0, rcond=None)[0]
+    dw[: n] -= dw[: n].mean()
+    dw[n:] -= dw[n:].mean()
+    s = s0.copy()
+    s[3 * n :] += dw
+    return s
+
+
+def spectral_radius(gains: ConnectivityGains, weights: object, dt: float) -> float:
+    """Spectral radius of the synchronous network map's Jacobian at its fixed point.
+
+    Below one: the discrete estimator is locally asymptotically stable at this rate, and
+    the error shrinks by about this factor per step; above one it is unstable. The Jacobian is
+    taken by central differences of the map itself (:func:`network_map`).
+    """
+    f = network_map(gains, weights, dt)
+    s = fixed_point(gains, weights, dt)
+    m = s.size
+    jac = np.zeros((m, m))
+    eps = 1e-6
+    for c in range(m):
+        e = np.zeros(m)
+        e[c] = eps
+        jac[:, c] = (f(s + e) - f(s - e)) / (2 * eps)
+    # sum(w1) and sum(w2) are conserved (eigenvalue 1 twice, left eigenvectors e_w): the map
+    # keeps the subspace sum(w) = 0 where the fixed point lies; its eigenvalues there decide
+    n = m // 5
+    ew = np.zeros((2, m))
+    ew[0, 3 * n : 4 * n] = ew[1, 4 * n :] = 1.0
+    q = np.linalg.svd(ew)[2][2:].T  # orthonormal basis of {s : e_w . s = 0}
+    return float(np.max(np.abs(np.linalg.eigvals(q.T @ jac @ q))))
