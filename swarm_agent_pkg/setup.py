@@ -13,6 +13,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/graphs", glob("graphs/*.edges")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -26,6 +27,7 @@ setup(
             "agent_group = swarm_agent_pkg.agent_node:group_main",
             "weights_tool = swarm_agent_pkg.tools.weights_cli:main",
             "weights_study = swarm_agent_pkg.tools.weights_study:main",
+            "lambda2 = swarm_agent_pkg.tools.lambda2_cli:main",
         ],
     },
 )

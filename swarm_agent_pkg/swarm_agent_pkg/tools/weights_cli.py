@@ -47,7 +47,7 @@ from swarm_agent_pkg.core.weights import (
 )
 from swarm_common.validate import CoreValueError
 
-__all__ = ["InputError", "main", "read_edges", "read_positions"]
+__all__ = ["InputError", "main", "read_edges", "read_positions", "read_weighted_edges"]
 
 PROG = "swarm weights"
 
@@ -78,25 +78,56 @@ def read_edges(path: Path) -> list[tuple[int, int]]:
         InputError: for a line that is not two integers, a negative node, a self-loop, or a
             file without edges; the message names the file and the line number.
     """
-    edges: list[tuple[int, int]] = []
-    seen: set[tuple[int, int]] = set()
+    return [(i, j) for i, j, _ in _parse_edges(path, weighted=False)]
+
+
+def read_weighted_edges(path: Path) -> list[tuple[int, int, float]]:
+    """Distinct undirected edges ``(i, j, w)``, ``i < j``, of an edge-list file, in file order.
+
+    As :func:`read_edges`, with an optional third column, the edge's weight (a finite number
+    > 0, default 1). A repeated edge counts once if it repeats the weight.
+
+    Raises:
+        InputError: as :func:`read_edges`, and for a weight that is not a finite number > 0
+            or a repeated edge with a different weight.
+    """
+    return _parse_edges(path, weighted=True)
+
+
+def _parse_edges(path: Path, *, weighted: bool) -> list[tuple[int, int, float]]:
+    edges: list[tuple[int, int, float]] = []
+    seen: dict[tuple[int, int], tuple[float, int]] = {}
     for lineno, line in _data_lines(path):
         parts = line.split()
         try:
-            if len(parts) != 2:
+            if len(parts) != 2 and not (weighted and len(parts) == 3):
                 raise ValueError
             i, j = int(parts[0]), int(parts[1])
         except ValueError:
-            msg = f"{path}: line {lineno}: expected two node numbers 'i j', got {line!r}"
+            want = "'i j' or 'i j w'" if weighted else "two node numbers 'i j'"
+            msg = f"{path}: line {lineno}: expected {want}, got {line!r}"
             raise InputError(msg) from None
         if i < 0 or j < 0:
             raise InputError(f"{path}: line {lineno}: expected node numbers >= 0, got {line!r}")
         if i == j:
             raise InputError(f"{path}: line {lineno}: self-loop {i} {j} (expected two different nodes)")
+        w = 1.0
+        if len(parts) == 3:
+            try:
+                w = float(parts[2])
+            except ValueError:
+                w = float("nan")
+            if not (np.isfinite(w) and w > 0.0):
+                raise InputError(f"{path}: line {lineno}: expected a weight that is a finite number > 0, "
+                                 f"got {parts[2]!r}")
         e = (min(i, j), max(i, j))
-        if e not in seen:
-            seen.add(e)
-            edges.append(e)
+        if e in seen:
+            if seen[e][0] != w:
+                raise InputError(f"{path}: line {lineno}: edge {e[0]} {e[1]} repeated with weight {w:g} "
+                                 f"(line {seen[e][1]} gave {seen[e][0]:g})")
+            continue
+        seen[e] = (w, lineno)
+        edges.append((*e, w))
     if not edges:
         raise InputError(f"{path}: line 1: expected at least one edge 'i j', got none (empty/comments only)")
     return edges
