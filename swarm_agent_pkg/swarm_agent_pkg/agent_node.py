@@ -24,6 +24,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
+from swarm_agent_pkg.core import connectivity
 from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
 from swarm_agent_pkg.core.packets import PacketError, pack_blocks
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES
@@ -89,6 +90,27 @@ class AgentNode(Node):
         d("safe_dist", 0.2, float_param("avoidance SAFEDIST between reference points (m)", 0.121, 5.0))
         d("alpha_wt", 0.5, float_param("avoidance turning exponent alpha_wt", 0.01, 1.0))
         d("max_wheel_steps", 1000.0, float_param("wheel speed limit (steps/s)", 1.0, 5000.0, True))
+        d("tasks", ["formation"], ParameterDescriptor(
+            description="the agent's tasks, in packet order: formation (needs /swarm/goal) and/or connectivity "
+                        "(decentralized lambda_2, thesis Ch. 4)", read_only=True))
+        d("conn_gains", "fast", ParameterDescriptor(
+            description="connectivity gain set: " + " | ".join(connectivity.GAIN_SETS)
+                        + " (core/connectivity.py); overridden by conn_gain_values", read_only=True))
+        d("conn_gain_values", Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
+            description="connectivity gains gamma, kp, ki, k1, k2, k3 (1/s) instead of a set", read_only=True))
+        d("conn_radius", 0.0, float_param(
+            "radius of the connectivity weights a_ij = exp(-d^2 / (2 sigma^2)), 0 beyond (m)", 0.0, 1e6, True))
+        d("conn_epsilon", 0.01, float_param("the weight at the radius (sets sigma)", 1e-12, 0.999999, True))
+        d("conn_control_gain", 0.0, float_param(
+            "weight of the connectivity-maintaining law (4.23) in the command (m^2/s); 0: estimate only",
+            0.0, 1e9, True))
+        d("conn_seed", 0, ParameterDescriptor(description="seed of the initial x_i (with robot_id)", read_only=True))
+        d("leaders", Parameter.Type.INTEGER_ARRAY, ParameterDescriptor(
+            description="ids of the leaders: they move by leader_velocity instead of by the tasks' laws",
+            read_only=True))
+        d("leader_velocity", Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
+            description="a leader's velocity field [vx (m/s), ay (m/s), kx (1/m)]: x' = vx, y' = ay cos(kx x)",
+            read_only=True))
         self.add_on_set_parameters_callback(self._check_params)
 
         g = self.get_parameter
@@ -102,7 +124,14 @@ class AgentNode(Node):
                 neighbor_timeout=float(g("neighbor_timeout").value), edge_hold=float(g("edge_hold").value),
                 controller=str(g("controller").value), robot_model=str(g("robot_model").value),
                 damping=float(g("damping").value), zeta_gain=float(g("zeta_gain").value),
-                ref_offset=float(g("ref_offset").value), max_wheel_steps=float(g("max_wheel_steps").value))
+                ref_offset=float(g("ref_offset").value), max_wheel_steps=float(g("max_wheel_steps").value),
+                tasks=tuple(str(v) for v in g("tasks").value),
+                conn_gains=tuple(float(v) for v in g("conn_gain_values").value)
+                if g("conn_gain_values").value is not None else str(g("conn_gains").value),
+                conn_radius=float(g("conn_radius").value), conn_epsilon=float(g("conn_epsilon").value),
+                conn_control_gain=float(g("conn_control_gain").value), conn_seed=int(g("conn_seed").value),
+                leader_velocity=tuple(float(v) for v in (g("leader_velocity").value or ()))
+                if self.robot_id in list(g("leaders").value or ()) else ())
         except CoreValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
         self.dt = self.cfg.dt
@@ -124,7 +153,8 @@ class AgentNode(Node):
         # The control cycle: on sim time driven by /clock itself (see ClockCycle), else a timer.
         self.cycle_clock = ClockCycle(self, self.dt, self._tick)
         self.get_logger().info(
-            f"agent {self.robot_id}: {self.mode} estimator, {self.scheme} weights, {1 / self.dt:g} Hz")
+            f"agent {self.robot_id}: tasks {', '.join(self.cfg.tasks)}; {self.mode} estimator, {self.scheme} weights, "
+            f"{1 / self.dt:g} Hz")
 
     # -- parameters ---------------------------------------------------------------------
     def _check_params(self, params: list[Parameter]) -> SetParametersResult:

@@ -15,9 +15,12 @@ benchmarks drive the same object.
   off-axis transform and the wheel limits, or ``(vx, vy)`` of a point robot. Every
   ``broadcast_every``-th cycle (staggered by robot id) the result carries the packet to send.
 
-A **task** (``FormationTask`` today) names its packet blocks, takes the blocks of received
-packets (``receive``), steps its estimators and gives its estimate and its control term
-(``step``), and writes its blocks into the outgoing packet (``blocks``).
+A **task** (``FormationTask``, ``ConnectivityTask``) names its packet blocks (``spec``: fixed
+blocks and, with the edge ledger, a ledger segment; every name carries the task's prefix,
+empty for formation, ``conn.`` for connectivity, so one packet holds every task's blocks in
+task order), takes its part of a received packet (``receive``), steps its estimators and
+gives its control term (``step``; the agent adds the terms), writes its blocks into the
+outgoing packet (``blocks``) and its estimate blocks into the result (``estimate``).
 """
 
 from __future__ import annotations
@@ -29,17 +32,19 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core import avoidance, formation, motion
+from swarm_agent_pkg.core import avoidance, connectivity, formation, motion
 from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
+from swarm_agent_pkg.core.graph import gaussian_sigma, gaussian_weight
 from swarm_agent_pkg.core.packets import (
+    LedgerSpec,
     NeighborTable,
     PacketError,
     Received,
     ledger_entry,
     pack_blocks,
     pack_ledger,
-    unpack_blocks,
+    unpack_layout,
 )
 from swarm_agent_pkg.core.pose_filter import PoseFilter
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weights
@@ -50,8 +55,10 @@ __all__ = [
     "ESTIMATORS",
     "EXCHANGES",
     "ROBOT_MODELS",
+    "TASKS",
     "Agent",
     "AgentConfig",
+    "ConnectivityTask",
     "Cycle",
     "CycleResult",
     "FormationTask",
@@ -66,6 +73,7 @@ ESTIMATORS = ("PI", "P", "central")
 DISTANCE_SCHEMES = ("distance", "inverse_distance")
 EXCHANGES = ("ledger", "plain")
 ROBOT_MODELS = ("epuck", "point")
+TASKS = ("formation", "connectivity")
 
 
 @dataclass(frozen=True)
@@ -93,6 +101,17 @@ class AgentConfig:
     zeta_gain: float = 0.0
     ref_offset: float = 0.035
     max_wheel_steps: float = 1000.0
+    tasks: tuple[str, ...] = ("formation",)
+    # the connectivity task (core/connectivity.py): a gain set name or six gains
+    # (gamma, kp, ki, k1, k2, k3); the Gaussian weights' radius (m) and the weight at it;
+    # the weight of the law (4.23) in the command (m^2/s; 0: estimate only); the seed of x_i(0)
+    conn_gains: str | tuple[float, ...] = "fast"
+    conn_radius: float = 0.0
+    conn_epsilon: float = 0.01
+    conn_control_gain: float = 0.0
+    conn_seed: int = 0
+    # a leader moves by x' = vx, y' = ay cos(kx x) (m/s, m/s, 1/m) instead of by the tasks' laws
+    leader_velocity: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name, allowed in (("estimator", ESTIMATORS), ("exchange", EXCHANGES), ("weight_scheme", EDGE_SCHEMES),
@@ -101,6 +120,32 @@ class AgentConfig:
                 raise CoreValueError(f"{name}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         if not self.rate_hz > 0:
             raise CoreValueError(f"rate_hz: expected > 0, got {self.rate_hz!r}")
+        if not self.tasks or len(set(self.tasks)) != len(self.tasks) or any(t not in TASKS for t in self.tasks):
+            raise CoreValueError(f"tasks: expected distinct tasks of {', '.join(TASKS)}, got {list(self.tasks)!r}")
+        if "connectivity" in self.tasks:
+            if not (math.isfinite(self.conn_radius) and self.conn_radius > 0):
+                raise CoreValueError(f"conn_radius: expected a radius > 0 (m) for the connectivity task, "
+                                     f"got {self.conn_radius!r}")
+            if not 0.0 < self.conn_epsilon < 1.0:
+                raise CoreValueError(f"conn_epsilon: expected 0 < epsilon < 1, got {self.conn_epsilon!r}")
+            if not self.conn_control_gain >= 0:
+                raise CoreValueError(f"conn_control_gain: expected >= 0, got {self.conn_control_gain!r}")
+            self.connectivity_gains()  # raises on a bad set name or gains
+        if self.leader_velocity and len(self.leader_velocity) != 3:
+            raise CoreValueError(f"leader_velocity: expected [] or [vx, ay, kx], got {list(self.leader_velocity)!r}")
+
+    def connectivity_gains(self) -> connectivity.ConnectivityGains:
+        """The connectivity task's gains: a set of ``connectivity.GAIN_SETS`` or six values."""
+        g = self.conn_gains
+        if isinstance(g, str):
+            if g not in connectivity.GAIN_SETS:
+                raise CoreValueError(f"conn_gains: expected one of {', '.join(connectivity.GAIN_SETS)} or six gains "
+                                     f"(gamma, kp, ki, k1, k2, k3), got {g!r}")
+            return connectivity.GAIN_SETS[g]
+        if len(g) != 6:
+            raise CoreValueError(f"conn_gains: expected six gains (gamma, kp, ki, k1, k2, k3), got {list(g)!r}")
+        gamma, kp, ki, k1, k2, k3 = (float(v) for v in g)
+        return connectivity.ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=k1, k2=k2, k3=k3)
 
     @property
     def dt(self) -> float:
@@ -186,6 +231,7 @@ class FormationTask:
     f = Ave(phi(p)) and the formation law named by ``controller``."""
 
     name = "formation"
+    prefix = ""
 
     def __init__(self, cfg: AgentConfig) -> None:
         self.cfg = cfg
@@ -208,9 +254,16 @@ class FormationTask:
     def ledger_size(self) -> int:
         return self.est.message_size if self.ledger else 0
 
+    @property
+    def spec(self) -> list[tuple[str, int] | LedgerSpec]:
+        return _task_spec(self)
+
     def receive(self, sender: int, blocks: dict[str, FloatArray], entry: FloatArray | None) -> None:
         if entry is not None and self.state is not None:
             self.state = self.est.reconcile(self.state, sender, entry)
+
+    def estimate(self) -> list[tuple[str, list[float]]]:
+        return []  # f_hat has its own field in the result
 
     def step(self, ctx: Cycle) -> FloatArray | None:
         """Step the estimator; the velocity of the controlled point (None without a goal)."""
@@ -220,7 +273,7 @@ class FormationTask:
         if self.state is None:
             self.state = self.est.init(r)
         k = len(nbrs)
-        msgs = np.array([p.message for p in nbrs]).reshape(k, self.est.message_size)
+        msgs = np.array([p.messages[self.name] for p in nbrs]).reshape(k, self.est.message_size)
         nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
         dist = np.hypot(*(np.array([p.ref for p in nbrs]).reshape(k, 2) - ctx.ref).T) \
             if self.cfg.weight_scheme in DISTANCE_SCHEMES else None
@@ -258,6 +311,87 @@ class FormationTask:
         return out
 
 
+def _task_spec(task: FormationTask | ConnectivityTask) -> list[tuple[str, int] | LedgerSpec]:
+    """A task's packet blocks with its prefix: its layout, then its ledger segment if it keeps one."""
+    spec: list[tuple[str, int] | LedgerSpec] = [(task.prefix + n, s) for n, s in task.layout]
+    if task.ledger_size:
+        spec.append(LedgerSpec(task.prefix + "peers", task.prefix + "ledger", task.ledger_size))
+    return spec
+
+
+class ConnectivityTask:
+    """Connectivity estimation and maintenance (thesis Ch. 4, ``core/connectivity.py``).
+
+    Every cycle the agent's power-iteration component ``x_i`` and its PI consensus on
+    ``[x_i, x_i^2]`` step over the neighbours heard (Gaussian weights of their reference
+    points within ``conn_radius``, the consensus unweighted as in (4.9)); its estimate blocks are
+    ``lambda2`` ((4.12)), ``lambda2_ratio`` ((4.11), NaN at ``x_i = 0``) and ``conn_x``; with
+    ``conn_control_gain > 0`` its control term is that gain times (4.23).
+    """
+
+    name = "connectivity"
+    prefix = "conn."
+
+    def __init__(self, cfg: AgentConfig) -> None:
+        self.cfg = cfg
+        self.gains = cfg.connectivity_gains()
+        self.pi = connectivity.PowerIteration(self.gains)
+        self.ledger = cfg.exchange == "ledger"
+        self.sigma = gaussian_sigma(cfg.conn_radius, cfg.conn_epsilon)
+        x0 = float(np.random.default_rng([cfg.conn_seed, cfg.robot_id]).uniform(-1.0, 1.0))
+        self.state = self.pi.init(x0)
+        self.ratio = math.nan
+
+    @property
+    def layout(self) -> list[tuple[str, int]]:
+        return self.pi.layout
+
+    @property
+    def ledger_size(self) -> int:
+        return self.pi.consensus.message_size if self.ledger else 0
+
+    @property
+    def spec(self) -> list[tuple[str, int] | LedgerSpec]:
+        return _task_spec(self)
+
+    def receive(self, sender: int, blocks: dict[str, FloatArray], entry: FloatArray | None) -> None:
+        if entry is not None:
+            est = self.pi.consensus.reconcile(self.state.est, sender, entry)
+            self.state = connectivity.PowerState(self.state.x, est)
+
+    def step(self, ctx: Cycle) -> FloatArray | None:
+        nbrs = ctx.coupled
+        k = len(nbrs)
+        msgs = np.array([p.messages[self.name] for p in nbrs]).reshape(k, self.pi.message_size)
+        refs = np.array([p.ref for p in nbrs]).reshape(k, 2)
+        a = gaussian_weight(np.hypot(*(refs - ctx.ref).T), self.cfg.conn_radius, self.cfg.conn_epsilon)
+        x = self.state.x
+        self.ratio = connectivity.readout_ratio(x, msgs[:, 0], a)
+        nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
+        self.state = self.pi.step(self.state, msgs, a, ctx.dt, degree=k, neighbor_degrees=nd,
+                                  neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
+        if self.cfg.conn_control_gain <= 0 or k == 0:
+            return None
+        return self.cfg.conn_control_gain * connectivity.control(ctx.ref, x, refs, msgs[:, 0], a, self.sigma)
+
+    def blocks(self, ctx: Cycle) -> list[tuple[str, object]]:
+        msg = self.pi.message(self.state)
+        out: list[tuple[str, object]] = []
+        at = 0
+        for name, size in self.layout:
+            out.append((self.prefix + name, msg[at : at + size]))
+            at += size
+        if self.ledger:
+            peers = [p.sender for p in ctx.held]
+            led = pack_ledger(peers, self.pi.consensus.ledger_entries(self.state.est, peers))
+            out += [(self.prefix + n, v) for n, v in led]
+        return out
+
+    def estimate(self) -> list[tuple[str, list[float]]]:
+        return [("lambda2", [self.pi.lambda2(self.state)]), ("lambda2_ratio", [self.ratio]),
+                ("conn_x", [self.state.x])]
+
+
 @dataclass
 class Cycle:
     """What a task (and a study's hook) sees of one cycle."""
@@ -279,8 +413,12 @@ class Agent:
     def __init__(self, cfg: AgentConfig, tuning: Tuning | None = None) -> None:
         self.cfg = cfg
         self.tuning = tuning or Tuning()
-        self.formation = FormationTask(cfg)
-        self.tasks = [self.formation]
+        self.formation = FormationTask(cfg) if "formation" in cfg.tasks else None
+        self.connectivity = ConnectivityTask(cfg) if "connectivity" in cfg.tasks else None
+        by_name = {"formation": self.formation, "connectivity": self.connectivity}
+        self.tasks: list[FormationTask | ConnectivityTask] = [t for n in cfg.tasks if (t := by_name[n]) is not None]
+        self.spec = [item for task in self.tasks for item in task.spec]
+        self.leader = np.array(cfg.leader_velocity, dtype=float) if cfg.leader_velocity else None
         self.pose = PoseFilter()
         self.have_fix = False
         self.neighbors = NeighborTable(cfg.neighbor_timeout)
@@ -319,6 +457,8 @@ class Agent:
 
     def set_true_statistics(self, poses: object) -> None:
         """Estimator ``central``: the true f from every active robot's pose ``(N, 3)``."""
+        if self.formation is None:
+            return
         self.formation.true_f = formation.statistics(self.controlled_point(np.asarray(poses, dtype=float)))
 
     def controlled_point(self, pose: FloatArray) -> FloatArray:
@@ -329,21 +469,22 @@ class Agent:
         """File a neighbour's packet; False for this agent's own. Raises ``PacketError``."""
         if pkt.sender == self.cfg.robot_id:
             return False
-        task = self.formation
         try:
-            size = task.ledger_size
-            blocks = unpack_blocks(pkt.names, pkt.sizes, pkt.data, task.layout, ledger_size=size)
-            entry = ledger_entry(blocks, self.cfg.robot_id, size) if task.ledger else None
+            blocks = unpack_layout(pkt.names, pkt.sizes, pkt.data, self.spec)
             ref = np.array(pkt.ref, dtype=float)
             if not np.all(np.isfinite(ref)):
                 raise PacketError("x/y: expected finite reference-point coordinates")
         except PacketError:
             self.rejected += 1
             raise
-        self.neighbors.update(Received(sender=int(pkt.sender), t=now, ref=ref, degree=int(pkt.degree),
-                                       blocks=blocks, entry=entry,
-                                       message=np.concatenate([blocks[n] for n, _ in task.layout])))
-        task.receive(int(pkt.sender), blocks, entry)
+        sender = int(pkt.sender)
+        messages = {t.name: np.concatenate([blocks[t.prefix + n] for n, _ in t.layout]) for t in self.tasks}
+        self.neighbors.update(Received(sender=sender, t=now, ref=ref, degree=int(pkt.degree), blocks=blocks,
+                                       messages=messages))
+        for t in self.tasks:
+            entry = ledger_entry(blocks, self.cfg.robot_id, t.ledger_size,
+                                 names=(t.prefix + "peers", t.prefix + "ledger")) if t.ledger_size else None
+            t.receive(sender, blocks, entry)
         if pkt.stamp is not None:
             self.latency.append(now - pkt.stamp)
             del self.latency[:-500]
@@ -366,7 +507,14 @@ class Agent:
         # until the timeout, after the link broke, is flux the other end never computes
         ctx = Cycle(now=now, dt=dt, pose=pose, ref=ref, held=held,
                      coupled=[p for p in held if now - p.t <= self.edge_hold], goal=self.goal, tuning=self.tuning)
-        vel = self.formation.step(ctx)
+        vel: FloatArray | None = None
+        for task in self.tasks:  # every task steps its estimators; their control terms add up
+            term = task.step(ctx)
+            if term is not None:
+                vel = term if vel is None else vel + term
+        if self.leader is not None:  # a leader follows its velocity field, not the tasks' laws
+            vx, ay, kx = self.leader
+            vel = np.array([vx, ay * math.cos(kx * float(ref[0]))])
         command = np.zeros(2)
         if vel is not None:
             if self.tuning.avoidance and held:
@@ -385,10 +533,11 @@ class Agent:
             names, sizes, data = pack_blocks(blocks)
             packet = OutPacket(seq=self.seq, ref=ref, degree=len(ctx.coupled), names=names, sizes=sizes, data=data)
             self.seq += 1
-        extra: list[tuple[str, list[float]]] = []
+        extra: list[tuple[str, list[float]]] = [b for task in self.tasks for b in task.estimate()]
         if self.latency:
             if self.latency_pct is None or self.cycle % 10 == 0:  # a 500-sample percentile: once a second
                 self.latency_pct = [float(v) for v in np.percentile(self.latency, [50, 99])]
             extra.append(("rx_latency_p50_p99", self.latency_pct))
-        return CycleResult(command=command, packet=packet, f_hat=self.formation.f_hat, pose=pose, ref=ref,
+        f_hat = self.formation.f_hat if self.formation is not None else np.zeros(0)
+        return CycleResult(command=command, packet=packet, f_hat=f_hat, pose=pose, ref=ref,
                            neighbors=len(held), rejected=self.rejected, blocks=extra)

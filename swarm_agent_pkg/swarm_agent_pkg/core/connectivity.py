@@ -263,9 +263,9 @@ class PowerIteration:
         step = check_positive("dt", dt)
         x = state.x
         ones = np.ones(k)
+        ids = None if neighbor_ids is None else np.asarray(neighbor_ids, dtype=np.int64)
         est = self.consensus.step(state.est, [x, x * x], msgs[:, 1:], g.kp * ones, step, b=g.ki * ones,
-                                  degree=degree, neighbor_degrees=neighbor_degrees,
-                                  neighbor_ids=None if neighbor_ids is None else np.asarray(neighbor_ids, dtype=np.int64))
+                                  degree=degree, neighbor_degrees=neighbor_degrees, neighbor_ids=ids)
         # the eigenvector step uses the averages just updated (one step less delay in the loop)
         z1, z2 = float(est.v[0]), float(est.v[1])
         u = -g.k1 * z1 - g.k2 * float(np.sum(a * (x - msgs[:, 0])))
@@ -332,31 +332,41 @@ def simulate_connectivity(
         weights: ``n x n`` symmetric ``a_ij`` (or ``t -> n x n`` for a changing graph).
         x0: ``(n,)`` initial components (default: uniform on [-1, 1] from ``seed``).
     """
-    wfun = weights if callable(weights) else (lambda _t, w=as_symmetric("weights", weights): w)
+    if callable(weights):
+        wfun = weights
+    else:
+        fixed = as_symmetric("weights", weights)
+
+        def wfun(_t: float) -> object:
+            return fixed
+
     a0 = as_symmetric("weights", wfun(0.0))
     n = a0.shape[0]
     if not 0.0 <= loss < 1.0:
         raise CoreValueError(f"loss: expected a probability in [0, 1), got {loss!r}")
     rng = np.random.default_rng(seed)
-    x_init = rng.uniform(-1.0, 1.0, n) if x0 is None else as_array("x0", x0, shape=(n,))
+    x_init = np.asarray(rng.uniform(-1.0, 1.0, n) if x0 is None else as_array("x0", x0, shape=(n,)), dtype=np.float64)
     use_ledger = loss > 0.0 if ledger is None else ledger
     pi = PowerIteration(gains)
-    states = [pi.init(float(v)) for v in x_init]
+    states = [pi.init(float(v)) for v in x_init.tolist()]
     held: list[dict[int, FloatArray]] = [{} for _ in range(n)]  # receiver -> sender -> message
-    held_entry: list[dict[int, FloatArray]] = [{} for _ in range(n)]
     steps = round(check_positive("t_end", t_end) / check_positive("dt", dt))
-    t = np.arange(steps + 1) * dt
+    t: FloatArray = np.arange(steps + 1, dtype=np.float64) * dt
     xs = np.zeros((steps + 1, n))
     zs = np.zeros((steps + 1, n, 2))
     lam = np.zeros(steps + 1)
     ratio = np.full((steps + 1, n), np.nan)
     sent = got = 0
     diverged = None
-    for s in range(steps + 1):
+    def graph_at(s: int) -> tuple[FloatArray, FloatArray]:
         a = as_symmetric("weights(t)", wfun(float(t[s])), n).copy()
         np.fill_diagonal(a, 0.0)
         lap = np.diag(a.sum(axis=1)) - a
         lam[s] = float(np.linalg.eigvalsh(lap)[1])
+        return a, lap
+
+    for s in range(steps + 1):
+        a, lap = graph_at(s)
         xs[s] = [st.x for st in states]
         zs[s] = [st.est.v for st in states]
         if not (np.all(np.isfinite(xs[s])) and np.all(np.isfinite(zs[s]))
@@ -364,31 +374,31 @@ def simulate_connectivity(
             diverged = float(t[s])
             xs[s:] = np.nan
             zs[s:] = np.nan
+            for rest in range(s + 1, steps + 1):  # the truth goes on
+                graph_at(rest)
             break
         lx = lap @ xs[s]
         ratio[s] = np.where(xs[s] != 0.0, lx / np.where(xs[s] != 0.0, xs[s], 1.0), np.nan)
         if s == steps:
             break
         msgs = [pi.message(st) for st in states]
+        entries = [dict(st.est.ledger) for st in states]  # what each sender's packet carries this round
         for i in range(n):
-            for j in np.flatnonzero(a[i] > 0.0):
+            for j in (int(v) for v in np.flatnonzero(a[i] > 0.0)):
                 sent += 1
                 if loss == 0.0 or rng.random() >= loss:
                     got += 1
-                    held[i][int(j)] = msgs[j]
-                    if use_ledger and i in states[j].est.ledger:
-                        held_entry[i][int(j)] = states[j].est.ledger[i].copy()
-                        states[i] = PowerState(states[i].x, pi.consensus.reconcile(states[i].est, int(j),
-                                                                                      held_entry[i][int(j)]))
-            # neighbours that left the graph are forgotten
-            for j in [j for j in held[i] if a[i, j] <= 0.0]:
-                del held[i][j]
-        deg = (a > 0.0).sum(axis=1)
+                    held[i][j] = msgs[j]
+                    if use_ledger and i in entries[j]:
+                        states[i] = PowerState(states[i].x, pi.consensus.reconcile(states[i].est, j, entries[j][i]))
+            for gone in [j for j in held[i] if a[i, j] <= 0.0]:  # neighbours that left the graph
+                del held[i][gone]
+        deg = (a > 0.0).sum(axis=1).astype(np.float64)
         new = []
         for i in range(n):
             ids = sorted(held[i])
             m = np.array([held[i][j] for j in ids]).reshape(len(ids), 5)
-            new.append(pi.step(states[i], m, a[i, ids], dt, degree=int(deg[i]), neighbor_degrees=deg[ids].astype(float),
+            new.append(pi.step(states[i], m, a[i, ids], dt, degree=int(deg[i]), neighbor_degrees=deg[ids],
                                neighbor_ids=ids if use_ledger else None))
         states = new
     return ConnectivityRun(t=t, x=xs, z=zs, estimates=readout(gains, zs[..., 1]), ratio=ratio, lambda2=lam,
@@ -411,7 +421,8 @@ def network_map(gains: ConnectivityGains, weights: object, dt: float) -> Callabl
         out = np.zeros((5, n))
         for i in range(n):
             ids = np.flatnonzero(a[i] > 0.0)
-            q = pi.step(states[i], msgs[ids], a[i, ids], dt, degree=int(deg[i]), neighbor_degrees=deg[ids].astype(float))
+            q = pi.step(states[i], msgs[ids], a[i, ids], dt, degree=int(deg[i]),
+                        neighbor_degrees=deg[ids].astype(np.float64))
             out[:, i] = [q.x, *q.est.v, *q.est.w]
         return out.ravel()
 

@@ -21,6 +21,7 @@ __all__ = [
     "degrees",
     "edges_of",
     "gaussian_sigma",
+    "gaussian_weight",
     "gaussian_weights",
     "is_connected",
     "laplacian",
@@ -164,7 +165,14 @@ def gaussian_weights(positions: object, radius: float, epsilon: float) -> FloatA
     weights continuous up to a jump of size ``epsilon`` at the edge of the range.
     """
     p = as_array("positions", positions, ndim=2)
+    a = gaussian_weight(np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1), radius, epsilon)
+    np.fill_diagonal(a, 0.0)
+    return a
+
+
+def gaussian_weight(distance: object, radius: float, epsilon: float) -> FloatArray:
+    """The weight of :func:`gaussian_weights` at each ``distance`` (0 beyond ``radius``), elementwise."""
+    d = np.asarray(distance, dtype=np.float64)
     sigma = gaussian_sigma(radius, epsilon)
-    d2 = np.sum((p[:, None, :] - p[None, :, :]) ** 2, axis=-1)
-    a: FloatArray = np.exp(-d2 / (2.0 * sigma**2)) * radius_graph(p, radius)
+    a: FloatArray = np.where(d <= radius, np.exp(-(d**2) / (2.0 * sigma**2)), 0.0)
     return a

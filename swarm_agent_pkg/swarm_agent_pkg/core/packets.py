@@ -9,7 +9,7 @@ NaN or inf make it invalid (dropped and counted by the caller).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +18,7 @@ from swarm_common.validate import CoreValueError, check_positive
 
 __all__ = [
     "LEDGER_BLOCKS",
+    "LedgerSpec",
     "NeighborTable",
     "PacketError",
     "Received",
@@ -25,6 +26,7 @@ __all__ = [
     "pack_blocks",
     "pack_ledger",
     "unpack_blocks",
+    "unpack_layout",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -58,28 +60,46 @@ def pack_ledger(peers: Sequence[int], entries: object) -> list[tuple[str, object
     return [("peers", [float(p) for p in peers]), ("ledger", np.asarray(entries, dtype=np.float64).ravel())]
 
 
-def unpack_blocks(
-    names: Sequence[str], sizes: Sequence[int], data: Sequence[float], expected: Layout,
-    *, ledger_size: int = 0,
-) -> dict[str, FloatArray]:
-    """Check a packet's blocks against ``expected`` and split them.
+@dataclass(frozen=True)
+class LedgerSpec:
+    """A ledger segment of a packet layout: ``peers`` (``k`` ids) then ``ledger`` (``k * entry`` values)."""
 
-    With ``ledger_size > 0`` the packet must also end with the :data:`LEDGER_BLOCKS`:
-    ``peers`` (``k`` distinct non-negative integer ids) and ``ledger`` (``k * ledger_size``
-    values); ``k`` may be 0.
+    peers: str
+    ledger: str
+    entry: int
+
+
+Spec = Sequence["tuple[str, int] | LedgerSpec"]
+
+
+def unpack_layout(
+    names: Sequence[str], sizes: Sequence[int], data: Sequence[float], spec: Spec
+) -> dict[str, FloatArray]:
+    """Check a packet's blocks against ``spec`` and split them.
+
+    ``spec`` lists the blocks in order: ``(name, size)`` for a fixed block, :class:`LedgerSpec`
+    for a ledger segment whose ``k`` (0 allowed) is read from the packet. Every task's blocks
+    follow each other in one packet (the agent's layout is the tasks' layouts in order).
 
     Raises:
         PacketError: naming what was expected and what came.
     """
-    got = list(zip(list(names), [int(s) for s in sizes], strict=False))
     if len(names) != len(sizes):
         raise PacketError(f"layout: {len(names)} names but {len(sizes)} sizes")
-    want = [(n, int(s)) for n, s in expected]
-    if ledger_size > 0:
-        k = got[len(want)][1] if len(got) == len(want) + 2 else -1
-        if k < 0 or k > 10000:
-            raise PacketError(f"layout: expected {want} + peers (k) + ledger (k x {ledger_size}), got {got}")
-        want += [("peers", k), ("ledger", k * ledger_size)]
+    got = list(zip(list(names), [int(s) for s in sizes], strict=True))
+    want: list[tuple[str, int]] = []
+    ledgers: list[LedgerSpec] = []
+    for item in spec:
+        if isinstance(item, LedgerSpec):
+            at = len(want)
+            k = got[at][1] if at < len(got) and got[at][0] == item.peers else -1
+            if k < 0 or k > 10000:
+                shown = [*want, (item.peers, "k"), (item.ledger, f"k x {item.entry}")]
+                raise PacketError(f"layout: expected {shown}..., got {got}")
+            want += [(item.peers, k), (item.ledger, k * item.entry)]
+            ledgers.append(item)
+        else:
+            want.append((item[0], int(item[1])))
     if got != want:
         raise PacketError(f"layout: expected {want}, got {got}")
     arr = np.asarray(data, dtype=np.float64)
@@ -93,20 +113,34 @@ def unpack_blocks(
     for name, size in want:
         out[name] = arr[k : k + size].copy()
         k += size
-    if ledger_size > 0:
-        peers = out["peers"]
+    for led in ledgers:
+        peers = out[led.peers]
         if np.any(peers < 0) or np.any(peers != np.round(peers)) or len(set(peers.tolist())) != peers.size:
-            raise PacketError(f"peers: expected distinct non-negative integer ids, got {peers.tolist()}")
+            raise PacketError(f"{led.peers}: expected distinct non-negative integer ids, got {peers.tolist()}")
     return out
 
 
-def ledger_entry(blocks: dict[str, FloatArray], receiver: int, size: int) -> FloatArray | None:
-    """The sender's ledger entry for ``receiver`` from checked blocks, or None if it has none."""
-    hits = np.flatnonzero(blocks["peers"] == float(receiver))
+def unpack_blocks(
+    names: Sequence[str], sizes: Sequence[int], data: Sequence[float], expected: Layout,
+    *, ledger_size: int = 0,
+) -> dict[str, FloatArray]:
+    """:func:`unpack_layout` for one task: its ``expected`` blocks, then with ``ledger_size > 0`` the
+    :data:`LEDGER_BLOCKS` (``peers``, ``ledger``)."""
+    spec: list[tuple[str, int] | LedgerSpec] = list(expected)
+    if ledger_size > 0:
+        spec.append(LedgerSpec(*LEDGER_BLOCKS, ledger_size))
+    return unpack_layout(names, sizes, data, spec)
+
+
+def ledger_entry(blocks: dict[str, FloatArray], receiver: int, size: int, *,
+                 names: tuple[str, str] = LEDGER_BLOCKS) -> FloatArray | None:
+    """The sender's ledger entry for ``receiver`` from checked blocks (its ``names`` = peers and
+    ledger blocks), or None if it has none."""
+    hits = np.flatnonzero(blocks[names[0]] == float(receiver))
     if hits.size == 0:
         return None
     i = int(hits[0])
-    return blocks["ledger"][i * size : (i + 1) * size].copy()
+    return blocks[names[1]][i * size : (i + 1) * size].copy()
 
 
 @dataclass(frozen=True)
@@ -119,9 +153,8 @@ class Received:
         ref: ``(2,)`` the sender's reference-point position (m).
         degree: the sender's neighbour count.
         blocks: the checked payload blocks.
-        entry: the sender's edge-ledger entry for the receiver, if the packet carried one.
-        message: the estimator blocks concatenated in layout order (the ``(message_size,)``
-            row the estimator's step takes), made once at receipt rather than every cycle.
+        messages: per task name, its estimator blocks concatenated in layout order (the row
+            the task's estimator step takes), made once at receipt rather than every cycle.
     """
 
     sender: int
@@ -129,8 +162,7 @@ class Received:
     ref: FloatArray
     degree: int
     blocks: dict[str, FloatArray]
-    entry: FloatArray | None = None
-    message: FloatArray | None = None
+    messages: dict[str, FloatArray] = field(default_factory=dict)
 
 
 class NeighborTable:

@@ -332,7 +332,8 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
     if isinstance(g, dict):
         unknown = sorted(set(g) - set(GAIN_KEYS))
         if unknown:
-            raise ScenarioError(f"{path}: unknown key 'connectivity.gains.{unknown[0]}' (known: {', '.join(GAIN_KEYS)})")
+            raise ScenarioError(f"{path}: unknown key 'connectivity.gains.{unknown[0]}' "
+                                f"(known: {', '.join(GAIN_KEYS)})")
         for k in GAIN_KEYS:
             if k not in g:
                 raise ScenarioError(f"{path}: missing key 'connectivity.gains.{k}'")

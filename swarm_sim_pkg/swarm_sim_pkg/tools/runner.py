@@ -123,6 +123,19 @@ class Run:
         params.update(sc.section("agent"))
         if self.estimator:
             params["estimator"] = self.estimator
+        params["tasks"] = list(sc.tasks)
+        if "connectivity" in sc.tasks:
+            c = sc.section("connectivity")
+            gains = c["gains"]
+            if isinstance(gains, dict):
+                params["conn_gain_values"] = [float(gains[k]) for k in ("gamma", "kp", "ki", "k1", "k2", "k3")]
+            else:
+                params["conn_gains"] = str(gains)
+            params.update({"conn_radius": sc.connectivity_radius, "conn_epsilon": float(c["epsilon"]),
+                           "conn_control_gain": float(c["control_gain"]), "conn_seed": int(sc.seed)})
+            if c["leaders"]:
+                params["leaders"] = [int(v) for v in c["leaders"]]
+                params["leader_velocity"] = [float(v) for v in c["leader_velocity"]]
         return params
 
     def start_agents(self, ids: list[int]) -> None:
@@ -200,6 +213,8 @@ def _param_text(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, float) and math.isinf(v):
         return ".inf" if v > 0 else "-.inf"
+    if isinstance(v, (list, tuple)) and v and all(isinstance(x, str) for x in v):
+        return "[" + ",".join(v) + "]"
     if isinstance(v, (list, tuple, np.ndarray)):
         ints = all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in v) and len(v) > 0
         return "[" + ",".join(str(int(x)) if ints else _param_text(float(x)) for x in v) + "]"
@@ -284,7 +299,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
-    from swarm_agent_pkg.core import formation, motion
+    from swarm_agent_pkg.core import formation, graph, motion
     from swarm_common import qos
     from swarm_common.node_util import yaw_of
     from swarm_msgs.msg import FormationGoal, RadioConfig, SimCommand, SwarmState
@@ -368,7 +383,9 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
 
     def apply(ev: Event) -> None:
         say(f"t = {ev.t:g} s: {ev.label or ev.kind} {ev.value if ev.kind != 'goal' else ''}")
-        if ev.kind == "goal":
+        if ev.kind == "goal" and not sc.has_formation:
+            say("goal event skipped: the scenario's tasks have no formation")
+        elif ev.kind == "goal":
             goal.update({k: v for k, v in ev.value.items()})
             goal["id"] = int(goal["id"]) + 1
             publish_goal()
@@ -466,10 +483,10 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
 
     try:
         launch(run, path)
-        if run.sim_time:
+        if run.sim_time and sc.has_formation:
             publish_goal()  # sim time is paused until wait_for_graph starts it: nothing moves yet
         wait_for_graph()
-        if not run.sim_time:
+        if not run.sim_time and sc.has_formation:
             publish_goal()  # real robots move as soon as their agents have a goal: only once all are up
         last_print = 0.0
         h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
@@ -491,7 +508,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                     say(f"{c.name} exited with code {code}; the run goes on without it")
             if time.monotonic() - last_print > 2.0 and not quiet:
                 last_print = time.monotonic()
-                e = float("nan")
+                e = lam2 = float("nan")
                 truth = latest["truth"]
                 if truth is not None and any(truth.active):
                     poses = np.array([[x, y, th] for x, y, th, a in
@@ -500,9 +517,13 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                     scale = float(sc.section("units")["length_scale"])
                     e = formation.relative_error(metrics_core.in_units(formation.statistics(refs), scale),
                                                  metrics_core.in_units(goal["f_star"], scale))
+                    if "connectivity" in sc.tasks:
+                        lam2 = graph.spectrum(graph.laplacian(graph.gaussian_weights(
+                            refs, sc.connectivity_radius, float(sc.section("connectivity")["epsilon"])))).lambda2
                 wall = time.monotonic() - wall0
-                say(f"sim {t_sim:7.1f}/{sc.duration:g} s  wall {wall:6.1f} s  rtf {latest['rtf']:5.2f}  "
-                    f"goal error {100 * e:6.2f} %")
+                say(f"sim {t_sim:7.1f}/{sc.duration:g} s  wall {wall:6.1f} s  rtf {latest['rtf']:5.2f}"
+                    + (f"  goal error {100 * e:6.2f} %" if sc.has_formation else "")
+                    + (f"  true lambda_2 {lam2:.4g}" if "connectivity" in sc.tasks else ""))
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
         say("interrupted: stopping every process and keeping the bag")
