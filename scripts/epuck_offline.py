@@ -218,7 +218,7 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
             if args.estimate == "lagged":
                 y = shared["lagged"].copy()
             elif args.estimate == "PI" and args.output == "neighbourhood":
-                y = (y + sum((p.message[:5] for p in ctx.held), np.zeros(5))) / (len(ctx.held) + 1)
+                y = (y + sum((p.messages["formation"][:5] for p in ctx.held), np.zeros(5))) / (len(ctx.held) + 1)
             if args.diff_noise:
                 y = y + shared["ou"][i]
             return y

@@ -14,12 +14,14 @@ study and the tests); this node converts messages and calls it.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
@@ -126,12 +128,12 @@ class AgentNode(Node):
                 damping=float(g("damping").value), zeta_gain=float(g("zeta_gain").value),
                 ref_offset=float(g("ref_offset").value), max_wheel_steps=float(g("max_wheel_steps").value),
                 tasks=tuple(str(v) for v in g("tasks").value),
-                conn_gains=tuple(float(v) for v in g("conn_gain_values").value)
-                if g("conn_gain_values").value is not None else str(g("conn_gains").value),
+                conn_gains=tuple(float(v) for v in self._optional("conn_gain_values"))
+                if self._optional("conn_gain_values") else str(g("conn_gains").value),
                 conn_radius=float(g("conn_radius").value), conn_epsilon=float(g("conn_epsilon").value),
                 conn_control_gain=float(g("conn_control_gain").value), conn_seed=int(g("conn_seed").value),
-                leader_velocity=tuple(float(v) for v in (g("leader_velocity").value or ()))
-                if self.robot_id in list(g("leaders").value or ()) else ())
+                leader_velocity=tuple(float(v) for v in self._optional("leader_velocity"))
+                if self.robot_id in self._optional("leaders") else ())
         except CoreValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
         self.dt = self.cfg.dt
@@ -157,6 +159,14 @@ class AgentNode(Node):
             f"{1 / self.dt:g} Hz")
 
     # -- parameters ---------------------------------------------------------------------
+    def _optional(self, name: str) -> list[Any]:
+        """An array parameter declared by type only: its values, or [] when it was not set."""
+        try:
+            value = self.get_parameter(name).value
+        except ParameterUninitializedException:
+            return []
+        return list(value) if value is not None else []
+
     def _check_params(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
             if p.name == "lambda_diag" and (len(p.value) != 5 or any(v < 0 for v in p.value)):
