@@ -26,7 +26,9 @@ contains that the typestore lacks, or whose stored definition differs from the i
 (the bag was recorded with an older ``swarm_msgs``), are decoded with the definition stored in
 the bag. ``load_run`` turns a run's bag into the arrays ``core.metrics`` takes; its true poses
 are ``/sim/ground_truth``'s, or, in a bag without them (real e-pucks: no simulator), the
-overhead camera's ``/epuck_<k>/camera_pose`` (``camera_truth``).
+overhead camera's ``/epuck_<k>/camera_pose`` (``camera_truth``). It also carries the radio
+model in effect over the run (``/radio/state``, ``RadioStates``; ``radio_states`` reads only
+that) and every named block of the agents' estimates (``BlockSeries``, e.g. ``lambda2``).
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StorageP
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from swarm_sim_pkg.core.metrics import Counters, Estimates, Goals, GroundTruth
+from swarm_sim_pkg.core.connectivity_metrics import BlockSeries, RadioStates
+from swarm_sim_pkg.core.metrics import Counters, Estimates, Goals, GroundTruth, MetricsError
 
 __all__ = [
     "BAG_VERSION",
@@ -66,6 +69,7 @@ __all__ = [
     "make_qos",
     "make_typestore",
     "normalize_msgtype",
+    "radio_states",
     "read_bag",
     "swarm_msgs_dir",
     "topic_counts",
@@ -87,6 +91,9 @@ TOPIC_GROUND_TRUTH = "/sim/ground_truth"
 TOPIC_GOAL = "/swarm/goal"
 TOPIC_RADIO_STATS = "/radio/stats"
 TOPIC_CONTACTS = "/sim/contacts"
+TOPIC_RADIO_STATE = "/radio/state"
+"""The radio model in effect (``swarm_msgs/RadioConfig``, latched), published by ``radio_node``."""
+TYPE_RADIO_CONFIG = "swarm_msgs/msg/RadioConfig"
 TYPE_ESTIMATE = "swarm_msgs/msg/AgentEstimate"
 TOPIC_CAMERA_POSE = "/epuck_<k>/camera_pose"
 """The overhead camera's (external localizer's) pose of robot ``k``, as error messages name it."""
@@ -606,12 +613,18 @@ class RunData:
             topics (``camera_truth``); ``None`` if the bag has neither.
         goals: ``/swarm/goal`` (``None`` if none).
         estimates: every ``swarm_msgs/AgentEstimate`` topic with a 5-vector ``f_hat``.
+        blocks: ``{name: BlockSeries}`` of every named block of those topics' estimates
+            (``layout_names`` / ``layout_sizes`` / ``data``), whatever their ``f_hat``.
+        radio_states: ``/radio/state`` (``None`` if none): the radio model in effect.
         radio: ``/radio/stats`` cumulative counters (``None`` if none).
         contacts: ``/sim/contacts`` cumulative contact count (``None`` if absent).
         t0_ns: the time origin (ns) subtracted from every bag time.
         end_s: time of the last message of the bag (s since ``t0_ns``).
         topics: ``{topic: (msgtype, count)}``.
-        skipped_estimates: estimates ignored because ``f_hat`` was not 5 values.
+        skipped_estimates: estimates left out of ``estimates`` because ``f_hat`` was neither 5
+            values nor empty (an empty ``f_hat``: an agent without the formation task).
+        skipped_blocks: estimate blocks left out of ``blocks``: every block of a message whose
+            layout is inconsistent, and a block whose size differs from the first of its name.
         stamps: how messages were timed (``load_run``'s ``stamps``).
         truth_source: where ``truth`` came from: ``"ground_truth"`` (``/sim/ground_truth``),
             ``"camera_pose"`` (the ``/epuck_<k>/camera_pose`` topics) or ``"none"`` (no truth).
@@ -628,6 +641,9 @@ class RunData:
     skipped_estimates: int = 0
     stamps: str = "header"
     truth_source: str = "ground_truth"
+    blocks: dict[str, BlockSeries] = field(default_factory=dict)
+    radio_states: RadioStates | None = None
+    skipped_blocks: int = 0
 
 
 RADIO_FIELDS = ("sent", "delivered", "dropped_loss", "dropped_range", "dropped_invalid")
@@ -714,11 +730,13 @@ def load_run(
     counts = topic_counts(path)
     est_topics = [t for t, (mt, _) in counts.items() if mt == TYPE_ESTIMATE]
     topics = [t for t in (TOPIC_GROUND_TRUTH, TOPIC_GOAL, TOPIC_RADIO_STATS, TOPIC_CONTACTS) if t in counts]
+    if counts.get(TOPIC_RADIO_STATE, ("", 0))[0] == TYPE_RADIO_CONFIG:
+        topics.append(TOPIC_RADIO_STATE)
     has_truth = counts.get(TOPIC_GROUND_TRUTH, ("", 0))[1] > 0
     cam_topics = {} if has_truth else camera_pose_topics(counts)
 
     per_topic: dict[str, list[tuple[int, int | None, Any]]] = {}
-    skipped = 0
+    skipped = skipped_blocks = 0
     first = last = None
     for topic, t, msg in read_bag(path, [*topics, *est_topics, *cam_topics], typestore=store):
         first = t if first is None else min(first, t)
@@ -732,14 +750,19 @@ def load_run(
             item = [int(getattr(msg, k)) for k in RADIO_FIELDS]
         elif topic == TOPIC_CONTACTS:
             item = int(msg.data)
+        elif topic == TOPIC_RADIO_STATE:
+            item = _radio_fields(msg)
         elif topic in cam_topics:
             pose = msg.pose.pose
             item = (float(pose.position.x), float(pose.position.y), _yaw(pose.orientation))
-        elif len(msg.f_hat) == 5:
-            item = (int(msg.id), [float(v) for v in msg.f_hat])
-        else:
-            skipped += 1
-            continue
+        else:  # an agent's estimate: its f_hat (if a formation estimate) and its named blocks
+            n_f = len(msg.f_hat)
+            if n_f not in (0, 5):
+                skipped += 1
+            blocks = _blocks(msg)
+            if blocks is None:
+                skipped_blocks += len(msg.layout_names)
+            item = (int(msg.id), [float(v) for v in msg.f_hat] if n_f == 5 else None, blocks or [])
         per_topic.setdefault(topic, []).append((t, _header_ns(msg), item))
     if first is None or last is None:
         first = last = 0
@@ -768,11 +791,15 @@ def load_run(
                       f_star=np.array([g[1][0] for g in good_goals], dtype=float),
                       goal_id=np.array([g[1][1] for g in good_goals], dtype=np.int64))
     estimates = None
-    est_rows = rows_of(*est_topics)
+    all_est = rows_of(*est_topics)
+    est_rows = [r for r in all_est if r[1][1] is not None]
     if est_rows:
         estimates = Estimates(t=np.array([r[0] for r in est_rows]),
                               ids=np.array([r[1][0] for r in est_rows], dtype=np.int64),
                               f_hat=np.array([r[1][1] for r in est_rows], dtype=float))
+    block_series, n_bad = _block_series(all_est)
+    skipped_blocks += n_bad
+    states = _radio_states(rows_of(TOPIC_RADIO_STATE))
     radio = None
     radio_rows = rows_of(TOPIC_RADIO_STATS)
     if radio_rows:
@@ -786,7 +813,114 @@ def load_run(
                             values={"contacts": np.array([r[1] for r in contact_rows], dtype=float)})
     return RunData(truth=truth, goals=goals, estimates=estimates, radio=radio, contacts=contacts,
                    t0_ns=int(t0_ns), end_s=(last - t0_ns) * 1e-9, topics=counts, skipped_estimates=skipped,
-                   stamps=stamps, truth_source=source)
+                   stamps=stamps, truth_source=source, blocks=block_series, radio_states=states,
+                   skipped_blocks=skipped_blocks)
+
+
+def _blocks(msg: Any) -> list[tuple[str, list[float]]] | None:
+    """The named blocks of an estimate (``RadioPacket`` packing); ``None`` if its layout is inconsistent."""
+    names, sizes, data = list(msg.layout_names), [int(v) for v in msg.layout_sizes], msg.data
+    if len(names) != len(sizes) or sum(sizes) != len(data):
+        return None
+    out: list[tuple[str, list[float]]] = []
+    at = 0
+    for name, size in zip(names, sizes, strict=True):
+        out.append((str(name), [float(v) for v in data[at:at + size]]))
+        at += size
+    return out
+
+
+def _block_series(rows: list[tuple[float, Any]]) -> tuple[dict[str, BlockSeries], int]:
+    """Estimate rows ``(t, (id, f_hat, blocks))`` -> ``{name: BlockSeries}`` and the blocks left out
+    (a size other than the first of that name's)."""
+    cols: dict[str, tuple[list[float], list[int], list[list[float]]]] = {}
+    bad = 0
+    for t, (aid, _, blocks) in rows:
+        for name, vals in blocks:
+            ts, ids, vs = cols.setdefault(name, ([], [], []))
+            if vs and len(vals) != len(vs[0]):
+                bad += 1
+                continue
+            ts.append(t)
+            ids.append(aid)
+            vs.append(vals)
+    out = {name: BlockSeries(t=np.array(ts), ids=np.array(ids, dtype=np.int64),
+                             values=np.array(vs, dtype=float).reshape(len(vs), len(vs[0])))
+           for name, (ts, ids, vs) in cols.items()}
+    return out, bad
+
+
+_RADIO_STATE_FIELDS = ("range_m", "loss_prob", "latency_s", "jitter_s")
+
+
+def _radio_fields(msg: Any) -> tuple[float, ...]:
+    return tuple(float(getattr(msg, k)) for k in _RADIO_STATE_FIELDS)
+
+
+def _radio_states(rows: Sequence[tuple[float, Sequence[float]]]) -> RadioStates | None:
+    """``/radio/state`` rows ``(t, (range_m, loss_prob, latency_s, jitter_s))`` -> ``RadioStates``.
+
+    ``radio_node`` fills every field; should a state still hold a "keep" marker (NaN or < 0, as
+    ``/radio/config`` may), the value of the state before it is taken (a marker in the first
+    state leaves the message out), and a ``range_m`` of 0 is all-to-all (inf), as on
+    ``/radio/config``.
+
+    Raises:
+        BagError: a state with values no radio model has (e.g. a loss probability above 1).
+    """
+    out: list[tuple[float, list[float]]] = []
+    for t, vals in rows:
+        prev = out[-1][1] if out else None
+        cur: list[float] = []
+        for i, v in enumerate(vals):
+            keep = math.isnan(v) or v < 0.0
+            cur.append((math.nan if prev is None else prev[i]) if keep else v)
+        if cur[0] == 0.0:
+            cur[0] = math.inf
+        if any(math.isnan(v) for v in cur):
+            continue
+        out.append((t, cur))
+    if not out:
+        return None
+    arr = np.array([v for _, v in out], dtype=float)
+    try:
+        return RadioStates(t=np.array([t for t, _ in out]), range_m=arr[:, 0], loss_prob=arr[:, 1],
+                           latency_s=arr[:, 2], jitter_s=arr[:, 3])
+    except MetricsError as exc:
+        raise BagError(f"{TOPIC_RADIO_STATE}: {exc}") from exc
+
+
+def radio_states(
+    path: str | Path, *, t0_ns: int = 0, stamps: str = "header", typestore: Typestore | None = None,
+) -> RadioStates | None:
+    """The radio model in effect over a run: its bag's ``/radio/state`` as a time series.
+
+    Each state holds from its time until the next one's (``RadioStates.index_at``: before the
+    first, the first). States are timed as ``load_run`` times messages (header stamps by
+    default); ``load_run`` fills ``RunData.radio_states`` the same way on the run's time origin.
+
+    Args:
+        path: bag directory.
+        t0_ns: time origin (ns) subtracted from every time (default 0: sim seconds on a
+            sim-time bag, Unix seconds on a wall-clock one; pass ``RunData.t0_ns`` to line up
+            with ``load_run``).
+        stamps: ``"header"`` or ``"receive"`` (see ``load_run``).
+        typestore: default ``make_typestore()``.
+
+    Returns:
+        ``None`` if the bag has no ``/radio/state`` messages.
+    """
+    if stamps not in STAMPS:
+        raise BagError(f"stamps: expected one of {', '.join(STAMPS)}, got {stamps!r}")
+    store = typestore if typestore is not None else make_typestore()
+    rows = [(t, _header_ns(msg), _radio_fields(msg)) for _, t, msg in read_bag(path, [TOPIC_RADIO_STATE],
+                                                                               typestore=store)]
+    if not rows:
+        return None
+    sim_bag = min(r[0] for r in rows) < SIM_TIME_LIMIT_NS
+    timed = [((tn - t0_ns) * 1e-9, r[2]) for tn, r in zip(_times_for(rows, sim_bag, stamps), rows, strict=True)]
+    timed.sort(key=lambda r: r[0])
+    return _radio_states(timed)
 
 
 def camera_truth(

@@ -14,6 +14,11 @@
   boundaries; a dot where each phase settled.
 * ``fig5.png`` (for the Ch. 5.5 simulations, Figs. 5.2-5.4): ``M10`` (the first component
   of ``f``, CMx) and ``M02`` (the fifth, the thesis's "Ixx"), true vs estimated vs goal.
+* ``connectivity.png`` (like thesis Figs. 4.1(b) / 4.3(b), ``plot_connectivity``): every
+  agent's lambda_2 estimate (thin, the robot's colour, while its robot is switched on), the
+  true lambda_2 (thick black dashes), the floor (red, when > 0) and the stretches the true
+  graph was disconnected (shaded); below, each agent's relative error on a log scale with the
+  tolerance.
 
 Units: SI (m, m^2) on every axis.
 """
@@ -34,12 +39,15 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from swarm_agent_pkg.core import formation
+from swarm_sim_pkg.core import connectivity_metrics as cm
 from swarm_sim_pkg.core import metrics
+from swarm_sim_pkg.core.connectivity_metrics import BlockSeries, TrueConnectivity
 from swarm_sim_pkg.core.metrics import Estimates, Goals, GroundTruth, Phase, PhaseSummary
 
 __all__ = [
     "COMPONENT_LABELS",
     "moment_ellipse",
+    "plot_connectivity",
     "plot_fig5",
     "plot_goal_error",
     "plot_statistics",
@@ -265,6 +273,75 @@ def plot_fig5(
     """Figs. 5.2-5.4: ``M10`` (CMx, component 0) and ``M02`` (component 4), true vs estimated vs goal."""
     return plot_statistics(truth, goals, estimates, path, h=h, phases=phases, components=(0, 4),
                            title=title or "M10 (CMx) and M02: true (black), estimates, goal (red)")
+
+
+def plot_connectivity(
+    true: TrueConnectivity, lambda2: BlockSeries | None, path: str | Path, *, truth: GroundTruth | None = None,
+    floor: float = 0.0, tolerance: float = cm.DEFAULT_TOLERANCE, title: str | None = None,
+) -> Path:
+    """The agents' lambda_2 estimates against the true lambda_2 (thesis Figs. 4.1(b), 4.3(b)).
+
+    Args:
+        true: the true connectivity (``connectivity_metrics.true_connectivity``).
+        lambda2: the agents' ``lambda2`` estimate blocks (``None``: the truth alone).
+        path: PNG file to write.
+        truth: ground truth, for the robots' colours and to draw an estimate only while its
+            robot is switched on (default: every estimate, colours by agent order).
+        floor: drawn when > 0.
+        tolerance: the relative error drawn in the lower panel.
+        title: figure title.
+    """
+    fig, (ax, ax_err) = plt.subplots(2, 1, figsize=(8.0, 6.4), sharex=True, height_ratios=(2.2, 1.0))
+    col = _colours(truth.ids) if truth is not None else {}
+    column = {} if truth is None else {int(rid): r for r, rid in enumerate(truth.ids.tolist())}
+    shown: list[FloatArray] = []
+    if lambda2 is not None:
+        many = len(lambda2.agents) > 10
+        for k, aid in enumerate(lambda2.agents):
+            t, v = lambda2.of(aid)
+            est = v[:, 0].astype(np.float64)
+            if truth is not None and aid in column and truth.t.size:
+                idx = cm.held_truth_index(truth.t, t)
+                on = np.zeros(t.shape[0], dtype=bool)
+                on[idx >= 0] = truth.active[idx[idx >= 0], column[aid]]
+                est = np.where(on, est, np.nan)
+            c = col.get(aid, _colour(k))
+            ax.plot(t, est, "-", linewidth=0.9, alpha=0.85, color=c, label=None if many else f"agent {aid}")
+            ref = true.at(t)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                rel = np.where(ref > 0.0, np.abs(est - ref) / ref, np.nan)
+            rel[~(rel > 0.0)] = np.nan  # gaps (no truth, disconnected, exact) break the line
+            ax_err.semilogy(t, rel, "-", linewidth=0.8, alpha=0.85, color=c)
+            shown.append(est[np.isfinite(est)])
+    ax.plot(true.t, true.lambda2, "--", color="k", linewidth=2.6, label=r"true $\lambda_2$")
+    if floor > 0.0:
+        ax.axhline(floor, color="tab:red", linestyle=":", linewidth=1.6, label=f"floor {floor:g}")
+    first = True
+    for a, b in cm.disconnected_intervals(true.t, true.connected) if true.t.size else []:
+        for axis in (ax, ax_err):
+            axis.axvspan(a, b, color="tab:red", alpha=0.12, label="disconnected" if first and axis is ax else None)
+        first = False
+    # the transient of the power iteration can be far off: keep the truth readable
+    lam = true.lambda2[np.isfinite(true.lambda2)]
+    if lam.size:
+        top = max(float(lam.max()), floor)
+        vals = np.concatenate([lam, *shown]) if shown else lam
+        hi = min(float(np.percentile(vals, 99.0)), 3.0 * top) if top > 0 else float(np.percentile(vals, 99.0))
+        lo = min(0.0, float(np.percentile(vals, 1.0)))
+        hi = max(hi, 1.1 * top, lo + 1e-9)
+        ax.set_ylim(lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+    ax.set_ylabel(r"$\lambda_2$")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8, ncol=3)
+    ax_err.set_yscale("log")
+    ax_err.axhline(tolerance, color="tab:green", linestyle="--", label=f"{100 * tolerance:g} %")
+    ax_err.set_ylabel("relative error")
+    ax_err.set_xlabel("t (s)")
+    ax_err.grid(True, which="both", alpha=0.3)
+    ax_err.legend(loc="best", fontsize=8)
+    ax.set_title(title or r"algebraic connectivity: agents' estimates and the true $\lambda_2$ (dashed)")
+    fig.tight_layout()
+    return _save(fig, Path(path))
 
 
 def write_all(

@@ -51,7 +51,16 @@ other active robot per packet.
 
 ``/radio/config`` (swarm_msgs/RadioConfig, in, reliable) changes the model at run time
 (radio degradation): a field that is NaN or < 0 keeps its value; ``range_m`` 0 or inf means
-all-to-all. Copies already in flight keep their delivery times.
+all-to-all. Copies already in flight keep their delivery times. A config the channel refuses
+(e.g. ``loss_prob`` > 1) is ignored as a whole (an error is logged).
+
+``/radio/state`` (swarm_msgs/RadioConfig, out, latched: reliable, transient local, depth 1) is
+the model in effect, so that a bag alone says which graph the robots had: published once at
+start and again after every accepted ``/radio/config`` (also one that changes nothing), with
+every field the value in effect (never a "keep" marker; ``range_m`` is ``inf`` for
+all-to-all) and the header stamped with the node clock when it took effect (sim time 0 at a
+start before the first ``/clock``). The jitter model (``jitter_model``, read-only) and the
+pose source are not in the message.
 """
 
 from __future__ import annotations
@@ -198,6 +207,7 @@ class RadioNode(Node):
             post_callback=self._on_clock_jump)
 
         self.pub_stats = self.create_publisher(RadioStats, "radio/stats", qos.COMMAND)
+        self.pub_state = self.create_publisher(RadioConfig, "radio/state", qos.LATCHED)
         if self._camera:
             for k in robot_ids:
                 self._add_robot(k)
@@ -211,6 +221,7 @@ class RadioNode(Node):
         self.create_subscription(RadioConfig, "radio/config", self._on_config, qos.COMMAND)
         self.create_timer(float(g("stats_period").value), self._publish_stats)
         self.get_logger().info(f"radio: {self._describe(model)}")
+        self.pub_state.publish(self.state())
         if self._camera:
             self.get_logger().info(f"radio: positions from camera_pose of robots {robot_ids}, "
                                    f"pose timeout {self._pose_timeout:g} s")
@@ -358,8 +369,18 @@ class RadioNode(Node):
             self.get_logger().error(f"radio/config ignored: {exc}")
             return
         self.get_logger().info(f"radio now: {self._describe(model)}")
+        self.pub_state.publish(self.state())
 
-    # -- stats ------------------------------------------------------------------------------------
+    # -- state and stats --------------------------------------------------------------------------
+    def state(self) -> RadioConfig:
+        """The model in effect as a message (stamped now; ``range_m`` inf for all-to-all)."""
+        m = self.channel.model
+        s = RadioConfig()
+        s.header.stamp = self.get_clock().now().to_msg()
+        s.range_m, s.loss_prob = float(m.range_m), float(m.loss_prob)
+        s.latency_s, s.jitter_s = float(m.latency_s), float(m.jitter_s)
+        return s
+
     def stats(self) -> RadioStats:
         """The cumulative counters as a message (stamped now)."""
         c = self.channel.counters

@@ -289,3 +289,182 @@ def test_a_bag_with_camera_poses_only(tmp_path):
     assert res["bag"]["topics"]["/epuck_3/camera_pose"] == {"type": "geometry_msgs/msg/PoseWithCovarianceStamped",
                                                            "count": 6}
     assert json.loads((tmp_path / "out" / "metrics.json").read_text())["run"]["truth_source"] == "camera_pose"
+
+
+# -- connectivity: no goal, lambda2 estimate blocks, /radio/state with a range change ----------------
+CONN_R, CONN_EPS, CONN_FLOOR = 1.0, 0.01, 0.05
+CONN_END = 12.0
+RANGE_CUT_T, RANGE_CUT = 4.0, 0.9
+
+
+def conn_refs(tk):
+    """Reference points: 0, 1, 2 fixed; 3 moves away from 1 (0.405 m beyond 0.6 m) at 0.1 m/s until 7 s, then
+    back. With the radio's 0.9 m from 4 s on it is out of range from 4.95 s (its 1 m radius alone: 5.95 s)
+    until 9.05 s."""
+    x3 = 1.005 + 0.1 * min(tk, 7.0) - 0.1 * max(tk - 7.0, 0.0)
+    return np.array([[0.0, 0.0], [0.6, 0.0], [0.3, 0.5], [x3, 0.0]])
+
+
+def conn_lambda2(tk):
+    """The true lambda_2 at a ground-truth sample, from hand-built weights (headings 0: centres = refs - h x,
+    so centre distances are the reference points')."""
+    p = conn_refs(tk)
+    rng = 2.0 if tk < RANGE_CUT_T else RANGE_CUT
+    sigma2 = -(CONN_R**2) / (2.0 * math.log(CONN_EPS))
+    a = np.zeros((4, 4))
+    for i in range(4):
+        for j in range(4):
+            d = float(np.linalg.norm(p[i] - p[j]))
+            if i != j and d <= min(CONN_R, rng):
+                a[i, j] = math.exp(-d * d / (2.0 * sigma2))
+    return float(np.linalg.eigvalsh(np.diag(a.sum(axis=1)) - a)[1])
+
+
+def write_conn_bag(path, with_radio=True):
+    from swarm_msgs.msg import RadioConfig
+
+    t = np.round(np.arange(0.0, CONN_END + DT / 2, DT), 10)
+    lam = np.array([conn_lambda2(tk) for tk in t])
+    t_est = np.round(0.05 + DT * np.arange(t.size - 1), 10)
+    held = lam[np.floor(t_est / DT + 1e-9).astype(int)]  # the last ground-truth sample at or before
+    est = held[:, None] * (1.0 + 0.3 * np.exp(-t_est / 2.0))[:, None] * (1.0 + 0.001 * np.arange(4))[None]
+    with bagio.BagWriter(path) as w:
+        w.add_topic("/sim/ground_truth", "swarm_msgs/msg/SwarmState")
+        if with_radio:
+            w.add_topic("/radio/state", "swarm_msgs/msg/RadioConfig")
+        for i in range(4):
+            w.add_topic(f"/epuck_{i}/estimate", "swarm_msgs/msg/AgentEstimate")
+        # the start state, stamped 0 and received late (latched); the range cut at 4 s
+        states = [(0.0, 0.3, 2.0), (RANGE_CUT_T, RANGE_CUT_T + 0.02, RANGE_CUT)] if with_radio else []
+        for stamp, recv, rng in states:
+            st = RadioConfig()
+            st.header.stamp.sec, st.header.stamp.nanosec = divmod(ns(stamp), 10**9)
+            st.range_m, st.loss_prob, st.latency_s, st.jitter_s = rng, 0.2, 0.0, 0.0
+            w.write("/radio/state", ns(recv), serialize_message(st))
+        for k, tk in enumerate(t):
+            m = SwarmState()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns(tk), 10**9)
+            c = conn_refs(tk) - np.array([H, 0.0])
+            m.ids, m.active = [0, 1, 2, 3], [True] * 4
+            m.x, m.y, m.theta = list(c[:, 0]), list(c[:, 1]), [0.0] * 4
+            w.write("/sim/ground_truth", ns(tk + lag(k)), serialize_message(m))
+        for k, te in enumerate(t_est):
+            for i in range(4):
+                e = AgentEstimate()
+                e.header.stamp.sec, e.header.stamp.nanosec = divmod(ns(te), 10**9)
+                e.id = i  # no formation task: no f_hat
+                e.layout_names = ["lambda2", "lambda2_ratio", "conn_x", "rx_latency_p50_p99"]
+                e.layout_sizes = [1, 1, 1, 2]
+                e.data = [float(est[k, i]), math.nan, 0.1 * i, 0.01, 0.02]
+                w.write(f"/epuck_{i}/estimate", ns(te + lag(k + i)), serialize_message(e))
+    return t, lam, t_est, est, held
+
+
+@pytest.fixture(scope="module")
+def conn_analysed(tmp_path_factory):
+    root = tmp_path_factory.mktemp("conn")
+    built = write_conn_bag(root / "bag")
+    res = an.analyze(root / "bag", root / "out", h=H, run_info={"scenario": "conn_unit"},
+                     connectivity={"radius": CONN_R, "epsilon": CONN_EPS, "floor": CONN_FLOOR, "tolerance": 0.05})
+    return root, built, res
+
+
+def test_connectivity_without_a_goal_end_to_end(conn_analysed):
+    root, (t, lam, t_est, est, held), res = conn_analysed
+    # no goal: no phases, said so, and no exception
+    assert res["run"]["has_goal"] is False and res["phases"] == [] and res["run"]["final_error"] is None
+    assert res["bag"]["goal_messages"] == 0 and res["bag"]["radio_states"] == 2
+    assert res["bag"]["estimate_blocks"] == ["conn_x", "lambda2", "lambda2_ratio", "rx_latency_p50_p99"]
+    assert res["bag"]["skipped_estimates"] == 0 and res["run"]["estimate_messages"] == 0  # no f_hat: no formation
+    c = res["connectivity"]
+    assert c["config_source"] == {"radius": "given", "epsilon": "given", "floor": "given", "tolerance": "given"}
+    assert (c["radius"], c["epsilon"], c["floor"], c["tolerance"]) == (CONN_R, CONN_EPS, CONN_FLOOR, 0.05)
+    assert [(r["t"], r["range_m"]) for r in c["radio_states"]] == [(0.0, 2.0), (RANGE_CUT_T, RANGE_CUT)]
+    # the true lambda_2 over the run, against the hand-built weights
+    connected = lam > 1e-9
+    assert not connected[(t >= 5.0) & (t < 9.1)].any() and connected[(t < 4.95) | (t > 9.05)].all()
+    k_min = int(np.argmin(lam))
+    assert c["lambda2_min"] == 0.0 and c["lambda2_min_t"] == pytest.approx(t[k_min]) and t[k_min] == 5.0
+    assert c["lambda2_final"] == pytest.approx(lam[-1], rel=1e-9) and c["lambda2_final_t"] == pytest.approx(CONN_END)
+    assert c["lambda2_max"] == pytest.approx(lam.max(), rel=1e-9)
+    # the range cut makes the disconnection come at 5.0 s, not at 6.0 s; the graph is whole again at 9.1 s
+    assert c["ever_disconnected"] is True and c["first_disconnected_t"] == pytest.approx(5.0)
+    assert c["disconnected_intervals"] == [[pytest.approx(5.0), pytest.approx(9.1)]]
+    assert c["disconnected_time"] == pytest.approx(4.1)
+    above = lam > CONN_FLOOR
+    want_frac = float(np.sum(np.diff(t)[above[:-1]]) / (t[-1] - t[0]))
+    assert c["fraction_above_floor"] == pytest.approx(want_frac, rel=1e-9) and 0.5 < want_frac < 0.66
+    assert c["above_floor_whole_run"] is False
+    assert c["first_below_floor_t"] == pytest.approx(t[np.nonzero(~above)[0][0]])
+    # every agent: compared with the last ground-truth sample at or before its estimate
+    assert c["truth_at_estimate"] == "last ground-truth sample at or before the estimate's time"
+    assert [a["id"] for a in c["agents"]] == [0, 1, 2, 3]
+    for i, a in enumerate(c["agents"]):
+        assert a["estimates"] == t_est.size and a["final_t"] == pytest.approx(t_est[-1])
+        assert a["final_estimate"] == pytest.approx(est[-1, i], rel=1e-12)
+        assert a["final_true"] == pytest.approx(held[-1], rel=1e-9)
+        rel = abs(est[-1, i] - held[-1]) / held[-1]
+        assert a["final_rel_error"] == pytest.approx(rel, rel=1e-6)
+        # within 5 % once the graph is whole again: the first estimate after 9.1 s (0.3 e^(-t/2) is small)
+        assert a["within_t"] == pytest.approx(9.15)
+        assert a["final_ratio_estimate"] is None  # NaN
+    w = c["worst"]
+    assert w["within_t"] == pytest.approx(9.15) and w["never_within"] == []
+    assert w["final_rel_error_agent"] == 3 and w["final_rel_error"] == pytest.approx(
+        abs(est[-1, 3] - held[-1]) / held[-1], rel=1e-6)
+    # the plots: connectivity next to the others, trajectories still drawn, no goal error without a goal
+    assert res["plots"] == ["connectivity.png", "statistics.png", "trajectories.png"]
+    for name in res["plots"]:
+        data = (root / "out" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    assert json.loads((root / "out" / "metrics.json").read_text())["connectivity"] == json.loads(json.dumps(c))
+
+
+def test_connectivity_defaults_and_cli(conn_analysed, tmp_path, capsys):
+    root = conn_analysed[0]
+    # lambda2 blocks in the bag, nothing given: the radio's first range as the radius, the defaults for the rest
+    res = an.analyze(root / "bag", tmp_path / "auto", h=H, make_plots=False)
+    c = res["connectivity"]
+    assert c["config_source"] == {"radius": "radio_range", "epsilon": "default", "floor": "default",
+                                  "tolerance": "default"}
+    assert (c["radius"], c["epsilon"], c["floor"], c["tolerance"]) == (2.0, 0.01, 0.0, 0.05)
+    # the CLI: --conn-* options, one console line
+    rc = an.main([str(root / "bag"), "--out", str(tmp_path / "cli"), "--h", str(H), "--conn-radius", str(CONN_R),
+                  "--conn-floor", str(CONN_FLOOR), "--no-plots"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "no /swarm/goal in the bag: no formation phases" in printed
+    assert "connectivity: true lambda_2 min 0 at 5.0 s" in printed
+    assert "disconnected from 5.0 s (4.1 s in all)" in printed
+    assert "every agent within 5 % from 9.15 s" in printed
+    cli = json.loads((tmp_path / "cli" / "metrics.json").read_text())["connectivity"]
+    assert cli["config_source"]["radius"] == "given" and cli["config_source"]["epsilon"] == "default"
+    assert cli["lambda2_min_t"] == pytest.approx(5.0)
+    with pytest.raises(an.AnalyzeError, match="connectivity: expected keys among radius, epsilon, floor, tolerance"):
+        an.analyze(root / "bag", tmp_path / "bad", connectivity={"range": 1.0}, make_plots=False)
+    with pytest.raises(an.AnalyzeError, match="epsilon"):
+        an.analyze(root / "bag", tmp_path / "bad", connectivity={"radius": 1.0, "epsilon": 2.0}, make_plots=False)
+
+
+def test_lambda2_blocks_without_a_radius_to_be_had(tmp_path):
+    write_conn_bag(tmp_path / "bag", with_radio=False)
+    res = an.analyze(tmp_path / "bag", tmp_path / "out", h=H, make_plots=False)
+    assert res["connectivity"]["agents"] == [0, 1, 2, 3]
+    assert "no /radio/state" in res["connectivity"]["error"] and res["bag"]["radio_states"] == 0
+    # given the radius, the range gate is gone: 3 leaves at 5.95 s (its 1 m radius), back at 9.05 s
+    c = an.analyze(tmp_path / "bag", tmp_path / "out2", h=H, make_plots=False,
+                   connectivity={"radius": CONN_R})["connectivity"]
+    assert c["range_source"] == "none"
+    assert c["disconnected_intervals"] == [[pytest.approx(6.0), pytest.approx(8.1)]]
+
+
+def test_formation_bag_has_no_connectivity_section_unless_asked(analysed, tmp_path):
+    root, _, res = analysed
+    assert "connectivity" not in res and res["run"]["has_goal"] is True
+    # asked for, on a bag without /radio/state: the radius alone
+    res2 = an.analyze(root / "bag", tmp_path / "out", events=EVENTS, h=H, connectivity={"radius": 5.0})
+    c = res2["connectivity"]
+    assert c["range_source"] == "none" and c["agents"] == [] and c["ever_disconnected"] is False
+    assert "connectivity.png" in res2["plots"] and len(res2["phases"]) == 3
+    with pytest.raises(an.AnalyzeError, match=r"connectivity\['radius'\].*no /radio/state"):
+        an.analyze(root / "bag", tmp_path / "out2", connectivity={"floor": 0.1}, make_plots=False)

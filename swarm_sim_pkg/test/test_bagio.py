@@ -332,6 +332,84 @@ def test_load_run_on_a_wall_clock_bag(tmp_path, store):
     assert run2.goals.t.tolist() == [pytest.approx(2.0, abs=1e-6)]
 
 
+def _state(rng, loss, latency, jitter):
+    m = RadioConfig()
+    m.range_m, m.loss_prob, m.latency_s, m.jitter_s = rng, loss, latency, jitter
+    return m
+
+
+def _estimate(aid, f_hat, blocks):
+    e = AgentEstimate()
+    e.id, e.f_hat = aid, [float(v) for v in f_hat]
+    e.layout_names = [n for n, _ in blocks]
+    e.layout_sizes = [len(v) for _, v in blocks]
+    e.data = [float(x) for _, v in blocks for x in v]
+    return e
+
+
+def test_radio_states_and_estimate_blocks(tmp_path, store):
+    bag = tmp_path / "bag"
+    with bagio.BagWriter(bag, typestore=store) as w:
+        w.add_topic("/radio/state", "swarm_msgs/msg/RadioConfig")
+        w.add_topic("/epuck_0/estimate", "swarm_msgs/msg/AgentEstimate")
+        w.add_topic("/epuck_1/estimate", "swarm_msgs/msg/AgentEstimate")
+        # the start state stamped 0 (published before the first /clock), received at 2 s by a recorder
+        # that joined late (latched); a range change at 12.5 s; a legacy state: range 0 (all-to-all) and
+        # keep markers (NaN, < 0), which take the previous state's values
+        for stamp, recv, vals in [(0.0, 2.0, (math.inf, 0.2, 0.0, 0.01)), (12.5, 12.6, (0.8, 0.2, 0.0, 0.01)),
+                                  (20.0, 20.1, (0.0, math.nan, -1.0, 0.05))]:
+            w.write("/radio/state", round(recv * 1e9), serialize_message(_stamped(_state(*vals), stamp)))
+        for k in range(5):
+            t = 1.0 + k
+            # agent 0: connectivity only (empty f_hat), its lambda2 / lambda2_ratio (NaN) / conn_x blocks
+            e0 = _estimate(0, [], [("lambda2", [0.5 + k]), ("lambda2_ratio", [math.nan]), ("conn_x", [-0.1 * k])])
+            w.write("/epuck_0/estimate", round((t + 0.05) * 1e9), serialize_message(_stamped(e0, t)))
+            # agent 1: formation and connectivity, plus another task's two-value block
+            e1 = _estimate(1, [0.1 * k] * 5, [("rx_latency_p50_p99", [0.01, 0.02 * k]), ("lambda2", [0.4 + k])])
+            w.write("/epuck_1/estimate", round((t + 0.06) * 1e9), serialize_message(_stamped(e1, t + 0.01)))
+        bad = _estimate(1, [1.0, 2.0, 3.0], [("lambda2", [9.0])])  # f_hat neither 5 values nor empty
+        bad.layout_names, bad.layout_sizes = ["lambda2", "conn_x"], [1, 1]  # 2 sizes, 1 value: both left out
+        w.write("/epuck_1/estimate", round(7.0 * 1e9), serialize_message(_stamped(bad, 7.0)))
+        wrong = _estimate(0, [], [("lambda2", [1.0, 2.0]), ("conn_x", [0.3])])  # lambda2 of 2 values: left out
+        w.write("/epuck_0/estimate", round(8.0 * 1e9), serialize_message(_stamped(wrong, 8.0)))
+    run = bagio.load_run(bag, typestore=store)
+    rs = run.radio_states
+    np.testing.assert_array_equal(rs.t, [0.0, 12.5, 20.0])
+    np.testing.assert_array_equal(rs.range_m, [math.inf, 0.8, math.inf])
+    np.testing.assert_array_equal(rs.loss_prob, [0.2, 0.2, 0.2])
+    np.testing.assert_array_equal(rs.latency_s, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(rs.jitter_s, [0.01, 0.01, 0.05])
+    np.testing.assert_array_equal(rs.range_at([-1.0, 3.0, 12.4999, 12.5, 19.9, 25.0]),
+                                  [math.inf, math.inf, math.inf, 0.8, 0.8, math.inf])
+    # the helper: the same series; by receive times on request
+    alone = bagio.radio_states(bag, typestore=store)
+    np.testing.assert_array_equal(alone.t, rs.t)
+    np.testing.assert_array_equal(alone.range_m, rs.range_m)
+    np.testing.assert_allclose(bagio.radio_states(bag, stamps="receive", typestore=store).t, [2.0, 12.6, 20.1])
+    assert rs.as_records()[1] == {"t": 12.5, "range_m": 0.8, "loss_prob": 0.2, "latency_s": 0.0, "jitter_s": 0.01}
+    # blocks of every estimate, whatever its f_hat; f_hat only from the 5-value ones
+    b = run.blocks
+    assert sorted(b) == ["conn_x", "lambda2", "lambda2_ratio", "rx_latency_p50_p99"]
+    lam = b["lambda2"]
+    assert lam.agents == [0, 1] and lam.values.shape == (10, 1)
+    t0, v0 = lam.of(0)
+    np.testing.assert_allclose(t0, [1.0, 2.0, 3.0, 4.0, 5.0])
+    np.testing.assert_array_equal(v0[:, 0], [0.5, 1.5, 2.5, 3.5, 4.5])
+    t1, v1 = lam.of(1)
+    np.testing.assert_allclose(t1, [1.01, 2.01, 3.01, 4.01, 5.01])
+    np.testing.assert_array_equal(v1[:, 0], [0.4, 1.4, 2.4, 3.4, 4.4])
+    assert np.isnan(b["lambda2_ratio"].values).all() and b["lambda2_ratio"].agents == [0]
+    np.testing.assert_allclose(b["rx_latency_p50_p99"].values[:, 1], [0.0, 0.02, 0.04, 0.06, 0.08])
+    np.testing.assert_allclose(b["conn_x"].values[:, 0], [0.0, -0.1, -0.2, -0.3, -0.4, 0.3])  # 8 s: kept
+    assert run.skipped_blocks == 2 + 1  # the inconsistent message's two, the 2-value lambda2
+    assert run.estimates.ids.tolist() == [1] * 5 and run.skipped_estimates == 1  # empty f_hat is not skipped
+    # a bag without /radio/state
+    _run_bag(tmp_path / "plain", 0, truth_stamp=float, goal_stamp=0.0)
+    plain = bagio.load_run(tmp_path / "plain", typestore=store)
+    assert plain.radio_states is None and plain.blocks == {} and plain.skipped_blocks == 0
+    assert bagio.radio_states(tmp_path / "plain", typestore=store) is None
+
+
 def test_ensure_type_registers_installed_definitions(tmp_path):
     from rosbags.typesys import Stores, get_typestore
 

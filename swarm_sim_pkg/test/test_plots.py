@@ -7,6 +7,7 @@ import struct
 import numpy as np
 
 from swarm_sim_pkg import plots
+from swarm_sim_pkg.core import connectivity_metrics as cm
 from swarm_sim_pkg.core import metrics as mt
 from swarm_sim_pkg.core.metrics import Estimates, Event, Goals, GroundTruth
 
@@ -114,3 +115,18 @@ def test_a_switched_off_robots_estimate_is_not_drawn():
     _, v1 = lines["agent 1"].get_data()
     assert np.all(np.isfinite(np.asarray(v1, dtype=float)))
     plt.close(fig)
+
+
+def test_connectivity_plot_with_and_without_estimates(tmp_path):
+    truth, _, _ = synthetic_run()  # five robots on a shrinking circle, robot 5 off at 12 s
+    cfg = cm.ConnectivityConfig(radius=1.2, epsilon=0.01)
+    true = cm.true_connectivity(truth, cfg, h=0.035)
+    t = truth.t[::2]
+    rows = sorted((tk, i, v) for i in range(1, 6) for tk, v in zip(t, true.at(t) * (1 + 0.1 * i * np.exp(-t)),
+                                                                        strict=True))
+    lam = cm.BlockSeries(t=np.array([r[0] for r in rows]), ids=np.array([r[1] for r in rows]),
+                         values=np.array([[r[2]] for r in rows]))
+    p = plots.plot_connectivity(true, lam, tmp_path / "connectivity.png", truth=truth, floor=0.1, tolerance=0.05)
+    assert p.stat().st_size > 15_000 and png_size(p)[0] >= 800
+    bare = plots.plot_connectivity(true, None, tmp_path / "truth_only.png")  # no estimates, no truth colours
+    assert png_size(bare)[1] >= 600

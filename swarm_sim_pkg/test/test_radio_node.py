@@ -1,5 +1,6 @@
 """The radio node spun in-process with real rclpy: range, loss, latency, invalid packets, stats,
-delivery between /clock updates, on both executors the stack may run (node_util.make_executor).
+the latched model in effect (/radio/state), delivery between /clock updates, on both executors
+the stack may run (node_util.make_executor).
 
 No test asserts an upper bound on a time; the lower bounds (a copy never arrives before its
 delay) hold on any machine.
@@ -318,6 +319,56 @@ def test_latency_on_sim_time_and_runtime_config(ctx, executor):
         rig.tx[0].publish(packet(seq=30))
         assert rig.spin_until(lambda: len(rig.rx[1]) == 2)  # zero latency: delivered in the callback
         assert rig.rx[1][-1].seq == 30
+    finally:
+        rig.close()
+
+
+def _fields(s):
+    return (s.range_m, s.loss_prob, s.latency_s, s.jitter_s)
+
+
+def _stamp_s(s):
+    return s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
+
+
+def test_radio_state_is_latched_at_start_and_after_every_accepted_config(ctx, executor):
+    rig = Rig([0, 1], {"range": 0.0, "loss": 0.1, "latency": 0.02, "jitter": 0.01}, executor)
+    r = rig.radio
+    try:
+        # a late joiner: it subscribes after the radio published its start state (in its constructor)
+        states: list[RadioConfig] = []
+        rig.io.create_subscription(RadioConfig, "/radio/state", states.append, qos.LATCHED)
+        assert rig.spin_until(lambda: len(states) == 1)
+        assert _fields(states[0]) == (math.inf, 0.1, 0.02, 0.01)  # range 0 (all-to-all) is stated as inf
+        assert _stamp_s(states[0]) == 0.0  # published before the first /clock: sim time 0
+        # at 12.5 s: a new range, the loss and the latency kept (NaN / < 0), the jitter set to 0
+        rig.clock(12.5)
+        assert rig.spin_without_clock_until(lambda: r.get_clock().now().nanoseconds == 12_500_000_000)
+        rig.pub_cfg.publish(RadioConfig(range_m=1.5, loss_prob=math.nan, latency_s=-1.0, jitter_s=0.0))
+        assert rig.spin_without_clock_until(lambda: len(states) == 2)
+        assert _fields(states[1]) == (1.5, 0.1, 0.02, 0.0)  # the values in effect, no keep markers
+        assert _stamp_s(states[1]) == 12.5
+        m = r.channel.model
+        assert (m.range_m, m.loss_prob, m.latency_s, m.jitter_s) == _fields(states[1])
+        # a refused config (loss > 1) changes nothing and publishes nothing
+        rig.pub_cfg.publish(RadioConfig(range_m=0.5, loss_prob=2.0, latency_s=-1.0, jitter_s=-1.0))
+        rig.spin(0.3)
+        assert len(states) == 2 and r.channel.model.range_m == 1.5
+        # at 20 s: back to all-to-all, everything else kept; an accepted config is stated even so
+        rig.clock(20.0)
+        assert rig.spin_without_clock_until(lambda: r.get_clock().now().nanoseconds == 20_000_000_000)
+        rig.pub_cfg.publish(RadioConfig(range_m=0.0, loss_prob=-1.0, latency_s=math.nan, jitter_s=-1.0))
+        assert rig.spin_without_clock_until(lambda: len(states) == 3)
+        assert _fields(states[2]) == (math.inf, 0.1, 0.02, 0.0) and _stamp_s(states[2]) == 20.0
+        rig.pub_cfg.publish(RadioConfig(range_m=-1.0, loss_prob=-1.0, latency_s=-1.0, jitter_s=-1.0))
+        assert rig.spin_without_clock_until(lambda: len(states) == 4)
+        assert _fields(states[3]) == _fields(states[2])
+        # a second late joiner gets only the latest state (depth 1)
+        late: list[RadioConfig] = []
+        rig.io.create_subscription(RadioConfig, "/radio/state", late.append, qos.LATCHED)
+        assert rig.spin_without_clock_until(lambda: len(late) == 1)
+        rig.spin(0.2)
+        assert len(late) == 1 and _fields(late[0]) == _fields(states[3]) and _stamp_s(late[0]) == 20.0
     finally:
         rig.close()
 

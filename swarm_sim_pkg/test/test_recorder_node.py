@@ -1,4 +1,5 @@
-"""recorder_node as a real process: discovery, QoS matching, sim time, clean close on SIGINT / SIGTERM."""
+"""recorder_node as a real process: discovery, QoS matching, sim time, clean close on SIGINT / SIGTERM,
+and the radio node's latched /radio/state recorded though published before the recorder started."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
@@ -19,7 +21,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Header, UInt32  # noqa: E402
 
 from swarm_common import qos  # noqa: E402
-from swarm_msgs.msg import AgentEstimate, FormationGoal, SwarmState  # noqa: E402
+from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioConfig, SwarmState  # noqa: E402
 from swarm_sim_pkg import bagio  # noqa: E402
 from swarm_sim_pkg.recorder_node import (  # noqa: E402
     DEFAULT_EXCLUDE,
@@ -286,6 +288,73 @@ def test_recorder_sigterm_on_sim_time(tmp_path):
     assert [(m.stamp.sec, m.frame_id) for _, _, m in ticks] == [(1000 + k, "epuck_1") for k in range(4)]
     assert bagio.bag_stats(out).compression == "lz4"
     assert "(lz4; lock-step topics recorded)" in (tmp_path / f"recorder-{domain}.log").read_text()
+
+
+def test_radio_state_published_before_the_recorder_started_is_recorded(tmp_path):
+    """A real radio_node process starts first and states its model on /radio/state (latched); the recorder,
+    started afterwards, still records it, and then the state after a /radio/config change."""
+    domain = _domain(6)
+    out = tmp_path / "bag"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    radio_log = open(tmp_path / "radio.log", "w")  # noqa: SIM115 - closed below
+    radio = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.radio_node", "--ros-args", "-p", "range:=0.8",
+                              "-p", "loss:=0.2", "-p", "latency:=0.01"], env=env, stdout=radio_log,
+                             stderr=subprocess.STDOUT)
+    rclpy.init(domain_id=domain)
+    node = None
+    proc = log = None
+    try:
+        node = rclpy.create_node("test_radio_state")
+        seen: list[RadioConfig] = []
+        node.create_subscription(RadioConfig, "/radio/state", seen.append, qos.LATCHED)
+        pub_cfg = node.create_publisher(RadioConfig, "/radio/config", qos.LATCHED)  # as the runner does
+
+        def spin():
+            rclpy.spin_once(node, timeout_sec=0.02)
+
+        assert wait_for(lambda: len(seen) == 1, 30.0, spin=spin), (tmp_path / "radio.log").read_text()
+        start_ns = time.time_ns()
+        proc, log = start_recorder(out, domain, tmp_path)  # the start state is history by now
+        assert wait_for(lambda: node.count_subscribers("/radio/state") >= 2, 20.0, spin=spin), \
+            "the recorder did not subscribe to /radio/state"
+        assert wait_for(lambda: pub_cfg.get_subscription_count() > 0, 20.0, spin=spin)
+        time.sleep(0.3)  # the latched state's history reaches the recorder
+        change_ns = time.time_ns()
+        pub_cfg.publish(RadioConfig(range_m=0.5, loss_prob=-1.0, latency_s=float("nan"), jitter_s=0.02))
+        assert wait_for(lambda: len(seen) == 2, 20.0, spin=spin)
+        time.sleep(0.3)
+        rc = stop(proc, signal.SIGINT, log)
+        assert rc == 0, (tmp_path / f"recorder-{domain}.log").read_text()
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+        if log is not None:
+            log.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        radio.send_signal(signal.SIGINT)
+        try:
+            radio.wait(timeout=20)
+        finally:
+            if radio.poll() is None:
+                radio.kill()
+                radio.wait(timeout=5)
+            radio_log.close()
+    rows = list(bagio.read_bag(out, ["/radio/state"]))
+    assert [(m.range_m, m.loss_prob, m.latency_s, m.jitter_s) for _, _, m in rows] == [(0.8, 0.2, 0.01, 0.0),
+                                                                                      (0.5, 0.2, 0.01, 0.02)]
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, _, m in rows]
+    assert stamps[0] < start_ns <= change_ns <= stamps[1]  # the start state was stamped before the recorder ran
+    assert rows[0][1] >= start_ns  # ... and received after it started: latched
+    states = bagio.radio_states(out, t0_ns=start_ns)  # the time series of the model in effect
+    np.testing.assert_array_equal(states.range_m, [0.8, 0.5])
+    np.testing.assert_array_equal(states.jitter_s, [0.0, 0.02])
+    assert states.t[0] < 0.0 < states.t[1]
+    np.testing.assert_array_equal(states.range_at([0.0, states.t[1]]), [0.8, 0.5])
+    meta = (out / "metadata.yaml").read_text()
+    assert "/radio/state" in meta and "transient_local" in meta
 
 
 @pytest.mark.parametrize("extra, exists, message", [

@@ -1,12 +1,12 @@
-"""``python -m swarm_sim_pkg.tools.analyze BAG --out DIR [--events JSON]``: metrics and plots of a run.
+"""``python -m swarm_sim_pkg.tools.analyze BAG --out DIR [--events JSON] [--conn-*]``: metrics and plots of a run.
 
 Reads the bag (``/sim/ground_truth``, ``/swarm/goal``, every ``swarm_msgs/AgentEstimate``
-topic (``/epuck_<k>/estimate``), ``/radio/stats`` and, if present, ``/sim/contacts``), computes
-the run's metrics (``swarm_sim_pkg.core.metrics``: per phase the settle time of the relative
-goal error ``e(t)`` at 2 %, the final error, the final centroid error (m) and relative
-covariance error (``final_centroid_error``, ``final_covariance_error``), the spread of the
-agents' estimates, the closest approach, contacts, radio counts) and writes ``DIR/metrics.json`` and ``DIR/*.png``
-(``swarm_sim_pkg.plots``).
+topic (``/epuck_<k>/estimate``), ``/radio/stats``, ``/radio/state`` and, if present,
+``/sim/contacts``), computes the run's metrics (``swarm_sim_pkg.core.metrics``: per phase the
+settle time of the relative goal error ``e(t)`` at 2 %, the final error, the final centroid
+error (m) and relative covariance error (``final_centroid_error``, ``final_covariance_error``),
+the spread of the agents' estimates, the closest approach, contacts, radio counts) and writes
+``DIR/metrics.json`` and ``DIR/*.png`` (``swarm_sim_pkg.plots``).
 
 Without ``/sim/ground_truth`` (real e-pucks: no simulator) the true poses are the overhead
 camera's ``/epuck_<k>/camera_pose`` topics, sampled and held on a common time grid
@@ -18,6 +18,19 @@ sim time, else seconds since the bag's first message (``bag.t0_ns`` in the JSON)
 with a header are timed by its stamp (the publisher's clock when it was sent), not by when the
 recorder received them, which lags under load (``--stamps receive`` for receive times).
 
+A run without ``/swarm/goal`` (no formation task) has no phases: ``phases`` is empty,
+``run.has_goal`` false, and the rest (run totals, connectivity) is still computed.
+
+Connectivity (thesis Ch. 4; ``swarm_sim_pkg.core.connectivity_metrics``): with ``connectivity``
+given (``--conn-*`` options), or when the agents' estimates carry ``lambda2`` blocks, the JSON
+gets a ``connectivity`` section (the true lambda_2 of the radio graph over the run from the
+ground truth and ``/radio/state``, disconnections, the time above the floor, every agent's
+estimate against the truth; keys in ``connectivity_metrics.connectivity_summary``) and
+``DIR/connectivity.png`` (``plots.plot_connectivity``). Its ``radius`` defaults to the radio
+range of the first ``/radio/state`` when finite, ``epsilon`` to 0.01, ``floor`` to 0,
+``tolerance`` to 0.05; ``config_source`` says what was given. Without ``connectivity`` and
+with no radius to be had, the section holds only ``error`` (why) and ``agents`` (their ids).
+
 Events (JSON: a list, or ``{"events": [...]}``) split phases: each is a number (time, s) or an
 object with ``t`` and optionally ``label`` / ``kind`` (the runner's time-line entries). A
 time-line goal event and the goal message it causes, recorded a moment later, start one
@@ -28,16 +41,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from swarm_sim_pkg import bagio, plots
+from swarm_sim_pkg.core import connectivity_metrics as cm
 from swarm_sim_pkg.core import metrics
-from swarm_sim_pkg.core.metrics import Event, Goals, PhaseSummary
+from swarm_sim_pkg.core.metrics import Event, Goals, MetricsError, PhaseSummary
 
-__all__ = ["AnalyzeError", "analyze", "load_events", "main"]
+__all__ = ["CONNECTIVITY_KEYS", "AnalyzeError", "analyze", "connectivity_config", "load_events", "main"]
+
+CONNECTIVITY_KEYS = ("radius", "epsilon", "floor", "tolerance")
+"""The keys ``analyze``'s ``connectivity`` mapping may have (each optional; ``None`` = default)."""
 
 
 class AnalyzeError(ValueError):
@@ -72,6 +90,50 @@ def load_events(events: str | Path | Sequence[Any] | Mapping[str, Any] | None) -
     return out
 
 
+def connectivity_config(
+    connectivity: Mapping[str, float | None] | None, radio: cm.RadioStates | None,
+) -> tuple[cm.ConnectivityConfig, dict[str, str]]:
+    """The connectivity metrics' configuration: the given values, defaults for the rest.
+
+    Args:
+        connectivity: ``{radius (m), epsilon, floor, tolerance}``, any of them missing or
+            ``None``; ``None``: all defaults.
+        radio: the bag's radio states; a missing radius is the first state's range when finite.
+
+    Returns:
+        The configuration and ``{key: "given" | "default" | "radio_range"}``.
+
+    Raises:
+        AnalyzeError: an unknown key, a value no configuration has, or no radius to be had.
+    """
+    given = dict(connectivity or {})
+    unknown = sorted(set(given) - set(CONNECTIVITY_KEYS))
+    if unknown:
+        raise AnalyzeError(f"connectivity: expected keys among {', '.join(CONNECTIVITY_KEYS)}, got {unknown[0]!r}")
+    vals: dict[str, float] = {}
+    source: dict[str, str] = {}
+    defaults = {"epsilon": cm.DEFAULT_EPSILON, "floor": 0.0, "tolerance": cm.DEFAULT_TOLERANCE}
+    for key in CONNECTIVITY_KEYS:
+        v = given.get(key)
+        if v is not None:
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise AnalyzeError(f"connectivity[{key!r}]: expected a number, got {v!r}")
+            vals[key], source[key] = float(v), "given"
+        elif key in defaults:
+            vals[key], source[key] = defaults[key], "default"
+    if "radius" not in vals:
+        first = None if radio is None else float(radio.range_m[0])
+        if first is None or not math.isfinite(first):
+            why = "the bag has no /radio/state" if first is None else "the radio's first range is unlimited"
+            raise AnalyzeError(f"connectivity['radius']: expected a radius (m) for the Gaussian weights, got none, "
+                               f"and {why} (pass connectivity={{'radius': ...}} or --conn-radius)")
+        vals["radius"], source["radius"] = first, "radio_range"
+    try:
+        return cm.ConnectivityConfig(**vals), source
+    except MetricsError as exc:
+        raise AnalyzeError(f"connectivity: {exc}") from exc
+
+
 def analyze(
     bag_path: str | Path,
     out_dir: str | Path,
@@ -86,6 +148,7 @@ def analyze(
     stamps: str = "header",
     make_plots: bool = True,
     length_scale: float = 1.0,
+    connectivity: Mapping[str, float | None] | None = None,
 ) -> dict[str, Any]:
     """Metrics (``out_dir/metrics.json``) and plots (``out_dir/*.png``) of a recorded run.
 
@@ -106,12 +169,17 @@ def analyze(
         make_plots: write the PNGs.
         length_scale: unit (m) of the goal error ``e`` (the scenario's ``units.length_scale``;
             see ``core.metrics``); SI errors are reported as well.
+        connectivity: ``{radius (m), epsilon, floor, tolerance}`` of the connectivity metrics
+            (``connectivity_config``; any key may be missing or ``None``). Given, or when the
+            bag has ``lambda2`` estimate blocks, the result has a ``connectivity`` section and
+            ``connectivity.png`` is drawn.
 
     Returns:
         The metrics dict (what ``metrics.json`` holds).
 
     Raises:
-        AnalyzeError: neither ground truth nor camera poses in the bag, bad events.
+        AnalyzeError: neither ground truth nor camera poses in the bag, bad events, a bad
+            ``connectivity`` (or, given, no radius to be had).
     """
     out = Path(out_dir)
     evs = load_events(events)
@@ -129,6 +197,21 @@ def analyze(
         length_scale=length_scale,
     )
     result["run"]["truth_source"] = run.truth_source
+    result["run"]["has_goal"] = run.goals is not None and run.goals.t.size > 0
+    true_conn: cm.TrueConnectivity | None = None
+    conn_cfg: cm.ConnectivityConfig | None = None
+    if connectivity is not None or cm.BLOCK_LAMBDA2 in run.blocks:
+        try:
+            conn_cfg, conn_source = connectivity_config(connectivity, run.radio_states)
+        except AnalyzeError as exc:
+            if connectivity is not None:
+                raise
+            result["connectivity"] = {"error": str(exc), "agents": run.blocks[cm.BLOCK_LAMBDA2].agents}
+        if conn_cfg is not None:
+            true_conn = cm.true_connectivity(run.truth, conn_cfg, h=h, radio=run.radio_states)
+            section = cm.connectivity_summary(run.truth, conn_cfg, h=h, radio=run.radio_states, blocks=run.blocks,
+                                              true=true_conn)
+            result["connectivity"] = {"config_source": conn_source, **section}
     result["bag"] = {
         "path": str(Path(bag_path)),
         "t0_ns": run.t0_ns,
@@ -137,6 +220,9 @@ def analyze(
         "topics": {t: {"type": mt, "count": n} for t, (mt, n) in sorted(run.topics.items())},
         "goal_messages": 0 if run.goals is None else int(run.goals.t.size),
         "skipped_estimates": run.skipped_estimates,
+        "skipped_blocks": run.skipped_blocks,
+        "estimate_blocks": sorted(run.blocks),
+        "radio_states": 0 if run.radio_states is None else int(run.radio_states.t.size),
     }
     if run_info is not None:
         info = metrics.json_ready(dict(run_info))
@@ -151,6 +237,11 @@ def analyze(
         title = str(run_info.get("scenario")) if run_info and run_info.get("scenario") else None
         files = plots.write_all(out, run.truth, run.goals, run.estimates, h=h, tol=settle_threshold,
                                 phases=summaries, fig5=fig5, title=title, length_scale=length_scale)
+        if true_conn is not None and conn_cfg is not None:
+            files["connectivity"] = plots.plot_connectivity(
+                true_conn, run.blocks.get(cm.BLOCK_LAMBDA2), out / "connectivity.png", truth=run.truth,
+                floor=conn_cfg.floor, tolerance=conn_cfg.tolerance,
+                title=f"{title}: connectivity, estimates vs truth" if title else None)
     result["plots"] = sorted(p.name for p in files.values())
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
@@ -165,6 +256,27 @@ def _summaries(run: bagio.RunData, evs: list[Event], h: float, tol: float, windo
     return metrics.phase_summaries(run.truth, goals, estimates=run.estimates, radio=run.radio,
                                    contacts=run.contacts, events=evs, h=h, tol=tol, merge_window=window,
                                    length_scale=length_scale)
+
+
+def _num(v: Any, fmt: str = ".4g") -> str:
+    return format(v, fmt) if isinstance(v, int | float) else "n/a"
+
+
+def _connectivity_line(c: Mapping[str, Any]) -> str:
+    """One line of the connectivity section for the console."""
+    if "error" in c:
+        return f"connectivity: not computed: {c['error']}"
+    gaps = "never disconnected" if not c["ever_disconnected"] else \
+        f"disconnected from {c['first_disconnected_t']:.1f} s ({c['disconnected_time']:.1f} s in all)"
+    worst = c["worst"]
+    within = (f"every agent within {100 * c['tolerance']:g} % from {worst['within_t']:.2f} s"
+              if worst["within_t"] is not None else
+              f"agents never within {100 * c['tolerance']:g} %: {worst['never_within']}" if worst["never_within"]
+              else "no lambda2 estimates")
+    return (f"connectivity: true lambda_2 min {_num(c['lambda2_min'])} at {_num(c['lambda2_min_t'], '.1f')} s, "
+            f"final {_num(c['lambda2_final'])}, {gaps}, above floor {_num(c['floor'], 'g')} "
+            f"{_pct(c['fraction_above_floor'])} of the time; {within}, worst final error "
+            f"{_pct(worst['final_rel_error'])}")
 
 
 def _pct(v: Any) -> str:
@@ -189,20 +301,37 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-plots", action="store_true", help="only metrics.json")
     ap.add_argument("--length-scale", type=float, default=1.0,
                     help="unit (m) of the goal error e, e.g. 0.001 for the thesis's mm (default 1: SI)")
+    ap.add_argument("--conn-radius", type=float, default=None, metavar="M",
+                    help="connectivity metrics: radius (m) of the Gaussian weights (default: the radio's first "
+                         "range from /radio/state)")
+    ap.add_argument("--conn-epsilon", type=float, default=None,
+                    help=f"connectivity metrics: the weight at the radius (default {cm.DEFAULT_EPSILON:g})")
+    ap.add_argument("--conn-floor", type=float, default=None,
+                    help="connectivity metrics: the true lambda_2 the run must stay above (default 0)")
+    ap.add_argument("--conn-tolerance", type=float, default=None,
+                    help=f"connectivity metrics: relative error of an estimate counted as within "
+                         f"(default {cm.DEFAULT_TOLERANCE:g})")
     args = ap.parse_args(argv)
+    conn = {k: getattr(args, f"conn_{k}") for k in CONNECTIVITY_KEYS}
     try:
         res = analyze(args.bag, args.out, events=args.events, h=args.h, settle_threshold=args.tol,
                       merge_window=args.merge_window, fig5=args.fig5, stamps=args.stamps,
-                      make_plots=not args.no_plots, length_scale=args.length_scale)
+                      make_plots=not args.no_plots, length_scale=args.length_scale,
+                      connectivity=conn if any(v is not None for v in conn.values()) else None)
     except (AnalyzeError, ValueError) as exc:
         print(f"analyze: error: {exc}", file=sys.stderr)
         return 2
+    if not res["run"]["has_goal"]:
+        print("no /swarm/goal in the bag: no formation phases")
     for ph in res["phases"]:
         st = ph["time_to_settle"]
         settled = f"after {st:.1f} s" if st is not None else "never"
         print(f"phase {ph['index']} [{ph['t_start']:.1f}, {ph['t_end']:.1f}] s ({', '.join(ph['labels'])}): "
               f"final e {_pct(ph['final_error'])}, centroid {_mm(ph['final_centroid_error'])} off, "
               f"covariance {_pct(ph['final_covariance_error'])} off, settled {settled}, {ph['n_active']} active")
+    conn_res = res.get("connectivity")
+    if conn_res is not None:
+        print(_connectivity_line(conn_res))
     print(args.out / "metrics.json")
     return 0
 
