@@ -553,7 +553,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     metrics = analyze(out / "bag", out, events=events, h=h if sc.robot_model == "epuck" else 0.0,
                       t0_ns=None if run.sim_time else start_epoch_ns[0],
                       settle_threshold=float(sc.section("metrics")["settle_threshold"]),
-                      run_info=info, length_scale=float(sc.section("units")["length_scale"]))
+                      run_info=info, length_scale=float(sc.section("units")["length_scale"]),
+                      connectivity=_connectivity_config(sc))
     summarize(metrics, sc, say)
     return 130 if interrupted else 0
 
@@ -567,6 +568,15 @@ def _bag_info(bag: Path, t_sim: float) -> dict[str, Any] | None:
     except (bagio.BagError, OSError) as exc:
         print(f"[run] bag statistics unavailable: {exc}", file=sys.stderr)
         return None
+
+
+def _connectivity_config(sc: Scenario) -> dict[str, float] | None:
+    """The connectivity metrics' settings of a scenario whose agents run the connectivity task."""
+    if "connectivity" not in sc.tasks:
+        return None
+    c = sc.section("connectivity")
+    return {"radius": sc.connectivity_radius, "epsilon": float(c["epsilon"]), "floor": float(c["floor"]),
+            "tolerance": float(c["tolerance"])}
 
 
 def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
@@ -583,6 +593,22 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
             f"centroid off by {1000 * cen if cen is not None else float('nan'):.1f} mm, covariance off by "
             f"{100 * cov if cov is not None else float('nan'):.2f} %; in SI e = "
             f"{100 * si if si is not None else float('nan'):.2f} %")
+    conn = metrics.get("connectivity")
+    if conn and "lambda2_min" in conn:
+        worst = conn.get("worst", {})
+
+        def num(v: Any, fmt: str) -> str:
+            return format(v, fmt) if isinstance(v, (int, float)) else "n/a"
+
+        cut = (f"DISCONNECTED at {num(conn.get('first_disconnected_t'), '.1f')} s" if conn.get("ever_disconnected")
+               else "never disconnected")
+        above = num(100 * (conn.get("fraction_above_floor") or 0), ".1f")
+        worst_e = num(100 * (worst.get("final_rel_error") or 0), ".2f")
+        say(f"connectivity: true lambda_2 min {num(conn.get('lambda2_min'), '.4g')} (floor "
+            f"{num(conn.get('floor'), 'g')}, above it {above} % of the run), final "
+            f"{num(conn.get('lambda2_final'), '.4g')}; {cut}; every estimate within "
+            f"{100 * float(conn.get('tolerance') or 0):g} % after {num(worst.get('within_t'), '.1f')} s, "
+            f"worst final error {worst_e} %")
     rtf = metrics.get("run", {}).get("achieved_rtf")
     say(f"real-time factor achieved: {rtf if rtf is not None else float('nan'):.2f}")
 
