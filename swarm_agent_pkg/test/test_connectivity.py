@@ -498,9 +498,6 @@ def test_discrete_map_has_theorem4_point_as_exact_fixed_point_at_coarse_dt() -> 
             assert not cap_inactive(g, a, dt)
 
 
-@pytest.mark.xfail(strict=True, reason="fixed_point solves for w by one least-squares step of a map it takes as "
-                   "linear in w; the x update depends on w through the updated z2 (exp(-k3 (z2 - 1) dt)), so the "
-                   "returned point is not a fixed point")
 @pytest.mark.parametrize("dt", [0.01, 0.1])
 def test_module_fixed_point_is_a_fixed_point_of_network_map(dt: float) -> None:
     a = fig41()
@@ -577,9 +574,6 @@ def map_radius_at(g: ConnectivityGains, a: FloatArray, dt: float, s: FloatArray)
     return float(np.max(np.abs(restricted_eigenvalues(jac, m // 5, discrete=True))))
 
 
-@pytest.mark.xfail(strict=True, reason="spectral_radius linearises at fixed_point's inexact point (see "
-                   "test_module_fixed_point_is_a_fixed_point_of_network_map): 12.207 at 10 Hz on Fig 4.1 where "
-                   "the Jacobian at the exact fixed point has 11.733, the factor a kick grows by per step")
 def test_spectral_radius_is_taken_at_the_exact_fixed_point() -> None:
     a = fig41()
     dt = 0.1
@@ -723,8 +717,6 @@ def test_power_iteration_step_rejects_bad_arguments() -> None:
         pi.init(math.nan)
 
 
-@pytest.mark.xfail(strict=True, reason="PowerIteration.step reshapes messages to (-1, 5) instead of checking "
-                   "their shape: (5, 4) rows are read as 4 neighbours, (2, 4) raises numpy's ValueError")
 @pytest.mark.parametrize(("shape", "k"), [((5, 4), 4), ((2, 4), 2)])
 def test_power_iteration_step_rejects_messages_of_the_wrong_width(shape: tuple[int, int], k: int) -> None:
     pi = PowerIteration(THESIS)
@@ -749,8 +741,6 @@ def test_simulate_rejects_bad_graph_and_start() -> None:
         simulate_connectivity(fig41(), THESIS, dt=0.0, t_end=0.1)
 
 
-@pytest.mark.xfail(strict=True, reason="fixed_point_norm takes math.sqrt of n (k3 - k2 lambda_2) / k3 < 0: "
-                   "spectral_radius raises a bare ValueError('math domain error'), not GainError naming (4.8)")
 def test_spectral_radius_names_the_violated_condition() -> None:
     g = ConnectivityGains(gamma=25.0, kp=50.0, ki=10.0, k1=6.0, k2=1.0, k3=0.5)
     with pytest.raises(GainError, match=r"\(4\.8\)"):

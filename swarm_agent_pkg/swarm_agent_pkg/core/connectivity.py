@@ -94,7 +94,8 @@ class ConnectivityGains:
         for name, value in asdict(self).items():
             if name == "cap":
                 continue
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (isinstance(value, (int, float, np.integer, np.floating))
+                                               and math.isfinite(value) and value > 0):
                 raise CoreValueError(f"{name}: expected a finite gain > 0, got {value!r}")
 
     def as_dict(self) -> dict[str, float]:
@@ -255,7 +256,12 @@ class PowerIteration:
     ) -> PowerState:
         """Advance by ``dt`` from the ``k`` neighbours' messages ``(k, 5)`` and edge weights ``a_ij`` ``(k,)``."""
         g = self.gains
-        msgs = np.asarray(messages, dtype=np.float64).reshape(-1, 5)
+        msgs = as_array("messages", messages)
+        if msgs.size == 0:
+            msgs = np.zeros((0, 5))
+        if msgs.ndim != 2 or msgs.shape[1] != 5:
+            raise CoreValueError(f"messages: expected shape (k, 5) ([x, v1, v2, w1, w2] per neighbour), "
+                                 f"got {msgs.shape}")
         k = msgs.shape[0]
         a = as_array("weights", weights).reshape(-1)
         if a.size != k:
@@ -451,12 +457,15 @@ def fixed_point(gains: ConnectivityGains, weights: object, dt: float) -> FloatAr
     s0 = fixed_point_guess(gains, weights)
     n = s0.size // 5
     eps = 1e-3
-    res0 = f(s0) - s0
+    # the consensus rows (v) are linear in w; with v held at the consensus value z the x rows
+    # hold by Theorem 4, so w solves "v unchanged" (the x rows depend on w only through v)
+    rows = slice(n, 3 * n)
+    res0 = (f(s0) - s0)[rows]
     cols = []
     for c in range(3 * n, 5 * n):
         e = np.zeros(s0.size)
         e[c] = eps
-        cols.append((f(s0 + e) - (s0 + e) - res0) / eps)
+        cols.append(((f(s0 + e) - (s0 + e))[rows] - res0) / eps)
     dw = np.linalg.lstsq(np.array(cols).T, -res0, rcond=None)[0]
     dw[: n] -= dw[: n].mean()
     dw[n:] -= dw[n:].mean()
@@ -472,6 +481,12 @@ def spectral_radius(gains: ConnectivityGains, weights: object, dt: float) -> flo
     the error shrinks by about this factor per step; above one it is unstable. The Jacobian is
     taken by central differences of the map itself (:func:`network_map`).
     """
+    lap = as_symmetric("weights", weights).copy()
+    np.fill_diagonal(lap, 0.0)
+    lam2 = float(np.linalg.eigvalsh(np.diag(lap.sum(axis=1)) - lap)[1])
+    if not gains.k3 > gains.k2 * lam2:  # no Fiedler fixed point at all (with (4.7) violated it exists, unstable)
+        raise GainError(f"gains violate Theorem 4: k3 > k2 lambda_2 (4.8): {gains.k3:g} <= {gains.k2:g} x {lam2:g}; "
+                        "there is no fixed point to linearise at")
     f = network_map(gains, weights, dt)
     s = fixed_point(gains, weights, dt)
     m = s.size

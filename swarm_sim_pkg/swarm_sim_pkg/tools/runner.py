@@ -515,8 +515,9 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                                       zip(truth.x, truth.y, truth.theta, truth.active, strict=False) if a])
                     refs = motion.reference_point(poses, offset=h) if h > 0 else poses[:, :2]
                     scale = float(sc.section("units")["length_scale"])
-                    e = formation.relative_error(metrics_core.in_units(formation.statistics(refs), scale),
-                                                 metrics_core.in_units(goal["f_star"], scale))
+                    if sc.has_formation:
+                        e = formation.relative_error(metrics_core.in_units(formation.statistics(refs), scale),
+                                                     metrics_core.in_units(goal["f_star"], scale))
                     if "connectivity" in sc.tasks:
                         lam2 = graph.spectrum(graph.laplacian(graph.gaussian_weights(
                             refs, sc.connectivity_radius, float(sc.section("connectivity")["epsilon"])))).lambda2
