@@ -63,6 +63,7 @@ __all__ = [
     "PowerState",
     "check_theorem4",
     "control",
+    "consensus_radius",
     "fast_gains",
     "laplacian_step_ok",
     "readout",
@@ -102,47 +103,99 @@ class ConnectivityGains:
         return {k: (bool(v) if k == "cap" else float(v)) for k, v in asdict(self).items()}
 
 
-def fast_gains(rate_hz: float = 10.0, lambda_max: float = 6.0) -> ConnectivityGains:
-    """Gains for updates at ``rate_hz`` on graphs whose Laplacian has ``lambda_max <= lambda_max``.
+def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: object) -> float:
+    """Per-step contraction of the discrete PI consensus (uncapped) on a graph with Laplacian
+    eigenvalues ``modes`` (unweighted, the consensus's edges; zero excluded).
 
-    The design (for the default, ``lambda_max = 6``: every graph with weights <= 1 and degree
-    <= 3, such as Fig 4.1, whose true lambda_max is 4.48):
-
-    - Power iteration. The Fiedler direction separates from the next mode at rate
-      ``k2 (lambda_3 - lambda_2)``; the fastest Laplacian mode moves by ``k2 dt lambda_max`` per step.
-      ``k2 dt lambda_max = 1/2`` is the largest value that keeps that mode monotone with margin
-      (``< 1``, the sufficient condition of the module docstring): ``k2 = rate / (2 lambda_max)``
-      (0.83 /s at 10 Hz, against the thesis's 1).
-    - ``k1 = k3 = 1.5 k2 lambda_max``: Theorem 4 holds for every graph in the class
-      (``lambda_2 <= lambda_max``) with 50 % margin. The read-out (4.12) multiplies consensus
-      errors by ``k3 / k2 = 1.5 lambda_max`` (9, against the thesis's 20); the deflation and the
-      radial mode run at ``k1 - k2 lambda_2`` and ``2 (k3 - k2 lambda_2)``, several times faster
-      than the separation, and the radial mode is integrated exactly (module docstring, 2).
-    - Consensus. At 10 Hz the thesis's ``K_P = 50`` is far above what a sampled exchange can
-      realise (the estimators' cap limits it to about Metropolis weights), and its forgetting
-      ``gamma = 25`` makes the estimate mostly the agent's own input, with the integral state
-      left to remove the error slowly. Here the consensus runs at the cap (``K_P dt = 1``: the
-      cap, not the gain, sets each edge) and forgets slowly, ``gamma dt = 0.1``, with
-      ``K_I = 0.5 K_P`` (the PI stability rule ``rho <= 0.7``): it settles to the average of
-      a constant input in a few steps and tracks the slowly turning ``x`` with a lag that
-      the integral state cancels.
-
-    The resulting time to 1 % on Fig 4.1 at 10 Hz is measured in the tests and by the
-    ``lambda2`` command (``docs/connectivity.md``).
+    The network mean of ``v`` relaxes by ``d = exp(-gamma dt)`` per step; a Laplacian mode
+    ``lambda`` of ``(v, w)`` steps by ``[[d - h kp lambda, h ki lambda], [-dt ki lambda, 1]]``
+    (``h = (1 - d) / gamma``). The result is the largest modulus of all of them.
     """
-    rate = check_positive("rate_hz", rate_hz)
-    lmax = check_positive("lambda_max", lambda_max)
-    k2 = rate / (2.0 * lmax)
-    k13 = 1.5 * k2 * lmax
-    kp = rate
-    return ConnectivityGains(gamma=0.1 * rate, kp=kp, ki=0.5 * kp, k1=k13, k2=k2, k3=k13)
+    d, h = math.exp(-gamma * dt), -math.expm1(-gamma * dt) / gamma
+    worst = d
+    for lam in np.asarray(modes, dtype=np.float64).ravel():
+        m = np.array([[d - h * kp * lam, h * ki * lam], [-dt * ki * lam, 1.0]])
+        worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(m)))))
+    return worst
 
+
+def fast_gains(rate_hz: float, modes: object, lambda2: float) -> ConnectivityGains:
+    """The fast design for updates at ``rate_hz`` on a graph whose consensus Laplacian (unweighted)
+    has the nonzero eigenvalues ``modes`` and whose weighted Laplacian has ``lambda2``.
+
+    At 10 Hz the thesis's gains are unstable (their consensus and radial terms are far stiffer
+    than one exchange per 0.1 s can follow), and scaling them down as a whole leaves their
+    slowest loop, the PI estimate of the mean, setting the pace. The design works back from what
+    the sampled exchange allows:
+
+    1. Consensus (4.9-4.10): ``gamma, kp, ki`` minimise :func:`consensus_radius` at this rate on
+       this graph (a search over a log grid, then a local refinement). The network mean of the
+       estimates lags the inputs' mean with time constant ``1 / gamma`` (exactly, by the edge-flux
+       construction), and the disagreement modes are limited by the spread of the Laplacian's
+       eigenvalues; the optimum balances the two (Fig 4.1 at 10 Hz: gamma 1.89, K_P 4.9, K_I 3.2,
+       0.83 per step; the valley is flat: gamma 1.95, K_P 8.5, K_I 4.3 gives 0.82 but fails under
+       20 % packet loss, where held packets make the stronger coupling unstable; the thesis's
+       K_P = 50 is far beyond the stable range).
+    2. The mean of ``x``: while the norm is small (``z2`` near 0) the radial term makes the
+       all-ones mode grow at up to ``k3`` against the deflation ``k1`` acting through the lagging
+       mean estimate: ``xbar' = k3 (1 - z2) xbar - k1 z1bar``, ``z1bar' = gamma (xbar - z1bar)`` is
+       stable for every ``z2`` only if ``k3 < gamma`` and ``k3 < k1``. Faster gains than that end in
+       a limit cycle of the network mean (measured). ``k3 = gamma / 2.5``, ``k1 = 1.2 k3``.
+    3. Theorem 4 with margin: ``k2 = k3 / (3.3 lambda_2)`` (4.8 holds for any lambda_2 up to 3.3
+       times the design value; the read-out (4.12) multiplies consensus errors by
+       ``k3 / k2 = 3.3 lambda_2``, 2.7 on Fig 4.1 against the thesis's 20).
+
+    The constants 2.5, 1.2 and 3.3 came out of a search of the full nonlinear network (10
+    random starts per candidate, time for every agent to stay within 1 %): its optimum on
+    Fig 4.1 at 10 Hz was gamma 1.66, K_P 7.5, K_I 3.96, k1 0.93, k2 0.28, k3 0.78, and k1, k2, k3
+    follow from its gamma by the rule. What it achieves is measured in the tests and by the
+    ``lambda2`` command (docs/connectivity.md). On Fig 4.1 at 10 Hz every agent is within 1 % of
+    lambda_2 after 9-22 s (12 random starts, the same with 20 % loss); the thesis's own gains
+    need 45 s at 100 Hz and diverge below 50 Hz. The issue's aim of 5 s is not reached: with one
+    exchange per 0.1 s the PI consensus on this graph contracts by at best 0.82 per step
+    (:func:`consensus_radius`, minimised over all gains), and the loops through it must be slower
+    still (point 2); with exact averages instead of consensus the same iteration gets there in
+    0.6 s, so the consensus, not the power iteration, sets the pace.
+    """
+    dt = 1.0 / check_positive("rate_hz", rate_hz)
+    lams = np.asarray(modes, dtype=np.float64).ravel()
+    lams = lams[lams > 1e-9]
+    if lams.size == 0:
+        raise CoreValueError("modes: expected the nonzero Laplacian eigenvalues of a connected graph, got none")
+    lam2 = check_positive("lambda2", lambda2)
+
+    def cost(p: FloatArray) -> float:
+        return consensus_radius(float(math.exp(p[0])), float(math.exp(p[1])), float(math.exp(p[2])), dt, lams)
+
+    grid = np.log(np.geomspace(0.02, 20.0, 16) / dt / 10.0)  # gains in units of the rate
+    best = min(((cost(np.array([g, k, i])), (g, k, i)) for g in grid for k in grid for i in grid),
+               key=lambda c: c[0])
+    p = np.array(best[1])
+    moves = [np.array(m, dtype=float) for m in np.ndindex(3, 3, 3) if m != (1, 1, 1)]
+    step = float(grid[1] - grid[0])
+    while step > 1e-3:  # pattern search on the log gains (the cost is a max: not smooth)
+        here = cost(p)
+        trial = min(((cost(p + step * (m - 1.0)), tuple(p + step * (m - 1.0))) for m in moves), key=lambda c: c[0])
+        if trial[0] < here:
+            p = np.array(trial[1])
+        else:
+            step /= 2.0
+    gamma, kp, ki = (float(math.exp(v)) for v in p)
+    k3 = gamma / 2.5
+    return ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=1.2 * k3, k2=k3 / (3.3 * lam2), k3=k3, cap=False)
+
+
+#: the Fig 4.1 graph (thesis Example 1; 0-based edges), the graph the ``fast`` set is designed on
+FIG4_1_EDGES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 4))
+_FIG4_1_SPECTRUM = (0.8299, 2.6889, 4.0, 4.4812)  # numpy's eigenvalues of its Laplacian, 4 digits
 
 #: named gain sets: the thesis's two examples and the fast design at 10 Hz
 GAIN_SETS: dict[str, ConnectivityGains] = {
     "thesis": ConnectivityGains(gamma=25.0, kp=50.0, ki=10.0, k1=6.0, k2=1.0, k3=20.0),
     "thesis_leaders": ConnectivityGains(gamma=100.0, kp=50.0, ki=200.0, k1=18.0, k2=3.0, k3=60.0),
-    "fast": fast_gains(10.0),
+    # fast_gains(10.0, _FIG4_1_SPECTRUM, _FIG4_1_SPECTRUM[0]) to 4 digits (a test checks it; the
+    # search takes half a second, too long for every import)
+    "fast": ConnectivityGains(gamma=1.888, kp=4.916, ki=3.193, k1=0.9063, k2=0.2758, k3=0.7552, cap=False),
 }
 
 
