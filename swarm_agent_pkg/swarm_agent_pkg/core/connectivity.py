@@ -55,6 +55,7 @@ from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
 from swarm_common.validate import CoreValueError, as_array, as_symmetric, check_positive
 
 __all__ = [
+    "FIG4_1_EDGES",
     "GAIN_SETS",
     "ConnectivityGains",
     "ConnectivityRun",
@@ -62,9 +63,12 @@ __all__ = [
     "PowerIteration",
     "PowerState",
     "check_theorem4",
-    "control",
     "consensus_radius",
+    "control",
     "fast_gains",
+    "fixed_point",
+    "fixed_point_norm",
+    "network_map",
     "laplacian_step_ok",
     "readout",
     "readout_ratio",
