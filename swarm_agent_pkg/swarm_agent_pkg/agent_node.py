@@ -100,6 +100,9 @@ class AgentNode(Node):
                         + " (core/connectivity.py); overridden by conn_gain_values", read_only=True))
         d("conn_gain_values", Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
             description="connectivity gains gamma, kp, ki, k1, k2, k3 (1/s) instead of a set", read_only=True))
+        d("conn_cap", True, ParameterDescriptor(
+            description="with conn_gain_values: cap the consensus's edge gains for stability (core/estimators.py)",
+            read_only=True))
         d("conn_radius", 0.0, float_param(
             "radius of the connectivity weights a_ij = exp(-d^2 / (2 sigma^2)), 0 beyond (m)", 0.0, 1e6, True))
         d("conn_epsilon", 0.01, float_param("the weight at the radius (sets sigma)", 1e-12, 0.999999, True))
@@ -130,7 +133,8 @@ class AgentNode(Node):
                 tasks=tuple(str(v) for v in g("tasks").value),
                 conn_gains=tuple(float(v) for v in self._optional("conn_gain_values"))
                 if self._optional("conn_gain_values") else str(g("conn_gains").value),
-                conn_radius=float(g("conn_radius").value), conn_epsilon=float(g("conn_epsilon").value),
+                conn_cap=bool(g("conn_cap").value), conn_radius=float(g("conn_radius").value),
+                conn_epsilon=float(g("conn_epsilon").value),
                 conn_control_gain=float(g("conn_control_gain").value), conn_seed=int(g("conn_seed").value),
                 leader_velocity=tuple(float(v) for v in self._optional("leader_velocity"))
                 if self.robot_id in self._optional("leaders") else ())

@@ -36,7 +36,9 @@ from swarm_agent_pkg.core.connectivity import (
     GainError,
     PowerIteration,
     check_theorem4,
+    consensus_radius,
     control,
+    fast_gains,
     fixed_point,
     laplacian_step_ok,
     network_map,
@@ -745,3 +747,45 @@ def test_spectral_radius_names_the_violated_condition() -> None:
     g = ConnectivityGains(gamma=25.0, kp=50.0, ki=10.0, k1=6.0, k2=1.0, k3=0.5)
     with pytest.raises(GainError, match=r"\(4\.8\)"):
         spectral_radius(g, fig41(), 0.01)
+
+
+# -- the fast design (fast_gains) ----------------------------------------------------------------
+def test_consensus_radius_is_the_spectral_radius_of_the_sampled_pi_consensus() -> None:
+    """Against the whole 2n x 2n linear consensus map built here from the unweighted Laplacian."""
+    lu = unweighted_lap(fig41())
+    n, dt = 5, 0.1
+    for gamma, kp, ki in ((1.888, 4.916, 3.193), (25.0, 5.0, 1.0), (0.5, 2.0, 0.5)):
+        d = math.exp(-gamma * dt)
+        h = (1 - d) / gamma
+        big = np.block([[d * np.eye(n) - h * kp * lu, h * ki * lu], [-dt * ki * lu, np.eye(n)]])
+        ev = np.linalg.eigvals(big)
+        # the conserved sum of w (eigenvalue 1) is not a mode of the estimate: drop one eigenvalue 1
+        k = int(np.argmin(np.abs(ev - 1.0)))
+        want = float(np.max(np.abs(np.delete(ev, k))))
+        got = consensus_radius(gamma, kp, ki, dt, np.linalg.eigvalsh(lu)[1:])
+        assert got == pytest.approx(want, rel=1e-9)
+
+
+def test_fast_set_is_the_design_on_fig41_and_stable_at_10_hz() -> None:
+    ev = np.linalg.eigvalsh(lap(fig41()))
+    g = fast_gains(10.0, ev[1:], float(ev[1]))
+    want = GAIN_SETS["fast"]
+    for k in ("gamma", "kp", "ki", "k1", "k2", "k3"):
+        assert getattr(want, k) == pytest.approx(getattr(g, k), rel=2e-3), k
+    check_theorem4(want, float(ev[1]))
+    assert want.k3 < want.gamma and want.k3 < want.k1  # the mean loop's condition (fast_gains, 2)
+    assert spectral_radius(want, fig41(), 0.1) < 1.0
+    # bounded by the Laplacian step's condition on a denser graph than the design's
+    g6 = fast_gains(10.0, ev[1:], float(ev[1]), lambda_max=6.0)
+    assert g6.k2 * 0.1 * 6.0 <= 0.5 + 1e-12
+
+
+@pytest.mark.parametrize("loss", [0.0, 0.2])
+def test_fast_set_reaches_1_percent_on_fig41_at_10_hz(loss: float) -> None:
+    """Every agent within 1 % of numpy's lambda_2 from random starts (measured: 9-22 s)."""
+    truth = lambda2_of(fig41())
+    for seed in range(4):
+        run = simulate_connectivity(fig41(), GAIN_SETS["fast"], dt=0.1, t_end=30.0, seed=seed, loss=loss)
+        t = run.time_within(0.01)
+        assert t is not None and t <= 25.0, (seed, t)
+        assert np.all(np.abs(run.estimates[-1] / truth - 1.0) < 0.01)

@@ -106,6 +106,7 @@ class AgentConfig:
     # (gamma, kp, ki, k1, k2, k3); the Gaussian weights' radius (m) and the weight at it;
     # the weight of the law (4.23) in the command (m^2/s; 0: estimate only); the seed of x_i(0)
     conn_gains: str | tuple[float, ...] = "fast"
+    conn_cap: bool = True  # with six gains: the consensus's edge-gain cap (a named set has its own)
     conn_radius: float = 0.0
     conn_epsilon: float = 0.01
     conn_control_gain: float = 0.0
@@ -145,7 +146,7 @@ class AgentConfig:
         if len(g) != 6:
             raise CoreValueError(f"conn_gains: expected six gains (gamma, kp, ki, k1, k2, k3), got {list(g)!r}")
         gamma, kp, ki, k1, k2, k3 = (float(v) for v in g)
-        return connectivity.ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=k1, k2=k2, k3=k3)
+        return connectivity.ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=k1, k2=k2, k3=k3, cap=self.conn_cap)
 
     @property
     def dt(self) -> float:
@@ -325,7 +326,9 @@ class ConnectivityTask:
     Every cycle the agent's power-iteration component ``x_i`` and its PI consensus on
     ``[x_i, x_i^2]`` step over the neighbours heard (Gaussian weights of their reference
     points within ``conn_radius``, the consensus unweighted as in (4.9)); its estimate blocks are
-    ``lambda2`` ((4.12)), ``lambda2_ratio`` ((4.11), NaN at ``x_i = 0``) and ``conn_x``; with
+    ``lambda2`` ((4.12)), ``lambda2_ratio`` ((4.11), NaN at ``x_i = 0``), ``conn_x`` and
+    ``conn_resets`` (restarts of an estimator that blew up, gains unstable on the graph of the
+    moment: the state starts afresh and the robot is not moved by it that cycle); with
     ``conn_control_gain > 0`` its control term is that gain times (4.23).
     """
 
@@ -338,9 +341,10 @@ class ConnectivityTask:
         self.pi = connectivity.PowerIteration(self.gains)
         self.ledger = cfg.exchange == "ledger"
         self.sigma = gaussian_sigma(cfg.conn_radius, cfg.conn_epsilon)
-        x0 = float(np.random.default_rng([cfg.conn_seed, cfg.robot_id]).uniform(-1.0, 1.0))
-        self.state = self.pi.init(x0)
+        self.rng = np.random.default_rng([cfg.conn_seed, cfg.robot_id])
+        self.state = self.pi.init(float(self.rng.uniform(-1.0, 1.0)))
         self.ratio = math.nan
+        self.resets = 0  # estimator restarts after it blew up (gains unstable on the graph of the moment)
 
     @property
     def layout(self) -> list[tuple[str, int]]:
@@ -368,8 +372,14 @@ class ConnectivityTask:
         x = self.state.x
         self.ratio = connectivity.readout_ratio(x, msgs[:, 0], a)
         nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
-        self.state = self.pi.step(self.state, msgs, a, ctx.dt, degree=k, neighbor_degrees=nd,
-                                  neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
+        new = self.pi.step(self.state, msgs, a, ctx.dt, degree=k, neighbor_degrees=nd,
+                           neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
+        if not (abs(new.x) < 1e3 and np.all(np.abs(new.est.v) < 1e6) and np.all(np.abs(new.est.w) < 1e6)):
+            # diverging (|x|^2 / n should be below 1): start afresh, move by nothing this cycle
+            self.resets += 1
+            self.state = self.pi.init(float(self.rng.uniform(-1.0, 1.0)))
+            return None
+        self.state = new
         if self.cfg.conn_control_gain <= 0 or k == 0:
             return None
         return self.cfg.conn_control_gain * connectivity.control(ctx.ref, x, refs, msgs[:, 0], a, self.sigma)
@@ -389,7 +399,7 @@ class ConnectivityTask:
 
     def estimate(self) -> list[tuple[str, list[float]]]:
         return [("lambda2", [self.pi.lambda2(self.state)]), ("lambda2_ratio", [self.ratio]),
-                ("conn_x", [self.state.x])]
+                ("conn_x", [self.state.x]), ("conn_resets", [float(self.resets)])]
 
 
 @dataclass

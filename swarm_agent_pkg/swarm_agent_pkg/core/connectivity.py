@@ -68,8 +68,8 @@ __all__ = [
     "fast_gains",
     "fixed_point",
     "fixed_point_norm",
-    "network_map",
     "laplacian_step_ok",
+    "network_map",
     "readout",
     "readout_ratio",
     "simulate_connectivity",
@@ -123,9 +123,11 @@ def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: objec
     return worst
 
 
-def fast_gains(rate_hz: float, modes: object, lambda2: float) -> ConnectivityGains:
+def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float | None = None) -> ConnectivityGains:
     """The fast design for updates at ``rate_hz`` on a graph whose consensus Laplacian (unweighted)
-    has the nonzero eigenvalues ``modes`` and whose weighted Laplacian has ``lambda2``.
+    has the nonzero eigenvalues ``modes`` and whose weighted Laplacian has ``lambda2``; ``lambda_max``
+    bounds the weighted Laplacian's largest eigenvalue over the run (default ``max(modes)``, a
+    bound for any weights <= 1 on that graph; give the largest graph the robots may form).
 
     At 10 Hz the thesis's gains are unstable (their consensus and radial terms are far stiffer
     than one exchange per 0.1 s can follow), and scaling them down as a whole leaves their
@@ -147,7 +149,8 @@ def fast_gains(rate_hz: float, modes: object, lambda2: float) -> ConnectivityGai
        a limit cycle of the network mean (measured). ``k3 = gamma / 2.5``, ``k1 = 1.2 k3``.
     3. Theorem 4 with margin: ``k2 = k3 / (3.3 lambda_2)`` (4.8 holds for any lambda_2 up to 3.3
        times the design value; the read-out (4.12) multiplies consensus errors by
-       ``k3 / k2 = 3.3 lambda_2``, 2.7 on Fig 4.1 against the thesis's 20).
+       ``k3 / k2 = 3.3 lambda_2``, 2.7 on Fig 4.1 against the thesis's 20), but no more than
+       ``0.5 / (dt lambda_max)``: the Laplacian step's stability condition with margin 2.
 
     The constants 2.5, 1.2 and 3.3 came out of a search of the full nonlinear network (10
     random starts per candidate, time for every agent to stay within 1 %): its optimum on
@@ -186,7 +189,9 @@ def fast_gains(rate_hz: float, modes: object, lambda2: float) -> ConnectivityGai
             step /= 2.0
     gamma, kp, ki = (float(math.exp(v)) for v in p)
     k3 = gamma / 2.5
-    return ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=1.2 * k3, k2=k3 / (3.3 * lam2), k3=k3, cap=False)
+    lmax = float(lams.max()) if lambda_max is None else check_positive("lambda_max", lambda_max)
+    k2 = min(k3 / (3.3 * lam2), 0.5 / (dt * lmax))
+    return ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=1.2 * k3, k2=k2, k3=k3, cap=False)
 
 
 #: the Fig 4.1 graph (thesis Example 1; 0-based edges), the graph the ``fast`` set is designed on

@@ -103,7 +103,7 @@ SCHEMA: dict[str, Any] = {
     "tasks": ["formation"],
     "goal": {"f_star": None, "gamma_diag": None, "lambda_diag": [0.0, 0.0, 0.0, 0.0, 0.0]},
     # the connectivity task (swarm_agent_pkg/core/connectivity.py), SI units: gains a set name
-    # (fast | thesis | thesis_leaders) or a mapping {gamma, kp, ki, k1, k2, k3}; radius (m) of the
+    # (fast | thesis | thesis_leaders) or a mapping {gamma, kp, ki, k1, k2, k3[, cap]}; radius (m) of the
     # Gaussian weights (null: radio.range); epsilon the weight at the radius; control_gain (m^2/s)
     # the weight of the maintenance law (4.23) in the command (0: estimate only); leaders: robot ids
     # that move by leader_velocity [vx (m/s), ay (m/s), kx (1/m)]: x' = vx, y' = ay cos(kx x),
@@ -330,7 +330,7 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
     c = raw["connectivity"]
     g = c["gains"]
     if isinstance(g, dict):
-        unknown = sorted(set(g) - set(GAIN_KEYS))
+        unknown = sorted(set(g) - set(GAIN_KEYS) - {"cap"})
         if unknown:
             raise ScenarioError(f"{path}: unknown key 'connectivity.gains.{unknown[0]}' "
                                 f"(known: {', '.join(GAIN_KEYS)})")
@@ -338,6 +338,8 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
             if k not in g:
                 raise ScenarioError(f"{path}: missing key 'connectivity.gains.{k}'")
             _num(path, f"connectivity.gains.{k}", g[k], lo=0.0, inclusive=False)
+        if not isinstance(g.get("cap", True), bool):
+            raise ScenarioError(f"{path}: 'connectivity.gains.cap' must be true or false, got {g['cap']!r}")
     elif g not in GAIN_SET_NAMES:
         raise ScenarioError(f"{path}: 'connectivity.gains' must be one of {', '.join(GAIN_SET_NAMES)} or a mapping "
                             f"{{{', '.join(GAIN_KEYS)}}}, got {g!r}")

@@ -129,6 +129,7 @@ class Run:
             gains = c["gains"]
             if isinstance(gains, dict):
                 params["conn_gain_values"] = [float(gains[k]) for k in ("gamma", "kp", "ki", "k1", "k2", "k3")]
+                params["conn_cap"] = bool(gains.get("cap", True))
             else:
                 params["conn_gains"] = str(gains)
             params.update({"conn_radius": sc.connectivity_radius, "conn_epsilon": float(c["epsilon"]),
