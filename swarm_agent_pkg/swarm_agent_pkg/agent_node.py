@@ -109,6 +109,9 @@ class AgentNode(Node):
         d("conn_control_gain", 0.0, float_param(
             "weight of the connectivity-maintaining law (4.23) in the command (m^2/s); 0: estimate only",
             0.0, 1e9, True))
+        d("conn_lambda_target", 0.0, float_param(
+            "> 0: weigh (4.23) by max(0, 1 - lambda2_estimate / target) besides conn_control_gain (a guard)",
+            0.0, 1e9, True))
         d("conn_seed", 0, ParameterDescriptor(description="seed of the initial x_i (with robot_id)", read_only=True))
         d("leaders", Parameter.Type.INTEGER_ARRAY, ParameterDescriptor(
             description="ids of the leaders: they move by leader_velocity instead of by the tasks' laws",
@@ -136,6 +139,7 @@ class AgentNode(Node):
                 conn_cap=bool(g("conn_cap").value), conn_radius=float(g("conn_radius").value),
                 conn_epsilon=float(g("conn_epsilon").value),
                 conn_control_gain=float(g("conn_control_gain").value), conn_seed=int(g("conn_seed").value),
+                conn_lambda_target=float(g("conn_lambda_target").value),
                 leader_velocity=tuple(float(v) for v in self._optional("leader_velocity"))
                 if self.robot_id in self._optional("leaders") else ())
         except CoreValueError as exc:

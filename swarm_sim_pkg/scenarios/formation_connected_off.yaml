@@ -4,8 +4,9 @@ base: formation_connected.yaml
 name: formation_connected_off
 description: "formation_connected without the connectivity term: the graph breaks"
 connectivity:
-  gains: {gamma: 2.587, kp: 5.556, ki: 3.557, k1: 1.242, k2: 0.8333, k3: 1.035, cap: false}
+  gains: {gamma: 1.905, kp: 3.991, ki: 2.518, k1: 0.9145, k2: 1.172, k3: 0.7621, cap: false}
   epsilon: 0.01
   control_gain: 0.0
+  lambda_target: 0.2
   floor: 0.02
   tolerance: 0.05

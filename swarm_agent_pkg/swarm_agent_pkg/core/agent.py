@@ -110,6 +110,7 @@ class AgentConfig:
     conn_radius: float = 0.0
     conn_epsilon: float = 0.01
     conn_control_gain: float = 0.0
+    conn_lambda_target: float = 0.0  # > 0: (4.23)'s weight is conn_control_gain x max(0, 1 - lambda2^i / target)
     conn_seed: int = 0
     # a leader moves by x' = vx, y' = ay cos(kx x) (m/s, m/s, 1/m) instead of by the tasks' laws
     leader_velocity: tuple[float, ...] = ()
@@ -329,7 +330,10 @@ class ConnectivityTask:
     ``lambda2`` ((4.12)), ``lambda2_ratio`` ((4.11), NaN at ``x_i = 0``), ``conn_x`` and
     ``conn_resets`` (restarts of an estimator that blew up, gains unstable on the graph of the
     moment: the state starts afresh and the robot is not moved by it that cycle); with
-    ``conn_control_gain > 0`` its control term is that gain times (4.23).
+    ``conn_control_gain > 0`` its control term is that gain times (4.23), and with
+    ``conn_lambda_target > 0`` times ``max(0, 1 - lambda2^i / target)`` besides: a guard that lets
+    another task (formation) move the robot freely while the agent's own estimate of lambda_2 is
+    above the target and pushes with the full gain as it falls to 0.
     """
 
     name = "connectivity"
@@ -382,7 +386,12 @@ class ConnectivityTask:
         self.state = new
         if self.cfg.conn_control_gain <= 0 or k == 0:
             return None
-        return self.cfg.conn_control_gain * connectivity.control(ctx.ref, x, refs, msgs[:, 0], a, self.sigma)
+        weight = self.cfg.conn_control_gain
+        if self.cfg.conn_lambda_target > 0:  # a guard: push only while the own estimate is below the target
+            lam = self.pi.lambda2(self.state)
+            # a Laplacian's lambda_2 is >= 0: a negative read-out is an estimator in transient, not a cue
+            weight *= 0.0 if lam < 0 else min(1.0, max(0.0, 1.0 - lam / self.cfg.conn_lambda_target))
+        return weight * connectivity.control(ctx.ref, x, refs, msgs[:, 0], a, self.sigma)
 
     def blocks(self, ctx: Cycle) -> list[tuple[str, object]]:
         msg = self.pi.message(self.state)

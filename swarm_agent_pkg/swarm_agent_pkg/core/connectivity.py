@@ -123,11 +123,14 @@ def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: objec
     return worst
 
 
-def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float | None = None) -> ConnectivityGains:
+def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float | None = None,
+               lambda2_max: float | None = None) -> ConnectivityGains:
     """The fast design for updates at ``rate_hz`` on a graph whose consensus Laplacian (unweighted)
     has the nonzero eigenvalues ``modes`` and whose weighted Laplacian has ``lambda2``; ``lambda_max``
     bounds the weighted Laplacian's largest eigenvalue over the run (default ``max(modes)``, a
-    bound for any weights <= 1 on that graph; give the largest graph the robots may form).
+    bound for any weights <= 1 on that graph; give the largest graph the robots may form), and
+    ``lambda2_max`` the largest lambda_2 the graph may reach while the robots move (default: the
+    design value; Theorem 4 must hold there too).
 
     At 10 Hz the thesis's gains are unstable (their consensus and radial terms are far stiffer
     than one exchange per 0.1 s can follow), and scaling them down as a whole leaves their
@@ -150,7 +153,9 @@ def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float 
     3. Theorem 4 with margin: ``k2 = k3 / (3.3 lambda_2)`` (4.8 holds for any lambda_2 up to 3.3
        times the design value; the read-out (4.12) multiplies consensus errors by
        ``k3 / k2 = 3.3 lambda_2``, 2.7 on Fig 4.1 against the thesis's 20), but no more than
-       ``0.5 / (dt lambda_max)``: the Laplacian step's stability condition with margin 2.
+       ``0.5 / (dt lambda_max)``: the Laplacian step's stability condition with margin 2, and
+       no more than ``k3 / (1.3 lambda2_max)``: (4.8) with margin 1.3 on the best-connected graph
+       of the run.
 
     The constants 2.5, 1.2 and 3.3 came out of a search of the full nonlinear network (10
     random starts per candidate, time for every agent to stay within 1 %): its optimum on
@@ -190,7 +195,8 @@ def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float 
     gamma, kp, ki = (float(math.exp(v)) for v in p)
     k3 = gamma / 2.5
     lmax = float(lams.max()) if lambda_max is None else check_positive("lambda_max", lambda_max)
-    k2 = min(k3 / (3.3 * lam2), 0.5 / (dt * lmax))
+    l2max = lam2 if lambda2_max is None else check_positive("lambda2_max", lambda2_max)
+    k2 = min(k3 / (3.3 * lam2), k3 / (1.3 * l2max), 0.5 / (dt * lmax))
     return ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=1.2 * k3, k2=k2, k3=k3, cap=False)
 
 

@@ -109,7 +109,9 @@ SCHEMA: dict[str, Any] = {
     # that move by leader_velocity [vx (m/s), ay (m/s), kx (1/m)]: x' = vx, y' = ay cos(kx x),
     # instead of by the tasks' laws; floor: the true lambda_2 the run must stay above (metrics);
     # tolerance: relative error for "within" in the metrics (time to come within it)
-    "connectivity": {"gains": "fast", "radius": None, "epsilon": 0.01, "control_gain": 0.0, "leaders": [],
+    # lambda_target > 0 makes (4.23)'s weight control_gain x max(0, 1 - lambda2^i / lambda_target)
+    "connectivity": {"gains": "fast", "radius": None, "epsilon": 0.01, "control_gain": 0.0, "lambda_target": 0.0,
+                     "leaders": [],
                      "leader_velocity": [0.0, 0.0, 0.0], "floor": 0.0, "tolerance": 0.05},
     "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
     "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
@@ -349,6 +351,7 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
         raise ScenarioError(f"{path}: 'connectivity.radius' is needed when the radio range is unlimited")
     _num(path, "connectivity.epsilon", c["epsilon"], lo=0.0, hi=1.0, inclusive=False)
     _num(path, "connectivity.control_gain", c["control_gain"], lo=0.0)
+    _num(path, "connectivity.lambda_target", c["lambda_target"], lo=0.0)
     _num(path, "connectivity.floor", c["floor"], lo=0.0)
     _num(path, "connectivity.tolerance", c["tolerance"], lo=0.0, inclusive=False)
     lv = c["leader_velocity"]

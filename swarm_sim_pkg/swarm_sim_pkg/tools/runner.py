@@ -133,7 +133,8 @@ class Run:
             else:
                 params["conn_gains"] = str(gains)
             params.update({"conn_radius": sc.connectivity_radius, "conn_epsilon": float(c["epsilon"]),
-                           "conn_control_gain": float(c["control_gain"]), "conn_seed": int(sc.seed)})
+                           "conn_control_gain": float(c["control_gain"]), "conn_seed": int(sc.seed),
+                           "conn_lambda_target": float(c["lambda_target"])})
             if c["leaders"]:
                 params["leaders"] = [int(v) for v in c["leaders"]]
                 params["leader_velocity"] = [float(v) for v in c["leader_velocity"]]
