@@ -3,32 +3,31 @@
 # formation_connected_off.yaml is the same run without the connectivity term: the graph breaks.
 #
 # Six e-pucks start near a hexagon of radius 0.45 m (goal 1, second moments 0.10125 m^2); the
-# radio reaches 0.8 m, so each robot hears four others. At 30 s, when the lambda_2 estimates
-# have converged, goal 2 asks for a round spread of std 0.6 m (second moments 0.36 m^2): a ring
-# of six at that spread has neighbours 0.85 m apart, beyond the radio. The formation law and
-# gains are epuck_experiment's (first_order_central, W = diag(0.15, 0.15, 1.5, 3, 1.5) SI, PI
-# estimator gamma 0.6, a0 1, b0 0.5) with broadcasts every cycle (the connectivity estimator
-# steps on every cycle's packets).
+# radio reaches 0.8 m, so each robot hears four others. At 30 s, when the lambda_2 estimates have
+# converged, goal 2 asks for a round spread of std 0.6 m (second moments 0.36 m^2): a ring of
+# six at that spread has neighbours 0.85 m apart, beyond the radio. Formation: epuck_experiment's
+# law (first_order_central) and estimator (PI, gamma 0.6, a0 1, b0 0.5), broadcasts every cycle,
+# and W = diag(0.15, 0.15, 0.025, 0.05, 0.025) SI: the centroid gain as there, the spread gains
+# 1/60 of its (1.5, 3, 1.5), so the swarm spreads over about a minute and the lambda_2 estimates
+# can follow the graph (with 1/10 or 1/30 it spread in seconds, the estimates lagged the graph
+# by 2-5x and the graph broke or came within 0.006 of breaking).
 #
 # Connectivity: Gaussian weights with radius 0.8 m (the radio's) and epsilon 0.01 (sigma
 # 0.26 m); gains connectivity.fast_gains(10, [1, 3, 4, 6], 0.113, lambda_max=2,
 # lambda2_max=0.5): the consensus designed on both the hexagon's graph (spectrum 4, 4, 4, 6, 6)
 # and the ring's the goal drives towards (1, 1, 3, 3, 4; lambda_2 0.113 with the weights),
-# Theorem 4 kept up to lambda_2 = 0.5 (the hexagon of radius 0.45 m has 0.27):
-# gamma 1.905, K_P 3.991, K_I 2.518, k1 0.9145, k2 1.172, k3 0.7621 (1/s). Offline on
-# hexagons of radius 0.4-0.55 m every estimate is within 5 % after 2-22 s.
-# (Two earlier designs failed in the stack and are why: designed for the ring alone, the
-# Laplacian step was unstable on the start graph (k2 dt lambda_max = 1.7) and the estimators
-# blew up in 4 s; with the robots starting clumped the graph's lambda_2 reached 5 and violated
-# (4.8) (k3 < k2 lambda_2), and the estimates went wild in the off run too.)
+# Theorem 4 kept up to lambda_2 = 0.5 (the hexagon has 0.27): gamma 1.905, K_P 3.991, K_I 2.518,
+# k1 0.9145, k2 1.172, k3 0.7621 (1/s). Offline on hexagons of radius 0.4-0.55 m every estimate
+# is within 5 % after 2-22 s. (Designed for the ring alone, the Laplacian step was unstable on
+# the start graph, k2 dt lambda_max = 1.7, and the estimators blew up in 4 s; with the robots
+# starting clumped lambda_2 reached 5, beyond (4.8), and the estimates went wild.)
 # The command is the formation law's velocity plus the connectivity term: control_gain x (4.23)
 # x max(0, 1 - lambda2^i / lambda_target), a guard that leaves the formation alone while an
-# agent's estimate is above 0.1 and pushes with up to 3 m^2/s as it falls. (4.23) is weak at
-# the edge of the range (a = 0.01 at r), so its weight has to beat the formation's pull there.
+# agent's estimate is above 0.15 and pushes with up to 1 m^2/s as it falls.
 # floor: the true lambda_2 (same weights, from ground truth) must stay above 0.02 the whole run.
 name: formation_connected
 description: "e-puck formation pulled apart by its goal, kept connected by the connectivity term"
-duration: 150.0
+duration: 240.0
 seed: 1
 robot_model: epuck
 tasks: [formation, connectivity]
@@ -58,13 +57,13 @@ agent:
   alpha_wt: 0.5
 goal:
   f_star: [0.0, 0.0, 0.10125, 0.0, 0.10125]
-  gamma_diag: [0.15, 0.15, 0.05, 0.1, 0.05]
+  gamma_diag: [0.15, 0.15, 0.025, 0.05, 0.025]
   lambda_diag: [0, 0, 0, 0, 0]
 connectivity:
   gains: {gamma: 1.905, kp: 3.991, ki: 2.518, k1: 0.9145, k2: 1.172, k3: 0.7621, cap: false}
   epsilon: 0.01
   control_gain: 1.0
-  lambda_target: 0.2
+  lambda_target: 0.15
   floor: 0.02
   tolerance: 0.05
 radio: {range: 0.8, loss: 0.0, latency: 0.005, jitter: 0.002}

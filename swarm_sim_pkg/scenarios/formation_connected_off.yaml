@@ -7,6 +7,6 @@ connectivity:
   gains: {gamma: 1.905, kp: 3.991, ki: 2.518, k1: 0.9145, k2: 1.172, k3: 0.7621, cap: false}
   epsilon: 0.01
   control_gain: 0.0
-  lambda_target: 0.2
+  lambda_target: 0.15
   floor: 0.02
   tolerance: 0.05

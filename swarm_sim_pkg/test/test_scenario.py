@@ -99,6 +99,19 @@ def test_scaling_preserves_the_first_order_trajectory():
          r"'events\[0\].fault.delay' must be in"),
         (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "corrupt", "byts": 3}}]),
          r"unknown key 'events\[0\].fault.byts'"),
+        (minimal(tasks=["formation", "flocking"]), r"'tasks\[1\]' must be one of formation, connectivity"),
+        (minimal(tasks=[]), r"'tasks' must be a non-empty list"),
+        (minimal(tasks=["connectivity"], radio={"range": 1.0}), r"'goal.f_star' is given but 'tasks' has no formation"),
+        (minimal(tasks=["formation", "connectivity"]), r"'connectivity.radius' is needed when the radio range"),
+        (minimal(tasks=["formation", "connectivity"], radio={"range": 1.0}, connectivity={"gains": "slow"}),
+         r"'connectivity.gains' must be one of fast, thesis, thesis_leaders"),
+        (minimal(connectivity={"gains": {"gamma": 1, "kp": 1, "ki": 1, "k1": 1, "k2": 1}}),
+         r"missing key 'connectivity.gains.k3'"),
+        (minimal(connectivity={"gains": {"gamma": 1, "kp": 1, "ki": 1, "k1": 1, "k2": 1, "k3": 0}}),
+         r"'connectivity.gains.k3' must be in"),
+        (minimal(connectivity={"epsilon": 1.0}), r"'connectivity.epsilon' must be in"),
+        (minimal(connectivity={"leaders": [3]}), r"'connectivity.leaders\[0\]' must be a robot id in 0..2"),
+        (minimal(connectivity={"leader_velocity": [1, 2]}), r"'connectivity.leader_velocity' must be \[vx, ay, kx\]"),
     ],
 )
 def test_bad_scenarios_name_the_key_and_the_file(data, match):
@@ -186,3 +199,11 @@ def test_fault_events_parse() -> None:
     assert [e.kind for e in sc.events] == ["fault", "fault"]
     assert sc.events[0].value == {"robot": 0, "kind": "drop", "duration": 2.0, "delay": None, "bytes": None}
     assert sc.events[1].value["bytes"] == 3 and sc.events[1].label == "noise"
+
+
+def test_connectivity_without_formation_needs_no_goal():
+    sc = parse_scenario({"name": "c", "duration": 5.0, "robots": {"count": 3}, "tasks": ["connectivity"],
+                         "radio": {"range": 0.8}, "connectivity": {"epsilon": 0.1}}, path="c.yaml")
+    assert sc.tasks == ("connectivity",) and not sc.has_formation
+    assert sc.connectivity_radius == 0.8  # defaults to the radio range
+    assert not np.any(sc.f_star)
