@@ -9,9 +9,10 @@ benchmarks drive the same object.
   in the neighbour table; a bad one raises ``PacketError`` and is counted.
 - ``step(now)`` is one control cycle: expire silent neighbours; without an absolute fix yet,
   nothing (the robot stays still, says nothing: None). Else every task steps its estimators
-  over the neighbours heard within ``edge_hold``, the formation task's law gives the velocity
-  of the controlled point (none without a goal), avoidance (5.42-5.43) bends it away from the
-  neighbours, and it becomes the robot's command: ``(v, omega)`` of an e-puck through the
+  over the neighbours heard within ``edge_hold``, the tasks' control terms add up to the
+  velocity of the controlled point (formation's law, none without a goal; connectivity's
+  (4.23) with its weight; a leader follows its velocity field instead), avoidance (5.42-5.43)
+  bends it away from the neighbours, and it becomes the robot's command: ``(v, omega)`` of an e-puck through the
   off-axis transform and the wheel limits, or ``(vx, vy)`` of a point robot. Every
   ``broadcast_every``-th cycle (staggered by robot id) the result carries the packet to send.
 

@@ -20,16 +20,18 @@ period ``dt`` from its own state and its neighbours' last packets ``[x_j, v_j, w
 
 1. The consensus on ``alpha_i = [x_i, x_i^2]`` is ``estimators.ConsensusEstimator("PI", gamma, 2)``
    with edge weights ``K_P`` and ``K_I`` (4.9-4.10 sum over neighbours unweighted): exact
-   forgetting, edge fluxes, the stability cap and, asynchronously, the edge ledger, all as for
+   forgetting, edge fluxes, the stability cap (``ConnectivityGains.cap``; the designed ``fast``
+   sets are stable without it and turn it off) and, asynchronously, the edge ledger, all as for
    the formation estimate. Its fixed point is the exact average at any gains and rate.
 2. The eigenvector update holds ``z`` and the neighbours' ``x_j`` over the step and integrates
    the agent's own linear term exactly: with ``mu = k3 (z2_i - 1)`` and
    ``u = -k1 z1_i - k2 sum_j a_ij (x_i - x_j)``,
    ``x_i <- exp(-mu dt) x_i + h(mu) u``, ``h(mu) = (1 - exp(-mu dt)) / mu`` (``dt`` at ``mu = 0``).
    A fixed point of this map is a fixed point of (4.3): ``mu x = u``. So the read-out (4.12) has
-   no discretization bias, and the stiff radial mode (rate ``2 (k3 - k2 lambda_2)``) does not set
-   the step. The Laplacian term is not capped: a cap would change the graph whose lambda_2 is
-   found.
+   no discretization bias, and the radial term (rate ``2 (k3 - k2 lambda_2)``) is exact for the
+   held ``z2``; what limits the rate is the loop through the lagging consensus (see
+   :func:`fast_gains`). The Laplacian term is not capped: a cap would change the graph whose
+   lambda_2 is found.
 3. Stability condition for the rate (stated and tested): the linearisation of the synchronous
    network map at its fixed point must have spectral radius below one
    (:func:`spectral_radius`, computed from the map itself by finite differences). A sufficient
