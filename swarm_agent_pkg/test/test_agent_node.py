@@ -176,4 +176,5 @@ def test_agent_group_hosts_each_agent_as_its_own_node(monkeypatch):
         proc.send_signal(2)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
-    assert "agent 2: tasks formation; PI estimator, equal weights, 5 Hz" in out and "agent 5: tasks formation; PI" in out
+    assert "agent 2: tasks formation; PI estimator, equal weights, 5 Hz" in out
+    assert "agent 5: tasks formation; PI" in out
