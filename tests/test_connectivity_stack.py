@@ -86,8 +86,11 @@ def test_metrics_from_the_bag_report_the_estimates_and_the_cut(run: Path) -> Non
     c = m["connectivity"]
     assert c["ever_disconnected"] and c["first_disconnected_t"] == pytest.approx(25.0, abs=0.6)
     assert c["lambda2_max"] == pytest.approx(0.8299, abs=1e-3)
-    within = [a["within_t"] for a in c["agents"]]
     assert m["phases"] == [] and not m["run"]["has_goal"]
     assert (run / "connectivity.png").stat().st_size > 10_000
-    # the agents that stay connected keep estimating the graph they are in (robots 0-3 after the cut)
-    assert len(within) == 5
+    # every agent's final estimate in the metrics is its last lambda2 block in the bag
+    est = estimates(run / "bag")
+    assert sorted(a["id"] for a in c["agents"]) == sorted(est)
+    for a in c["agents"]:
+        assert a["final_estimate"] == pytest.approx(est[a["id"]][-1][1], rel=1e-9)
+        assert a["final_true"] == pytest.approx(0.0, abs=1e-9)  # after the cut the graph is split

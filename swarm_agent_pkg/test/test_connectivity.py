@@ -309,15 +309,22 @@ def test_example1_settles_at_the_rate_of_the_slowest_mode(example1: Connectivity
 MAX_STEPS = 1200  # runtime bound per example; slower graphs (near-degenerate lambda_2, weak cuts) are skipped
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
-@given(a=connected_graphs(), seed=st.integers(0, 2**16))
-def test_every_agent_finds_numpys_lambda2_on_random_graphs(a: FloatArray, seed: int) -> None:
-    dt = 0.01
+def random_case(a: FloatArray, dt: float) -> tuple[ConnectivityGains, float, float]:
+    """Gains scaled to the graph, the slowest continuous rate and a duration budget; examples that
+    would need more than MAX_STEPS steps are skipped."""
     g = scaled_gains(a, dt)
     rate = slowest_rate(g, a)
     assume(rate > 0.0)
     t_end = duration_budget(g, a)
     assume(t_end / dt <= MAX_STEPS)
+    return g, rate, t_end
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(a=connected_graphs(), seed=st.integers(0, 2**16))
+def test_every_agent_finds_numpys_lambda2_on_random_graphs(a: FloatArray, seed: int) -> None:
+    dt = 0.01
+    g, rate, t_end = random_case(a, dt)
     assert cap_inactive(g, a, dt)
     check_theorem4(g, lambda2_of(a))
     # the discrete map contracts as the continuous linearisation predicts (rates O(dt) apart)
@@ -341,11 +348,7 @@ def test_packet_loss_keeps_the_estimate(a: FloatArray, seed: int, loss: float) -
     about 1e-4 of lambda_2 at loss 0.3, as without loss; the budget's margin covers the slowdown.)
     """
     dt = 0.01
-    g = scaled_gains(a, dt)
-    rate = slowest_rate(g, a)
-    assume(rate > 0.0)
-    t_end = duration_budget(g, a)
-    assume(t_end / dt <= MAX_STEPS)
+    g, _, t_end = random_case(a, dt)
     run = simulate_connectivity(a, g, dt=dt, t_end=t_end, loss=loss, seed=seed, x0=with_fiedler_component(a, seed))
     check_converged(run, g, a, tol=0.02)
     sent = round(t_end / dt) * int(np.count_nonzero(a))  # every directed copy of every round

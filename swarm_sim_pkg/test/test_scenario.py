@@ -104,7 +104,7 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(tasks=["connectivity"], radio={"range": 1.0}), r"'goal.f_star' is given but 'tasks' has no formation"),
         (minimal(tasks=["formation", "connectivity"]), r"'connectivity.radius' is needed when the radio range"),
         (minimal(tasks=["formation", "connectivity"], radio={"range": 1.0}, connectivity={"gains": "slow"}),
-         r"'connectivity.gains' must be one of fast, thesis, thesis_leaders"),
+         r"'connectivity.gains' must be one of thesis, thesis_leaders, fast"),
         (minimal(connectivity={"gains": {"gamma": 1, "kp": 1, "ki": 1, "k1": 1, "k2": 1}}),
          r"missing key 'connectivity.gains.k3'"),
         (minimal(connectivity={"gains": {"gamma": 1, "kp": 1, "ki": 1, "k1": 1, "k2": 1, "k3": 0}}),

@@ -395,12 +395,10 @@ class ConnectivityTask:
         return weight * connectivity.control(ctx.ref, x, refs, msgs[:, 0], a, self.sigma)
 
     def blocks(self, ctx: Cycle) -> list[tuple[str, object]]:
-        msg = self.pi.message(self.state)
-        out: list[tuple[str, object]] = []
-        at = 0
-        for name, size in self.layout:
-            out.append((self.prefix + name, msg[at : at + size]))
-            at += size
+        sizes = [size for _, size in self.layout]
+        parts = np.split(self.pi.message(self.state), np.cumsum(sizes)[:-1])
+        out: list[tuple[str, object]] = [(self.prefix + name, v)
+                                         for (name, _), v in zip(self.layout, parts, strict=True)]
         if self.ledger:
             peers = [p.sender for p in ctx.held]
             led = pack_ledger(peers, self.pi.consensus.ledger_entries(self.state.est, peers))

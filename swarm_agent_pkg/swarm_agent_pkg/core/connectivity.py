@@ -36,8 +36,8 @@ period ``dt`` from its own state and its neighbours' last packets ``[x_j, v_j, w
    network map at its fixed point must have spectral radius below one
    (:func:`spectral_radius`, computed from the map itself by finite differences). A sufficient
    rule for the eigenvector part alone is ``k2 dt lambda_max(L) < 1``; with
-   ``lambda_max <= max_(i~j) (d_i + d_j)`` (weighted degrees, Anderson-Morley) every agent can
-   check it from its neighbourhood (:func:`laplacian_step_ok`).
+   ``lambda_max <= max_(i~j) (d_i + d_j)`` (weighted degrees, Anderson-Morley; neighbour counts
+   bound them for weights <= 1) it can be checked edge by edge (:func:`laplacian_step_ok`).
 
 Gain sets (:data:`GAIN_SETS`): ``thesis`` is Example 1 (Fig 4.1: gamma = 25, K_P = 50, K_I = 10,
 k1 = 6, k2 = 1, k3 = 20), ``thesis_leaders`` Example 2 (gamma = 100, K_P = 50, K_I = 200, k1 = 18,
@@ -54,10 +54,11 @@ import numpy as np
 import numpy.typing as npt
 
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
+from swarm_agent_pkg.core.graph import laplacian
 from swarm_common.validate import CoreValueError, as_array, as_symmetric, check_positive
 
 __all__ = [
-    "FIG4_1_EDGES",
+    "GAIN_NAMES",
     "GAIN_SETS",
     "ConnectivityGains",
     "ConnectivityRun",
@@ -202,15 +203,15 @@ def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float 
     return ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=1.2 * k3, k2=k2, k3=k3, cap=False)
 
 
-#: the Fig 4.1 graph (thesis Example 1; 0-based edges), the graph the ``fast`` set is designed on
-FIG4_1_EDGES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 4))
-_FIG4_1_SPECTRUM = (0.8299, 2.6889, 4.0, 4.4812)  # numpy's eigenvalues of its Laplacian, 4 digits
+#: the gains' names, in the order of the six-value forms (agent parameter, scenario mapping)
+GAIN_NAMES = ("gamma", "kp", "ki", "k1", "k2", "k3")
 
 #: named gain sets: the thesis's two examples and the fast design at 10 Hz
 GAIN_SETS: dict[str, ConnectivityGains] = {
     "thesis": ConnectivityGains(gamma=25.0, kp=50.0, ki=10.0, k1=6.0, k2=1.0, k3=20.0),
     "thesis_leaders": ConnectivityGains(gamma=100.0, kp=50.0, ki=200.0, k1=18.0, k2=3.0, k3=60.0),
-    # fast_gains(10.0, _FIG4_1_SPECTRUM, _FIG4_1_SPECTRUM[0]) to 4 digits (a test checks it; the
+    # fast_gains(10.0, spectrum[1:], spectrum[1]) of the Fig 4.1 graph (swarm_agent_pkg/graphs/
+    # fig4_1.edges; spectrum 0, 0.8299, 2.6889, 4, 4.4812) to 4 digits; a test checks it (the
     # search takes half a second, too long for every import)
     "fast": ConnectivityGains(gamma=1.888, kp=4.916, ki=3.193, k1=0.9063, k2=0.2758, k3=0.7552, cap=False),
 }
@@ -258,7 +259,8 @@ def control(p_k: object, x_k: float, p_j: object, x_j: object, a_kj: object, sig
 
 
 def laplacian_step_ok(gains: ConnectivityGains, dt: float, degree: float, neighbor_degrees: object) -> bool:
-    """The local sufficient rule ``k2 dt max_j (d_i + d_j) < 1`` (weighted degrees)."""
+    """The local sufficient rule ``k2 dt max_j (d_i + d_j) < 1`` (weighted degrees; with weights <= 1
+    the neighbour counts the packets carry bound them). A check for a design, not run by the agents."""
     nd = np.asarray(neighbor_degrees, dtype=np.float64).reshape(-1)
     bound = float(degree + (nd.max() if nd.size else 0.0))
     return bool(gains.k2 * dt * bound < 1.0)
@@ -434,10 +436,11 @@ def simulate_connectivity(
     ratio = np.full((steps + 1, n), np.nan)
     sent = got = 0
     diverged = None
+
     def graph_at(s: int) -> tuple[FloatArray, FloatArray]:
         a = as_symmetric("weights(t)", wfun(float(t[s])), n).copy()
         np.fill_diagonal(a, 0.0)
-        lap = np.diag(a.sum(axis=1)) - a
+        lap = laplacian(a)
         lam[s] = float(np.linalg.eigvalsh(lap)[1])
         return a, lap
 
@@ -509,10 +512,9 @@ def fixed_point_guess(gains: ConnectivityGains, weights: object) -> FloatArray:
     """Theorem 4's fixed point (numpy's Fiedler vector scaled to its norm, ``z = [0, |x|^2 / n]``,
     ``w = 0``) as a stacked state of :func:`network_map`; exact in ``x`` and ``z``, while the PI
     integral states of the true fixed point differ from 0 (they carry ``gamma (alpha_i - z)``)."""
-    a = as_symmetric("weights", weights).copy()
-    np.fill_diagonal(a, 0.0)
-    n = a.shape[0]
-    ev, vec = np.linalg.eigh(np.diag(a.sum(axis=1)) - a)
+    lap = laplacian(weights)
+    n = lap.shape[0]
+    ev, vec = np.linalg.eigh(lap)
     x = vec[:, 1] * fixed_point_norm(gains, float(ev[1]), n)
     return np.concatenate([x, np.zeros(n), np.full(n, float(np.mean(x**2))), np.zeros(n), np.zeros(n)])
 
@@ -551,9 +553,7 @@ def spectral_radius(gains: ConnectivityGains, weights: object, dt: float) -> flo
     the error shrinks by about this factor per step; above one it is unstable. The Jacobian is
     taken by central differences of the map itself (:func:`network_map`).
     """
-    lap = as_symmetric("weights", weights).copy()
-    np.fill_diagonal(lap, 0.0)
-    lam2 = float(np.linalg.eigvalsh(np.diag(lap.sum(axis=1)) - lap)[1])
+    lam2 = float(np.linalg.eigvalsh(laplacian(weights))[1])
     if not gains.k3 > gains.k2 * lam2:  # no Fiedler fixed point at all (with (4.7) violated it exists, unstable)
         raise GainError(f"gains violate Theorem 4: k3 > k2 lambda_2 (4.8): {gains.k3:g} <= {gains.k2:g} x {lam2:g}; "
                         "there is no fixed point to linearise at")

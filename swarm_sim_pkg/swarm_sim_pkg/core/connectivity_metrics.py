@@ -48,7 +48,14 @@ import numpy.typing as npt
 
 from swarm_agent_pkg.core import graph
 from swarm_common.validate import as_array, check_positive
-from swarm_sim_pkg.core.metrics import GroundTruth, MetricsError, json_ready, reference_points, settle_time
+from swarm_sim_pkg.core.metrics import (
+    GroundTruth,
+    MetricsError,
+    check_times,
+    json_ready,
+    reference_points,
+    settle_time,
+)
 
 __all__ = [
     "BLOCK_LAMBDA2",
@@ -82,14 +89,6 @@ TRUTH_AT_ESTIMATE = "last ground-truth sample at or before the estimate's time"
 """How an estimate is matched with the true lambda_2 (module docstring)."""
 
 
-def _times(name: str, value: object) -> FloatArray:
-    t = as_array(name, value, ndim=1)
-    if t.size > 1 and np.any(np.diff(t) < 0.0):
-        k = int(np.argmax(np.diff(t) < 0.0))
-        raise MetricsError(f"{name}: expected non-decreasing times, got t[{k}]={t[k]} > t[{k + 1}]={t[k + 1]}")
-    return t
-
-
 @dataclass(frozen=True, eq=False)
 class RadioStates:
     """The radio model in effect over time (``/radio/state``), one entry per state message.
@@ -109,7 +108,7 @@ class RadioStates:
     jitter_s: FloatArray
 
     def __post_init__(self) -> None:
-        t = _times("t", self.t)
+        t = check_times("t", self.t)
         if t.size == 0:
             raise MetricsError("t: expected at least one radio state, got none")
         n = t.shape[0]
@@ -163,7 +162,7 @@ class BlockSeries:
     values: FloatArray
 
     def __post_init__(self) -> None:
-        t = _times("t", self.t)
+        t = check_times("t", self.t)
         ids = np.asarray(self.ids)
         if ids.shape != t.shape or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
             raise MetricsError(f"ids: expected {t.shape[0]} integers, got {ids.dtype} {ids.shape}")
@@ -298,7 +297,7 @@ def _durations(t: FloatArray) -> FloatArray:
 def disconnected_intervals(t: npt.ArrayLike, connected: npt.ArrayLike) -> list[tuple[float, float]]:
     """Stretches ``[start, end]`` (s) of disconnected samples, each ending at the next connected sample
     (or at the last sample if the graph stays disconnected to the end)."""
-    tv = _times("t", t)
+    tv = check_times("t", t)
     c = np.asarray(connected, dtype=bool)
     if c.shape != tv.shape:
         raise MetricsError(f"connected: expected shape {tv.shape}, got {c.shape}")
@@ -341,7 +340,7 @@ def agent_summary(
         max_rel_error_after_within, within_t, final_ratio_estimate}`` (see ``connectivity_summary``).
     """
     tol = check_positive("tolerance", tolerance)
-    tv = _times("t", t)
+    tv = check_times("t", t)
     est = as_array("estimate", estimate, shape=(tv.shape[0],), finite=False)
     keep = held_truth_index(true.t, tv) >= 0
     if active is not None:
@@ -362,7 +361,7 @@ def agent_summary(
                    final_rel_error=_maybe(float(rel[-1])),
                    within_t=settle_time(tv, rel, tol=tol))  # NaN (truth 0 or no estimate) counts as out
     if ratio is not None:
-        rt = _times("ratio t", ratio[0])
+        rt = check_times("ratio t", ratio[0])
         rv = as_array("ratio values", ratio[1], shape=(rt.shape[0],), finite=False)
         if rt.shape[0]:
             out["final_ratio_estimate"] = _maybe(float(rv[-1]))

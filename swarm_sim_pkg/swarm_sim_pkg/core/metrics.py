@@ -73,6 +73,7 @@ __all__ = [
     "Phase",
     "PhaseSummary",
     "Separation",
+    "check_times",
     "estimate_spread",
     "formation_errors",
     "goal_at",
@@ -102,7 +103,7 @@ class MetricsError(CoreValueError):
     """Invalid metric input; the message names the argument, the expected and the actual value."""
 
 
-def _times(name: str, value: object) -> FloatArray:
+def check_times(name: str, value: object) -> FloatArray:
     t = as_array(name, value, ndim=1)
     if t.size > 1 and np.any(np.diff(t) < 0.0):
         k = int(np.argmax(np.diff(t) < 0.0))
@@ -140,7 +141,7 @@ class GroundTruth:
     active: BoolArray
 
     def __post_init__(self) -> None:
-        t = _times("t", self.t)
+        t = check_times("t", self.t)
         k = t.shape[0]
         if np.ndim(self.ids) != 1:
             raise MetricsError(f"ids: expected shape (R,), got {np.shape(self.ids)}")
@@ -210,7 +211,7 @@ class Goals:
     goal_id: IntArray | None = None
 
     def __post_init__(self) -> None:
-        t = _times("t", self.t)
+        t = check_times("t", self.t)
         fs = as_array("f_star", self.f_star, shape=(t.shape[0], _N))
         if np.any(np.linalg.norm(fs, axis=1) == 0.0):
             raise MetricsError("f_star: expected nonzero goals (e is relative to |f*|), got an all-zero row")
@@ -235,7 +236,7 @@ class Estimates:
     f_hat: FloatArray
 
     def __post_init__(self) -> None:
-        t = _times("t", self.t)
+        t = check_times("t", self.t)
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "ids", _ints("ids", self.ids, t.shape[0]))
         object.__setattr__(self, "f_hat", as_array("f_hat", self.f_hat, shape=(t.shape[0], _N), finite=False))
@@ -254,7 +255,7 @@ class Counters:
     values: Mapping[str, FloatArray]
 
     def __post_init__(self) -> None:
-        t = _times("t", self.t)
+        t = check_times("t", self.t)
         vals = {str(k): as_array(f"values[{k!r}]", v, shape=(t.shape[0],)) for k, v in self.values.items()}
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "values", vals)
@@ -550,7 +551,7 @@ def settle_time(
     Returns:
         The time, or ``None`` if there are no samples or the last one is above ``tol``.
     """
-    tv = _times("t", t)
+    tv = check_times("t", t)
     ev = as_array("e", e, shape=(tv.shape[0],), finite=False)
     tol = check_nonnegative("tol", tol)
     m = _in_phase(tv, start, end, closed)

@@ -22,6 +22,9 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
+from swarm_agent_pkg.core import connectivity
+from swarm_agent_pkg.core.agent import TASKS
+
 __all__ = [
     "SCHEMA",
     "Event",
@@ -127,9 +130,8 @@ FAULT_KINDS = ("drop", "delay", "corrupt")
 ``duration`` s; replies held ``delay`` s; ``bytes`` garbage bytes glued in front of every reply
 (for ``duration`` s, 0 or absent: until the end)."""
 ROBOT_MODELS = ("epuck", "point")
-TASKS = ("formation", "connectivity")
-GAIN_KEYS = ("gamma", "kp", "ki", "k1", "k2", "k3")
-GAIN_SET_NAMES = ("fast", "thesis", "thesis_leaders")
+GAIN_KEYS = connectivity.GAIN_NAMES
+GAIN_SET_NAMES = tuple(connectivity.GAIN_SETS)
 
 
 @dataclass(frozen=True)

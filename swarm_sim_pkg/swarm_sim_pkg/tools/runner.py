@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from swarm_sim_pkg.core import metrics as metrics_core
-from swarm_sim_pkg.core.scenario import Event, Scenario, ScenarioError, load_scenario
+from swarm_sim_pkg.core.scenario import GAIN_KEYS, Event, Scenario, ScenarioError, load_scenario
 
 PKG = "swarm_sim_pkg"
 
@@ -128,7 +128,7 @@ class Run:
             c = sc.section("connectivity")
             gains = c["gains"]
             if isinstance(gains, dict):
-                params["conn_gain_values"] = [float(gains[k]) for k in ("gamma", "kp", "ki", "k1", "k2", "k3")]
+                params["conn_gain_values"] = [float(gains[k]) for k in GAIN_KEYS]
                 params["conn_cap"] = bool(gains.get("cap", True))
             else:
                 params["conn_gains"] = str(gains)
