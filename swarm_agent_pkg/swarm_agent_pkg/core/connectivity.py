@@ -53,7 +53,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState, consensus_radius
 from swarm_agent_pkg.core.graph import laplacian
 from swarm_common.validate import CoreValueError, as_array, as_symmetric, check_positive
 
@@ -108,22 +108,6 @@ class ConnectivityGains:
 
     def as_dict(self) -> dict[str, float]:
         return {k: (bool(v) if k == "cap" else float(v)) for k, v in asdict(self).items()}
-
-
-def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: object) -> float:
-    """Per-step contraction of the discrete PI consensus (uncapped) on a graph with Laplacian
-    eigenvalues ``modes`` (unweighted, the consensus's edges; zero excluded).
-
-    The network mean of ``v`` relaxes by ``d = exp(-gamma dt)`` per step; a Laplacian mode
-    ``lambda`` of ``(v, w)`` steps by ``[[d - h kp lambda, h ki lambda], [-dt ki lambda, 1]]``
-    (``h = (1 - d) / gamma``). The result is the largest modulus of all of them.
-    """
-    d, h = math.exp(-gamma * dt), -math.expm1(-gamma * dt) / gamma
-    worst = d
-    for lam in np.asarray(modes, dtype=np.float64).ravel():
-        m = np.array([[d - h * kp * lam, h * ki * lam], [-dt * ki * lam, 1.0]])
-        worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(m)))))
-    return worst
 
 
 def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float | None = None,

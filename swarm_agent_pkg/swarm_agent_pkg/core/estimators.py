@@ -97,6 +97,7 @@ __all__ = [
     "ConsensusEstimator",
     "EstimatorState",
     "NetworkRun",
+    "consensus_radius",
     "exact_factors",
     "simulate_network",
     "stability_cap",
@@ -114,6 +115,22 @@ def exact_factors(gamma: float, dt: float) -> tuple[float, float]:
     decay = math.exp(-gamma * dt)
     h = dt if gamma * dt < 1e-12 else -math.expm1(-gamma * dt) / gamma
     return decay, h
+
+
+def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: object) -> float:
+    """Per-step contraction of the discrete PI consensus (uncapped) on a graph with Laplacian
+    eigenvalues ``modes`` (unweighted, the consensus's edges; zero excluded).
+
+    The network mean of ``v`` relaxes by ``d = exp(-gamma dt)`` per step; a Laplacian mode
+    ``lambda`` of ``(v, w)`` steps by ``[[d - h kp lambda, h ki lambda], [-dt ki lambda, 1]]``
+    (``h = (1 - d) / gamma``). The result is the largest modulus of all of them.
+    """
+    d, h = math.exp(-gamma * dt), -math.expm1(-gamma * dt) / gamma
+    worst = d
+    for lam in np.asarray(modes, dtype=np.float64).ravel():
+        m = np.array([[d - h * kp * lam, h * ki * lam], [-dt * ki * lam, 1.0]])
+        worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(m)))))
+    return worst
 
 
 def stability_cap(degree: int, neighbor_degrees: FloatArray, decay: float) -> FloatArray:

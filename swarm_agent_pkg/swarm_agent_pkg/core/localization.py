@@ -25,13 +25,16 @@ Fusion:
   ``P^r_i = -P (dY_i/dr_i) P`` and ``P^theta_i = -P (dY_i/dtheta_i) P`` (6.25-6.29; :func:`sensitivities`).
 * Kalman-Bucy (6.33-6.44): ``P' = F P + P F^T + Q - n P C P``, ``x^' = F x^ + u_t + n P (y - C x^)``
   with ``C = Ave(Y_i)``, ``y = Ave(y_i)``, and the sensitivities ``P^r_i``, ``P^theta_i`` integrated
-  alongside (:class:`KalmanBucy`).
+  alongside (:class:`KalmanBucy`). The thesis prints the source term of (6.36-6.37) as
+``+ P (dY_i/dr) P``; differentiating ``-n P C P`` with ``n C = sum_j Y_j`` gives ``- P (dY_i/dr) P``,
+which is also what its (6.38-6.39) state once ``dY_i/dr`` is written out (as (6.25) and (6.27) do).
 
 Motion (6.10): ``u_i = -Gamma T_i^T [dJ/dr_i, (1/r_i) dJ/dtheta_i]``, the Cartesian gradient of
 ``J = det P`` (6.17-6.18) or ``tr P`` (6.19-6.20) (:func:`cost_gradient`, :func:`gradient_control`).
 
-Decentralized (:class:`Tracker`): every agent runs a PI average-consensus estimator (6.21-6.22,
-``estimators.ConsensusEstimator``) on ``[Y11, Y12, Y22, y1, y2]`` of its own measurement, and from
+Decentralized (:class:`Fusion`, one :class:`Tracker` per target): every agent runs a PI
+average-consensus estimator (6.21-6.22, ``estimators.ConsensusEstimator``) on
+``[Y11, Y12, Y22, y1, y2]`` of its own measurement of each target, and from
 its output (``C_i``, ``y_i``) either inverts (one-time: ``P_i = (n C_i)^-1``, ``x^_i = P_i n y_i``)
 or integrates its own ``P_i, x^_i, P^r_i, P^theta_i`` (Kalman). The polar coordinates of
 ``Y_i`` and of the control use the agent's own estimate (6.31); until an agent has one (its first
@@ -53,13 +56,16 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState, consensus_radius
+from swarm_agent_pkg.core.graph import laplacian
 from swarm_common.validate import CoreValueError, as_array, check_positive
 
 __all__ = [
     "COSTS",
     "MODEL_KINDS",
     "SCHEMES",
+    "Fusion",
+    "FusionState",
     "Information",
     "KalmanBucy",
     "KalmanState",
@@ -78,9 +84,9 @@ __all__ = [
     "measurement_covariance",
     "pack_info",
     "polar",
+    "radius_neighbors",
     "rotation",
     "sample_measurement",
-    "radius_neighbors",
     "sensitivities",
     "simulate_localization",
     "unpack_info",
@@ -170,15 +176,15 @@ class Information:
 
     Attributes:
         Y: ``H^T R^-1 H`` (2 x 2); zero when the target is out of range.
-        dY_dr, dY_dtheta: its derivatives with respect to the sensor's polar coordinates about
+        dy_dr, dy_dtheta: its derivatives with respect to the sensor's polar coordinates about
             the (assumed) target, ``(r, theta)``; the target and the linearisation point held.
         r, theta: those coordinates.
         seen: whether the target is within range.
     """
 
     Y: FloatArray
-    dY_dr: FloatArray
-    dY_dtheta: FloatArray
+    dy_dr: FloatArray
+    dy_dtheta: FloatArray
     r: float
     theta: float
     seen: bool
@@ -289,7 +295,7 @@ def fuse(infos: Sequence[FloatArray], vectors: Sequence[FloatArray]) -> tuple[Fl
 
 def sensitivities(p_global: FloatArray, info: Information) -> tuple[FloatArray, FloatArray]:
     """One-time ``P^r_i = -P (dY_i/dr) P`` (6.25, 6.27) and ``P^theta_i = -P (dY_i/dtheta) P`` (6.26, 6.28)."""
-    return -p_global @ info.dY_dr @ p_global, -p_global @ info.dY_dtheta @ p_global
+    return -p_global @ info.dy_dr @ p_global, -p_global @ info.dy_dtheta @ p_global
 
 
 def cost(p_global: FloatArray, kind: Cost) -> float:
@@ -404,8 +410,8 @@ class KalmanBucy:
         step = check_positive("dt", dt)
         cm = as_array("C", c, shape=(2, 2))
         yv = as_array("y", y, shape=(2,))
-        dr = as_array("dY_dr", dyr, shape=(2, 2))
-        dth = as_array("dY_dtheta", dyth, shape=(2, 2))
+        dr = as_array("dy_dr", dyr, shape=(2, 2))
+        dth = as_array("dy_dtheta", dyth, shape=(2, 2))
         stiff = self.n * float(np.linalg.norm(cm / self.sample_dt, 2) * np.linalg.norm(s.P, 2))
         stiff += float(np.linalg.norm(self.F, 2))
         m = max(1, math.ceil(step * stiff / 0.5))
@@ -426,82 +432,60 @@ def _axpy(s: KalmanState, d: KalmanState, h: float) -> KalmanState:
     return KalmanState(s.P + h * d.P, s.x + h * d.x, s.Pr + h * d.Pr, s.Ptheta + h * d.Ptheta)
 
 
-# ------------------------------------------------------------------ one agent, one target
+# ------------------------------------------------------------------ one agent
 @dataclass
 class TrackerState:
     """One agent's belief about one target.
 
     Attributes:
-        est: the PI consensus on ``[Y11, Y12, Y22, y1, y2]`` (averages over the sensors).
         P, x: the agent's ``P_i`` and target estimate ``x^_i`` (None until it has them).
         Pr, Ptheta: its sensitivities (6.27-6.28 or 6.43-6.44) for its own polar coordinates.
         x_lin: the range-only linearisation point in use.
+        info: its own sensor's information this cycle (None without a measurement).
     """
 
-    est: EstimatorState
     P: FloatArray | None = None
     x: FloatArray | None = None
     Pr: FloatArray = field(default_factory=lambda: np.zeros((2, 2)))
     Ptheta: FloatArray = field(default_factory=lambda: np.zeros((2, 2)))
     x_lin: FloatArray | None = None
+    info: Information | None = None
 
 
 @dataclass(frozen=True)
 class Tracker:
-    """One agent's decentralized fusion of one target (module docstring).
+    """One agent's fusion of one target from the consensus averages (module docstring).
+
+    The consensus itself runs in :class:`Fusion` (one estimator for all targets); a tracker
+    makes the agent's input to it (:meth:`local_input`) and turns its output into ``P_i``,
+    ``x^_i`` and the sensitivities (:meth:`update`).
 
     Attributes:
         model: this agent's sensor.
         n: number of sensors in the network (known to every agent, as in the thesis).
         scheme: ``onetime`` or ``kalman``.
-        gamma, kp, ki: the PI consensus gains (6.21-6.22; 1/s).
         kalman: the target model and noise for ``kalman`` (``n`` must match).
         x_lin: fixed range-only linearisation point (the thesis: (100, 100)); default: the
-            agent's current estimate (its measurement-derived estimate before it has one).
+            agent's current estimate. A range-only agent without a fixed point and without an
+            estimate has no input yet (it cannot place its own range).
     """
 
     model: SensorModel
     n: int
     scheme: Scheme = "onetime"
-    gamma: float = 1.0
-    kp: float = 5.0
-    ki: float = 1.0
     kalman: KalmanBucy | None = None
     x_lin: tuple[float, float] | None = None
-    consensus: ConsensusEstimator = field(init=False)
-
-    LAYOUT = (("v", 5), ("w", 5))
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
             raise CoreValueError(f"scheme: expected one of {', '.join(SCHEMES)}, got {self.scheme!r}")
         if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)) or self.n < 1:
             raise CoreValueError(f"n: expected the number of sensors (integer >= 1), got {self.n!r}")
-        check_positive("kp", self.kp)
-        check_positive("ki", self.ki)
         if self.scheme == "kalman":
             if self.kalman is None:
                 raise CoreValueError("kalman: the kalman scheme needs a KalmanBucy model (Q, F, u_t)")
             if self.kalman.n != self.n:
                 raise CoreValueError(f"kalman.n: expected {self.n} like the tracker, got {self.kalman.n}")
-        object.__setattr__(self, "consensus", ConsensusEstimator("PI", self.gamma, 5, cap=False))
-
-    @property
-    def message_size(self) -> int:
-        return 10
-
-    def _lin(self, state_x: FloatArray | None, fallback: FloatArray) -> FloatArray:
-        if self.x_lin is not None:
-            return np.asarray(self.x_lin, dtype=np.float64)
-        return fallback if state_x is None else state_x
-
-    def _local(self, p: FloatArray, z: FloatArray | None, x_assumed: FloatArray | None,
-               x_lin: FloatArray) -> tuple[FloatArray, Information | None]:
-        """This agent's input ``[Y, y]`` from its measurement (zero when it has none)."""
-        if z is None or x_assumed is None:
-            return np.zeros(5), None
-        info = information(self.model, p, x_assumed, x_lin)
-        return pack_info(info.Y, information_vector(self.model, p, z, info, x_lin)), info
 
     def guess(self, p: FloatArray, z: FloatArray | None) -> FloatArray | None:
         """Where a measurement alone puts the target (6.30): the point for range-bearing; for
@@ -516,74 +500,61 @@ class Tracker:
         nd = float(np.linalg.norm(d))
         return None if nd == 0.0 else p + d / nd * float(np.asarray(z).reshape(-1)[0])
 
-    def init(self, p: object, z: object | None) -> TrackerState:
-        """A fresh state from the agent's position and first measurement (``None``: none yet)."""
+    def local_input(self, state: TrackerState, p: object, z: object | None) -> tuple[FloatArray, TrackerState]:
+        """This agent's consensus input ``[Y11, Y12, Y22, y1, y2]`` for the measurement ``z`` (or
+        None: zeros), about its estimate (6.31) or, before it has one, the measurement (6.30)."""
         pa = as_array("p", p, shape=(2,))
         za = None if z is None else np.asarray(z, dtype=np.float64).reshape(-1)
-        g = self.guess(pa, za)
-        x_lin = self._lin(None, g if g is not None else pa)
-        r, _ = self._local(pa, za, g if g is not None else (x_lin if za is not None else None), x_lin)
-        st = TrackerState(est=self.consensus.init(r), x_lin=x_lin)
-        if self.scheme == "kalman" and g is not None and za is not None:
-            info = information(self.model, pa, g, x_lin)
-            p0 = _inverse("Y", info.Y)  # (6.42): the own measurement's covariance
-            if p0 is not None:  # sensitivities (6.27-6.28) with P_i(0) for P_global(0)
-                st.P, st.x = p0, g.copy()
-                st.Pr, st.Ptheta = sensitivities(p0, info)
-        return st
+        assumed = state.x if state.x is not None else self.guess(pa, za)
+        if self.x_lin is not None:
+            x_lin: FloatArray | None = np.asarray(self.x_lin, dtype=np.float64)
+        else:
+            x_lin = assumed
+        new = replace(state, x_lin=x_lin, info=None)
+        if za is None or assumed is None or x_lin is None:
+            return np.zeros(5), new
+        info = information(self.model, pa, assumed, x_lin)
+        new.info = info
+        return pack_info(info.Y, information_vector(self.model, pa, za, info, x_lin)), new
 
-    def message(self, state: TrackerState) -> FloatArray:
-        return np.concatenate([state.est.v, state.est.w])
+    def init(self, p: object, z: object | None) -> tuple[FloatArray, TrackerState]:
+        """A fresh state and its consensus input; ``kalman`` starts from the own measurement's
+        covariance and the measurement (6.42) where it has one it can invert."""
+        r, st = self.local_input(TrackerState(), p, z)
+        if self.scheme == "kalman" and st.info is not None:
+            p0 = _inverse("Y", st.info.Y)
+            g = self.guess(as_array("p", p, shape=(2,)), np.asarray(z, dtype=np.float64).reshape(-1))
+            if p0 is not None and g is not None:  # sensitivities (6.27-6.28) with P_i(0) for P_global(0)
+                st.P, st.x = p0, g
+                st.Pr, st.Ptheta = sensitivities(p0, st.info)
+        return r, st
 
-    def step(self, state: TrackerState, p: object, z: object | None, messages: object, dt: float, *,
-             degree: int | None = None, neighbor_degrees: object | None = None,
-             neighbor_ids: Sequence[int] | None = None) -> TrackerState:
-        """Advance by ``dt`` with the agent at ``p``, its measurement ``z`` (or None) and the
-        ``k`` neighbours' messages ``(k, 10)``."""
-        pa = as_array("p", p, shape=(2,))
-        msgs = as_array("messages", messages)
-        if msgs.size == 0:
-            msgs = np.zeros((0, 10))
-        if msgs.ndim != 2 or msgs.shape[1] != 10:
-            raise CoreValueError(f"messages: expected shape (k, 10) ([v(5), w(5)] per neighbour), got {msgs.shape}")
-        step = check_positive("dt", dt)
-        za = None if z is None else np.asarray(z, dtype=np.float64).reshape(-1)
-        g = self.guess(pa, za)
-        assumed = state.x if state.x is not None else g  # (6.31), else (6.30)
-        x_lin = self._lin(state.x, assumed if assumed is not None else pa)
-        r, info = self._local(pa, za, assumed, x_lin)
-        k = msgs.shape[0]
-        ones = np.ones(k)
-        ids = None if neighbor_ids is None else np.asarray(neighbor_ids, dtype=np.int64)
-        est = self.consensus.step(state.est, r, msgs, self.kp * ones, step, b=self.ki * ones, degree=degree,
-                                  neighbor_degrees=neighbor_degrees, neighbor_ids=ids)
-        c, y = unpack_info(est.v)
-        new = TrackerState(est=est, P=state.P, x=state.x, Pr=state.Pr, Ptheta=state.Ptheta, x_lin=x_lin)
-        if info is None:  # no own measurement: derivatives about the own estimate, if any
-            info = information(self.model, pa, state.x, x_lin) if state.x is not None else None
-        dyr = np.zeros((2, 2)) if info is None else info.dY_dr
-        dyth = np.zeros((2, 2)) if info is None else info.dY_dtheta
-        if self.scheme == "onetime":
+    def update(self, state: TrackerState, p: object, avg: object, dt: float) -> TrackerState:
+        """From the consensus output ``avg = Ave([Y, y])``: one-time inverts (6.23-6.29), Kalman
+        integrates (6.40-6.44) over ``dt`` (starting from the fused one-time estimate)."""
+        c, y = unpack_info(avg)
+        info = state.info
+        if info is None and state.x is not None:  # no own measurement: derivatives about the estimate
+            info = information(self.model, as_array("p", p, shape=(2,)), state.x,
+                               state.x_lin if state.x_lin is not None else state.x)
+        zero = np.zeros((2, 2))
+        dyr = zero if info is None else info.dy_dr
+        dyth = zero if info is None else info.dy_dtheta
+        new = replace(state)
+        if self.scheme == "onetime" or state.P is None or state.x is None:
             pm = _inverse("n C", self.n * c)
             if pm is not None:
                 new.P, new.x = pm, pm @ (self.n * y)
                 new.Pr, new.Ptheta = -pm @ dyr @ pm, -pm @ dyth @ pm
             return new
         assert self.kalman is not None
-        if state.P is None or state.x is None:  # start from the fused one-time estimate (6.42)
-            pm = _inverse("n C", self.n * c)
-            if pm is None:
-                return new
-            new.P, new.x = pm, pm @ (self.n * y)
-            new.Pr, new.Ptheta = -pm @ dyr @ pm, -pm @ dyth @ pm
-            return new
-        ks = self.kalman.step(KalmanState(state.P, state.x, state.Pr, state.Ptheta), c, y, dyr, dyth, step)
+        ks = self.kalman.step(KalmanState(state.P, state.x, state.Pr, state.Ptheta), c, y, dyr, dyth, dt)
         new.P, new.x, new.Pr, new.Ptheta = ks.P, ks.x, ks.Pr, ks.Ptheta
         return new
 
     def control(self, state: TrackerState, p: object, gain: object, kind: Cost) -> FloatArray:
-        """(6.10) about the agent's own estimate; zero until it has ``P_i`` and ``x^_i``."""
-        if state.P is None or state.x is None:
+        """(6.10) about the agent's own estimate; zero until it has a finite ``P_i`` and ``x^_i``."""
+        if state.P is None or state.x is None or not (np.all(np.isfinite(state.P)) and np.all(np.isfinite(state.x))):
             return np.zeros(2)
         pa = as_array("p", p, shape=(2,))
         r, theta = polar(pa, state.x)
@@ -591,6 +562,84 @@ class Tracker:
             return np.zeros(2)
         djr, djth = cost_gradient(state.P, state.Pr, state.Ptheta, kind)
         return gradient_control(gain, r, theta, djr, djth)
+
+
+@dataclass
+class FusionState:
+    """One agent's state for all its targets: the consensus on ``5 M`` values and ``M`` trackers."""
+
+    est: EstimatorState
+    targets: list[TrackerState]
+
+
+@dataclass(frozen=True)
+class Fusion:
+    """One agent's decentralized localization of ``M`` targets (the module docstring).
+
+    One PI consensus (6.21-6.22) carries ``[Y11, Y12, Y22, y1, y2]`` of every target (5 M
+    values; unweighted edges ``kp``, ``ki``; the formation estimators' exact forgetting, edge
+    fluxes and ledger); each target has its :class:`Tracker`. Messages are ``[v, w]`` (10 M).
+    """
+
+    trackers: tuple[Tracker, ...]
+    gamma: float = 10.0
+    kp: float = 10.0
+    ki: float = 10.0
+    consensus: ConsensusEstimator = field(init=False)
+
+    def __post_init__(self) -> None:
+        if not self.trackers:
+            raise CoreValueError("trackers: expected one tracker per target, got none")
+        check_positive("kp", self.kp)
+        check_positive("ki", self.ki)
+        object.__setattr__(self, "consensus", ConsensusEstimator("PI", self.gamma, 5 * len(self.trackers), cap=False))
+
+    @property
+    def message_size(self) -> int:
+        return self.consensus.message_size
+
+    def init(self, p: object, zs: Sequence[object | None]) -> FusionState:
+        """A fresh state from the position and the first measurement of every target (None: none)."""
+        self._check(zs)
+        pairs = [t.init(p, z) for t, z in zip(self.trackers, zs, strict=True)]
+        return FusionState(est=self.consensus.init(np.concatenate([r for r, _ in pairs])),
+                           targets=[s for _, s in pairs])
+
+    def message(self, state: FusionState) -> FloatArray:
+        return np.concatenate([state.est.v, state.est.w])
+
+    def step(self, state: FusionState, p: object, zs: Sequence[object | None], messages: object, dt: float, *,
+             degree: int | None = None, neighbor_degrees: object | None = None,
+             neighbor_ids: Sequence[int] | None = None) -> FusionState:
+        """Advance by ``dt`` at ``p`` with this cycle's measurements and the ``k`` neighbours'
+        messages ``(k, 10 M)``."""
+        self._check(zs)
+        size = self.message_size
+        msgs = as_array("messages", messages)
+        if msgs.size == 0:
+            msgs = np.zeros((0, size))
+        if msgs.ndim != 2 or msgs.shape[1] != size:
+            raise CoreValueError(f"messages: expected shape (k, {size}) ([v, w] per neighbour), got {msgs.shape}")
+        step = check_positive("dt", dt)
+        pairs = [t.local_input(s, p, z) for t, s, z in zip(self.trackers, state.targets, zs, strict=True)]
+        ones = np.ones(msgs.shape[0])
+        ids = None if neighbor_ids is None else np.asarray(neighbor_ids, dtype=np.int64)
+        est = self.consensus.step(state.est, np.concatenate([r for r, _ in pairs]), msgs, self.kp * ones, step,
+                                  b=self.ki * ones, degree=degree, neighbor_degrees=neighbor_degrees,
+                                  neighbor_ids=ids)
+        targets = [t.update(s, p, est.v[5 * j: 5 * j + 5], step)
+                   for j, (t, (_, s)) in enumerate(zip(self.trackers, pairs, strict=True))]
+        return FusionState(est=est, targets=targets)
+
+    def control(self, state: FusionState, p: object, gain: object, kind: Cost,
+                weights: Sequence[float] | None = None) -> FloatArray:
+        """The blended (6.49) gradient control (6.10) over the targets."""
+        return blend([t.control(s, p, gain, kind) for t, s in zip(self.trackers, state.targets, strict=True)],
+                     weights)
+
+    def _check(self, zs: Sequence[object | None]) -> None:
+        if len(zs) != len(self.trackers):
+            raise CoreValueError(f"measurements: expected one per target ({len(self.trackers)}), got {len(zs)}")
 
 
 # ------------------------------------------------------------------ a synchronous network
@@ -646,8 +695,8 @@ def simulate_localization(
     cost_kind: Cost = "det",
     gain: object = 20.0,
     gamma: float = 10.0,
-    kp: float = 50.0,
-    ki: float = 0.5,
+    kp: float = 10.0,
+    ki: float = 10.0,
     dt: float = 0.01,
     t_end: float = 60.0,
     radius: float = math.inf,
@@ -662,6 +711,13 @@ def simulate_localization(
     ``p' = u``; ``gain = 0``: static sensors).
 
     ``progress``: a callable ``(fraction) -> None`` called about every 5 %.
+
+    The consensus gains must be stable at ``dt`` on the graph (:func:`estimators.consensus_radius`
+    below one on the starting graph, else ``CoreValueError`` with the numbers; the default
+    ``gamma = kp = ki = 10`` contract by 0.82 per 0.02 s step on three sensors that all hear each
+    other; the thesis's ``K_P = 50, K_I = 0.5`` (Fig 6.6) are stable there only below
+    dt = 0.013 s, and their integral state takes tens of seconds to settle). A run whose
+    estimates stop being finite raises ``CoreValueError`` naming the time.
     """
     p = as_array("sensors", sensors, ndim=2).copy()
     n = p.shape[0]
@@ -675,19 +731,28 @@ def simulate_localization(
         raise CoreValueError(f"cost: expected one of {', '.join(COSTS)}, got {cost_kind!r}")
     step = check_positive("dt", dt)
     steps = round(check_positive("t_end", t_end) / step)
+    adj = np.zeros((n, n))
+    for i, nb in enumerate(radius_neighbors(p, radius)):
+        adj[i, nb] = 1.0
+    modes = np.linalg.eigvalsh(laplacian(adj))[1:] if n > 1 else np.zeros(0)
+    rho = consensus_radius(check_positive("gamma", gamma), kp, ki, step, modes[modes > 1e-9])
+    if not rho < 1.0:
+        raise CoreValueError(f"gamma/kp/ki: the PI consensus ({gamma:g}, {kp:g}, {ki:g}) is unstable at "
+                             f"dt = {step:g} s on the starting graph (spectral radius {rho:.3g} >= 1); "
+                             "lower kp, ki or dt")
     rng = np.random.default_rng(seed)
     m_t = len(targets)
     xt = np.array([t.start for t in targets], dtype=np.float64)
     vel = np.array([t.velocity for t in targets], dtype=np.float64)
     qs = [np.asarray(t.Q, dtype=np.float64) for t in targets]
     qchol = [np.linalg.cholesky(q + 1e-300 * np.eye(2)) if np.any(q) else np.zeros((2, 2)) for q in qs]
-    trackers = [[Tracker(models[i], n, scheme, gamma, kp, ki,
-                         KalmanBucy(n, Q=qs[j], u_t=vel[j], sample_dt=step) if scheme == "kalman" else None,
-                         x_lin) for i in range(n)] for j in range(m_t)]
+    fusions = [Fusion(tuple(Tracker(models[i], n, scheme,
+                                    KalmanBucy(n, Q=qs[j], u_t=vel[j], sample_dt=step) if scheme == "kalman" else None,
+                                    x_lin) for j in range(m_t)), gamma, kp, ki) for i in range(n)]
     central = [KalmanBucy(n, Q=qs[j], u_t=vel[j], sample_dt=step) for j in range(m_t)]
 
-    def measure(j: int) -> list[FloatArray | None]:
-        return [sample_measurement(models[i], p[i], xt[j], rng) for i in range(n)]
+    def measure() -> list[list[FloatArray | None]]:  # [sensor][target]
+        return [[sample_measurement(models[i], p[i], xt[j], rng) for j in range(m_t)] for i in range(n)]
 
     t = np.arange(steps + 1, dtype=np.float64) * step
     out_p = np.zeros((steps + 1, n, 2))
@@ -695,29 +760,33 @@ def simulate_localization(
     out_x = np.full((steps + 1, m_t, n, 2), np.nan)
     out_pm = np.full((steps + 1, m_t, n, 2, 2), np.nan)
     out_c = np.full((steps + 1, m_t, 2, 2), np.nan)
-    z = [measure(j) for j in range(m_t)]
-    states = [[trackers[j][i].init(p[i], z[j][i]) for i in range(n)] for j in range(m_t)]
+    z = measure()
+    states = [fusions[i].init(p[i], z[i]) for i in range(n)]
     cstate: list[KalmanState | None] = [None] * m_t
 
-    def central_info(j: int) -> tuple[FloatArray, FloatArray]:
+    def central_info(j: int) -> FloatArray:
         ys = [information(models[i], p[i], xt[j], x_lin if x_lin is not None else xt[j]).Y for i in range(n)]
-        return np.sum(ys, axis=0), np.zeros(2)
+        return np.asarray(np.sum(ys, axis=0), dtype=np.float64)
 
     every = max(1, steps // 20)
     for s in range(steps + 1):
         out_p[s], out_t[s] = p, xt
         for j in range(m_t):
-            total, _ = central_info(j)
-            if scheme == "onetime" or cstate[j] is None:
-                pc = _inverse("sum Y", total)
+            cs = cstate[j]
+            if scheme == "onetime" or cs is None:
+                pc = _inverse("sum Y", central_info(j))
                 if pc is not None and scheme == "kalman":
                     cstate[j] = KalmanState(pc, xt[j].copy(), np.zeros((2, 2)), np.zeros((2, 2)))
             else:
-                pc = cstate[j].P  # type: ignore[union-attr]
+                pc = cs.P
             if pc is not None:
                 out_c[s, j] = pc
-            for i, st in enumerate(states[j]):
+            for i in range(n):
+                st = states[i].targets[j]
                 if st.P is not None and st.x is not None:
+                    if not (np.all(np.isfinite(st.P)) and np.all(np.isfinite(st.x))):
+                        raise CoreValueError(f"agent {i}, target {j}: the estimate diverged at t = {t[s]:g} s "
+                                             f"(consensus {gamma:g}, {kp:g}, {ki:g} at dt = {step:g} s)")
                     out_pm[s, j, i], out_x[s, j, i] = st.P, st.x
         if progress is not None and s % every == 0:
             progress(s / steps)  # type: ignore[operator]
@@ -725,25 +794,19 @@ def simulate_localization(
             break
         nbrs = radius_neighbors(p, radius)
         deg = [len(v) for v in nbrs]
-        controls = np.zeros((m_t, n, 2))
+        msgs = [fusions[i].message(states[i]) for i in range(n)]
+        states = [fusions[i].step(states[i], p[i], z[i], np.array([msgs[k] for k in nbrs[i]]).reshape(deg[i], -1),
+                                  step, degree=deg[i],
+                                  neighbor_degrees=np.array([deg[k] for k in nbrs[i]], dtype=float))
+                  for i in range(n)]
         for j in range(m_t):
-            msgs = [trackers[j][i].message(states[j][i]) for i in range(n)]
-            new = []
-            for i in range(n):
-                m_i = np.array([msgs[k] for k in nbrs[i]]).reshape(len(nbrs[i]), 10)
-                new.append(trackers[j][i].step(states[j][i], p[i], z[j][i], m_i, step, degree=deg[i],
-                                               neighbor_degrees=np.array([deg[k] for k in nbrs[i]], dtype=float)))
-            states[j] = new
-            for i in range(n):
-                controls[j, i] = trackers[j][i].control(states[j][i], p[i], gain, cost_kind)
-            if scheme == "kalman" and cstate[j] is not None:
-                total, _ = central_info(j)
-                cs = cstate[j]
-                assert cs is not None
-                cstate[j] = central[j].step(cs, total / n, np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)), step)
-        for i in range(n):
-            p[i] = p[i] + step * blend(controls[:, i], blend_weights)
+            cs = cstate[j]
+            if scheme == "kalman" and cs is not None:
+                cstate[j] = central[j].step(cs, central_info(j) / n, np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)),
+                                            step)
+        u = [fusions[i].control(states[i], p[i], gain, cost_kind, blend_weights) for i in range(n)]
+        p = p + step * np.array(u)
         noise = np.array([qchol[j] @ rng.standard_normal(2) for j in range(m_t)])
         xt = xt + step * vel + math.sqrt(step) * noise
-        z = [measure(j) for j in range(m_t)]
+        z = measure()
     return LocalizationRun(t=t, sensors=out_p, targets=out_t, estimates=out_x, P=out_pm, P_central=out_c)
