@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RadioStats.msg"
   "msg/SimCommand.msg"
   "msg/RadioConfig.msg"
+  "msg/TargetMeasurements.msg"
   DEPENDENCIES std_msgs
 )
 
