@@ -33,7 +33,7 @@ from swarm_agent_pkg.core.weights import EDGE_SCHEMES
 from swarm_common import qos
 from swarm_common.node_util import ClockCycle, float_param, spin_node, spin_nodes, yaw_of
 from swarm_common.validate import CoreValueError
-from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
+from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState, TargetMeasurements
 
 
 def _seconds(stamp: Time) -> float:
@@ -93,8 +93,9 @@ class AgentNode(Node):
         d("alpha_wt", 0.5, float_param("avoidance turning exponent alpha_wt", 0.01, 1.0))
         d("max_wheel_steps", 1000.0, float_param("wheel speed limit (steps/s)", 1.0, 5000.0, True))
         d("tasks", ["formation"], ParameterDescriptor(
-            description="the agent's tasks, in packet order: formation (needs /swarm/goal) and/or connectivity "
-                        "(decentralized lambda_2, thesis Ch. 4)", read_only=True))
+            description="the agent's tasks, in packet order: formation (needs /swarm/goal), connectivity "
+                        "(decentralized lambda_2, thesis Ch. 4), localization (targets from "
+                        "target_measurements, thesis Ch. 6)", read_only=True))
         d("conn_gains", "fast", ParameterDescriptor(
             description="connectivity gain set: " + " | ".join(connectivity.GAIN_SETS)
                         + " (core/connectivity.py); overridden by conn_gain_values", read_only=True))
@@ -119,6 +120,27 @@ class AgentNode(Node):
         d("leader_velocity", Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
             description="a leader's velocity field [vx (m/s), ay (m/s), kx (1/m)]: x' = vx, y' = ay cos(kx x)",
             read_only=True))
+        # the localization task (core/localization.py; AgentConfig's loc_* fields), SI units
+        d("loc_scheme", "onetime", ParameterDescriptor(description="onetime (6.23-6.24) | kalman (6.33-6.44)",
+                                                      read_only=True))
+        d("loc_cost", "det", ParameterDescriptor(description="det (D-optimal) | trace (A-optimal)", read_only=True))
+        d("loc_gain", 0.0, float_param("gain Gamma of the gradient law (6.10); 0: estimate only", 0.0, 1e15, True))
+        d("loc_consensus", [2.0, 2.0, 2.0], ParameterDescriptor(
+            description="PI consensus gamma, kp, ki (1/s) of the fusion (6.21-6.22)", read_only=True))
+        d("loc_n", 0, ParameterDescriptor(description="number of sensors in the network", read_only=True))
+        d("loc_model_kind", "range_bearing", ParameterDescriptor(
+            description="this robot's sensor: range_bearing | range_only", read_only=True))
+        for name, text in (
+                ("loc_targets", "ids of the targets to track (INTEGER_ARRAY)"),
+                ("loc_model", "this robot's sensor [a0 (m^2), a1 (m), a2, alpha, range_max (m)] (6.3-6.4)"),
+                ("loc_q", "per target the process noise [qxx, qxy, qyy] (m^2/s) of the Kalman model"),
+                ("loc_target_velocity", "per target the known velocity [vx, vy] (m/s) of the Kalman model"),
+                ("loc_linearize", "range-only linearisation point [x, y] (m); unset: the own estimate"),
+                ("loc_blend", "blend weights (6.49), one per target; unset: equal")):
+            kind = Parameter.Type.INTEGER_ARRAY if name == "loc_targets" else Parameter.Type.DOUBLE_ARRAY
+            d(name, kind, ParameterDescriptor(description=text, read_only=True))
+        d("loc_sample_dt", 0.0, float_param("the sensor's sample period (s); 0: the control period", 0.0, 3600.0,
+                                            True))
         self.add_on_set_parameters_callback(self._check_params)
 
         g = self.get_parameter
@@ -141,7 +163,18 @@ class AgentNode(Node):
                 conn_control_gain=float(g("conn_control_gain").value), conn_seed=int(g("conn_seed").value),
                 conn_lambda_target=float(g("conn_lambda_target").value),
                 leader_velocity=tuple(float(v) for v in self._optional("leader_velocity"))
-                if self.robot_id in self._optional("leaders") else ())
+                if self.robot_id in self._optional("leaders") else (),
+                loc_scheme=str(g("loc_scheme").value), loc_cost=str(g("loc_cost").value),
+                loc_gain=float(g("loc_gain").value),
+                loc_consensus=tuple(float(v) for v in g("loc_consensus").value), loc_n=int(g("loc_n").value),
+                loc_targets=tuple(int(v) for v in self._optional("loc_targets")),
+                loc_model_kind=str(g("loc_model_kind").value),
+                loc_model=tuple(float(v) for v in self._optional("loc_model")),
+                loc_q=tuple(float(v) for v in self._optional("loc_q")),
+                loc_target_velocity=tuple(float(v) for v in self._optional("loc_target_velocity")),
+                loc_linearize=tuple(float(v) for v in self._optional("loc_linearize")),
+                loc_sample_dt=float(g("loc_sample_dt").value),
+                loc_blend=tuple(float(v) for v in self._optional("loc_blend")))
         except CoreValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
         self.dt = self.cfg.dt
@@ -160,6 +193,9 @@ class AgentNode(Node):
         self.create_subscription(FormationGoal, "/swarm/goal", self._on_goal, qos.LATCHED)
         if self.mode == "central":
             self.create_subscription(SwarmState, "/sim/ground_truth", self._on_truth, qos.SENSOR)
+        self.bad_readings = 0
+        if self.agent.localization is not None:
+            self.create_subscription(TargetMeasurements, "target_measurements", self._on_measurements, qos.SENSOR)
         # The control cycle: on sim time driven by /clock itself (see ClockCycle), else a timer.
         self.cycle_clock = ClockCycle(self, self.dt, self._tick)
         self.get_logger().info(
@@ -217,6 +253,15 @@ class AgentNode(Node):
                                  gamma_diag=np.array(msg.gamma_diag, dtype=float),
                                  lambda_diag=np.array(msg.lambda_diag, dtype=float), goal_id=int(msg.goal_id)))
         self.get_logger().info(f"goal {msg.goal_id}: f* = {list(msg.f_star)}")
+
+    def _on_measurements(self, msg: TargetMeasurements) -> None:
+        try:
+            self.agent.measure(str(msg.kind), [int(v) for v in msg.target_ids], list(msg.ranges), list(msg.bearings),
+                               _seconds(msg.header.stamp))
+        except CoreValueError as exc:
+            self.bad_readings += 1
+            self.get_logger().warning(f"target readings dropped ({self.bad_readings} so far): {exc}",
+                                      throttle_duration_sec=5.0)
 
     def _on_truth(self, msg: SwarmState) -> None:
         poses = [[x, y, th] for x, y, th, a in zip(msg.x, msg.y, msg.theta, msg.active, strict=False) if a]

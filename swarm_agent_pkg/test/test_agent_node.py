@@ -178,3 +178,57 @@ def test_agent_group_hosts_each_agent_as_its_own_node(monkeypatch):
     assert proc.returncode == 0, out
     assert "agent 2: tasks formation; PI estimator, equal weights, 5 Hz" in out
     assert "agent 5: tasks formation; PI" in out
+
+
+def test_localization_task_reads_target_measurements_and_reports_its_estimate(ctx):
+    """A point-robot agent with the localization task: its readings (range, body-frame bearing)
+    become a target estimate in its estimate blocks; a reading of the wrong kind is counted."""
+    from swarm_msgs.msg import TargetMeasurements
+
+    agent = AgentNode(namespace=NS, parameter_overrides=[
+        Parameter("robot_id", value=3), Parameter("rate_hz", value=20.0), Parameter("robot_model", value="point"),
+        Parameter("tasks", value=["localization"]), Parameter("loc_n", value=1),
+        Parameter("loc_targets", value=[4]), Parameter("loc_model", value=[1e-4, 0.15, 0.0008, 5.0, 1e9])])
+    io = rclpy.create_node("io")
+    got = []
+    io.create_subscription(AgentEstimate, NS + "/estimate", got.append, qos.COMMAND)
+    pub_fix = io.create_publisher(PoseWithCovarianceStamped, NS + "/camera_pose", qos.SENSOR)
+    pub_m = io.create_publisher(TargetMeasurements, NS + "/target_measurements", qos.SENSOR)
+    ex = SingleThreadedExecutor()
+    ex.add_node(agent)
+    ex.add_node(io)
+    try:
+        fix = PoseWithCovarianceStamped()
+        cov = np.zeros(36)
+        cov[0] = cov[7] = 1e-6
+        cov[14] = cov[21] = cov[28] = 1e6
+        cov[35] = 1e-6
+        fix.pose.covariance = cov.tolist()
+        fix.pose.pose.orientation.z = math.sin(math.pi / 4)  # heading +90 deg
+        fix.pose.pose.orientation.w = math.cos(math.pi / 4)
+        pub_fix.publish(fix)
+        assert spin_until(ex, lambda: agent.agent.have_fix)
+        m = TargetMeasurements()
+        m.robot_id, m.kind, m.target_ids, m.ranges, m.bearings = 3, "range_bearing", [4], [0.2], [-math.pi / 2]
+        bad = TargetMeasurements()
+        bad.robot_id, bad.kind, bad.target_ids, bad.ranges, bad.bearings = 3, "range_only", [4], [0.2], [math.nan]
+
+        def fed() -> bool:
+            m.header.stamp = agent.get_clock().now().to_msg()
+            pub_m.publish(m)
+            pub_m.publish(bad)
+            return bool(got) and not math.isnan(dict(zip(got[-1].layout_names, np.split(
+                np.asarray(got[-1].data), np.cumsum(got[-1].layout_sizes)[:-1]), strict=True))["target_4"][0])
+
+        assert spin_until(ex, fed)
+        est = got[-1]
+        blocks = dict(zip(est.layout_names, np.split(np.asarray(est.data), np.cumsum(est.layout_sizes)[:-1]),
+                          strict=True))
+        # facing +y, bearing -90 deg in the body frame: the target 0.2 m along +x of the robot
+        np.testing.assert_allclose(blocks["target_4"], [0.2, 0.0], atol=1e-6)
+        assert blocks["target_4_P"][0] > 0 and blocks["loc_readings"][0] >= 1
+        assert agent.bad_readings >= 1
+    finally:
+        ex.shutdown()
+        agent.destroy_node()
+        io.destroy_node()

@@ -5,6 +5,7 @@ the tasks it runs. The agent node converts messages into its calls; offline stud
 benchmarks drive the same object.
 
 - ``odometry(pose, t)`` and ``fix(pose, cov, t)`` feed the pose filter (``pose_filter``).
+- ``measure(kind, targets, ranges, bearings, t)`` files the sensor's target readings (localization).
 - ``receive(packet, now)`` checks a neighbour's packet against the tasks' blocks and files it
   in the neighbour table; a bad one raises ``PacketError`` and is counted.
 - ``step(now)`` is one control cycle: expire silent neighbours; without an absolute fix yet,
@@ -16,10 +17,11 @@ benchmarks drive the same object.
   off-axis transform and the wheel limits, or ``(vx, vy)`` of a point robot. Every
   ``broadcast_every``-th cycle (staggered by robot id) the result carries the packet to send.
 
-A **task** (``FormationTask``, ``ConnectivityTask``) names its packet blocks (``spec``: fixed
-blocks and, with the edge ledger, a ledger segment; every name carries the task's prefix,
-empty for formation, ``conn.`` for connectivity, so one packet holds every task's blocks in
-task order), takes its part of a received packet (``receive``), steps its estimators and
+A **task** (``FormationTask``, ``ConnectivityTask``, ``LocalizationTask``) names its packet blocks
+(``spec``: fixed blocks and, with the edge ledger, a ledger segment; every name carries the task's
+prefix, empty for formation, ``conn.`` for connectivity, ``loc.`` for localization, so one packet
+holds every task's blocks in task order), takes its part of a received packet (``receive``), steps
+its estimators and
 gives its control term (``step``; the agent adds the terms), writes its blocks into the
 outgoing packet (``blocks``) and its estimate blocks into the result (``estimate``).
 """
@@ -33,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core import avoidance, connectivity, formation, motion
+from swarm_agent_pkg.core import avoidance, connectivity, formation, localization, motion
 from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
 from swarm_agent_pkg.core.graph import gaussian_sigma, gaussian_weight
@@ -65,6 +67,7 @@ __all__ = [
     "FormationTask",
     "Goal",
     "InPacket",
+    "LocalizationTask",
     "OutPacket",
 ]
 
@@ -74,7 +77,7 @@ ESTIMATORS = ("PI", "P", "central")
 DISTANCE_SCHEMES = ("distance", "inverse_distance")
 EXCHANGES = ("ledger", "plain")
 ROBOT_MODELS = ("epuck", "point")
-TASKS = ("formation", "connectivity")
+TASKS = ("formation", "connectivity", "localization")
 
 
 @dataclass(frozen=True)
@@ -115,6 +118,25 @@ class AgentConfig:
     conn_seed: int = 0
     # a leader moves by x' = vx, y' = ay cos(kx x) (m/s, m/s, 1/m) instead of by the tasks' laws
     leader_velocity: tuple[float, ...] = ()
+    # the localization task (core/localization.py), SI: fusion scheme and cost; the gain Gamma of
+    # (6.10) (0: estimate only); the PI consensus (gamma, kp, ki); the number of sensors n; the
+    # target ids; this robot's sensor (kind, [a0, a1, a2, alpha, range_max]); per target the
+    # process noise [qxx, qxy, qyy] (m^2/s) and the known velocity [vx, vy] (m/s) of the Kalman
+    # model; the range-only linearisation point ([] : the own estimate); the sensor's sample
+    # period (s; 0: the control period); the blend weights (6.49) ([] : equal)
+    loc_scheme: str = "onetime"
+    loc_cost: str = "det"
+    loc_gain: float = 0.0
+    loc_consensus: tuple[float, ...] = (10.0, 10.0, 10.0)
+    loc_n: int = 0
+    loc_targets: tuple[int, ...] = ()
+    loc_model_kind: str = "range_bearing"
+    loc_model: tuple[float, ...] = ()
+    loc_q: tuple[float, ...] = ()
+    loc_target_velocity: tuple[float, ...] = ()
+    loc_linearize: tuple[float, ...] = ()
+    loc_sample_dt: float = 0.0
+    loc_blend: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name, allowed in (("estimator", ESTIMATORS), ("exchange", EXCHANGES), ("weight_scheme", EDGE_SCHEMES),
@@ -134,6 +156,8 @@ class AgentConfig:
             if not self.conn_control_gain >= 0:
                 raise CoreValueError(f"conn_control_gain: expected >= 0, got {self.conn_control_gain!r}")
             self.connectivity_gains()  # raises on a bad set name or gains
+        if "localization" in self.tasks:
+            self.localization_fusion()  # raises on bad settings, naming the parameter
         if self.leader_velocity and len(self.leader_velocity) != 3:
             raise CoreValueError(f"leader_velocity: expected [] or [vx, ay, kx], got {list(self.leader_velocity)!r}")
 
@@ -149,6 +173,50 @@ class AgentConfig:
             raise CoreValueError(f"conn_gains: expected six gains (gamma, kp, ki, k1, k2, k3), got {list(g)!r}")
         gamma, kp, ki, k1, k2, k3 = (float(v) for v in g)
         return connectivity.ConnectivityGains(gamma=gamma, kp=kp, ki=ki, k1=k1, k2=k2, k3=k3, cap=self.conn_cap)
+
+    def localization_fusion(self) -> localization.Fusion:
+        """The localization task's :class:`~swarm_agent_pkg.core.localization.Fusion` from the ``loc_*`` settings."""
+        if not self.loc_targets or len(set(self.loc_targets)) != len(self.loc_targets):
+            raise CoreValueError(f"loc_targets: expected distinct target ids, got {list(self.loc_targets)!r}")
+        m = len(self.loc_targets)
+        if isinstance(self.loc_n, bool) or not self.loc_n >= 1:
+            raise CoreValueError(f"loc_n: expected the number of sensors (>= 1), got {self.loc_n!r}")
+        for name, allowed in (("loc_scheme", localization.SCHEMES), ("loc_cost", localization.COSTS),
+                              ("loc_model_kind", localization.MODEL_KINDS)):
+            if getattr(self, name) not in allowed:
+                raise CoreValueError(f"{name}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+        if len(self.loc_model) != 5:
+            raise CoreValueError(f"loc_model: expected [a0, a1, a2, alpha, range_max] (m^2, m, 1, 1, m), "
+                                 f"got {list(self.loc_model)!r}")
+        a0, a1, a2, alpha, rmax = (float(v) for v in self.loc_model)
+        model = localization.SensorModel(self.loc_model_kind, a0, a1, a2, alpha, rmax)  # type: ignore[arg-type]
+        if len(self.loc_consensus) != 3:
+            raise CoreValueError(f"loc_consensus: expected [gamma, kp, ki], got {list(self.loc_consensus)!r}")
+        for name, arr, per in (("loc_q", self.loc_q, 3), ("loc_target_velocity", self.loc_target_velocity, 2)):
+            if arr and len(arr) != per * m:
+                raise CoreValueError(f"{name}: expected {per} values per target ({per * m}) or none, got {len(arr)}")
+        if self.loc_linearize and len(self.loc_linearize) != 2:
+            raise CoreValueError(f"loc_linearize: expected [] or [x, y], got {list(self.loc_linearize)!r}")
+        if self.loc_blend and len(self.loc_blend) != m:
+            raise CoreValueError(f"loc_blend: expected [] or one weight per target ({m}), got {list(self.loc_blend)!r}")
+        if not (math.isfinite(self.loc_gain) and self.loc_gain >= 0):
+            raise CoreValueError(f"loc_gain: expected a finite gain >= 0, got {self.loc_gain!r}")
+        if not self.loc_sample_dt >= 0:
+            raise CoreValueError(f"loc_sample_dt: expected >= 0 (s), got {self.loc_sample_dt!r}")
+        q = np.zeros(3 * m) if not self.loc_q else np.asarray(self.loc_q, dtype=float)
+        u = np.zeros(2 * m) if not self.loc_target_velocity else np.asarray(self.loc_target_velocity, dtype=float)
+        sample_dt = self.loc_sample_dt if self.loc_sample_dt > 0 else self.dt
+        x_lin = (float(self.loc_linearize[0]), float(self.loc_linearize[1])) if self.loc_linearize else None
+        trackers = []
+        for j in range(m):
+            qj = np.array([[q[3 * j], q[3 * j + 1]], [q[3 * j + 1], q[3 * j + 2]]])
+            kb = (localization.KalmanBucy(int(self.loc_n), Q=qj, u_t=u[2 * j: 2 * j + 2], sample_dt=sample_dt)
+                  if self.loc_scheme == "kalman" else None)
+            trackers.append(localization.Tracker(model, int(self.loc_n), self.loc_scheme, kb, x_lin))  # type: ignore[arg-type]
+        gamma, kp, ki = (float(v) for v in self.loc_consensus)
+        if self.loc_blend:
+            localization.blend(np.zeros((m, 2)), [float(v) for v in self.loc_blend])  # checks the weights
+        return localization.Fusion(tuple(trackers), gamma, kp, ki)
 
     @property
     def dt(self) -> float:
@@ -314,7 +382,7 @@ class FormationTask:
         return out
 
 
-def _task_spec(task: FormationTask | ConnectivityTask) -> list[tuple[str, int] | LedgerSpec]:
+def _task_spec(task: Task) -> list[tuple[str, int] | LedgerSpec]:
     """A task's packet blocks with its prefix: its layout, then its ledger segment if it keeps one."""
     spec: list[tuple[str, int] | LedgerSpec] = [(task.prefix + n, s) for n, s in task.layout]
     if task.ledger_size:
@@ -410,6 +478,115 @@ class ConnectivityTask:
                 ("conn_x", [self.state.x]), ("conn_resets", [float(self.resets)])]
 
 
+class LocalizationTask:
+    """Cooperative target localization (thesis Ch. 6, ``core/localization.py``).
+
+    The agent's sensor sits at its controlled point. Readings arrive through
+    :meth:`Agent.measure` (range and body-frame bearing per target); a range-bearing reading
+    becomes a world position with the agent's own pose estimate. Every cycle the
+    :class:`~swarm_agent_pkg.core.localization.Fusion` steps its PI consensus on every target's
+    ``[Y, y]`` (one block pair ``loc.v``, ``loc.w`` of ``5 M`` values each, and the ledger) over the
+    neighbours heard, with each target's latest reading if it is younger than 2.5 sample periods
+    (none: the agent contributes no information this cycle). Estimate blocks per target id
+    ``t``: ``target_<t>`` ``[x, y]`` (NaN until the agent has an estimate) and ``target_<t>_P``
+    ``[Pxx, Pxy, Pyy]``; ``loc_readings`` counts the readings used. With ``loc_gain > 0`` the
+    control term is (6.10) for the cost, blended over the targets (6.49). A state that stops
+    being finite restarts (``loc_resets``) instead of stopping the node.
+    """
+
+    name = "localization"
+    prefix = "loc."
+
+    def __init__(self, cfg: AgentConfig) -> None:
+        self.cfg = cfg
+        self.fusion = cfg.localization_fusion()
+        self.ids = [int(t) for t in cfg.loc_targets]
+        self.ledger = cfg.exchange == "ledger"
+        self.sample_dt = cfg.loc_sample_dt if cfg.loc_sample_dt > 0 else cfg.dt
+        self.weights = [float(v) for v in cfg.loc_blend] or None
+        self.state: localization.FusionState | None = None
+        self.readings: dict[int, tuple[float, FloatArray]] = {}  # target id -> (time, z)
+        self.used = 0
+        self.resets = 0
+
+    @property
+    def layout(self) -> list[tuple[str, int]]:
+        half = self.fusion.message_size // 2
+        return [("v", half), ("w", half)]
+
+    @property
+    def ledger_size(self) -> int:
+        return self.fusion.message_size if self.ledger else 0
+
+    @property
+    def spec(self) -> list[tuple[str, int] | LedgerSpec]:
+        return _task_spec(self)
+
+    def reading(self, target: int, z: FloatArray, t: float) -> bool:
+        """File a reading of a tracked target (False: not one of ``loc_targets``)."""
+        if target not in self.ids:
+            return False
+        self.readings[target] = (t, z)
+        return True
+
+    def receive(self, sender: int, blocks: dict[str, FloatArray], entry: FloatArray | None) -> None:
+        if entry is not None and self.state is not None:
+            self.state = localization.FusionState(self.fusion.consensus.reconcile(self.state.est, sender, entry),
+                                                  self.state.targets)
+
+    def step(self, ctx: Cycle) -> FloatArray | None:
+        zs: list[FloatArray | None] = []
+        for t in self.ids:
+            got = self.readings.get(t)
+            zs.append(got[1] if got is not None and ctx.now - got[0] <= 2.5 * self.sample_dt else None)
+        self.used += sum(z is not None for z in zs)
+        if self.state is None:
+            self.state = self.fusion.init(ctx.ref, zs)
+        nbrs = ctx.coupled
+        k = len(nbrs)
+        msgs = np.array([p.messages[self.name] for p in nbrs]).reshape(k, self.fusion.message_size)
+        nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
+        new = self.fusion.step(self.state, ctx.ref, zs, msgs, ctx.dt, degree=k, neighbor_degrees=nd,
+                               neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
+        finite = np.all(np.isfinite(new.est.v)) and np.all(np.isfinite(new.est.w)) and all(
+            ts.P is None or (np.all(np.isfinite(ts.P)) and ts.x is not None and np.all(np.isfinite(ts.x)))
+            for ts in new.targets)
+        if not finite:
+            self.resets += 1
+            self.state = self.fusion.init(ctx.ref, zs)
+            return None
+        self.state = new
+        if self.cfg.loc_gain <= 0:
+            return None
+        return self.fusion.control(self.state, ctx.ref, self.cfg.loc_gain, self.cfg.loc_cost,  # type: ignore[arg-type]
+                                   self.weights)
+
+    def blocks(self, ctx: Cycle) -> list[tuple[str, object]]:
+        assert self.state is not None
+        msg = self.fusion.message(self.state)
+        half = msg.size // 2
+        out: list[tuple[str, object]] = [(self.prefix + "v", msg[:half]), (self.prefix + "w", msg[half:])]
+        if self.ledger:
+            peers = [p.sender for p in ctx.held]
+            led = pack_ledger(peers, self.fusion.consensus.ledger_entries(self.state.est, peers))
+            out += [(self.prefix + n, v) for n, v in led]
+        return out
+
+    def estimate(self) -> list[tuple[str, list[float]]]:
+        out: list[tuple[str, list[float]]] = []
+        for j, t in enumerate(self.ids):
+            ts = self.state.targets[j] if self.state is not None else None
+            if ts is None or ts.P is None or ts.x is None:
+                out += [(f"target_{t}", [math.nan, math.nan]), (f"target_{t}_P", [math.nan] * 3)]
+            else:
+                out += [(f"target_{t}", [float(ts.x[0]), float(ts.x[1])]),
+                        (f"target_{t}_P", [float(ts.P[0, 0]), float(ts.P[0, 1]), float(ts.P[1, 1])])]
+        return [*out, ("loc_readings", [float(self.used)]), ("loc_resets", [float(self.resets)])]
+
+
+Task = FormationTask | ConnectivityTask | LocalizationTask
+
+
 @dataclass
 class Cycle:
     """What a task (and a study's hook) sees of one cycle."""
@@ -433,8 +610,10 @@ class Agent:
         self.tuning = tuning or Tuning()
         self.formation = FormationTask(cfg) if "formation" in cfg.tasks else None
         self.connectivity = ConnectivityTask(cfg) if "connectivity" in cfg.tasks else None
-        by_name = {"formation": self.formation, "connectivity": self.connectivity}
-        self.tasks: list[FormationTask | ConnectivityTask] = [t for n in cfg.tasks if (t := by_name[n]) is not None]
+        self.localization = LocalizationTask(cfg) if "localization" in cfg.tasks else None
+        by_name: dict[str, Task | None] = {"formation": self.formation, "connectivity": self.connectivity,
+                                           "localization": self.localization}
+        self.tasks: list[Task] = [t for n in cfg.tasks if (t := by_name[n]) is not None]
         self.spec = [item for task in self.tasks for item in task.spec]
         self.leader = np.array(cfg.leader_velocity, dtype=float) if cfg.leader_velocity else None
         self.pose = PoseFilter()
@@ -472,6 +651,36 @@ class Agent:
 
     def set_goal(self, goal: Goal) -> None:
         self.goal = goal
+
+    def measure(self, kind: str, targets: Sequence[int], ranges: Sequence[float], bearings: Sequence[float],
+                t: float) -> int:
+        """The sensor's readings at time ``t``: per target its range (m) and its bearing in the
+        robot's body frame (rad; NaN for range-only). A range-bearing reading becomes a world
+        position with the current pose estimate. Returns the readings kept; raises
+        ``CoreValueError`` for readings that do not fit this agent's sensor."""
+        task = self.localization
+        if task is None or not self.have_fix:
+            return 0
+        if kind != self.cfg.loc_model_kind:
+            raise CoreValueError(f"kind: this agent's sensor is {self.cfg.loc_model_kind}, got a {kind!r} reading")
+        if not (len(targets) == len(ranges) == len(bearings)):
+            raise CoreValueError(f"target_ids/ranges/bearings: expected equal lengths, got "
+                                 f"{len(targets)}, {len(ranges)}, {len(bearings)}")
+        pose = self.exact_pose.copy() if self.exact_pose is not None else self.pose.pose()
+        ref = self.controlled_point(pose)
+        kept = 0
+        for tid, r, b in zip(targets, ranges, bearings, strict=True):
+            if not (math.isfinite(r) and r >= 0):
+                raise CoreValueError(f"ranges: expected finite ranges >= 0, got {r!r} for target {tid}")
+            if kind == "range_only":
+                z = np.array([float(r)])
+            else:
+                if not math.isfinite(b):
+                    raise CoreValueError(f"bearings: expected a finite bearing for target {tid}, got {b!r}")
+                ang = float(pose[2]) + float(b)
+                z = ref + float(r) * np.array([math.cos(ang), math.sin(ang)])
+            kept += task.reading(int(tid), z, t)
+        return kept
 
     def set_true_statistics(self, poses: object) -> None:
         """Estimator ``central``: the true f from every active robot's pose ``(N, 3)``."""

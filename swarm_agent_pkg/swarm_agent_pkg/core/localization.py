@@ -328,7 +328,7 @@ def gradient_control(gain: object, r: float, theta: float, dj_dr: float, dj_dthe
     return out
 
 
-def blend(controls: Sequence[FloatArray], weights: Sequence[float] | None = None) -> FloatArray:
+def blend(controls: object, weights: Sequence[float] | None = None) -> FloatArray:
     """(6.49): ``u_i = sum_j w_ij u_ij`` with ``w_ij > 0``, ``sum_j w_ij = 1`` (default equal)."""
     us = np.asarray(controls, dtype=np.float64).reshape(-1, 2)
     if us.shape[0] == 0:
