@@ -48,7 +48,7 @@ def test_one_time_summary_against_hand_computed_values() -> None:
     np.testing.assert_allclose(central_covariance(truth, targets, 5, cfg)[-1], p_true, rtol=1e-12, atol=1e-18)
     k = truth.t.size
     pv = np.array([p_true[0, 0], p_true[0, 1], p_true[1, 1]])
-    est = blocks(truth.t, {0: np.tile(TARGET + [0.003, 0.004], (k, 1)), 1: np.tile(TARGET, (k, 1)),
+    est = blocks(truth.t, {0: np.tile(TARGET + np.array([0.003, 0.004]), (k, 1)), 1: np.tile(TARGET, (k, 1)),
                            2: np.tile(TARGET, (k, 1))})
     cov = blocks(truth.t, {0: np.tile(pv, (k, 1)), 1: np.tile(pv * 1.02, (k, 1)), 2: np.tile(pv * 1.1, (k, 1))})
     out = localization_summary(truth, targets, {5: est}, {5: cov}, cfg)
