@@ -40,6 +40,7 @@ from matplotlib.figure import Figure
 
 from swarm_agent_pkg.core import formation
 from swarm_sim_pkg.core import connectivity_metrics as cm
+from swarm_sim_pkg.core import localization_metrics as lm
 from swarm_sim_pkg.core import metrics
 from swarm_sim_pkg.core.connectivity_metrics import BlockSeries, TrueConnectivity
 from swarm_sim_pkg.core.metrics import Estimates, Goals, GroundTruth, Phase, PhaseSummary
@@ -341,6 +342,75 @@ def plot_connectivity(
     ax_err.legend(loc="best", fontsize=8)
     ax.set_title(title or r"algebraic connectivity: agents' estimates and the true $\lambda_2$ (dashed)")
     fig.tight_layout()
+    return _save(fig, Path(path))
+
+
+def plot_localization(
+    truth: GroundTruth, targets: lm.TargetTruth, estimates: dict[int, BlockSeries], path: str | Path, *,
+    h: float = 0.0, title: str | None = None,
+) -> Path:
+    """The sensors' paths and the targets' true and estimated paths (thesis Figs. 6.2, 6.6)."""
+    fig, ax = plt.subplots(figsize=(7.0, 6.4))
+    refs = metrics.reference_points(truth, h=h)
+    col = _colours(truth.ids)
+    for r, rid in enumerate(truth.ids.tolist()):
+        c = col[int(rid)]
+        ax.plot(refs[:, r, 0], refs[:, r, 1], "-", color=c, linewidth=1.4, label=f"sensor {rid}")
+        ok = np.flatnonzero(np.all(np.isfinite(refs[:, r]), axis=1))
+        if ok.size:
+            ax.plot(*refs[ok[0], r], "o", color=c, markersize=5, fillstyle="none")
+            ax.plot(*refs[ok[-1], r], "o", color=c, markersize=7)
+    for j, tid in enumerate(targets.ids):
+        ax.plot(targets.xy[:, j, 0], targets.xy[:, j, 1], "-", color="k", linewidth=2.0,
+                label="target" if j == 0 else None)
+        ax.plot(*targets.xy[-1, j], "s", color="tab:red", markersize=8, label="target (end)" if j == 0 else None)
+        est = estimates.get(tid)
+        if est is not None:
+            for aid in est.agents:
+                _, v = est.of(aid)
+                ax.plot(v[:, 0], v[:, 1], ".", color=col.get(aid, _colour(aid)), markersize=1.2, alpha=0.35)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title or "sensors (open: start, filled: end), targets and the agents' estimates (dots)")
+    return _save(fig, Path(path))
+
+
+def plot_localization_uncertainty(
+    truth: GroundTruth, targets: lm.TargetTruth, estimates: dict[int, BlockSeries],
+    covariances: dict[int, BlockSeries], cfg: lm.LocalizationConfig, path: str | Path, *, h: float = 0.0,
+) -> Path:
+    """Each agent's det P_i against the centralized det P (thesis Fig. 6.3), and its estimate error."""
+    fig, (ax, ax_err) = plt.subplots(2, 1, figsize=(8.0, 6.4), sharex=True, height_ratios=(1.6, 1.0))
+    col = _colours(truth.ids)
+    styles = ["-", "--", ":", "-."]
+    for j, tid in enumerate(targets.ids):
+        ls = styles[j % len(styles)]
+        pc = lm.central_covariance(truth, targets, tid, cfg, h=h)
+        with np.errstate(invalid="ignore"):
+            ax.semilogy(truth.t, np.linalg.det(pc), ls, color="k", linewidth=2.4,
+                        label=f"centralized, target {tid}")
+        cov = covariances.get(tid)
+        if cov is not None:
+            for aid in cov.agents:
+                t, v = cov.of(aid)
+                ax.semilogy(t, v[:, 0] * v[:, 2] - v[:, 1] ** 2, ls, color=col.get(aid, _colour(aid)), linewidth=0.9,
+                            alpha=0.85, label=f"agent {aid}" if j == 0 else None)
+        est = estimates.get(tid)
+        if est is not None:
+            for aid in est.agents:
+                t, v = est.of(aid)
+                err = np.linalg.norm(v[:, :2] - lm.target_at(targets, tid, t), axis=1)
+                ax_err.plot(t, err, ls, color=col.get(aid, _colour(aid)), linewidth=0.8, alpha=0.85)
+    ax.set_ylabel(r"det $P$ (m$^4$)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8, ncol=2)
+    ax_err.set_ylabel("estimate error (m)")
+    ax_err.set_xlabel("t (s)")
+    ax_err.grid(True, alpha=0.3)
+    ax.set_title(f"{cfg.scheme}: the agents' uncertainty against the centralized one")
     return _save(fig, Path(path))
 
 

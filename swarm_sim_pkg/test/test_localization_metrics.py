@@ -96,3 +96,16 @@ def test_geometry_and_groups_of_two_targets() -> None:
     with pytest.raises(MetricsError, match="target 9"):
         central_covariance(truth, targets, 9, LocalizationConfig(models={0: MODEL}))
     assert math.isfinite(out["targets"][0]["spread"])
+
+
+def test_plots_are_written(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from swarm_sim_pkg import plots
+
+    truth, targets = recording()
+    k = truth.t.size
+    cfg = LocalizationConfig(models={i: MODEL for i in range(3)})
+    est = blocks(truth.t, {i: np.tile(TARGET, (k, 1)) for i in range(3)})
+    cov = blocks(truth.t, {i: np.tile([2e-6, 0.0, 2e-6], (k, 1)) for i in range(3)})
+    a = plots.plot_localization(truth, targets, {5: est}, tmp_path / "loc.png")
+    b = plots.plot_localization_uncertainty(truth, targets, {5: est}, {5: cov}, cfg, tmp_path / "unc.png")
+    assert a.stat().st_size > 10000 and b.stat().st_size > 10000
