@@ -28,6 +28,7 @@ setup(
             "weights_tool = swarm_agent_pkg.tools.weights_cli:main",
             "weights_study = swarm_agent_pkg.tools.weights_study:main",
             "lambda2 = swarm_agent_pkg.tools.lambda2_cli:main",
+            "localize = swarm_agent_pkg.tools.localize_cli:main",
         ],
     },
 )
