@@ -298,9 +298,6 @@ def test_four_sensors_spread_to_the_optimal_geometry_at_the_sweet_spot(tmp_path:
         ("1 2 rb 5\n", [], r"s.txt: line 1: expected key=value after the model, got '5'"),
         ("# nothing\n\n", [], r"s.txt: no sensors"),
         ("100 100\n", [], r"s.txt: line 1: the sensor at 100 100 sits on target 0's start"),
-        ("90 100\n", [], r"s.txt: line 1: a sensor without a neighbour at the start \(n = 1\)"),
-        ("90 100\n80 100\n90 130\n", ["--radius", "12"],
-         r"s.txt: line 3: a sensor without a neighbour at the start \(no other sensor within --radius 12\)"),
         ("1 2\n", ["--target", "1,2,3"],
          r"argument --target: expected X,Y: 2 comma-separated finite numbers, got '1,2,3'"),
         ("1 2\n", ["--target", "a,b"], r"argument --target: expected X,Y"),
@@ -339,11 +336,13 @@ def test_unstable_consensus_is_refused_and_ringing_warned(tmp_path: Path) -> Non
     assert res.out is not None and res.out["consensus"]["min_real_eigenvalue"] < -0.99
 
 
-def test_a_sensor_that_loses_its_last_neighbour_stops_the_run_with_exit_1(tmp_path: Path) -> None:
-    """A limit of the core (simulate_localization cannot step a sensor without neighbours): two
-    sensors 10 apart with --radius 10.5 spread around the target and lose each other. Drop this
-    test, and the command's refusal of isolated sensors, once the core steps them."""
-    res = localize("--sensors", write(tmp_path, "two.txt", "90 100\n80 100\n"), "--target", "100,100",
-                   "--radius", "10.5", "--gain", "3000", "--duration", "20", "--dt", "0.02")
-    assert res.code == 1 and res.out is None and "Traceback" not in res.err
-    assert "the run failed: a sensor lost its last neighbour within --radius 10.5" in res.err
+def test_a_lone_sensor_fuses_only_its_own_readings(tmp_path: Path) -> None:
+    """One static range-bearing sensor: its P_i is its own measurement's covariance, computed here
+    from (6.3-6.4) at its range, with the range variance along the line of sight (the agent's own
+    within 3 %: it evaluates R about its noisy estimate, (6.31); the centralized one exactly)."""
+    res = localize("--sensors", write(tmp_path, "one.txt", "90 100\n"), "--target", "100,100", "--gain", "0",
+                   "--duration", "2", "--dt", "0.02")
+    assert res.code == 0, res.err
+    f = 0.0008 * (10.0 - 15.625) ** 2 + 0.3528
+    np.testing.assert_allclose(res.out["P_final"][0], [[f, 0.0], [0.0, 5.0 * f]], rtol=0.03, atol=0.03 * f)
+    np.testing.assert_allclose(res.out["P_central_final"], [[f, 0.0], [0.0, 5.0 * f]], rtol=1e-9, atol=1e-12)

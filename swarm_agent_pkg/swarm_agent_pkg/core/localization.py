@@ -795,7 +795,8 @@ def simulate_localization(
         nbrs = radius_neighbors(p, radius)
         deg = [len(v) for v in nbrs]
         msgs = [fusions[i].message(states[i]) for i in range(n)]
-        states = [fusions[i].step(states[i], p[i], z[i], np.array([msgs[k] for k in nbrs[i]]).reshape(deg[i], -1),
+        states = [fusions[i].step(states[i], p[i], z[i],
+                                  np.array([msgs[k] for k in nbrs[i]]).reshape(deg[i], fusions[i].message_size),
                                   step, degree=deg[i],
                                   neighbor_degrees=np.array([deg[k] for k in nbrs[i]], dtype=float))
                   for i in range(n)]

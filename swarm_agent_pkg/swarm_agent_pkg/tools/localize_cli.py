@@ -93,10 +93,8 @@ Inputs:
 A value of a list option may start with a minus (``--target -5,3``; argparse alone would take
 ``-5,3`` for an option).
 
-Every sensor needs a neighbour: the core's ``simulate_localization`` fails on a sensor without
-one (``np.array([]).reshape(0, -1)`` of its neighbours' messages), so a single sensor, or one
-alone within ``--radius`` at the start, is refused (exit 2), and a run in which a sensor loses
-its last neighbour stops with exit 1.
+A sensor without neighbours (a single one, or one alone within ``--radius``) fuses only its own
+readings: its consensus input is its own, so its P_i is its own measurement's.
 
 Progress lines on stderr once a run takes more than a few seconds (measured: about 0.7 ms per
 sensor and step with one target for one-time, twice that for Kalman). Exit status: 0 on success, 2 for bad
@@ -150,10 +148,6 @@ MAX_DURATION_S = 3600.0
 MAX_DT_S = 1.0
 #: the run keeps every sample in memory (about 0.1 kB per sensor and target): a limit on the steps
 MAX_STEPS = 200_000
-#: why a sensor without neighbours cannot run (a limit of the core, see the module docstring)
-NO_NEIGHBOUR = ("the core's simulate_localization cannot step a sensor without neighbours (it reshapes "
-                "their empty message list to (0, -1), which numpy rejects), so every sensor needs another "
-                "within --radius")
 #: a consensus eigenvalue below minus this (per step) rings: the command warns
 RINGING = 0.9
 #: progress lines start once a run has taken this long (s of wall time), then come this often
@@ -820,11 +814,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if geometry is not None:
         return _error(geometry)
     start = np.array([s.position for s in sensors], dtype=np.float64)
-    alone = [s.line for s, nb in zip(sensors, radius_neighbors(start, setup.radius), strict=True) if not nb]
-    if alone:
-        why = "n = 1" if len(sensors) == 1 else f"no other sensor within --radius {setup.radius:g}"
-        return _error(f"{args.sensors}: line {', '.join(map(str, alone))}: a sensor without a neighbour at the start "
-                      f"({why}): {NO_NEIGHBOUR}")
     # the consensus of the core is uncapped: check its update on the starting graph
     lams = _laplacian_modes(start, setup.radius)
     modes = (consensus_radius(gamma, kp, ki, dt, lams), min_real_eigenvalue(gamma, kp, ki, dt, lams))
@@ -861,12 +850,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             static = run if setup.gain == 0.0 else setup.run(0.0, "static run")
     except CoreValueError as exc:
         print(f"{PROG}: error: the run failed: {exc}", file=sys.stderr)
-        return 1
-    except ValueError as exc:  # numpy's, from the core's neighbour messages of an isolated sensor
-        if "cannot reshape array of size 0" not in str(exc):
-            raise
-        print(f"{PROG}: error: the run failed: a sensor lost its last neighbour within --radius "
-              f"{setup.radius:g}: {NO_NEIGHBOUR} (numpy: {exc})", file=sys.stderr)
         return 1
     out = report(setup, run, modes)
     if args.out is not None:
