@@ -14,6 +14,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/graphs", glob("graphs/*.edges")),
+        ("share/" + package_name + "/sensors", glob("sensors/*.sensors")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

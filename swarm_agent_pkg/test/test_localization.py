@@ -297,3 +297,13 @@ def test_bad_input_names_the_problem() -> None:
         lc.TargetSpec((0, 0), (0, 0), ((1.0, 0.0), (0.0, -1.0)))
     with pytest.raises(CoreValueError, match="r = 0"):
         lc.information(RB, X_T, X_T)
+
+
+def test_speed_limit_holds() -> None:
+    sensors = [(88.73, 106.76), (89.05, 75.98), (99.94, 77.93)]
+    run = lc.simulate_localization(sensors, [RB] * 3, [lc.TargetSpec((100, 100))], scheme="kalman", gain=4e5,
+                                   dt=0.1, t_end=5.0, gamma=2.0, kp=2.0, ki=2.0, max_speed=1.0, seed=0)
+    steps = np.linalg.norm(np.diff(run.sensors, axis=0), axis=2)
+    assert steps.max() <= 0.1 + 1e-12 and steps.max() > 0.09  # at the limit while P_i is large
+    with pytest.raises(CoreValueError, match="max_speed"):
+        lc.simulate_localization(sensors, [RB] * 3, [lc.TargetSpec((100, 100))], max_speed=0.0, t_end=0.1)

@@ -703,12 +703,13 @@ def simulate_localization(
     seed: int = 0,
     x_lin: tuple[float, float] | None = None,
     blend_weights: Sequence[float] | None = None,
+    max_speed: float = math.inf,
     progress: object | None = None,
 ) -> LocalizationRun:
     """Every sensor runs one :class:`Tracker` per target over the disc graph of ``radius``, in
     synchronous rounds of ``dt``: targets move (``x' = u_t + w``), every sensor samples each
     target in range, exchanges, steps, and moves by the blended gradient control (kinematic
-    ``p' = u``; ``gain = 0``: static sensors).
+    ``p' = u``, its speed limited to ``max_speed``; ``gain = 0``: static sensors).
 
     ``progress``: a callable ``(fraction) -> None`` called about every 5 %.
 
@@ -731,6 +732,8 @@ def simulate_localization(
         raise CoreValueError(f"cost: expected one of {', '.join(COSTS)}, got {cost_kind!r}")
     step = check_positive("dt", dt)
     steps = round(check_positive("t_end", t_end) / step)
+    if not (isinstance(max_speed, (int, float)) and max_speed > 0):
+        raise CoreValueError(f"max_speed: expected a speed > 0 (inf: none), got {max_speed!r}")
     adj = np.zeros((n, n))
     for i, nb in enumerate(radius_neighbors(p, radius)):
         adj[i, nb] = 1.0
@@ -805,8 +808,11 @@ def simulate_localization(
             if scheme == "kalman" and cs is not None:
                 cstate[j] = central[j].step(cs, central_info(j) / n, np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)),
                                             step)
-        u = [fusions[i].control(states[i], p[i], gain, cost_kind, blend_weights) for i in range(n)]
-        p = p + step * np.array(u)
+        u = np.array([fusions[i].control(states[i], p[i], gain, cost_kind, blend_weights) for i in range(n)])
+        speed = np.linalg.norm(u, axis=1)
+        fast = speed > max_speed
+        u[fast] *= (max_speed / speed[fast])[:, None]
+        p = p + step * u
         noise = np.array([qchol[j] @ rng.standard_normal(2) for j in range(m_t)])
         xt = xt + step * vel + math.sqrt(step) * noise
         z = measure()

@@ -12,7 +12,7 @@ consensus gains, the gain and the step default to those of ``simulate_localizati
 which are stable on three sensors only below ``dt = 0.013 s``). Prints one JSON object on stdout::
 
     {"n": 3, "scheme": "onetime", "cost": "det", "gain": 20.0, "duration_s": 60.0, "dt_s": 0.01,
-     "seed": 0, "steps": 6000, "radius": null, "linearize": null,
+     "seed": 0, "steps": 6000, "radius": null, "max_speed": null, "linearize": null,
      "consensus": {"gamma": 10.0, "kp": 10.0, "ki": 10.0, "spectral_radius": 0.9048,
                    "min_real_eigenvalue": 0.81},
      "models": [{"kind": "range_bearing", "a0": 0.3528, "a1": 15.625, "a2": 0.0008,
@@ -433,6 +433,7 @@ class Setup:
     kp: float
     ki: float
     linearize: tuple[float, float] | None
+    max_speed: float = math.inf
 
     @property
     def models(self) -> list[SensorModel]:
@@ -445,7 +446,7 @@ class Setup:
                 np.array([s.position for s in self.sensors], dtype=np.float64), self.models, self.targets,
                 scheme=cast(Any, self.scheme), cost_kind=cast(Any, self.cost), gain=gain, gamma=self.gamma,
                 kp=self.kp, ki=self.ki, dt=self.dt, t_end=self.duration, radius=self.radius, seed=self.seed,
-                x_lin=self.linearize, progress=progress)
+                x_lin=self.linearize, max_speed=self.max_speed, progress=progress)
         progress.done()
         return out
 
@@ -464,6 +465,7 @@ def report(setup: Setup, run: LocalizationRun, modes: tuple[float, float]) -> di
         "seed": setup.seed,
         "steps": len(run.t) - 1,
         "radius": _num(setup.radius),
+        "max_speed": _num(setup.max_speed),
         "linearize": None if setup.linearize is None else list(setup.linearize),
         "consensus": {"gamma": setup.gamma, "kp": setup.kp, "ki": setup.ki,
                       "spectral_radius": _num(modes[0]), "min_real_eigenvalue": _num(modes[1])},
@@ -721,6 +723,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=_ranged("a time step", 0.0, MAX_DT_S, " s"), default=CORE_DEFAULTS["dt"],
                    metavar="S", help=f"step of the synchronous network, s (default: {CORE_DEFAULTS['dt']:g})")
     p.add_argument("--seed", type=_seed, default=0, metavar="N", help="seed of the noise (default: 0)")
+    p.add_argument("--max-speed", type=_ranged("a speed", 0.0, math.inf, ""), default=math.inf, metavar="V",
+                   help="speed limit of the sensors (length unit per s; default: inf, the thesis's kinematic "
+                        "p' = u); a large gain throws the sensors while P_i is still large without one")
     p.add_argument("--radius", type=_ranged("a radius", 0.0, math.inf, ""), default=math.inf, metavar="R",
                    help="communication radius of the disc graph (default: inf, the complete graph)")
     gains = tuple(CORE_DEFAULTS[k] for k in ("gamma", "kp", "ki"))
@@ -809,7 +814,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     gamma, kp, ki = args.consensus
     lin = None if args.linearize is None else (float(args.linearize[0]), float(args.linearize[1]))
     setup = Setup(sensors, targets, args.scheme, args.cost, float(args.gain), duration, dt, args.seed,
-                  float(args.radius), gamma, kp, ki, lin)
+                  float(args.radius), gamma, kp, ki, lin, float(args.max_speed))
     geometry = _check_geometry(setup, args.sensors)
     if geometry is not None:
         return _error(geometry)
