@@ -5,7 +5,9 @@ that names the key, where it is, and the file. All values end up in SI units: wi
 ``units.length_scale: s`` (metres per scenario length unit, e.g. 0.001 for the thesis's
 millimetres) the goal moments and the gains ``Gamma`` / ``Lambda`` are converted so that
 the closed loop is the same trajectory scaled by ``s`` (see ``scale_moments`` /
-``scale_gains``); positions, ranges and noise are always given in metres.
+``scale_gains``); positions, ranges and noise are always given in metres. The target sensors
+of ``localization`` are the one exception that may be written in that unit too
+(``localization.units: thesis``, see ``parse_localization``).
 
 See ``swarm_sim_pkg/scenarios/*.yaml`` for complete examples.
 """
@@ -22,17 +24,21 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
-from swarm_agent_pkg.core import connectivity
+from swarm_agent_pkg.core import connectivity, localization
 from swarm_agent_pkg.core.agent import TASKS
+from swarm_sim_pkg.core.targets import Target
 
 __all__ = [
     "SCHEMA",
     "Event",
+    "Localization",
     "Scenario",
     "ScenarioError",
     "initial_poses",
     "load_scenario",
+    "parse_localization",
     "parse_scenario",
+    "parse_targets",
     "scale_gains",
     "scale_moments",
 ]
@@ -116,6 +122,18 @@ SCHEMA: dict[str, Any] = {
     "connectivity": {"gains": "fast", "radius": None, "epsilon": 0.01, "control_gain": 0.0, "lambda_target": 0.0,
                      "leaders": [],
                      "leader_velocity": [0.0, 0.0, 0.0], "floor": 0.0, "tolerance": 0.05},
+    # moving point targets (thesis Ch. 6; the simulator moves them, /sim/targets), SI: a list of
+    # {id (default: the index), start [x, y] (m), velocity [vx, vy] (m/s, default 0),
+    #  q [qxx, qyy] or [[qxx, qxy], [qxy, qyy]] (m^2/s, the process noise density, default 0)}
+    "targets": [],
+    # the robots' target sensors (target_sensor_node) and the localization task (agent loc_* parameters,
+    # swarm_agent_pkg/core/localization.py): sensors one mapping {kind, a0, a1, a2, alpha, range_max} for
+    # every robot or a list of one per robot (f_r(r) = a2 (r - a1)^2 + a0); units si (metres) or thesis (a0,
+    # a1, range_max and gain in units.length_scale); rate_hz the sensor rate (sim time); scheme onetime |
+    # kalman; cost det | trace; gain Gamma of (6.10); consensus [gamma, kp, ki] (1/s); linearize [x, y] (m)
+    # the range-only linearisation point (null: each agent's estimate); blend one weight per target (6.49)
+    "localization": {"units": "si", "sensors": None, "rate_hz": 10.0, "scheme": "onetime", "cost": "det",
+                     "gain": None, "consensus": [10.0, 10.0, 10.0], "linearize": None, "blend": None},
     "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
     "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
     "events": [],
@@ -132,6 +150,10 @@ FAULT_KINDS = ("drop", "delay", "corrupt")
 ROBOT_MODELS = ("epuck", "point")
 GAIN_KEYS = connectivity.GAIN_NAMES
 GAIN_SET_NAMES = tuple(connectivity.GAIN_SETS)
+LOCALIZATION_UNITS = ("si", "thesis")
+SENSOR_DEFAULTS: dict[str, Any] = {"kind": "range_bearing", "a0": None, "a1": None, "a2": None, "alpha": 5.0,
+                                   "range_max": _INF}
+"""A sensor mapping's keys: a0, a1, a2 are required; alpha (the bearing variance factor) is the thesis's 5."""
 
 
 @dataclass(frozen=True)
@@ -142,6 +164,47 @@ class Event:
     kind: str  # goal | robots_off | robots_on | radio | add_robot | fault
     value: Any
     label: str = ""
+
+
+@dataclass(frozen=True)
+class Localization:
+    """The ``localization`` section in SI units (``parse_localization``).
+
+    Attributes:
+        sensors: the sensor models (SI): one for every robot (``uniform``) or one per robot ``0..n-1``.
+        uniform: whether one model serves every robot (robots added during the run included).
+        rate_hz: the sensor rate (sim time); ``sample_dt`` is its period.
+        scheme, cost, gain: the fusion scheme, the cost of the gradient law (6.10) and its gain (SI).
+        consensus: ``(gamma, kp, ki)`` (1/s) of the PI consensus (6.21-6.22).
+        linearize: the range-only linearisation point (m), or None (each agent's own estimate).
+        blend: one weight per target (6.49), summing to 1, or None (equal).
+    """
+
+    sensors: tuple[localization.SensorModel, ...]
+    uniform: bool
+    rate_hz: float
+    scheme: str
+    cost: str
+    gain: float
+    consensus: tuple[float, float, float]
+    linearize: tuple[float, float] | None
+    blend: tuple[float, ...] | None
+
+    @property
+    def sample_dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def sensor(self, k: int) -> localization.SensorModel:
+        """Robot ``k``'s sensor model.
+
+        Raises:
+            ScenarioError: a per-robot list without robot ``k``.
+        """
+        if self.uniform:
+            return self.sensors[0]
+        if not 0 <= k < len(self.sensors):
+            raise ScenarioError(f"localization.sensors: no sensor for robot {k} (the list has {len(self.sensors)})")
+        return self.sensors[k]
 
 
 @dataclass
@@ -160,6 +223,8 @@ class Scenario:
     events: list[Event]
     raw: dict[str, Any] = field(repr=False)
     tasks: tuple[str, ...] = ("formation",)
+    targets: tuple[Target, ...] = ()
+    localization: Localization | None = None
 
     @property
     def has_formation(self) -> bool:
@@ -315,9 +380,12 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     _num(path, "camera.rate", cam["rate"], lo=0.0, inclusive=False)
     _num(path, "camera.dropout", cam["dropout"], lo=0.0, hi=1.0)
     events = _events(raw["events"], path, s, n, duration)
+    targets = parse_targets(path, raw["targets"])
+    loc = parse_localization(path, raw, n, tasks, targets, events)
     return Scenario(name=str(raw["name"]), path=path, duration=duration, seed=int(raw["seed"]),
                     robot_model=model, n_robots=n, f_star=f_star, gamma_diag=gamma_diag,
-                    lambda_diag=lambda_diag, events=events, raw=raw, tasks=tasks)
+                    lambda_diag=lambda_diag, events=events, raw=raw, tasks=tasks, targets=targets,
+                    localization=loc)
 
 
 def _tasks(path: str, value: Any) -> tuple[str, ...]:
@@ -367,6 +435,169 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
     for i, k in enumerate(leaders):
         if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < n:
             raise ScenarioError(f"{path}: 'connectivity.leaders[{i}]' must be a robot id in 0..{n - 1}, got {k!r}")
+
+
+def _finite(path: str, where: str, value: Any, *, lo: float = -_INF, positive: bool = False) -> float:
+    v = _num(path, where, value, lo=lo)
+    if not math.isfinite(v) or (positive and not v > 0.0):
+        raise ScenarioError(f"{path}: '{where}' must be a finite number {'> 0' if positive else f'>= {lo}'}, "
+                            f"got {value!r}")
+    return v
+
+
+def _pair(path: str, where: str, value: Any, what: str = "[x, y]") -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ScenarioError(f"{path}: '{where}' must be {what}, got {value!r}")
+    return _finite(path, f"{where}[0]", value[0]), _finite(path, f"{where}[1]", value[1])
+
+
+def _process_noise(path: str, where: str, value: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``[qxx, qyy]`` (diagonal) or ``[[qxx, qxy], [qxy, qyy]]`` (symmetric, positive semi-definite)."""
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(r, (list, tuple)) for r in value):
+        rows = [_pair(path, f"{where}[{i}]", r, "a row [a, b] of a 2 x 2 matrix") for i, r in enumerate(value)]
+        q = np.array(rows)
+        if abs(q[0, 1] - q[1, 0]) > 1e-12 * (1.0 + float(np.abs(q).max())):
+            raise ScenarioError(f"{path}: '{where}' must be symmetric, got {value!r}")
+        if q[0, 0] < 0 or q[1, 1] < 0 or float(np.linalg.eigvalsh(0.5 * (q + q.T)).min()) < -1e-12 * (
+                1.0 + float(np.abs(q).max())):
+            raise ScenarioError(f"{path}: '{where}' must be positive semi-definite, got {value!r}")
+        return (rows[0][0], 0.5 * (rows[0][1] + rows[1][0])), (0.5 * (rows[0][1] + rows[1][0]), rows[1][1])
+    if isinstance(value, (list, tuple)) and len(value) == 2:
+        qxx, qyy = (_finite(path, f"{where}[{i}]", v, lo=0.0) for i, v in enumerate(value))
+        return (qxx, 0.0), (0.0, qyy)
+    raise ScenarioError(f"{path}: '{where}' must be [qxx, qyy] or [[qxx, qxy], [qxy, qyy]] (m^2/s), got {value!r}")
+
+
+def parse_targets(path: str, items: Any) -> tuple[Target, ...]:
+    """The ``targets`` list (SI): each ``{id, start, velocity, q}``; ids default to the index and are distinct.
+
+    Raises:
+        ScenarioError: naming the key (``targets[i].start`` ...).
+    """
+    if not isinstance(items, list):
+        raise ScenarioError(f"{path}: 'targets' must be a list of {{id, start, velocity, q}}, got {items!r}")
+    out: list[Target] = []
+    seen: dict[int, int] = {}
+    for i, item in enumerate(items):
+        where = f"targets[{i}]"
+        t = _merge({"id": None, "start": None, "velocity": [0.0, 0.0], "q": [0.0, 0.0]}, item, where, path)
+        tid = i if t["id"] is None else t["id"]
+        if isinstance(tid, bool) or not isinstance(tid, int) or not 0 <= tid < 2**32:
+            raise ScenarioError(f"{path}: '{where}.id' must be an integer in [0, 2^32), got {tid!r}")
+        if tid in seen:
+            raise ScenarioError(f"{path}: '{where}.id' {tid} is already the id of targets[{seen[tid]}]")
+        seen[tid] = i
+        if t["start"] is None:
+            raise ScenarioError(f"{path}: missing key '{where}.start'")
+        out.append(Target(id=tid, start=_pair(path, f"{where}.start", t["start"]),
+                          velocity=_pair(path, f"{where}.velocity", t["velocity"], "[vx, vy] (m/s)"),
+                          q=_process_noise(path, f"{where}.q", t["q"])))
+    return tuple(out)
+
+
+def _sensor(path: str, where: str, item: Any, scale: float | None) -> localization.SensorModel:
+    m = _merge(SENSOR_DEFAULTS, item, where, path)
+    if m["kind"] not in localization.MODEL_KINDS:
+        raise ScenarioError(f"{path}: '{where}.kind' must be one of {', '.join(localization.MODEL_KINDS)}, "
+                            f"got {m['kind']!r}")
+    for k in ("a0", "a1", "a2"):
+        if m[k] is None:
+            raise ScenarioError(f"{path}: missing key '{where}.{k}' (f_r(r) = a2 (r - a1)^2 + a0)")
+    a0 = _finite(path, f"{where}.a0", m["a0"], positive=True)
+    a1 = _finite(path, f"{where}.a1", m["a1"], lo=0.0)
+    a2 = _finite(path, f"{where}.a2", m["a2"], lo=0.0)
+    alpha = _finite(path, f"{where}.alpha", m["alpha"], positive=True)
+    rmax = _INF if m["range_max"] is None else _num(path, f"{where}.range_max", m["range_max"], lo=0.0)
+    if not rmax > 0.0:
+        raise ScenarioError(f"{path}: '{where}.range_max' must be > 0 (m; .inf or null: unlimited), "
+                            f"got {m['range_max']!r}")
+    model = localization.SensorModel(m["kind"], a0, a1, a2, alpha, rmax)
+    return model if scale is None else model.scaled(scale)
+
+
+def parse_localization(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...],
+                       targets: tuple[Target, ...], events: list[Event]) -> Localization | None:
+    """The ``localization`` section (SI), or None for a scenario without targets.
+
+    It is needed (and ``localization.sensors`` required) when the scenario has ``targets`` (the
+    sensor stand-in measures them) and when ``tasks`` has ``localization`` (which needs targets).
+    ``sensors`` is one mapping for every robot (robots added by events too) or a list of one per
+    robot ``0 .. n-1`` (then no ``add_robot`` events). With ``units: thesis`` the sensors' lengths
+    (``a0`` in length^2, ``a1``, ``range_max``) and ``gain`` are in ``units.length_scale``: the
+    models are ``SensorModel.scaled(s)`` and the gain scales by ``s^-2`` for ``cost: det`` (``J = det P``
+    is a length^4, its gradient a length^3) and stays for ``trace`` (a length^2), so that the
+    trajectories are the thesis's scaled by ``s``. Targets, ``linearize`` and ``Q`` stay in metres.
+    ``rate_hz`` must divide ``sim.ground_truth_rate``: readings are taken at ground-truth instants.
+
+    Raises:
+        ScenarioError: naming the key.
+    """
+    c = raw["localization"]
+    if "localization" in tasks and not targets:
+        raise ScenarioError(f"{path}: 'tasks' has localization but 'targets' lists none")
+    if not targets:
+        if c["sensors"] is not None:
+            raise ScenarioError(f"{path}: 'localization.sensors' is given but 'targets' lists none")
+        return None
+    if c["units"] not in LOCALIZATION_UNITS:
+        raise ScenarioError(f"{path}: 'localization.units' must be one of {', '.join(LOCALIZATION_UNITS)}, "
+                            f"got {c['units']!r}")
+    s = float(raw["units"]["length_scale"])
+    scale = s if c["units"] == "thesis" else None
+    sensors = c["sensors"]
+    if sensors is None:
+        raise ScenarioError(f"{path}: missing key 'localization.sensors' (the scenario has targets)")
+    if isinstance(sensors, list):
+        if len(sensors) != n:
+            raise ScenarioError(f"{path}: 'localization.sensors' lists {len(sensors)} sensors for {n} robots "
+                                f"(one per robot, or one mapping for all)")
+        added = [e for e in events if e.kind == "add_robot"]
+        if added:
+            raise ScenarioError(f"{path}: 'localization.sensors' is a list (one per robot) but the events add "
+                                f"robot {added[0].value['id']}: give one mapping for all robots")
+        models = tuple(_sensor(path, f"localization.sensors[{i}]", v, scale) for i, v in enumerate(sensors))
+        uniform = False
+    elif isinstance(sensors, dict):
+        models, uniform = (_sensor(path, "localization.sensors", sensors, scale),), True
+    else:
+        raise ScenarioError(f"{path}: 'localization.sensors' must be a mapping {{kind, a0, a1, a2, alpha, "
+                            f"range_max}} or a list of them (one per robot), got {sensors!r}")
+    rate = _finite(path, "localization.rate_hz", c["rate_hz"], positive=True)
+    gt_rate = _num(path, "sim.ground_truth_rate", raw["sim"]["ground_truth_rate"], lo=0.0, inclusive=False)
+    ratio = gt_rate / rate
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        raise ScenarioError(f"{path}: 'localization.rate_hz' ({rate:g}) must divide 'sim.ground_truth_rate' "
+                            f"({gt_rate:g}): the sensors read the ground truth at its instants")
+    if c["scheme"] not in localization.SCHEMES:
+        raise ScenarioError(f"{path}: 'localization.scheme' must be one of {', '.join(localization.SCHEMES)}, "
+                            f"got {c['scheme']!r}")
+    if c["cost"] not in localization.COSTS:
+        raise ScenarioError(f"{path}: 'localization.cost' must be one of {', '.join(localization.COSTS)}, "
+                            f"got {c['cost']!r}")
+    if c["gain"] is None and "localization" in tasks:
+        raise ScenarioError(f"{path}: missing key 'localization.gain' (Gamma of the gradient law; 0: static sensors)")
+    gain = 0.0 if c["gain"] is None else _finite(path, "localization.gain", c["gain"], lo=0.0)
+    if scale is not None and c["cost"] == "det":
+        gain /= scale * scale
+    cons = c["consensus"]
+    if not isinstance(cons, list) or len(cons) != 3:
+        raise ScenarioError(f"{path}: 'localization.consensus' must be [gamma, kp, ki] (1/s), got {cons!r}")
+    gamma = _finite(path, "localization.consensus[0]", cons[0], lo=0.0)
+    kp = _finite(path, "localization.consensus[1]", cons[1], positive=True)
+    ki = _finite(path, "localization.consensus[2]", cons[2], positive=True)
+    lin = None if c["linearize"] is None else _pair(path, "localization.linearize", c["linearize"], "[x, y] (m)")
+    blend = c["blend"]
+    weights: tuple[float, ...] | None = None
+    if blend is not None:
+        if not isinstance(blend, list) or len(blend) != len(targets):
+            raise ScenarioError(f"{path}: 'localization.blend' must list one weight per target ({len(targets)}), "
+                                f"got {blend!r}")
+        w = [_finite(path, f"localization.blend[{i}]", v, positive=True) for i, v in enumerate(blend)]
+        if abs(sum(w) - 1.0) > 1e-6:
+            raise ScenarioError(f"{path}: 'localization.blend' must sum to 1, got {blend!r} (sum {sum(w):g})")
+        weights = tuple(v / sum(w) for v in w)
+    return Localization(sensors=models, uniform=uniform, rate_hz=rate, scheme=str(c["scheme"]), cost=str(c["cost"]),
+                        gain=gain, consensus=(gamma, kp, ki), linearize=lin, blend=weights)
 
 
 def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Event]:

@@ -1,0 +1,133 @@
+"""Moving targets and a target sensor's readings (thesis Ch. 6), ROS-free, SI units.
+
+A target is a point (it collides with nothing) moving by ``x' = u_t + w`` with a known
+velocity ``u_t`` and white process noise ``w`` of density ``Q`` (m^2/s), integrated by
+Euler-Maruyama: ``x_{k+1} = x_k + dt u_t + sqrt(dt) L n_k`` with ``L L^T = Q`` and ``n_k``
+standard normal, so each step's increment has mean ``dt u_t`` and covariance ``dt Q``
+(:class:`TargetMotion`; the simulator steps it with its own step and publishes ``/sim/targets``).
+
+A reading (:func:`reading`) is one draw of ``swarm_agent_pkg.core.localization.sample_measurement``
+from the sensor's true position (the robot's reference point: its centre plus ``offset`` along
+its heading, :func:`sensor_position`), turned into what a sensor on the robot reports: the range
+``|z - p|`` and the bearing of ``z - p`` in the robot's body frame (its true heading; NaN for a
+range-only sensor, whose sample is the range itself). :func:`implied_position` inverts it: the
+world-frame point a range-bearing reading puts the target at, which is the sample ``z``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from swarm_agent_pkg.core.localization import SensorModel, sample_measurement
+from swarm_common.validate import CoreValueError, as_array
+
+__all__ = ["Target", "TargetMotion", "implied_position", "noise_factor", "reading", "sensor_position"]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def noise_factor(q: object) -> FloatArray:
+    """``L`` with ``L L^T = Q`` for a symmetric positive semi-definite 2 x 2 ``Q`` (singular allowed).
+
+    Raises:
+        CoreValueError: ``Q`` not 2 x 2, not finite, not symmetric or with a negative eigenvalue.
+    """
+    qa = as_array("Q", q, shape=(2, 2))
+    if not np.all(np.isfinite(qa)) or not np.allclose(qa, qa.T, rtol=0.0, atol=1e-12 * (1.0 + np.abs(qa).max())):
+        raise CoreValueError(f"Q: expected a finite symmetric 2 x 2 matrix, got {qa.tolist()}")
+    w, v = np.linalg.eigh(0.5 * (qa + qa.T))
+    if w.min() < -1e-12 * max(1.0, float(np.abs(w).max())):
+        raise CoreValueError(f"Q: expected a positive semi-definite matrix, got eigenvalues {w.tolist()}")
+    out: FloatArray = v @ np.diag(np.sqrt(np.clip(w, 0.0, None)))
+    return out
+
+
+@dataclass(frozen=True)
+class Target:
+    """One target: its id, start ``(x, y)`` (m), velocity ``(vx, vy)`` (m/s) and process noise
+    density ``q`` (2 x 2, m^2/s)."""
+
+    id: int
+    start: tuple[float, float]
+    velocity: tuple[float, float] = (0.0, 0.0)
+    q: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+
+    def __post_init__(self) -> None:
+        if isinstance(self.id, bool) or not isinstance(self.id, (int, np.integer)) or not 0 <= self.id < 2**32:
+            raise CoreValueError(f"id: expected an integer in [0, 2^32), got {self.id!r}")
+        for name in ("start", "velocity"):
+            a = as_array(name, getattr(self, name), shape=(2,))
+            if not np.all(np.isfinite(a)):
+                raise CoreValueError(f"{name}: expected finite numbers, got {a.tolist()}")
+        noise_factor(self.q)
+
+    @property
+    def q_upper(self) -> tuple[float, float, float]:
+        """``(qxx, qxy, qyy)``."""
+        return float(self.q[0][0]), float(self.q[0][1]), float(self.q[1][1])
+
+
+class TargetMotion:
+    """Steps a set of targets; positions are ``(M, 2)`` arrays, rows in the order given."""
+
+    def __init__(self, targets: Sequence[Target]) -> None:
+        self.targets = tuple(targets)
+        ids = [t.id for t in self.targets]
+        if len(set(ids)) != len(ids):
+            raise CoreValueError(f"targets: expected distinct ids, got {ids}")
+        self.ids = ids
+        self.velocity = np.array([t.velocity for t in self.targets], dtype=np.float64).reshape(-1, 2)
+        self.factors = [noise_factor(t.q) for t in self.targets]
+        self.noisy = [bool(np.any(f)) for f in self.factors]
+
+    def initial(self) -> FloatArray:
+        return np.array([t.start for t in self.targets], dtype=np.float64).reshape(-1, 2)
+
+    def step(self, x: FloatArray, dt: float, rng: np.random.Generator) -> FloatArray:
+        """``x`` advanced by ``dt`` (Euler-Maruyama). Noise is drawn only for targets with a
+        non-zero ``Q`` (two normals each, in target order), so a noise-free target moves exactly."""
+        out: FloatArray = x + dt * self.velocity
+        sq = math.sqrt(dt)
+        for j, f in enumerate(self.factors):
+            if self.noisy[j]:
+                out[j] += sq * (f @ rng.standard_normal(2))
+        return out
+
+
+def sensor_position(pose: object, offset: float) -> FloatArray:
+    """The sensor's world position: the centre ``(x, y)`` of ``pose = (x, y, theta)`` plus ``offset``
+    (m) along the heading."""
+    p = as_array("pose", pose, shape=(3,))
+    return np.array([p[0] + offset * math.cos(p[2]), p[1] + offset * math.sin(p[2])])
+
+
+def _wrap(a: float) -> float:
+    """An angle in [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def reading(model: SensorModel, p: object, heading: float, x_t: object,
+            rng: np.random.Generator) -> tuple[float, float] | None:
+    """One reading ``(range (m), body-frame bearing (rad))`` of the target at ``x_t`` by a sensor at
+    ``p`` on a robot heading ``heading``; ``None`` out of range. Range-only: ``(range, nan)``; its
+    range is the Gaussian sample, which may (rarely, near the target) be negative."""
+    z = sample_measurement(model, p, x_t, rng)
+    if z is None:
+        return None
+    if model.kind == "range_only":
+        return float(z[0]), math.nan
+    pa = as_array("p", p, shape=(2,))
+    d = z - pa
+    return float(math.hypot(d[0], d[1])), _wrap(math.atan2(d[1], d[0]) - heading)
+
+
+def implied_position(p: object, heading: float, rng_m: float, bearing: float) -> FloatArray:
+    """The world point a range-bearing reading ``(rng_m, bearing)`` from ``p`` at ``heading`` names."""
+    pa = as_array("p", p, shape=(2,))
+    a = heading + bearing
+    return np.array([pa[0] + rng_m * math.cos(a), pa[1] + rng_m * math.sin(a)])
