@@ -25,6 +25,7 @@ setup(
             "simulator_node = swarm_sim_pkg.simulator_node:main",
             "radio_node = swarm_sim_pkg.radio_node:main",
             "recorder_node = swarm_sim_pkg.recorder_node:main",
+            "target_sensor_node = swarm_sim_pkg.target_sensor_node:main",
         ]
     },
 )

@@ -22,6 +22,12 @@ Topics (names relative to the node's namespace; in the root namespace they are t
   for switched-off robots;
 - ``/sim/ground_truth`` (swarm_msgs/SwarmState, out, ``sim.ground_truth_rate`` Hz sim): true
   centre poses of all robots, switched-off ones with ``active`` false, heading in [-pi, pi);
+- ``/sim/targets`` (swarm_msgs/SwarmState, out, with ``/sim/ground_truth``, same stamp; only
+  when the scenario has ``targets``): the true positions of the targets (ids = the targets'
+  ids, active true, theta 0). Targets are points that collide with nothing; each moves by
+  ``x' = velocity + w`` (``w`` white noise of density ``q``), integrated by Euler-Maruyama
+  with the sim step (``swarm_sim_pkg.core.targets``) from a generator of its own seeded from
+  ``seed``, so they move the same whatever the robots do;
 - ``/sim/contacts`` (std_msgs/UInt32, out, 1 Hz sim): robot-robot contacts begun so far
   (a contact lasting many steps counts once; wall contacts are not included);
 - ``/sim/rtf`` (std_msgs/Float64, out, 1 Hz wall): achieved sim seconds per wall second;
@@ -79,6 +85,7 @@ from swarm_sim_pkg.core.arena import Arena, ContactState
 from swarm_sim_pkg.core.camera import wrap_angles, yaw_to_quaternion
 from swarm_sim_pkg.core.epuck import EpuckModel, EpuckState, PointModel, PointState
 from swarm_sim_pkg.core.scenario import Scenario, initial_poses, load_scenario
+from swarm_sim_pkg.core.targets import TargetMotion
 
 __all__ = ["SimulatorNode", "main"]
 
@@ -86,6 +93,7 @@ _NS = 1_000_000_000
 _MIN_PERIOD = 0.002  # s wall: the stepping timer never runs faster than this
 _CATCH_UP = 3  # steps a callback may do beyond its share before the backlog is given up
 _CLOCK_REPEAT_NS = 200_000_000  # wall: a lock-step wait repeats the current /clock this often
+_TARGET_STREAM = 0x7A26E7  # the targets' generator is seeded (seed, this): its own stream
 
 
 
@@ -205,6 +213,9 @@ class SimulatorNode(Node):
         self.active = np.ones(n, dtype=bool)
         self.cmd = np.zeros((n, 2))
         self.cmd_ns = np.full(n, -(2**62), dtype=np.int64)  # sim time a command arrived
+        self.target_motion = TargetMotion(self.sc.targets)
+        self.target_x = self.target_motion.initial()
+        self.target_rng = np.random.default_rng([self.seed, _TARGET_STREAM])
 
         # -- time -----------------------------------------------------------------------------
         self.k = 0  # steps done; sim time is k * step_ns
@@ -226,6 +237,8 @@ class SimulatorNode(Node):
         # -- topics ---------------------------------------------------------------------------
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos.COMMAND)
         self.pub_gt = self.create_publisher(SwarmState, "sim/ground_truth", qos.SENSOR)
+        self.pub_targets = (self.create_publisher(SwarmState, "sim/targets", qos.SENSOR)
+                            if self.target_motion.ids else None)
         self.pub_contacts = self.create_publisher(UInt32, "sim/contacts", qos.COMMAND)
         self.pub_rtf = self.create_publisher(Float64, "sim/rtf", qos.COMMAND)
         self.pub_odom: dict[int, Publisher] = {}
@@ -236,8 +249,10 @@ class SimulatorNode(Node):
         self.create_timer(period, self._on_wall_tick, clock=self.wall)
         self.create_timer(1.0, self._on_rtf_tick, clock=self.wall)
         self.get_logger().info(
-            f"scenario {self.sc.name}: {n} {self.sc.robot_model} robots, seed {self.seed}, "
-            f"step {self.dt:g} s, speed {self.speed:g}x (stepping every {period * 1e3:.3g} ms wall)")
+            f"scenario {self.sc.name}: {n} {self.sc.robot_model} robots"
+            + (f", {len(self.target_motion.ids)} targets" if self.target_motion.ids else "")
+            + f", seed {self.seed}, step {self.dt:g} s, speed {self.speed:g}x "
+            f"(stepping every {period * 1e3:.3g} ms wall)")
 
     # -- robots ---------------------------------------------------------------------------------
     def _make_robot_topics(self, k: int) -> None:
@@ -408,6 +423,8 @@ class SimulatorNode(Node):
         else:  # unreachable: model and state are made together
             raise TypeError(f"model {type(self.model).__name__} with state {type(self.state).__name__}")
         self.contacts = res.contacts
+        if self.target_motion.ids:
+            self.target_x = self.target_motion.step(self.target_x, self.dt, self.target_rng)
         self.k += 1
         self._publish(self.k)
 
@@ -477,6 +494,16 @@ class SimulatorNode(Node):
         m.y = true[:, 1].tolist()
         m.theta = wrap_angles(true[:, 2]).tolist()
         self.pub_gt.publish(m)
+        if self.pub_targets is not None:
+            t = SwarmState()
+            t.header.stamp = stamp
+            t.header.frame_id = "world"
+            t.ids = list(self.target_motion.ids)
+            t.active = [True] * len(t.ids)
+            t.x = self.target_x[:, 0].tolist()
+            t.y = self.target_x[:, 1].tolist()
+            t.theta = [0.0] * len(t.ids)
+            self.pub_targets.publish(t)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -285,3 +286,72 @@ def test_parameters_are_checked(ctx, tmp_path):
         assert small.arena.robot_radius == 0.001 and small.point
     finally:
         small.destroy_node()
+
+
+TARGETS_YAML = """
+name: targets_test
+duration: 100.0
+seed: 9
+robot_model: point
+robots: {placement: list, poses: [[0.0, 0.0, 0.0]]}
+sim: {step: 0.02, odom_rate: 10.0, ground_truth_rate: 50.0}
+goal: {f_star: [0, 0, 0, 0, 0], gamma_diag: [0, 0, 0, 0, 0]}
+localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}
+"""
+
+
+def test_targets_move_by_their_velocity_and_noise_and_are_published_with_the_truth(ctx, tmp_path):
+    from swarm_sim_pkg.core.targets import TargetMotion
+    from swarm_sim_pkg.simulator_node import _TARGET_STREAM
+
+    q = [[0.04, 0.01], [0.01, 0.02]]
+    data = yaml.safe_load(TARGETS_YAML)
+    data["targets"] = [{"id": 5, "start": [0.2, -0.3], "velocity": [0.1, -0.05]},
+                       *({"id": 10 + j, "start": [0.0, 0.1 * j], "velocity": [0.0, 0.02], "q": q} for j in range(10))]
+    path = tmp_path / "targets.yaml"
+    path.write_text(yaml.safe_dump(data))
+    rig = Rig(str(path), n=1, speed=50.0)
+    got: list[SwarmState] = []
+    rig.io.create_subscription(SwarmState, "/sim/targets", got.append, DEEP)
+    try:
+        assert rig.spin_until(lambda: len(got) > 0 and stamp(got[-1]) >= 4.0, timeout=30.0)
+        first = got[0]
+        assert list(first.ids) == [5, *range(10, 20)] and all(first.active) and list(first.theta) == [0.0] * 11
+        assert first.header.frame_id == "world"
+        # the truth of the same instants carries the same stamps
+        assert {round(stamp(m), 6) for m in got} & {round(stamp(g), 6) for g in rig.got["gt_all"]}
+        by_step = {round(stamp(m) / STEP): m for m in got}
+        # noise-free: exactly start + v t
+        for k, m in by_step.items():
+            t = k * STEP
+            assert (m.x[0], m.y[0]) == (pytest.approx(0.2 + 0.1 * t, abs=1e-12), pytest.approx(-0.3 - 0.05 * t,
+                                                                                                abs=1e-12))
+        # noisy: the increments between consecutive steps have mean u dt and covariance q dt
+        ks = sorted(k for k in by_step if k + 1 in by_step and k >= 1)
+        inc = np.array([[(by_step[k + 1].x[j] - by_step[k].x[j], by_step[k + 1].y[j] - by_step[k].y[j])
+                         for j in range(1, 11)] for k in ks]).reshape(-1, 2)
+        assert len(inc) > 1000
+        assert abs(inc[:, 0].mean()) < 4 * math.sqrt(q[0][0] * STEP / len(inc))
+        assert abs(inc[:, 1].mean() - 0.02 * STEP) < 4 * math.sqrt(q[1][1] * STEP / len(inc))
+        np.testing.assert_allclose(np.cov(inc.T) / STEP, q, rtol=0.15, atol=0.003)
+        # reproducible: a replay of the seeded motion gives the published positions exactly
+        motion = TargetMotion(rig.sim.sc.targets)
+        rng = np.random.default_rng([9, _TARGET_STREAM])
+        x = motion.initial()
+        last = max(by_step)
+        for k in range(last + 1):
+            if k in by_step:
+                np.testing.assert_array_equal(np.column_stack([by_step[k].x, by_step[k].y]), x)
+            x = motion.step(x, STEP, rng)
+    finally:
+        rig.close()
+
+
+def test_no_targets_no_topic(ctx, tmp_path):
+    rig = Rig(scenario(tmp_path), n=3)
+    try:
+        assert rig.sim.pub_targets is None
+        assert rig.spin_until(lambda: len(rig.got["gt"]) > 0)
+        assert rig.io.count_publishers("/sim/targets") == 0
+    finally:
+        rig.close()
