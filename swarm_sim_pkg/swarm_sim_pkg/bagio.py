@@ -29,6 +29,9 @@ are ``/sim/ground_truth``'s, or, in a bag without them (real e-pucks: no simulat
 overhead camera's ``/epuck_<k>/camera_pose`` (``camera_truth``). It also carries the radio
 model in effect over the run (``/radio/state``, ``RadioStates``; ``radio_states`` reads only
 that) and every named block of the agents' estimates (``BlockSeries``, e.g. ``lambda2``).
+``targets`` reads the targets' true positions (``/sim/targets``, ``TargetSeries``) and
+``target_measurements`` every robot's sensor readings (``/epuck_<k>/target_measurements``,
+``RobotReadings``).
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from swarm_sim_pkg.core.connectivity_metrics import BlockSeries, RadioStates
+from swarm_sim_pkg.core.localization_metrics import TargetTruth
 from swarm_sim_pkg.core.metrics import Counters, Estimates, Goals, GroundTruth, MetricsError
 
 __all__ = [
@@ -59,7 +63,9 @@ __all__ = [
     "BagError",
     "BagStats",
     "BagWriter",
+    "RobotReadings",
     "RunData",
+    "TargetSeries",
     "bag_size_bytes",
     "bag_stats",
     "camera_pose_topics",
@@ -72,6 +78,8 @@ __all__ = [
     "radio_states",
     "read_bag",
     "swarm_msgs_dir",
+    "target_measurements",
+    "targets",
     "topic_counts",
 ]
 
@@ -100,6 +108,11 @@ TOPIC_CAMERA_POSE = "/epuck_<k>/camera_pose"
 CAMERA_POSE_RE = re.compile(r"^/epuck_(0|[1-9][0-9]*)/camera_pose$")
 """A camera-pose topic; group 1 is the robot id (a decimal integer without leading zeros)."""
 TYPE_CAMERA_POSE = "geometry_msgs/msg/PoseWithCovarianceStamped"
+TOPIC_TARGETS = "/sim/targets"
+"""The targets' true positions (``swarm_msgs/SwarmState``), published by the simulator with the ground truth."""
+TARGET_MEASUREMENTS_RE = re.compile(r"^/epuck_(0|[1-9][0-9]*)/target_measurements$")
+"""A robot's target-sensor topic; group 1 is the robot id."""
+TYPE_TARGET_MEASUREMENTS = "swarm_msgs/msg/TargetMeasurements"
 CAMERA_STALE_S = 3.0
 """A robot whose latest camera pose is more than this old (s) is inactive in ``camera_truth``:
 three periods of the 1 Hz camera, so one or two missed frames do not switch it off."""
@@ -1001,3 +1014,144 @@ def _truth(rows: list[tuple[float, Any]]) -> GroundTruth:
         active[k, cols] = act
     return GroundTruth(t=np.array([r[0] for r in rows]), ids=np.array(ids, dtype=np.int64),
                        x=x, y=y, theta=th, active=active)
+
+
+# --------------------------------------------------------------------------- targets and their readings
+
+
+@dataclass(frozen=True)
+class TargetSeries:
+    """The targets' true positions over a run (``/sim/targets``): ``K`` samples of ``M`` targets.
+
+    Attributes:
+        t: ``(K,)`` sample times (s since ``t0_ns``), non-decreasing.
+        ids: the target ids (the union over the samples, sorted).
+        xy: ``(K, M, 2)`` positions (m), NaN where a sample lacks the target or marks it inactive.
+
+    The fields are those of ``core.localization_metrics.TargetTruth`` (``truth()`` makes one).
+    """
+
+    t: npt.NDArray[np.float64]
+    ids: tuple[int, ...]
+    xy: npt.NDArray[np.float64]
+
+    def truth(self) -> TargetTruth:
+        """The same samples as the localization metrics take them."""
+        return TargetTruth(t=self.t, ids=self.ids, xy=self.xy)
+
+    def track(self, target: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """``(t (k,), xy (k, 2))`` of one target: the samples that have it."""
+        if target not in self.ids:
+            raise BagError(f"target {target}: not in the bag's targets {list(self.ids)}")
+        xy = self.xy[:, self.ids.index(target)]
+        ok = np.all(np.isfinite(xy), axis=1)
+        return self.t[ok], xy[ok]
+
+
+@dataclass(frozen=True)
+class RobotReadings:
+    """One robot's target-sensor readings (``/epuck_<k>/target_measurements``), one row per reading.
+
+    Attributes:
+        robot: the robot id (from the topic name).
+        kind: its sensor's kind (``range_bearing`` | ``range_only``; of its first message).
+        t: ``(R,)`` each reading's time (its message's; s since ``t0_ns``).
+        target_ids: ``(R,)`` the target read.
+        ranges: ``(R,)`` range (m); bearings: ``(R,)`` body-frame bearing (rad; NaN for range-only).
+        message_t: ``(K,)`` the time of every message, those without readings (no target in range) too.
+    """
+
+    robot: int
+    kind: str
+    t: npt.NDArray[np.float64]
+    target_ids: npt.NDArray[np.int64]
+    ranges: npt.NDArray[np.float64]
+    bearings: npt.NDArray[np.float64]
+    message_t: npt.NDArray[np.float64]
+
+
+def _timed(rows: list[tuple[int, int | None, Any]], t0_ns: int, stamps: str) -> list[tuple[float, Any]]:
+    """``(t_ns, header ns, item)`` rows of one topic -> ``(t (s), item)`` sorted by time (``load_run``'s rules)."""
+    if not rows:
+        return []
+    sim_bag = min(r[0] for r in rows) < SIM_TIME_LIMIT_NS
+    out = [((tn - t0_ns) * 1e-9, r[2]) for tn, r in zip(_times_for(rows, sim_bag, stamps), rows, strict=True)]
+    out.sort(key=lambda r: r[0])
+    return out
+
+
+def targets(
+    path: str | Path, *, t0_ns: int = 0, stamps: str = "header", typestore: Typestore | None = None,
+) -> TargetSeries | None:
+    """The targets' true positions over a run: the bag's ``/sim/targets``.
+
+    Messages are timed as ``load_run`` times them (header stamps by default: the simulator's sim
+    time); pass ``RunData.t0_ns`` as ``t0_ns`` to line up with ``load_run``.
+
+    Returns:
+        ``None`` if the bag has no ``/sim/targets`` messages.
+
+    Raises:
+        BagError: ``stamps`` unknown, or a message whose arrays differ in length.
+    """
+    if stamps not in STAMPS:
+        raise BagError(f"stamps: expected one of {', '.join(STAMPS)}, got {stamps!r}")
+    store = typestore if typestore is not None else make_typestore()
+    rows: list[tuple[int, int | None, Any]] = []
+    for k, (_, t, msg) in enumerate(read_bag(path, [TOPIC_TARGETS], typestore=store)):
+        ids, act, x, y = list(msg.ids), list(msg.active), list(msg.x), list(msg.y)
+        if not len(ids) == len(act) == len(x) == len(y):
+            raise BagError(f"{TOPIC_TARGETS}: expected ids, active, x and y of equal length, got {len(ids)}, "
+                           f"{len(act)}, {len(x)}, {len(y)} in message {k}")
+        rows.append((t, _header_ns(msg), ([int(i) for i in ids], [bool(a) for a in act],
+                                          [float(v) for v in x], [float(v) for v in y])))
+    timed = _timed(rows, t0_ns, stamps)
+    if not timed:
+        return None
+    all_ids = tuple(sorted({i for _, r in timed for i in r[0]}))
+    col = {i: c for c, i in enumerate(all_ids)}
+    xy = np.full((len(timed), len(all_ids), 2), math.nan)
+    for k, (_, (ids, act, x, y)) in enumerate(timed):
+        for i, a, xv, yv in zip(ids, act, x, y, strict=True):
+            if a:
+                xy[k, col[i]] = (xv, yv)
+    return TargetSeries(t=np.array([t for t, _ in timed]), ids=all_ids, xy=xy)
+
+
+def target_measurements(
+    path: str | Path, *, t0_ns: int = 0, stamps: str = "header", typestore: Typestore | None = None,
+) -> dict[int, RobotReadings]:
+    """Every robot's target-sensor readings: the bag's ``/epuck_<k>/target_measurements`` topics
+    (type ``swarm_msgs/msg/TargetMeasurements``), ``{robot id: RobotReadings}`` (robots without a
+    message are absent). Timed as ``targets`` times its messages.
+
+    Raises:
+        BagError: ``stamps`` unknown, or a message whose arrays differ in length.
+    """
+    if stamps not in STAMPS:
+        raise BagError(f"stamps: expected one of {', '.join(STAMPS)}, got {stamps!r}")
+    store = typestore if typestore is not None else make_typestore()
+    topics: dict[str, int] = {}
+    for topic, (mt, _) in topic_counts(path).items():
+        m = TARGET_MEASUREMENTS_RE.match(topic)
+        if m is not None and mt == TYPE_TARGET_MEASUREMENTS:
+            topics[topic] = int(m.group(1))
+    per: dict[str, list[tuple[int, int | None, Any]]] = {}
+    for topic, t, msg in read_bag(path, list(topics), typestore=store):
+        ids, rng, brg = list(msg.target_ids), list(msg.ranges), list(msg.bearings)
+        if not len(ids) == len(rng) == len(brg):
+            raise BagError(f"{topic}: expected target_ids, ranges and bearings of equal length, got {len(ids)}, "
+                           f"{len(rng)}, {len(brg)} at {t} ns")
+        per.setdefault(topic, []).append((t, _header_ns(msg), (str(msg.kind), [int(i) for i in ids],
+                                                               [float(v) for v in rng], [float(v) for v in brg])))
+    out: dict[int, RobotReadings] = {}
+    for topic, rows in per.items():
+        timed = _timed(rows, t0_ns, stamps)
+        out[topics[topic]] = RobotReadings(
+            robot=topics[topic], kind=timed[0][1][0],
+            t=np.array([tm for tm, r in timed for _ in r[1]], dtype=np.float64),
+            target_ids=np.array([i for _, r in timed for i in r[1]], dtype=np.int64),
+            ranges=np.array([v for _, r in timed for v in r[2]], dtype=np.float64),
+            bearings=np.array([v for _, r in timed for v in r[3]], dtype=np.float64),
+            message_t=np.array([tm for tm, _ in timed], dtype=np.float64))
+    return dict(sorted(out.items()))

@@ -26,6 +26,7 @@ from swarm_msgs.msg import (  # noqa: E402
     RadioStats,
     SimCommand,
     SwarmState,
+    TargetMeasurements,
 )
 from swarm_sim_pkg import bagio  # noqa: E402
 
@@ -37,7 +38,8 @@ def store():
 
 def filled():
     """One filled message of every type the stack publishes (every swarm_msgs type, Twist, Odometry,
-    PoseWithCovarianceStamped, Clock, Header, UInt32, Float64): {topic: (type, msg)}."""
+    PoseWithCovarianceStamped, Clock, Header, UInt32, Float64; the targets and a robot's target
+    readings too): {topic: (type, msg)}."""
     st = SwarmState()
     st.header.stamp.sec, st.header.stamp.nanosec, st.header.frame_id = 12, 345, "world"
     st.ids, st.active = [0, 1, 7], [True, False, True]
@@ -82,6 +84,13 @@ def filled():
     tick.stamp.sec, tick.stamp.nanosec, tick.frame_id = 123, 400_000_000, "epuck_1"
     rtf = Float64()
     rtf.data = 7.93
+    tg = SwarmState()
+    tg.header.stamp.sec, tg.header.frame_id = 12, "world"
+    tg.ids, tg.active, tg.x, tg.y, tg.theta = [0, 4], [True, True], [1.0, -0.5], [1.25, 0.0], [0.0, 0.0]
+    meas = TargetMeasurements()
+    meas.header.stamp.sec, meas.header.frame_id = 12, "epuck_2/base_link"
+    meas.robot_id, meas.kind = 2, "range_bearing"
+    meas.target_ids, meas.ranges, meas.bearings = [0, 4], [0.5, 1.25], [0.3, -2.9]
     return {
         "/sim/ground_truth": ("swarm_msgs/msg/SwarmState", st),
         "/swarm/goal": ("swarm_msgs/msg/FormationGoal", goal),
@@ -97,6 +106,8 @@ def filled():
         "/clock": ("rosgraph_msgs/msg/Clock", clock),
         "/epuck_1/tick": ("std_msgs/msg/Header", tick),
         "/sim/rtf": ("std_msgs/msg/Float64", rtf),
+        "/sim/targets": ("swarm_msgs/msg/SwarmState", tg),
+        "/epuck_2/target_measurements": ("swarm_msgs/msg/TargetMeasurements", meas),
     }
 
 
@@ -196,7 +207,8 @@ def test_metadata_yaml_is_rosbag2_v9_mcap(tmp_path, store):
 @pytest.mark.parametrize("pkg, name", [
     ("swarm_msgs", "SwarmState"), ("swarm_msgs", "FormationGoal"), ("swarm_msgs", "RadioPacket"),
     ("swarm_msgs", "AgentEstimate"), ("swarm_msgs", "RadioStats"), ("swarm_msgs", "SimCommand"),
-    ("swarm_msgs", "RadioConfig"), ("geometry_msgs", "Twist"), ("nav_msgs", "Odometry"),
+    ("swarm_msgs", "RadioConfig"), ("swarm_msgs", "TargetMeasurements"), ("geometry_msgs", "Twist"),
+    ("nav_msgs", "Odometry"),
     ("geometry_msgs", "PoseWithCovarianceStamped"), ("rosgraph_msgs", "Clock"), ("std_msgs", "Header"),
 ])
 def test_type_hash_matches_the_installed_type_description(tmp_path, store, pkg, name):
@@ -657,3 +669,72 @@ def test_camera_yaw_round_trips_through_the_quaternion(tmp_path, store, yaw, sca
     assert tr.ids.tolist() == [3] and tr.t.tolist() == [2.0] and tr.active.tolist() == [[True]]
     assert (tr.x[0, 0], tr.y[0, 0]) == (0.4, -0.3)
     assert tr.theta[0, 0] == pytest.approx(yaw, abs=1e-12)
+
+
+def _targets_msg(t, ids, xy, active=None):
+    m = SwarmState()
+    m.header.stamp.sec, m.header.stamp.nanosec = int(t), round((t - int(t)) * 1e9)
+    m.ids, m.active = list(ids), [True] * len(ids) if active is None else list(active)
+    m.x, m.y, m.theta = [p[0] for p in xy], [p[1] for p in xy], [0.0] * len(ids)
+    return m
+
+
+def _readings_msg(t, robot, kind, ids, ranges, bearings):
+    m = TargetMeasurements()
+    m.header.stamp.sec, m.header.stamp.nanosec = int(t), round((t - int(t)) * 1e9)
+    m.robot_id, m.kind = robot, kind
+    m.target_ids, m.ranges, m.bearings = list(ids), list(ranges), list(bearings)
+    return m
+
+
+def test_targets_and_target_measurements_round_trip(tmp_path, store):
+    bag = tmp_path / "bag"
+    nan = float("nan")
+    with bagio.BagWriter(bag, typestore=store) as w:
+        w.add_topic("/sim/targets", "swarm_msgs/msg/SwarmState")
+        for k in (0, 3, 12):
+            w.add_topic(f"/epuck_{k}/target_measurements", "swarm_msgs/msg/TargetMeasurements")
+        w.add_topic("/epuck_1/target_measurements_old", "swarm_msgs/msg/TargetMeasurements")  # not a robot's topic
+        for i in range(4):
+            t = 0.5 * i
+            lag = 50_000_000  # receive times behind the stamps: the stamps win
+            recv = round(t * 1e9) + lag
+            xy = [(1.0 + 0.1 * i, 2.0), (-1.0, 0.5 * i)] if i != 2 else [(1.2, 2.0)]
+            ids = [0, 9] if i != 2 else [0]  # target 9 missing from one sample
+            act = None if i != 3 else [True, False]  # and inactive in another
+            w.write("/sim/targets", recv, serialize_message(_targets_msg(t, ids, xy, act)))
+            w.write("/epuck_3/target_measurements", recv + 1, serialize_message(
+                _readings_msg(t, 3, "range_bearing", [0, 9][: i % 3], [0.4, 0.8][: i % 3], [0.1, -3.0][: i % 3])))
+            w.write("/epuck_12/target_measurements", recv + 2, serialize_message(
+                _readings_msg(t, 12, "range_only", [9], [1.5 + i], [nan])))
+        w.write("/epuck_1/target_measurements_old", 10, serialize_message(_readings_msg(0.0, 1, "range_only", [], [],
+                                                                                        [])))
+    tg = bagio.targets(bag, typestore=store)
+    assert tg.ids == (0, 9)
+    np.testing.assert_allclose(tg.t, [0.0, 0.5, 1.0, 1.5])
+    np.testing.assert_allclose(tg.xy[:, 0], [[1.0, 2.0], [1.1, 2.0], [1.2, 2.0], [1.3, 2.0]])
+    assert np.isnan(tg.xy[2, 1]).all() and np.isnan(tg.xy[3, 1]).all()
+    t9, xy9 = tg.track(9)
+    np.testing.assert_allclose(t9, [0.0, 0.5])
+    np.testing.assert_allclose(xy9, [[-1.0, 0.0], [-1.0, 0.5]])
+    with pytest.raises(bagio.BagError, match="target 5"):
+        tg.track(5)
+    truth = tg.truth()  # what the localization metrics take
+    assert truth.ids == (0, 9) and truth.column(9) == 1 and truth.xy.shape == (4, 2, 2)
+    recv = bagio.targets(bag, stamps="receive", typestore=store)
+    np.testing.assert_allclose(recv.t, [0.05, 0.55, 1.05, 1.55])
+    rd = bagio.target_measurements(bag, typestore=store)
+    assert sorted(rd) == [3, 12]  # robot 0's topic has no messages
+    r3, r12 = rd[3], rd[12]
+    assert r3.robot == 3 and r3.kind == "range_bearing"
+    np.testing.assert_allclose(r3.message_t, [0.0, 0.5, 1.0, 1.5])
+    np.testing.assert_allclose(r3.t, [0.5, 1.0, 1.0])  # 0, 1, 2, 0 readings
+    assert r3.target_ids.tolist() == [0, 0, 9] and r3.ranges.tolist() == [0.4, 0.4, 0.8]
+    assert r3.bearings.tolist() == [0.1, 0.1, -3.0]
+    assert r12.kind == "range_only" and r12.ranges.tolist() == [1.5, 2.5, 3.5, 4.5] and np.isnan(r12.bearings).all()
+    assert r12.target_ids.dtype == np.int64
+    # a bag without them
+    with bagio.BagWriter(tmp_path / "empty", typestore=store) as w:
+        w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    assert bagio.targets(tmp_path / "empty", typestore=store) is None
+    assert bagio.target_measurements(tmp_path / "empty", typestore=store) == {}

@@ -58,3 +58,86 @@ def test_agents_are_grouped_into_processes(monkeypatch, per, names):
         else:
             assert cmd[:2] == ["/bin/agent_group", "--ids"] and cmd[2:2 + len(robots)] == [str(k) for k in robots]
             assert not any(a.startswith("robot_id:=") or a.startswith("__ns:=") for a in cmd)
+
+
+LOC = {"name": "t", "duration": 10.0, "robots": {"count": 3}, "tasks": ["localization"], "robot_model": "epuck",
+       "targets": [{"start": [0.5, 0.5], "velocity": [0.01, -0.02], "q": [[0.001, 0.0005], [0.0005, 0.002]]},
+                   {"id": 4, "start": [-0.5, 0.0]}],
+       "localization": {"sensors": {"a0": 0.01, "a1": 0.3, "a2": 0.05}, "gain": 2.0, "rate_hz": 5.0,
+                        "consensus": [1.0, 2.0, 3.0]}}
+
+
+def _loc(**over):
+    from swarm_sim_pkg.core.scenario import parse_scenario
+
+    d = {**LOC, **over}
+    if "loc" in d:
+        d["localization"] = {**LOC["localization"], **d.pop("loc")}
+    return parse_scenario(d)
+
+
+def test_localization_params_of_an_agent():
+    p = runner.localization_params(_loc(), 1)
+    assert p == {
+        "loc_scheme": "onetime", "loc_cost": "det", "loc_gain": 2.0, "loc_consensus": [1.0, 2.0, 3.0], "loc_n": 3,
+        "loc_targets": [0, 4], "loc_model_kind": "range_bearing", "loc_model": [0.01, 0.3, 0.05, 5.0, float("inf")],
+        "loc_q": [0.001, 0.0005, 0.002, 0.0, 0.0, 0.0], "loc_target_velocity": [0.01, -0.02, 0.0, 0.0],
+        "loc_linearize": [], "loc_sample_dt": 0.2, "loc_blend": []}
+    p = runner.localization_params(_loc(loc={"linearize": [1, 2], "blend": [0.5, 0.5], "scheme": "kalman"}), 0)
+    assert (p["loc_linearize"], p["loc_blend"], p["loc_scheme"]) == ([1.0, 2.0], [0.5, 0.5], "kalman")
+    # not a task of the agents: no loc_* parameters, though the sensors still run
+    sc = _loc(tasks=["formation"], goal={"f_star": [0, 0, 1, 0, 1], "gamma_diag": [1] * 5})
+    assert runner.localization_params(sc, 0) == {}
+    assert runner.target_sensor_params(sc, 9)["seed"] == 9
+    # as text on the command line: inf and [] (an unset ROS parameter) pass
+    args = runner.ros_args(runner.localization_params(_loc(), 0))
+    assert "loc_model:=[0.01,0.3,0.05,5.0,.inf]" in args and "loc_blend:=[]" in args and "loc_targets:=[0,4]" in args
+
+
+def test_target_sensor_params_per_robot_and_the_sensor_offset():
+    sensors = [{"a0": 0.01, "a1": 0.3, "a2": 0.05}, {"kind": "range_only", "a0": 0.02, "a1": 0.4, "a2": 0.1,
+                                                      "range_max": 2.0}, {"a0": 0.03, "a1": 0.5, "a2": 0.0}]
+    sc = _loc(loc={"sensors": sensors}, agent={"ref_offset": 0.04})
+    p = runner.target_sensor_params(sc, 5)
+    assert p == {"use_sim_time": True, "rate_hz": 5.0, "robot_ids": [0, 1, 2],
+                 "kinds": ["range_bearing", "range_only", "range_bearing"], "a0": [0.01, 0.02, 0.03],
+                 "a1": [0.3, 0.4, 0.5], "a2": [0.05, 0.1, 0.0], "alpha": [5.0, 5.0, 5.0],
+                 "range_max": [float("inf"), 2.0, float("inf")], "sensor_offset": 0.04, "seed": 5}
+    assert runner.target_sensor_params(_loc(robot_model="point"), 5)["sensor_offset"] == 0.0
+    # one model for all: the robots the events add carry one too
+    sc = _loc(events=[{"t": 2.0, "add_robot": {"id": 7, "pose": [0, 0, 0]}}])
+    assert runner.target_sensor_params(sc, 1)["robot_ids"] == [0, 1, 2, 7]
+    assert runner.localization_params(sc, 7)["loc_model"][:3] == [0.01, 0.3, 0.05]
+    no_targets = {k: v for k, v in LOC.items() if k not in ("targets", "localization")}
+    assert runner.target_sensor_params(_loc(**{**no_targets, "tasks": ["connectivity"], "targets": [],
+                                               "localization": {}, "connectivity": {"radius": 1.0}}), 1) is None
+
+
+def test_agents_with_different_sensors_never_share_a_process(monkeypatch):
+    monkeypatch.setattr(runner, "executable", lambda pkg, exe: f"/bin/{exe}")
+    a, b = {"a0": 0.01, "a1": 0.3, "a2": 0.05}, {"kind": "range_only", "a0": 0.02, "a1": 0.4, "a2": 0.1}
+    sc = _loc(robots={"count": 5}, loc={"sensors": [a, b, a, a, b]})
+    run = _FakeRun(sc=sc, out=Path("/nonexistent"), speed=1.0, seed=1, estimator=None, domain=1, agents_per_process=0)
+    run.start_agents(list(range(5)))
+    assert [(n, robots) for n, _, robots in run.started] == [("agents_0-3", [0, 2, 3]), ("agents_1-4", [1, 4])]
+    for _, cmd, robots in run.started:
+        kind = "range_only" if robots[0] in (1, 4) else "range_bearing"
+        assert f"loc_model_kind:={kind}" in cmd and "loc_n:=3" not in cmd and "loc_n:=5" in cmd
+        assert not any(x.startswith("robot_id:=") for x in cmd)
+    run = _FakeRun(sc=_loc(robots={"count": 4}), out=Path("/nonexistent"), speed=1.0, seed=1, estimator=None,
+                   domain=1, agents_per_process=0)
+    run.start_agents(list(range(4)))
+    assert [n for n, _, _ in run.started] == ["agents_0-3"]  # alike sensors: one process
+
+
+def test_launch_starts_one_target_sensor_when_the_scenario_has_targets(monkeypatch, tmp_path):
+    monkeypatch.setattr(runner, "executable", lambda pkg, exe: f"/bin/{exe}")
+    for sc, want in ((_loc(), 1), (_loc(tasks=["connectivity"], connectivity={"radius": 1.0}, targets=[],
+                                        localization={}), 0)):
+        run = _FakeRun(sc=sc, out=tmp_path, speed=1.0, seed=3, estimator=None, domain=1)
+        runner.launch(run, tmp_path / "s.yaml")
+        sensors = [cmd for n, cmd, _ in run.started if n == "target_sensor"]
+        assert len(sensors) == want
+        if want:
+            assert sensors[0][0] == "/bin/target_sensor_node" and "seed:=6" in sensors[0]
+            assert "robot_ids:=[0,1,2]" in sensors[0] and "sensor_offset:=0.035" in sensors[0]

@@ -1,11 +1,11 @@
 """``./scripts/swarm run SCENARIO``: run one experiment end to end and analyse its bag.
 
-Starts every process of the run (recorder, simulator, radio, localizer, one agent process
-per robot) from the install tree, isolated on its own ROS_DOMAIN_ID with discovery limited
-to localhost; applies the scenario's time-line (goal changes, robots off/on/added, radio
-degradation); shows progress (sim time, real-time factor, current goal error from ground
-truth); stops everything cleanly (also on Ctrl-C); then writes ``DIR/metrics.json`` and
-``DIR/*.png`` from the recorded bag (``DIR/bag``).
+Starts every process of the run (recorder, simulator, radio, localizer, the target sensor
+when the scenario has targets, the agents) from the install tree, isolated on its own
+ROS_DOMAIN_ID with discovery limited to localhost; applies the scenario's time-line (goal
+changes, robots off/on/added, radio degradation); shows progress (sim time, real-time factor,
+current goal error from ground truth); stops everything cleanly (also on Ctrl-C); then
+writes ``DIR/metrics.json`` and ``DIR/*.png`` from the recorded bag (``DIR/bag``).
 
 On a stock ROS 2 install each process is the equivalent of
 ``ros2 run <pkg> <exe> --ros-args ...``; the exact command lines are in ``DIR/run.json``.
@@ -32,6 +32,58 @@ from swarm_sim_pkg.core import metrics as metrics_core
 from swarm_sim_pkg.core.scenario import GAIN_KEYS, Event, Scenario, ScenarioError, load_scenario
 
 PKG = "swarm_sim_pkg"
+
+
+# ---------------------------------------------------------------- parameters from the scenario
+def sensor_offset(sc: Scenario) -> float:
+    """Where a robot's reference point (and target sensor) sits ahead of its centre (m): the agents'
+    ``ref_offset`` on e-pucks, 0 on point robots."""
+    return float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
+
+
+def robot_ids(sc: Scenario) -> list[int]:
+    """Every robot of the run: ``0 .. n-1`` and, in time order, those the events add."""
+    ids = list(range(sc.n_robots))
+    ids += [int(e.value["id"]) for e in sc.events if e.kind == "add_robot" and int(e.value["id"]) not in ids]
+    return ids
+
+
+def localization_params(sc: Scenario, k: int) -> dict[str, Any]:
+    """Robot ``k``'s agent parameters of the localization task (``loc_*``, SI); empty without the task.
+
+    ``loc_model`` is ``[a0, a1, a2, alpha, range_max]`` (an unlimited range passes as inf, which ROS
+    double parameters carry); ``loc_q`` is ``[qxx, qxy, qyy]`` and ``loc_target_velocity`` ``[vx, vy]``
+    per target, in ``loc_targets``' order; ``loc_linearize`` and ``loc_blend`` are ``[]`` when unset
+    (an empty array on the command line leaves a ROS parameter unset)."""
+    loc = sc.localization
+    if "localization" not in sc.tasks or loc is None:
+        return {}
+    m = loc.sensor(k)
+    return {
+        "loc_scheme": loc.scheme, "loc_cost": loc.cost, "loc_gain": float(loc.gain),
+        "loc_consensus": [float(v) for v in loc.consensus], "loc_n": int(sc.n_robots),
+        "loc_targets": [int(t.id) for t in sc.targets], "loc_model_kind": str(m.kind),
+        "loc_model": [float(m.a0), float(m.a1), float(m.a2), float(m.alpha), float(m.range_max)],
+        "loc_q": [float(v) for t in sc.targets for v in t.q_upper],
+        "loc_target_velocity": [float(v) for t in sc.targets for v in t.velocity],
+        "loc_linearize": [float(v) for v in loc.linearize] if loc.linearize is not None else [],
+        "loc_sample_dt": float(loc.sample_dt),
+        "loc_blend": [float(v) for v in loc.blend] if loc.blend is not None else [],
+    }
+
+
+def target_sensor_params(sc: Scenario, seed: int, *, sim_time: bool = True) -> dict[str, Any] | None:
+    """``target_sensor_node``'s parameters (one model per robot of ``robot_ids``), None without targets."""
+    loc = sc.localization
+    if not sc.targets or loc is None:
+        return None
+    ids = robot_ids(sc) if loc.uniform else list(range(sc.n_robots))
+    models = [loc.sensor(k) for k in ids]
+    return {"use_sim_time": sim_time, "rate_hz": float(loc.rate_hz), "robot_ids": ids,
+            "kinds": [str(m.kind) for m in models], "a0": [float(m.a0) for m in models],
+            "a1": [float(m.a1) for m in models], "a2": [float(m.a2) for m in models],
+            "alpha": [float(m.alpha) for m in models], "range_max": [float(m.range_max) for m in models],
+            "sensor_offset": sensor_offset(sc), "seed": int(seed)}
 
 
 # ---------------------------------------------------------------- locating things
@@ -138,7 +190,17 @@ class Run:
             if c["leaders"]:
                 params["leaders"] = [int(v) for v in c["leaders"]]
                 params["leader_velocity"] = [float(v) for v in c["leader_velocity"]]
+        if k is not None:  # a group's shared parameters are its first robot's (start_agents groups alike ones)
+            params.update(localization_params(sc, k))
         return params
+
+    def _groups(self, ids: list[int], per: int) -> list[list[int]]:
+        """``ids`` in processes of at most ``per``; robots whose own parameters differ (heterogeneous
+        sensors of the localization task) never share one, since a group's parameters are shared."""
+        kinds: dict[str, list[int]] = {}
+        for k in ids:
+            kinds.setdefault(repr(localization_params(self.sc, k)), []).append(k)
+        return [g[i:i + per] for g in kinds.values() for i in range(0, len(g), per)]
 
     def start_agents(self, ids: list[int]) -> None:
         """Agents of robots ``ids``, ``agents_per_process`` to a process (0: all in one).
@@ -146,8 +208,7 @@ class Run:
         One per process is ``agent_node`` under ``/epuck_<k>`` (the ``ros2 run`` shape); a group
         is ``agent_group --ids ...`` (composition: one node per agent, one executor)."""
         per = self.agents_per_process or max(len(ids), 1)
-        for i in range(0, len(ids), per):
-            group = ids[i:i + per]
+        for group in self._groups(ids, per):
             if per == 1:
                 k = group[0]
                 self.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
@@ -156,7 +217,8 @@ class Run:
             else:
                 name = f"agents_{group[0]}" + (f"-{group[-1]}" if len(group) > 1 else "")
                 self.start(name, [executable("swarm_agent_pkg", "agent_group"), "--ids", *map(str, group),
-                                  *ros_args(self.agent_params())], essential=False, robots=group)
+                                  *ros_args(self.agent_params(group[0]), drop=("robot_id",))], essential=False,
+                           robots=group)
 
     def start_bridges(self, ids: list[int]) -> None:
         """One ``bridge_node`` per robot (``ros2 run epuck_bridge_pkg bridge_node`` shape): to the
@@ -201,12 +263,13 @@ class Run:
         return {c.name: c.proc.returncode for c in self.children}
 
 
-def ros_args(params: dict[str, Any], ns: str | None = None) -> list[str]:
+def ros_args(params: dict[str, Any], ns: str | None = None, drop: tuple[str, ...] = ()) -> list[str]:
     out = ["--ros-args"]
     if ns:
         out += ["-r", f"__ns:={ns}"]
     for k, v in params.items():
-        out += ["-p", f"{k}:={_param_text(v)}"]
+        if k not in drop:
+            out += ["-p", f"{k}:={_param_text(v)}"]
     return out
 
 
@@ -258,6 +321,9 @@ def launch(run: Run, scenario_file: Path) -> None:
             {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
              "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
              "seed": run.seed + 2})], essential=True)
+        tparams = target_sensor_params(sc, run.seed + 3)
+        if tparams is not None:  # the sensors read the ground truth: not on real robots
+            run.start("target_sensor", [executable(PKG, "target_sensor_node"), *ros_args(tparams)], essential=True)
     if run.backend != "sim":
         run.start_bridges(ids)
     run.start_agents(ids)
@@ -441,9 +507,14 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         need = {"/swarm/goal": sc.n_robots + 1}
         if backend != "epuck":
             need["/sim/ground_truth"] = 3
+        sensing = bool(sc.targets) and backend != "epuck"
+        if sensing:
+            need["/sim/targets"] = 2  # the target sensor and the recorder
         for k in ids:
             need.update({f"/epuck_{k}/camera_pose": 2, f"/epuck_{k}/odom": 2, f"/epuck_{k}/radio/rx": 2,
                          f"/epuck_{k}/radio/tx": 2, f"/epuck_{k}/cmd_vel": 2, f"/epuck_{k}/estimate": 1})
+            if sensing:  # the recorder, and the agent when it localizes
+                need[f"/epuck_{k}/target_measurements"] = 2 if "localization" in sc.tasks else 1
         settle = 1.0  # wall s: every condition must hold this long before sim time starts
         ready_since: float | None = None
         deadline = time.monotonic() + timeout
@@ -463,7 +534,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
             missing = {t: n for t, n in need.items() if node.count_subscribers(t) < n}
             # the publishers too: the localizer makes its camera_pose publishers only once it has
             # seen the robots in the ground truth, and an agent without fixes stands still
-            pubs = [t for t in need if t.endswith(("/camera_pose", "/odom", "/sim/ground_truth"))]
+            pubs = [t for t in need if t.endswith(("/camera_pose", "/odom", "/sim/ground_truth", "/sim/targets",
+                                                   "/target_measurements"))]
             missing.update({f"a publisher on {t}": 1 for t in pubs if node.count_publishers(t) < 1})
             alive = {r for c in run.children if c.proc.poll() is None for r in c.robots if c.name.startswith("bridge")}
             missing.update({f"bridge {k} connected": 1 for k in sorted(alive) if not connected.get(k)})
