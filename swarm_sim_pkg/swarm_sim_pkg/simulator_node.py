@@ -55,7 +55,10 @@ control cycle) a cycle within the last ``lockstep_period`` of the published sim 
 run then behaves the same on any machine; ``speed`` becomes an upper limit. An agent that
 stays behind for ``lockstep_timeout`` wall seconds (killed, hung) is no longer waited for,
 with a warning, until it reports a current cycle again; robots that are switched off are
-not waited for. The step that the last missing report unblocks is taken in that report's
+not waited for. With ``sensor_lockstep_period`` > 0 it waits in the same way for the target
+sensor (``/target_sensor/tick``, the instant of its last readings) to have read within that
+period, so that every agent cycle finds the readings of its instant. The step that the last
+missing report unblocks is taken in that report's
 callback, not at the next stepping timer, so a lock-step cycle costs one round trip. While it
 waits the simulator repeats the current ``/clock`` every 0.2 s wall (subscribers take /clock
 best effort; an agent that lost the update would otherwise never run the awaited cycle).
@@ -93,6 +96,7 @@ _NS = 1_000_000_000
 _MIN_PERIOD = 0.002  # s wall: the stepping timer never runs faster than this
 _CATCH_UP = 3  # steps a callback may do beyond its share before the backlog is given up
 _CLOCK_REPEAT_NS = 200_000_000  # wall: a lock-step wait repeats the current /clock this often
+SENSOR = -1  # the target sensor's place among the robots a lock-step wait may be for
 _TARGET_STREAM = 0x7A26E7  # the targets' generator is seeded (seed, this): its own stream
 
 
@@ -160,6 +164,9 @@ class SimulatorNode(Node):
             "the agents' control period (sim s) for lockstep; 0 = one published clock period", 0.0, 3600.0))
         d("lockstep_timeout", 5.0, float_param(
             "stop waiting for an agent that stays behind this long (wall s)", 0.01, 3600.0))
+        d("sensor_lockstep_period", 0.0, float_param(
+            "with lockstep: also wait for the target sensor (target_sensor/tick) to report its readings "
+            "within this period (sim s; its sample period); 0 = no sensor to wait for", 0.0, 3600.0))
 
         g = self.get_parameter
         self.seed = int(g("seed").value)
@@ -171,6 +178,8 @@ class SimulatorNode(Node):
         lp = float(g("lockstep_period").value)
         self.lock_ns = round(lp * _NS) if lp > 0 else self.clock_every * self.step_ns
         self.lock_timeout_ns = round(float(g("lockstep_timeout").value) * _NS)
+        self.sensor_lock_ns = round(float(g("sensor_lockstep_period").value) * _NS)
+        self.sensor_ack_ns = -1  # sim time of the target sensor's last reported reading instant
         self.ack_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last reported cycle
         self.unresponsive: set[int] = set()
         self.wait_since: int | None = None  # wall time the current lockstep wait began
@@ -237,6 +246,8 @@ class SimulatorNode(Node):
         # -- topics ---------------------------------------------------------------------------
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos.COMMAND)
         self.pub_gt = self.create_publisher(SwarmState, "sim/ground_truth", qos.SENSOR)
+        if self.lockstep and self.sensor_lock_ns > 0:
+            self.create_subscription(Header, "target_sensor/tick", self._on_sensor_tick, qos.COMMAND)
         self.pub_targets = (self.create_publisher(SwarmState, "sim/targets", qos.SENSOR)
                             if self.target_motion.ids else None)
         self.pub_contacts = self.create_publisher(UInt32, "sim/contacts", qos.COMMAND)
@@ -270,6 +281,15 @@ class SimulatorNode(Node):
         self.odom_msg[k] = m
         self.create_subscription(Twist, f"epuck_{k}/cmd_vel", lambda m, k=k: self._on_cmd(k, m), qos.COMMAND)
 
+    def _on_sensor_tick(self, msg: Header) -> None:
+        t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
+        self.sensor_ack_ns = max(t, self.sensor_ack_ns)
+        if SENSOR in self.unresponsive and t > self.clock_ns - self.sensor_lock_ns:
+            self.unresponsive.discard(SENSOR)
+            self.get_logger().info("lockstep: the target sensor reports again; waiting for it from now on")
+        if self.wait_since is not None and not self._lagging():
+            self._on_wall_tick()
+
     def _on_tick_report(self, k: int, msg: Header) -> None:
         t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
         self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
@@ -284,8 +304,12 @@ class SimulatorNode(Node):
         if self.clock_ns < self.lock_ns:
             return []  # no cycle is due before the first period has passed
         due = self.clock_ns - self.lock_ns
-        return [k for i, k in enumerate(self.ids)
+        late = [k for i, k in enumerate(self.ids)
                 if self.active[i] and k not in self.unresponsive and self.ack_ns.get(k, -1) <= due]
+        if (self.sensor_lock_ns > 0 and SENSOR not in self.unresponsive and self.clock_ns >= self.sensor_lock_ns
+                and self.sensor_ack_ns <= self.clock_ns - self.sensor_lock_ns):
+            late.append(SENSOR)
+        return late
 
     def _lockstep_ready(self, now: int) -> bool:
         """May the next step be taken? Gives up on agents that stay behind too long."""
@@ -308,7 +332,8 @@ class SimulatorNode(Node):
         self.unresponsive.update(late)
         self.wait_since = None
         self.get_logger().warning(
-            f"lockstep: not waiting any more for {', '.join(f'epuck_{k}' for k in late)} "
+            f"lockstep: not waiting any more for "
+            f"{', '.join('the target sensor' if k == SENSOR else f'epuck_{k}' for k in late)} "
             f"(no control cycle reported for {self.lock_timeout_ns / _NS:g} s wall)")
         return True
 

@@ -36,6 +36,7 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
+from std_msgs.msg import Header
 
 from swarm_agent_pkg.core.localization import MODEL_KINDS, SensorModel
 from swarm_common import qos
@@ -124,6 +125,8 @@ class TargetSensorNode(Node):
         self.unknown: set[int] = set()
         self.samples = self.messages = self.readings = self.out_of_range = self.stale = 0
         self.per_robot: dict[int, int] = dict.fromkeys(self.models, 0)
+        # the instant of the last readings, for the simulator's lock step (simulator_node docstring)
+        self.pub_tick = self.create_publisher(Header, "target_sensor/tick", qos.COMMAND)
         self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
         self.create_subscription(SwarmState, "sim/targets", self._on_targets, qos.SENSOR)
         kinds = sorted({m.kind for m in self.models.values()})
@@ -174,6 +177,12 @@ class TargetSensorNode(Node):
     def _sample(self, gt: SwarmState) -> None:
         tg = self.targets
         self.last_index = max(self.last_index, _stamp_ns(gt) // self.period_ns)
+        try:
+            self._read(gt, tg)
+        finally:  # report the instant done (the simulator's lock step waits for it)
+            self.pub_tick.publish(Header(stamp=gt.header.stamp))
+
+    def _read(self, gt: SwarmState, tg: SwarmState | None) -> None:
         if tg is None:
             return  # no targets yet: nothing to read
         xt = np.column_stack([np.asarray(tg.x, dtype=float), np.asarray(tg.y, dtype=float)])

@@ -137,6 +137,7 @@ class AgentConfig:
     loc_linearize: tuple[float, ...] = ()
     loc_sample_dt: float = 0.0
     loc_blend: tuple[float, ...] = ()
+    loc_hold: float = 1.0  # a target's latest reading is used for this long (s), then none
 
     def __post_init__(self) -> None:
         for name, allowed in (("estimator", ESTIMATORS), ("exchange", EXCHANGES), ("weight_scheme", EDGE_SCHEMES),
@@ -203,6 +204,8 @@ class AgentConfig:
             raise CoreValueError(f"loc_gain: expected a finite gain >= 0, got {self.loc_gain!r}")
         if not self.loc_sample_dt >= 0:
             raise CoreValueError(f"loc_sample_dt: expected >= 0 (s), got {self.loc_sample_dt!r}")
+        if not (math.isfinite(self.loc_hold) and self.loc_hold > 0):
+            raise CoreValueError(f"loc_hold: expected a time > 0 (s), got {self.loc_hold!r}")
         q = np.zeros(3 * m) if not self.loc_q else np.asarray(self.loc_q, dtype=float)
         u = np.zeros(2 * m) if not self.loc_target_velocity else np.asarray(self.loc_target_velocity, dtype=float)
         sample_dt = self.loc_sample_dt if self.loc_sample_dt > 0 else self.dt
@@ -486,8 +489,11 @@ class LocalizationTask:
     becomes a world position with the agent's own pose estimate. Every cycle the
     :class:`~swarm_agent_pkg.core.localization.Fusion` steps its PI consensus on every target's
     ``[Y, y]`` (one block pair ``loc.v``, ``loc.w`` of ``5 M`` values each, and the ledger) over the
-    neighbours heard, with each target's latest reading if it is younger than 2.5 sample periods
-    (none: the agent contributes no information this cycle). Estimate blocks per target id
+    neighbours heard, with each target's latest reading while it is at most ``loc_hold`` old
+    (default 1 s: a reading that arrives late, as on a loaded machine running faster than real
+    time, is still the newest information; an older one none, and the agent contributes no
+    information that cycle; a held reading enters every cycle, so its noise is counted more than
+    once). Estimate blocks per target id
     ``t``: ``target_<t>`` ``[x, y]`` (NaN until the agent has an estimate) and ``target_<t>_P``
     ``[Pxx, Pxy, Pyy]``; ``loc_readings`` counts the readings used. With ``loc_gain > 0`` the
     control term is (6.10) for the cost, blended over the targets (6.49). A state that stops
@@ -502,7 +508,6 @@ class LocalizationTask:
         self.fusion = cfg.localization_fusion()
         self.ids = [int(t) for t in cfg.loc_targets]
         self.ledger = cfg.exchange == "ledger"
-        self.sample_dt = cfg.loc_sample_dt if cfg.loc_sample_dt > 0 else cfg.dt
         self.weights = [float(v) for v in cfg.loc_blend] or None
         self.state: localization.FusionState | None = None
         self.readings: dict[int, tuple[float, FloatArray]] = {}  # target id -> (time, z)
@@ -538,7 +543,7 @@ class LocalizationTask:
         zs: list[FloatArray | None] = []
         for t in self.ids:
             got = self.readings.get(t)
-            zs.append(got[1] if got is not None and ctx.now - got[0] <= 2.5 * self.sample_dt else None)
+            zs.append(got[1] if got is not None and ctx.now - got[0] <= self.cfg.loc_hold else None)
         self.used += sum(z is not None for z in zs)
         if self.state is None:
             self.state = self.fusion.init(ctx.ref, zs)

@@ -131,9 +131,11 @@ SCHEMA: dict[str, Any] = {
     # every robot or a list of one per robot (f_r(r) = a2 (r - a1)^2 + a0); units si (metres) or thesis (a0,
     # a1, range_max and gain in units.length_scale); rate_hz the sensor rate (sim time); scheme onetime |
     # kalman; cost det | trace; gain Gamma of (6.10); consensus [gamma, kp, ki] (1/s); linearize [x, y] (m)
-    # the range-only linearisation point (null: each agent's estimate); blend one weight per target (6.49)
+    # the range-only linearisation point (null: each agent's estimate); blend one weight per target (6.49);
+    # metrics: transient (s) left out, tolerance on P_i against the centralized P (relative)
     "localization": {"units": "si", "sensors": None, "rate_hz": 10.0, "scheme": "onetime", "cost": "det",
-                     "gain": None, "consensus": [10.0, 10.0, 10.0], "linearize": None, "blend": None},
+                     "gain": None, "consensus": [10.0, 10.0, 10.0], "linearize": None, "blend": None,
+                     "transient": 10.0, "tolerance": 0.05},
     "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
     "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
     "events": [],
@@ -178,6 +180,8 @@ class Localization:
         consensus: ``(gamma, kp, ki)`` (1/s) of the PI consensus (6.21-6.22).
         linearize: the range-only linearisation point (m), or None (each agent's own estimate).
         blend: one weight per target (6.49), summing to 1, or None (equal).
+        transient, tolerance: the metrics leave the first ``transient`` s out and count ``P_i``
+            within ``tolerance`` (relative) of the centralized ``P``.
     """
 
     sensors: tuple[localization.SensorModel, ...]
@@ -189,6 +193,8 @@ class Localization:
     consensus: tuple[float, float, float]
     linearize: tuple[float, float] | None
     blend: tuple[float, ...] | None
+    transient: float = 10.0
+    tolerance: float = 0.05
 
     @property
     def sample_dt(self) -> float:
@@ -596,8 +602,11 @@ def parse_localization(path: str, raw: dict[str, Any], n: int, tasks: tuple[str,
         if abs(sum(w) - 1.0) > 1e-6:
             raise ScenarioError(f"{path}: 'localization.blend' must sum to 1, got {blend!r} (sum {sum(w):g})")
         weights = tuple(v / sum(w) for v in w)
+    transient = _num(path, "localization.transient", c["transient"], lo=0.0)
+    tolerance = _num(path, "localization.tolerance", c["tolerance"], lo=0.0, hi=1.0, inclusive=False)
     return Localization(sensors=models, uniform=uniform, rate_hz=rate, scheme=str(c["scheme"]), cost=str(c["cost"]),
-                        gain=gain, consensus=(gamma, kp, ki), linearize=lin, blend=weights)
+                        gain=gain, consensus=(gamma, kp, ki), linearize=lin, blend=weights, transient=transient,
+                        tolerance=tolerance)
 
 
 def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Event]:

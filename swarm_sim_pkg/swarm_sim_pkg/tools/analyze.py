@@ -49,7 +49,9 @@ from typing import Any
 
 from swarm_sim_pkg import bagio, plots
 from swarm_sim_pkg.core import connectivity_metrics as cm
+from swarm_sim_pkg.core import localization_metrics as lm
 from swarm_sim_pkg.core import metrics
+from swarm_sim_pkg.core.connectivity_metrics import BlockSeries
 from swarm_sim_pkg.core.metrics import Event, Goals, MetricsError, PhaseSummary
 
 __all__ = ["CONNECTIVITY_KEYS", "AnalyzeError", "analyze", "connectivity_config", "load_events", "main"]
@@ -149,6 +151,7 @@ def analyze(
     make_plots: bool = True,
     length_scale: float = 1.0,
     connectivity: Mapping[str, float | None] | None = None,
+    localization: lm.LocalizationConfig | None = None,
 ) -> dict[str, Any]:
     """Metrics (``out_dir/metrics.json``) and plots (``out_dir/*.png``) of a recorded run.
 
@@ -173,6 +176,11 @@ def analyze(
             (``connectivity_config``; any key may be missing or ``None``). Given, or when the
             bag has ``lambda2`` estimate blocks, the result has a ``connectivity`` section and
             ``connectivity.png`` is drawn.
+        localization: the sensors and the fusion of a localization run
+            (``localization_metrics.LocalizationConfig``). Given, the result has a
+            ``localization`` section (``localization_metrics.localization_summary`` from the bag's
+            ``/sim/targets`` and the agents' ``target_<id>`` / ``target_<id>_P`` blocks) and
+            ``localization.png`` and ``localization_uncertainty.png`` are drawn.
 
     Returns:
         The metrics dict (what ``metrics.json`` holds).
@@ -212,6 +220,17 @@ def analyze(
             section = cm.connectivity_summary(run.truth, conn_cfg, h=h, radio=run.radio_states, blocks=run.blocks,
                                               true=true_conn)
             result["connectivity"] = {"config_source": conn_source, **section}
+    loc_data: tuple[lm.TargetTruth, dict[int, BlockSeries], dict[int, BlockSeries]] | None = None
+    if localization is not None:
+        series = bagio.targets(bag_path, t0_ns=run.t0_ns, stamps=stamps)
+        if series is None or series.t.size == 0:
+            result["localization"] = {"error": f"{bag_path}: no /sim/targets in the bag"}
+        else:
+            tt = series.truth()
+            est = {t: run.blocks[f"target_{t}"] for t in tt.ids if f"target_{t}" in run.blocks}
+            cov = {t: run.blocks[f"target_{t}_P"] for t in tt.ids if f"target_{t}_P" in run.blocks}
+            loc_data = (tt, est, cov)
+            result["localization"] = lm.localization_summary(run.truth, tt, est, cov, localization, h=h)
     result["bag"] = {
         "path": str(Path(bag_path)),
         "t0_ns": run.t0_ns,
@@ -242,6 +261,12 @@ def analyze(
                 true_conn, run.blocks.get(cm.BLOCK_LAMBDA2), out / "connectivity.png", truth=run.truth,
                 floor=conn_cfg.floor, tolerance=conn_cfg.tolerance,
                 title=f"{title}: connectivity, estimates vs truth" if title else None)
+        if loc_data is not None and localization is not None:
+            tt, est, cov = loc_data
+            files["localization"] = plots.plot_localization(run.truth, tt, est, out / "localization.png", h=h,
+                                                            title=f"{title}: sensors and targets" if title else None)
+            files["localization_uncertainty"] = plots.plot_localization_uncertainty(
+                run.truth, tt, est, cov, localization, out / "localization_uncertainty.png", h=h)
     result["plots"] = sorted(p.name for p in files.values())
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")

@@ -302,6 +302,8 @@ def launch(run: Run, scenario_file: Path) -> None:
         params = {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
                   "lockstep": bool(sim["lockstep"]), "clock_every": sc.clock_every,
                   "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])}
+        if sc.targets and sc.localization is not None:  # the target sensor reads in lock step too
+            params["sensor_lockstep_period"] = float(sc.localization.sample_dt)
         if run.backend == "sim":
             run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(params)], essential=True)
         else:
@@ -629,7 +631,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                       t0_ns=None if run.sim_time else start_epoch_ns[0],
                       settle_threshold=float(sc.section("metrics")["settle_threshold"]),
                       run_info=info, length_scale=float(sc.section("units")["length_scale"]),
-                      connectivity=_connectivity_config(sc))
+                      connectivity=_connectivity_config(sc), localization=localization_config(sc))
     summarize(metrics, sc, say)
     return 130 if interrupted else 0
 
@@ -643,6 +645,21 @@ def _bag_info(bag: Path, t_sim: float) -> dict[str, Any] | None:
     except (bagio.BagError, OSError) as exc:
         print(f"[run] bag statistics unavailable: {exc}", file=sys.stderr)
         return None
+
+
+def localization_config(sc: Scenario) -> Any:
+    """The localization metrics' settings (``localization_metrics.LocalizationConfig``) of a
+    scenario whose agents run the localization task; None otherwise."""
+    from swarm_sim_pkg.core.localization_metrics import LocalizationConfig
+
+    loc = sc.localization
+    if "localization" not in sc.tasks or loc is None:
+        return None
+    return LocalizationConfig(
+        models={k: loc.sensor(k) for k in (robot_ids(sc) if loc.uniform else range(sc.n_robots))},
+        scheme=loc.scheme, n=int(sc.n_robots), q={int(t.id): [float(v) for v in t.q_upper] for t in sc.targets},
+        velocity={int(t.id): [float(v) for v in t.velocity] for t in sc.targets}, sample_dt=float(loc.sample_dt),
+        x_lin=loc.linearize, transient=float(loc.transient), tolerance=float(loc.tolerance))
 
 
 def _connectivity_config(sc: Scenario) -> dict[str, float] | None:
@@ -684,6 +701,16 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
             f"{num(conn.get('lambda2_final'), '.4g')}; {cut}; every estimate within "
             f"{100 * float(conn.get('tolerance') or 0):g} % after {num(worst.get('within_t'), '.1f')} s, "
             f"worst final error {worst_e} %")
+    for tgt in (metrics.get("localization") or {}).get("targets", []):
+        agents = tgt.get("agents", [])
+        fr = [a.get("P_within_tolerance_fraction") for a in agents if a.get("P_within_tolerance_fraction") is not None]
+        gaps = ", ".join(f"{g:.0f}" for g in tgt.get("gaps_deg", []))
+        say(f"target {tgt['id']}: sensors {tgt.get('group')}, bearing gaps {gaps} deg, spread "
+            f"{tgt.get('spread', float('nan')):.3f}, ranges off a1 by up to "
+            f"{100 * max(tgt.get('range_rel_error') or [float('nan')]):.1f} %; estimate error <= "
+            f"{1000 * (tgt.get('error_bound_m') or float('nan')):.1f} mm after the transient; P_i within "
+            f"{100 * float(metrics['localization'].get('tolerance', 0)):g} % of the centralized P "
+            f"{100 * min(fr) if fr else float('nan'):.1f} % of the time (worst agent)")
     rtf = metrics.get("run", {}).get("achieved_rtf")
     say(f"real-time factor achieved: {rtf if rtf is not None else float('nan'):.2f}")
 
