@@ -12,8 +12,10 @@
 #
 # Gain. The thesis's Gamma = 20 barely moves the sensors with its model (measured with
 # `./scripts/swarm localize`: at most 1.5 units in 60 s while the target drifts 8, docs/
-# localization.md); Gamma = 1000 (thesis units; the runner converts it, x s^-2 for det) brings
-# them to the arrangement in about 40 s. The point robots' speed is limited to 1 unit/s.
+# localization.md); Gamma = 3000 (thesis units; the runner converts it, x s^-2 for det) brings
+# them to the arrangement in about 40 s and keeps them there while the target moves (1000: gaps
+# of 55-57 degrees, the sensors trailing the target). The point robots' speed is limited to
+# 1 unit/s (0.02 m/s).
 #
 # Consensus (6.21-6.22) at the agents' 10 Hz: gamma = K_P = K_I = 2 (1/s), a contraction of
 # 0.82 per step on three sensors that all hear each other (estimators.consensus_radius).
@@ -45,7 +47,7 @@ localization:
   rate_hz: 10.0
   scheme: onetime
   cost: det
-  gain: 1000.0
+  gain: 3000.0
   consensus: [2.0, 2.0, 2.0]
   transient: 60.0
   tolerance: 0.05

@@ -90,6 +90,9 @@ class LocalizationConfig:
     x_lin: tuple[float, float] | None = None
     transient: float = 10.0
     tolerance: float = 0.05
+    # target -> the robots that track it (their information is the centralized P's, they are its
+    # group); default: every robot with a model, grouped by the nearest target at the end
+    trackers: Mapping[int, Sequence[int]] | None = None
 
     def __post_init__(self) -> None:
         if self.scheme not in lc.SCHEMES:
@@ -135,6 +138,8 @@ def central_covariance(truth: GroundTruth, targets: TargetTruth, target: int, cf
                 model = cfg.models.get(int(rid))
                 if model is None or not truth.active[s, r] or not np.all(np.isfinite(refs[s, r])):
                     continue
+                if cfg.trackers is not None and int(rid) not in cfg.trackers.get(target, ()):
+                    continue
                 x_lin = np.asarray(cfg.x_lin, dtype=np.float64) if cfg.x_lin is not None else xt[s]
                 if float(np.linalg.norm(refs[s, r] - xt[s])) == 0.0:
                     continue
@@ -172,6 +177,11 @@ def bearing_geometry(points: FloatArray, target: FloatArray, a1: Sequence[float]
 
 def _finite(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
+
+
+def _geomean(v: FloatArray) -> float | None:
+    ok = v[np.isfinite(v) & (v > 0)]
+    return float(np.exp(np.mean(np.log(ok)))) if ok.size else None
 
 
 def _p_matrix(v: FloatArray) -> FloatArray:
@@ -243,7 +253,12 @@ def localization_summary(truth: GroundTruth, targets: TargetTruth, estimates: Ma
                     "det_P_final": _finite(float(det_i[-1])) if det_i.size else None,
                 })
             agents.append(row)
-        group = [r for r in robots if nearest.get(int(truth.ids[r])) == tid] if len(targets.ids) > 1 else robots
+        if cfg.trackers is not None:
+            group = [r for r in robots if int(truth.ids[r]) in cfg.trackers.get(tid, ())]
+        elif len(targets.ids) > 1:
+            group = [r for r in robots if nearest.get(int(truth.ids[r])) == tid]
+        else:
+            group = robots
         geo: dict[str, Any] = {}
         if group and np.all(np.isfinite(ends[tid])):
             geo = bearing_geometry(refs[last, group], ends[tid], [cfg.models[int(truth.ids[r])].a1 for r in group])
@@ -256,10 +271,17 @@ def localization_summary(truth: GroundTruth, targets: TargetTruth, estimates: Ma
             geo["spread_mean_after_transient"] = float(np.mean(series)) if series else None
         finite_pc = np.flatnonzero(np.all(np.isfinite(pc.reshape(pc.shape[0], -1)), axis=1))
         errs = [a["max_error_m"] for a in agents if a["max_error_m"] is not None]
+        det_c = np.array([np.linalg.det(m) if np.all(np.isfinite(m)) else math.nan for m in pc])
         out_targets.append({
             "id": tid,
             "group": [int(truth.ids[r]) for r in group],
             "det_P_central_final": float(np.linalg.det(pc[finite_pc[-1]])) if finite_pc.size else None,
+            # det P over the run: its mean, its geometric mean after the transient (the mean is the
+            # first readings'), and the value at a few times, for comparing runs or teams
+            "det_P_central_mean": _finite(float(np.nanmean(det_c))) if np.any(np.isfinite(det_c)) else None,
+            "det_P_central_geomean_after_transient": _geomean(det_c[truth.t >= t0]),
+            "det_P_central_at": {f"{tt:g}": _finite(float(det_c[min(int(np.searchsorted(truth.t, tt)), last)]))
+                                 for tt in (1.0, 2.0, 5.0, 10.0, 20.0, 50.0) if tt <= truth.t[-1]},
             "P_central_final": pc[finite_pc[-1]].tolist() if finite_pc.size else None,
             "error_bound_m": max(errs) if errs else None,
             "agents": agents,

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -132,10 +133,11 @@ SCHEMA: dict[str, Any] = {
     # a1, range_max and gain in units.length_scale); rate_hz the sensor rate (sim time); scheme onetime |
     # kalman; cost det | trace; gain Gamma of (6.10); consensus [gamma, kp, ki] (1/s); linearize [x, y] (m)
     # the range-only linearisation point (null: each agent's estimate); blend one weight per target (6.49);
-    # metrics: transient (s) left out, tolerance on P_i against the centralized P (relative)
+    # metrics: transient (s) left out, tolerance on P_i against the centralized P (relative); teams: null (every
+    # robot tracks every target with gain) or a list of {robots: [ids], targets: [ids], gain} splitting them
     "localization": {"units": "si", "sensors": None, "rate_hz": 10.0, "scheme": "onetime", "cost": "det",
                      "gain": None, "consensus": [10.0, 10.0, 10.0], "linearize": None, "blend": None,
-                     "transient": 10.0, "tolerance": 0.05},
+                     "transient": 10.0, "tolerance": 0.05, "teams": None},
     "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
     "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
     "events": [],
@@ -169,6 +171,15 @@ class Event:
 
 
 @dataclass(frozen=True)
+class Team:
+    """Robots that track the same targets with one gain (``localization.teams``; SI)."""
+
+    robots: tuple[int, ...]
+    targets: tuple[int, ...]
+    gain: float
+
+
+@dataclass(frozen=True)
 class Localization:
     """The ``localization`` section in SI units (``parse_localization``).
 
@@ -182,6 +193,9 @@ class Localization:
         blend: one weight per target (6.49), summing to 1, or None (equal).
         transient, tolerance: the metrics leave the first ``transient`` s out and count ``P_i``
             within ``tolerance`` (relative) of the centralized ``P``.
+        teams: None (one team: every robot tracks every target with ``gain``) or teams that
+            split the robots: each tracks its ``targets`` with its own ``gain`` (SI) and fuses
+            over its own members (``n`` = its size); e.g. static against mobile sensors in one run.
     """
 
     sensors: tuple[localization.SensorModel, ...]
@@ -195,6 +209,16 @@ class Localization:
     blend: tuple[float, ...] | None
     transient: float = 10.0
     tolerance: float = 0.05
+    teams: tuple[Team, ...] | None = None
+
+    def team_of(self, k: int, n: int, targets: Sequence[int]) -> Team:
+        """Robot ``k``'s team (the whole swarm of ``n`` robots without ``teams``)."""
+        if self.teams is None:
+            return Team(robots=tuple(range(n)), targets=tuple(targets), gain=self.gain)
+        for team in self.teams:
+            if k in team.robots:
+                return team
+        raise ScenarioError(f"localization.teams: robot {k} is in no team")
 
     @property
     def sample_dt(self) -> float:
@@ -580,7 +604,7 @@ def parse_localization(path: str, raw: dict[str, Any], n: int, tasks: tuple[str,
     if c["cost"] not in localization.COSTS:
         raise ScenarioError(f"{path}: 'localization.cost' must be one of {', '.join(localization.COSTS)}, "
                             f"got {c['cost']!r}")
-    if c["gain"] is None and "localization" in tasks:
+    if c["gain"] is None and "localization" in tasks and c["teams"] is None:
         raise ScenarioError(f"{path}: missing key 'localization.gain' (Gamma of the gradient law; 0: static sensors)")
     gain = 0.0 if c["gain"] is None else _finite(path, "localization.gain", c["gain"], lo=0.0)
     if scale is not None and c["cost"] == "det":
@@ -604,9 +628,53 @@ def parse_localization(path: str, raw: dict[str, Any], n: int, tasks: tuple[str,
         weights = tuple(v / sum(w) for v in w)
     transient = _num(path, "localization.transient", c["transient"], lo=0.0)
     tolerance = _num(path, "localization.tolerance", c["tolerance"], lo=0.0, hi=1.0, inclusive=False)
+    teams = _teams(path, c["teams"], n, [t.id for t in targets], events,
+                   1.0 / (scale * scale) if scale is not None and c["cost"] == "det" else 1.0)
+    if teams is not None and weights is not None:
+        raise ScenarioError(f"{path}: 'localization.blend' and 'localization.teams' do not go together "
+                            f"(blend weighs every target of one team)")
     return Localization(sensors=models, uniform=uniform, rate_hz=rate, scheme=str(c["scheme"]), cost=str(c["cost"]),
                         gain=gain, consensus=(gamma, kp, ki), linearize=lin, blend=weights, transient=transient,
-                        tolerance=tolerance)
+                        tolerance=tolerance, teams=teams)
+
+
+def _teams(path: str, value: Any, n: int, target_ids: list[int], events: list[Event],
+           gain_scale: float) -> tuple[Team, ...] | None:
+    """``localization.teams``: every robot ``0 .. n-1`` in exactly one team, known targets, gains >= 0."""
+    if value is None:
+        return None
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(f"{path}: 'localization.teams' must be a list of {{robots, targets, gain}}, got {value!r}")
+    added = [e for e in events if e.kind == "add_robot"]
+    if added:
+        raise ScenarioError(f"{path}: 'localization.teams' splits robots 0..{n - 1} but the events add robot "
+                            f"{added[0].value['id']}")
+    seen: dict[int, int] = {}
+    out = []
+    for i, team in enumerate(value):
+        where = f"localization.teams[{i}]"
+        if not isinstance(team, dict) or set(team) != {"robots", "targets", "gain"}:
+            raise ScenarioError(f"{path}: '{where}' must be a mapping with exactly robots, targets, gain, got {team!r}")
+        ids = []
+        for key, known in (("robots", list(range(n))), ("targets", target_ids)):
+            v = team[key]
+            if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, int) for x in v):
+                raise ScenarioError(f"{path}: '{where}.{key}' must be a non-empty list of ids, got {v!r}")
+            bad = [x for x in v if x not in known]
+            if bad or len(set(v)) != len(v):
+                raise ScenarioError(f"{path}: '{where}.{key}': {bad[0] if bad else 'a repeated id'} is not one of "
+                                    f"{known}" if bad else f"{path}: '{where}.{key}' repeats an id: {v!r}")
+            ids.append(tuple(int(x) for x in v))
+        for k in ids[0]:
+            if k in seen:
+                raise ScenarioError(f"{path}: '{where}.robots': robot {k} is already in teams[{seen[k]}]")
+            seen[k] = i
+        gain = _finite(path, f"{where}.gain", team["gain"], lo=0.0) * gain_scale
+        out.append(Team(robots=ids[0], targets=ids[1], gain=gain))
+    missing = [k for k in range(n) if k not in seen]
+    if missing:
+        raise ScenarioError(f"{path}: 'localization.teams': robot {missing[0]} is in no team")
+    return tuple(out)
 
 
 def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Event]:

@@ -59,13 +59,15 @@ def localization_params(sc: Scenario, k: int) -> dict[str, Any]:
     if "localization" not in sc.tasks or loc is None:
         return {}
     m = loc.sensor(k)
+    team = loc.team_of(k, int(sc.n_robots), [int(t.id) for t in sc.targets])
+    tracked = [t for tid in team.targets for t in sc.targets if int(t.id) == tid]
     return {
-        "loc_scheme": loc.scheme, "loc_cost": loc.cost, "loc_gain": float(loc.gain),
-        "loc_consensus": [float(v) for v in loc.consensus], "loc_n": int(sc.n_robots),
-        "loc_targets": [int(t.id) for t in sc.targets], "loc_model_kind": str(m.kind),
+        "loc_scheme": loc.scheme, "loc_cost": loc.cost, "loc_gain": float(team.gain),
+        "loc_consensus": [float(v) for v in loc.consensus], "loc_n": len(team.robots),
+        "loc_targets": [int(t.id) for t in tracked], "loc_model_kind": str(m.kind),
         "loc_model": [float(m.a0), float(m.a1), float(m.a2), float(m.alpha), float(m.range_max)],
-        "loc_q": [float(v) for t in sc.targets for v in t.q_upper],
-        "loc_target_velocity": [float(v) for t in sc.targets for v in t.velocity],
+        "loc_q": [float(v) for t in tracked for v in t.q_upper],
+        "loc_target_velocity": [float(v) for t in tracked for v in t.velocity],
         "loc_linearize": [float(v) for v in loc.linearize] if loc.linearize is not None else [],
         "loc_sample_dt": float(loc.sample_dt),
         "loc_blend": [float(v) for v in loc.blend] if loc.blend is not None else [],
@@ -655,7 +657,12 @@ def localization_config(sc: Scenario) -> Any:
     loc = sc.localization
     if "localization" not in sc.tasks or loc is None:
         return None
+    trackers = None
+    if loc.teams is not None:
+        trackers = {tid: [k for team in loc.teams if tid in team.targets for k in team.robots]
+                    for tid in (int(t.id) for t in sc.targets)}
     return LocalizationConfig(
+        trackers=trackers,
         models={k: loc.sensor(k) for k in (robot_ids(sc) if loc.uniform else range(sc.n_robots))},
         scheme=loc.scheme, n=int(sc.n_robots), q={int(t.id): [float(v) for v in t.q_upper] for t in sc.targets},
         velocity={int(t.id): [float(v) for v in t.velocity] for t in sc.targets}, sample_dt=float(loc.sample_dt),

@@ -1,0 +1,52 @@
+# Thesis Ch. 6, Sec. 6.4, Fig 6.2 (solid): fig6_onetime.yaml with the Kalman-Bucy fusion
+# (6.33-6.44): each agent integrates its own P_i, its estimate and the sensitivities P^r_i,
+# P^theta_i from the consensus averages; the target model is x' = [0.1, 0.1] + w, Q known.
+#
+# Units. 1 thesis unit = 2 cm (units.length_scale 0.02): the sweet spot a1 = 15.625 -> 0.3125 m,
+# so three e-pucks at 60 degrees on it stand 0.31 m apart, clear of the 0.2 m avoidance
+# distance. Positions relative to the target's start (100, 100): sensors (88.73, 106.76),
+# (89.05, 75.98), (99.94, 77.93) -> (-0.2254, 0.1352), (-0.219, -0.4804), (-0.0012, -0.4414) m;
+# the target moves at [0.1, 0.1] units/s -> 0.002 m/s with Q = diag(0.05, 0.05) units^2/s ->
+# 2e-5 m^2/s. Time is the thesis's.
+#
+# Gain. The filter's P is far smaller than the one-time fusion's (it averages the readings of
+# 10 Hz over its time constant), and det P with it: Gamma = 4e5 (thesis units; the runner
+# converts it, x s^-2 for det) against the one-time's 1000. With it the first readings' large P_i
+# would throw the sensors; the point robots' speed is limited to 1 unit/s (0.02 m/s).
+#
+# Consensus (6.21-6.22) at the agents' 10 Hz: gamma = K_P = K_I = 2 (1/s), a contraction of
+# 0.82 per step on three sensors that all hear each other (estimators.consensus_radius).
+name: fig6_kalman
+description: "Fig 6.2: three sensors localize a moving target (Kalman-Bucy fusion, det P)"
+duration: 200.0
+seed: 1
+robot_model: point
+tasks: [localization]
+units: {length_scale: 0.02}
+robots:
+  placement: list
+  poses:
+    - [-0.2254, 0.1352, 0.0]
+    - [-0.219, -0.4804, 0.0]
+    - [-0.0012, -0.4414, 0.0]
+arena: {width: 3.0, height: 3.0}
+sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, point_order: 1, point_max_speed: 0.02}
+drift: {wheel_radius_std: 0.0, axle_std: 0.0, slip_std: 0.0}
+agent:
+  rate_hz: 10.0
+  neighbor_timeout: 1.0
+  avoidance: false
+targets:
+  - {id: 0, start: [0.0, 0.0], velocity: [0.002, 0.002], q: [2.0e-5, 2.0e-5]}
+localization:
+  units: thesis
+  sensors: {kind: range_bearing, a0: 0.3528, a1: 15.625, a2: 0.0008, alpha: 5.0}
+  rate_hz: 10.0
+  scheme: kalman
+  cost: det
+  gain: 400000.0
+  consensus: [2.0, 2.0, 2.0]
+  transient: 60.0
+  tolerance: 0.05
+radio: {range: .inf, loss: 0.0, latency: 0.0, jitter: 0.0}
+camera: {rate: 1.0, noise: 0.0005, heading_noise: 0.002, dropout: 0.0}
