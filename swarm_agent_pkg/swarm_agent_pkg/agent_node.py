@@ -13,6 +13,7 @@ study and the tests); this node converts messages and calls it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -142,6 +143,8 @@ class AgentNode(Node):
         d("loc_sample_dt", 0.0, float_param("the sensor's sample period (s); 0: the control period", 0.0, 3600.0,
                                             True))
         d("loc_hold", 1.0, float_param("use a target's latest reading for this long (s)", 1e-6, 3600.0, True))
+        d("loc_max_speed", math.inf, ParameterDescriptor(
+            description="limit of the localization term's speed (m/s); inf: none", read_only=True))
         self.add_on_set_parameters_callback(self._check_params)
 
         g = self.get_parameter
@@ -175,7 +178,8 @@ class AgentNode(Node):
                 loc_target_velocity=tuple(float(v) for v in self._optional("loc_target_velocity")),
                 loc_linearize=tuple(float(v) for v in self._optional("loc_linearize")),
                 loc_sample_dt=float(g("loc_sample_dt").value),
-                loc_blend=tuple(float(v) for v in self._optional("loc_blend")), loc_hold=float(g("loc_hold").value))
+                loc_blend=tuple(float(v) for v in self._optional("loc_blend")), loc_hold=float(g("loc_hold").value),
+                loc_max_speed=float(g("loc_max_speed").value))
         except CoreValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
         self.dt = self.cfg.dt

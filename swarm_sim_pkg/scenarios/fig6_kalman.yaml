@@ -12,7 +12,7 @@
 # Gain. The filter's P is far smaller than the one-time fusion's (it averages the readings of
 # 10 Hz over its time constant), and det P with it: Gamma = 4e5 (thesis units; the runner
 # converts it, x s^-2 for det) against the one-time's 1000. With it the first readings' large P_i
-# would throw the sensors; the point robots' speed is limited to 1 unit/s (0.02 m/s).
+# would throw the sensors: the agents limit their speed to 1 unit/s (0.02 m/s).
 #
 # Consensus (6.21-6.22) at the agents' 10 Hz: gamma = K_P = K_I = 2 (1/s), a contraction of
 # 0.82 per step on three sensors that all hear each other (estimators.consensus_radius).
@@ -30,7 +30,7 @@ robots:
     - [-0.219, -0.4804, 0.0]
     - [-0.0012, -0.4414, 0.0]
 arena: {width: 3.0, height: 3.0}
-sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, point_order: 1, point_max_speed: 0.02}
+sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, point_order: 1}
 drift: {wheel_radius_std: 0.0, axle_std: 0.0, slip_std: 0.0}
 agent:
   rate_hz: 10.0
@@ -46,6 +46,7 @@ localization:
   cost: det
   gain: 400000.0
   consensus: [2.0, 2.0, 2.0]
+  max_speed: 1.0                  # thesis units/s = 0.02 m/s
   transient: 60.0
   tolerance: 0.05
 radio: {range: .inf, loss: 0.0, latency: 0.0, jitter: 0.0}

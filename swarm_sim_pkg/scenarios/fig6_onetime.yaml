@@ -14,7 +14,7 @@
 # `./scripts/swarm localize`: at most 1.5 units in 60 s while the target drifts 8, docs/
 # localization.md); Gamma = 3000 (thesis units; the runner converts it, x s^-2 for det) brings
 # them to the arrangement in about 40 s and keeps them there while the target moves (1000: gaps
-# of 55-57 degrees, the sensors trailing the target). The point robots' speed is limited to
+# of 55-57 degrees, the sensors trailing the target). The sensors' speed is limited to
 # 1 unit/s (0.02 m/s).
 #
 # Consensus (6.21-6.22) at the agents' 10 Hz: gamma = K_P = K_I = 2 (1/s), a contraction of
@@ -33,7 +33,7 @@ robots:
     - [-0.219, -0.4804, 0.0]
     - [-0.0012, -0.4414, 0.0]
 arena: {width: 3.0, height: 3.0}
-sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, point_order: 1, point_max_speed: 0.02}
+sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, point_order: 1}
 drift: {wheel_radius_std: 0.0, axle_std: 0.0, slip_std: 0.0}
 agent:
   rate_hz: 10.0
@@ -49,6 +49,7 @@ localization:
   cost: det
   gain: 3000.0
   consensus: [2.0, 2.0, 2.0]
+  max_speed: 1.0                  # thesis units/s = 0.02 m/s
   transient: 60.0
   tolerance: 0.05
 radio: {range: .inf, loss: 0.0, latency: 0.0, jitter: 0.0}

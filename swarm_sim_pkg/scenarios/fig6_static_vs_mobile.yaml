@@ -35,7 +35,7 @@ robots:
     - [1.781, -0.4804, 0.0]
     - [1.9988, -0.4414, 0.0]
 arena: {width: 6.0, height: 3.0}
-sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, point_order: 1, point_max_speed: 0.02}
+sim: {step: 0.05, odom_rate: 10.0, ground_truth_rate: 10.0, point_order: 1}
 drift: {wheel_radius_std: 0.0, axle_std: 0.0, slip_std: 0.0}
 agent:
   rate_hz: 10.0
@@ -52,6 +52,7 @@ localization:
   scheme: kalman
   cost: det
   consensus: [2.0, 2.0, 2.0]
+  max_speed: 1.0                  # thesis units/s = 0.02 m/s
   teams:
     - {robots: [0, 1, 2], targets: [0], gain: 0.0}
     - {robots: [3, 4, 5], targets: [1], gain: 3.0}

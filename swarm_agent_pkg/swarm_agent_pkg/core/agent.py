@@ -138,6 +138,7 @@ class AgentConfig:
     loc_sample_dt: float = 0.0
     loc_blend: tuple[float, ...] = ()
     loc_hold: float = 1.0  # a target's latest reading is used for this long (s), then none
+    loc_max_speed: float = math.inf  # the task's velocity term is limited to this speed (m/s)
 
     def __post_init__(self) -> None:
         for name, allowed in (("estimator", ESTIMATORS), ("exchange", EXCHANGES), ("weight_scheme", EDGE_SCHEMES),
@@ -204,6 +205,8 @@ class AgentConfig:
             raise CoreValueError(f"loc_gain: expected a finite gain >= 0, got {self.loc_gain!r}")
         if not self.loc_sample_dt >= 0:
             raise CoreValueError(f"loc_sample_dt: expected >= 0 (s), got {self.loc_sample_dt!r}")
+        if not self.loc_max_speed > 0:
+            raise CoreValueError(f"loc_max_speed: expected a speed > 0 (m/s; inf: none), got {self.loc_max_speed!r}")
         if not (math.isfinite(self.loc_hold) and self.loc_hold > 0):
             raise CoreValueError(f"loc_hold: expected a time > 0 (s), got {self.loc_hold!r}")
         q = np.zeros(3 * m) if not self.loc_q else np.asarray(self.loc_q, dtype=float)
@@ -496,7 +499,8 @@ class LocalizationTask:
     once). Estimate blocks per target id
     ``t``: ``target_<t>`` ``[x, y]`` (NaN until the agent has an estimate) and ``target_<t>_P``
     ``[Pxx, Pxy, Pyy]``; ``loc_readings`` counts the readings used. With ``loc_gain > 0`` the
-    control term is (6.10) for the cost, blended over the targets (6.49). A state that stops
+    control term is (6.10) for the cost, blended over the targets (6.49), its speed limited to
+    ``loc_max_speed``. A state that stops
     being finite restarts (``loc_resets``) instead of stopping the node.
     """
 
@@ -563,8 +567,12 @@ class LocalizationTask:
         self.state = new
         if self.cfg.loc_gain <= 0:
             return None
-        return self.fusion.control(self.state, ctx.ref, self.cfg.loc_gain, self.cfg.loc_cost,  # type: ignore[arg-type]
-                                   self.weights)
+        u = self.fusion.control(self.state, ctx.ref, self.cfg.loc_gain, self.cfg.loc_cost,  # type: ignore[arg-type]
+                                self.weights)
+        speed = float(np.hypot(u[0], u[1]))
+        if speed > self.cfg.loc_max_speed:  # a gain sized for the converged P_i throws the robot while P_i is large
+            u = u * (self.cfg.loc_max_speed / speed)
+        return u
 
     def blocks(self, ctx: Cycle) -> list[tuple[str, object]]:
         assert self.state is not None

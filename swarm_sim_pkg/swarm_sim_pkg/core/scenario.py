@@ -134,10 +134,11 @@ SCHEMA: dict[str, Any] = {
     # kalman; cost det | trace; gain Gamma of (6.10); consensus [gamma, kp, ki] (1/s); linearize [x, y] (m)
     # the range-only linearisation point (null: each agent's estimate); blend one weight per target (6.49);
     # metrics: transient (s) left out, tolerance on P_i against the centralized P (relative); teams: null (every
-    # robot tracks every target with gain) or a list of {robots: [ids], targets: [ids], gain} splitting them
+    # robot tracks every target with gain) or a list of {robots: [ids], targets: [ids], gain} splitting them;
+    # max_speed: limit of the task's velocity term (m/s, or units.length_scale per s with units thesis)
     "localization": {"units": "si", "sensors": None, "rate_hz": 10.0, "scheme": "onetime", "cost": "det",
                      "gain": None, "consensus": [10.0, 10.0, 10.0], "linearize": None, "blend": None,
-                     "transient": 10.0, "tolerance": 0.05, "teams": None},
+                     "transient": 10.0, "tolerance": 0.05, "teams": None, "max_speed": None},
     "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
     "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
     "events": [],
@@ -196,6 +197,7 @@ class Localization:
         teams: None (one team: every robot tracks every target with ``gain``) or teams that
             split the robots: each tracks its ``targets`` with its own ``gain`` (SI) and fuses
             over its own members (``n`` = its size); e.g. static against mobile sensors in one run.
+        max_speed: the limit of the task's velocity term (m/s; inf: none).
     """
 
     sensors: tuple[localization.SensorModel, ...]
@@ -210,6 +212,7 @@ class Localization:
     transient: float = 10.0
     tolerance: float = 0.05
     teams: tuple[Team, ...] | None = None
+    max_speed: float = math.inf
 
     def team_of(self, k: int, n: int, targets: Sequence[int]) -> Team:
         """Robot ``k``'s team (the whole swarm of ``n`` robots without ``teams``)."""
@@ -633,9 +636,11 @@ def parse_localization(path: str, raw: dict[str, Any], n: int, tasks: tuple[str,
     if teams is not None and weights is not None:
         raise ScenarioError(f"{path}: 'localization.blend' and 'localization.teams' do not go together "
                             f"(blend weighs every target of one team)")
+    vmax = math.inf if c["max_speed"] is None else _num(path, "localization.max_speed", c["max_speed"], lo=0.0,
+                                                          inclusive=False) * (scale if scale is not None else 1.0)
     return Localization(sensors=models, uniform=uniform, rate_hz=rate, scheme=str(c["scheme"]), cost=str(c["cost"]),
                         gain=gain, consensus=(gamma, kp, ki), linearize=lin, blend=weights, transient=transient,
-                        tolerance=tolerance, teams=teams)
+                        tolerance=tolerance, teams=teams, max_speed=vmax)
 
 
 def _teams(path: str, value: Any, n: int, target_ids: list[int], events: list[Event],

@@ -69,7 +69,7 @@ def localization_params(sc: Scenario, k: int) -> dict[str, Any]:
         "loc_q": [float(v) for t in tracked for v in t.q_upper],
         "loc_target_velocity": [float(v) for t in tracked for v in t.velocity],
         "loc_linearize": [float(v) for v in loc.linearize] if loc.linearize is not None else [],
-        "loc_sample_dt": float(loc.sample_dt),
+        "loc_sample_dt": float(loc.sample_dt), "loc_max_speed": float(loc.max_speed),
         "loc_blend": [float(v) for v in loc.blend] if loc.blend is not None else [],
     }
 
