@@ -99,3 +99,15 @@ def test_bad_settings_and_readings_name_the_problem() -> None:
     with pytest.raises(CoreValueError, match="ranges"):
         a.measure("range_bearing", [7], [math.inf], [0.0], 0.0)
     assert a.measure("range_bearing", [8, 7], [1.0, 1.0], [0.0, 0.1], 0.0) == 1  # 8 is not tracked: ignored
+
+
+def test_speed_limit_of_the_task() -> None:
+    agents = network(3, loc_gain=1000.0 / S**2, loc_max_speed=1e-3)
+    rng = np.random.default_rng(2)
+    speeds = []
+    for s in range(30):
+        res = step_all(agents, START, 0.1 * s, rng)
+        speeds += [float(np.hypot(*r.command)) for r in res]
+    assert max(speeds) == pytest.approx(1e-3, rel=1e-9)  # the limit binds while P_i is large
+    with pytest.raises(CoreValueError, match="loc_max_speed"):
+        network(1, loc_max_speed=0.0)

@@ -82,7 +82,7 @@ def test_localization_params_of_an_agent():
         "loc_scheme": "onetime", "loc_cost": "det", "loc_gain": 2.0, "loc_consensus": [1.0, 2.0, 3.0], "loc_n": 3,
         "loc_targets": [0, 4], "loc_model_kind": "range_bearing", "loc_model": [0.01, 0.3, 0.05, 5.0, float("inf")],
         "loc_q": [0.001, 0.0005, 0.002, 0.0, 0.0, 0.0], "loc_target_velocity": [0.01, -0.02, 0.0, 0.0],
-        "loc_linearize": [], "loc_sample_dt": 0.2, "loc_blend": []}
+        "loc_linearize": [], "loc_sample_dt": 0.2, "loc_max_speed": float("inf"), "loc_blend": []}
     p = runner.localization_params(_loc(loc={"linearize": [1, 2], "blend": [0.5, 0.5], "scheme": "kalman"}), 0)
     assert (p["loc_linearize"], p["loc_blend"], p["loc_scheme"]) == ([1.0, 2.0], [0.5, 0.5], "kalman")
     # not a task of the agents: no loc_* parameters, though the sensors still run
@@ -92,6 +92,20 @@ def test_localization_params_of_an_agent():
     # as text on the command line: inf and [] (an unset ROS parameter) pass
     args = runner.ros_args(runner.localization_params(_loc(), 0))
     assert "loc_model:=[0.01,0.3,0.05,5.0,.inf]" in args and "loc_blend:=[]" in args and "loc_targets:=[0,4]" in args
+
+
+def test_teams_split_targets_gains_and_n_and_feed_the_metrics():
+    teams = [{"robots": [0, 2], "targets": [4], "gain": 0.0}, {"robots": [1], "targets": [0, 4], "gain": 5.0}]
+    sc = _loc(loc={"teams": teams, "max_speed": 0.05})
+    p0, p1 = runner.localization_params(sc, 0), runner.localization_params(sc, 1)
+    assert (p0["loc_targets"], p0["loc_gain"], p0["loc_n"], p0["loc_q"], p0["loc_target_velocity"]) == \
+        ([4], 0.0, 2, [0.0, 0.0, 0.0], [0.0, 0.0])
+    assert (p1["loc_targets"], p1["loc_gain"], p1["loc_n"], p1["loc_max_speed"]) == ([0, 4], 5.0, 1, 0.05)
+    assert runner.localization_params(sc, 2)["loc_targets"] == [4]
+    cfg = runner.localization_config(sc)
+    assert dict(cfg.trackers) == {0: [1], 4: [0, 2, 1]} and cfg.sensors == 3 and cfg.scheme == "onetime"
+    assert runner.localization_config(_loc(tasks=["formation"], goal={"f_star": [0, 0, 1, 0, 1],
+                                                                     "gamma_diag": [1] * 5})) is None
 
 
 def test_target_sensor_params_per_robot_and_the_sensor_offset():

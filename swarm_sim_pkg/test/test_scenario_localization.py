@@ -153,3 +153,36 @@ def test_base_variants_replace_target_lists_whole(tmp_path):
     sc = load_scenario(tmp_path / "v.yaml")
     assert [t.start for t in sc.targets] == [(2.0, 2.0)]
     assert sc.localization.scheme == "kalman" and sc.localization.gain == 2.0  # mappings merge key by key
+
+
+def test_teams_and_max_speed():
+    teams = [{"robots": [0, 1], "targets": [0], "gain": 3.0}, {"robots": [2], "targets": [0], "gain": 0.0}]
+    sc = parse_scenario(loc_scenario(loc={"teams": teams, "max_speed": 0.1}))
+    assert sc.localization.teams[0].robots == (0, 1) and sc.localization.teams[1].gain == 0.0
+    assert sc.localization.team_of(2, 3, [0]).robots == (2,) and sc.localization.max_speed == 0.1
+    assert parse_scenario(loc_scenario()).localization.max_speed == math.inf
+    # thesis units: team gains scale like the gain (det: s^-2), the speed limit by s
+    th = parse_scenario(loc_scenario(units={"length_scale": 0.02}, loc={"units": "thesis", "teams": teams,
+                                                                        "max_speed": 1.0,
+                                                                        "sensors": {**SENSOR, "range_max": 40.0}}))
+    assert th.localization.teams[0].gain == pytest.approx(3.0 / 0.02**2) and th.localization.max_speed == 0.02
+    # without a global gain the teams carry it
+    d = loc_scenario(loc={"teams": teams})
+    del d["localization"]["gain"]
+    assert parse_scenario(d).localization.teams[0].gain == 3.0
+
+
+@pytest.mark.parametrize(("teams", "key"), [
+    ([{"robots": [0, 1], "targets": [0], "gain": 1.0}], "robot 2 is in no team"),
+    ([{"robots": [0, 1, 2], "targets": [5], "gain": 1.0}], r"teams\[0\].targets"),
+    ([{"robots": [0, 1], "targets": [0], "gain": 1.0}, {"robots": [1, 2], "targets": [0], "gain": 1.0}],
+     r"robot 1 is already in teams\[0\]"),
+    ([{"robots": [0, 1, 2], "targets": [0]}], r"teams\[0\]' must be a mapping with exactly robots, targets, gain"),
+    ([{"robots": [0, 1, 2], "targets": [0], "gain": -1.0}], r"teams\[0\].gain"),
+    ("all", "must be a list"),
+])
+def test_bad_teams_name_the_problem(teams, key):
+    with pytest.raises(ScenarioError, match=key):
+        parse_scenario(loc_scenario(loc={"teams": teams}))
+    with pytest.raises(ScenarioError, match="max_speed"):
+        parse_scenario(loc_scenario(loc={"max_speed": 0.0}))
