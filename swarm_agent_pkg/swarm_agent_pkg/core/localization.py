@@ -711,7 +711,7 @@ def simulate_localization(
     target in range, exchanges, steps, and moves by the blended gradient control (kinematic
     ``p' = u``, its speed limited to ``max_speed``; ``gain = 0``: static sensors).
 
-    ``progress``: a callable ``(fraction) -> None`` called about every 5 %.
+    ``progress``: a callable ``(t) -> None`` called with the simulated time about every 5 %.
 
     The consensus gains must be stable at ``dt`` on the graph (:func:`estimators.consensus_radius`
     below one on the starting graph, else ``CoreValueError`` with the numbers; the default
@@ -792,7 +792,7 @@ def simulate_localization(
                                              f"(consensus {gamma:g}, {kp:g}, {ki:g} at dt = {step:g} s)")
                     out_pm[s, j, i], out_x[s, j, i] = st.P, st.x
         if progress is not None and s % every == 0:
-            progress(s / steps)  # type: ignore[operator]
+            progress(float(t[s]))  # type: ignore[operator]
         if s == steps:
             break
         nbrs = radius_neighbors(p, radius)

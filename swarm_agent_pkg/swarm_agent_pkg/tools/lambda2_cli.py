@@ -57,7 +57,6 @@ import dataclasses
 import json
 import math
 import sys
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -74,7 +73,8 @@ from swarm_agent_pkg.core.connectivity import (
     simulate_connectivity,
     spectral_radius,
 )
-from swarm_agent_pkg.tools.weights_cli import InputError, read_weighted_edges
+from swarm_agent_pkg.tools.cli_util import InputError, Progress, finite_or_none
+from swarm_agent_pkg.tools.weights_cli import read_weighted_edges
 from swarm_common.validate import CoreValueError
 
 __all__ = ["STABLE_RATES", "Graph", "load_graph", "main", "stable_rate"]
@@ -87,9 +87,6 @@ STABLE_RATES = (10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)
 SPECTRAL_MAX_N = 40
 MAX_RATE_HZ = 10000.0
 MAX_DURATION_S = 3600.0
-#: progress lines start once a run has taken this long (s of wall time), then come this often
-PROGRESS_AFTER_S = 3.0
-PROGRESS_EVERY_S = 5.0
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -187,33 +184,16 @@ def stable_rate(gains: ConnectivityGains, weights: FloatArray, above: float,
     return None
 
 
-class _Progress:
-    """The graph's weights as ``t -> n x n`` for :func:`simulate_connectivity`; reports progress on stderr."""
+class _Weights:
+    """The graph's weights as ``t -> n x n`` for :func:`simulate_connectivity`, reporting its progress."""
 
-    def __init__(self, weights: FloatArray, t_end: float) -> None:
+    def __init__(self, weights: FloatArray, progress: Progress) -> None:
         self.weights = weights
-        self.t_end = t_end
-        self.start = time.perf_counter()
-        self.last = self.start + PROGRESS_AFTER_S - PROGRESS_EVERY_S
-        self.printed = False
+        self.progress = progress
 
     def __call__(self, t: float) -> FloatArray:
-        now = time.perf_counter()
-        if now - self.last >= PROGRESS_EVERY_S:
-            self.last = now
-            self.printed = True
-            print(f"[lambda2] {t:.1f} / {self.t_end:g} s simulated ({100.0 * t / self.t_end:.0f} %), "
-                  f"{now - self.start:.0f} s elapsed", file=sys.stderr, flush=True)
+        self.progress.at(t)
         return self.weights
-
-    def done(self) -> None:
-        if self.printed:
-            print(f"[lambda2] done in {time.perf_counter() - self.start:.1f} s", file=sys.stderr, flush=True)
-
-
-def _num(x: object) -> float | None:
-    v = float(x)  # type: ignore[arg-type]
-    return v if math.isfinite(v) else None
 
 
 def _time(t: float | None) -> float | None:
@@ -222,7 +202,7 @@ def _time(t: float | None) -> float | None:
 
 
 def _nums(xs: object) -> list[float | None]:
-    return [_num(v) for v in np.asarray(xs, dtype=np.float64).reshape(-1)]
+    return [finite_or_none(v) for v in np.asarray(xs, dtype=np.float64).reshape(-1)]
 
 
 def report(graph: Graph, gains_name: str, run: ConnectivityRun, *, rate: float, duration: float,
@@ -245,7 +225,7 @@ def report(graph: Graph, gains_name: str, run: ConnectivityRun, *, rate: float, 
         "spectrum": _nums(sp),
         "estimates": _nums(final),
         "estimates_ratio": _nums(run.ratio[-1]),
-        "max_rel_error": _num(np.max(rel)) if np.all(np.isfinite(rel)) else None,
+        "max_rel_error": finite_or_none(np.max(rel)) if np.all(np.isfinite(rel)) else None,
         "time_to_1pct": _time(run.time_within(0.01)),
         "time_to_5pct": _time(run.time_within(0.05)),
         "rate_hz": rate,
@@ -257,7 +237,7 @@ def report(graph: Graph, gains_name: str, run: ConnectivityRun, *, rate: float, 
         "gains_name": gains_name,
         "gains": gains.as_dict(),
         "theorem4": {"ok": theorem4 is None, "message": theorem4},
-        "spectral_radius": None if radius is None else _num(radius),
+        "spectral_radius": None if radius is None else finite_or_none(radius),
         "stable": None if radius is None else bool(radius < 1.0),
         "asymptotic_time_constant_s": tc,
         "stable_rate_hz": stable_at,
@@ -429,10 +409,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"linearised update {radius:.4g} >= 1); {where}")
     else:
         _warn(f"spectral radius not computed for n = {graph.n} > {SPECTRAL_MAX_N} nodes (cost ~ n^3)")
-    progress = _Progress(graph.weights, duration)
+    progress = Progress("lambda2", duration)
     with np.errstate(all="ignore"):
-        run = simulate_connectivity(progress, gains, dt=1.0 / rate, t_end=duration, loss=float(args.loss),
-                                    seed=args.seed)
+        run = simulate_connectivity(_Weights(graph.weights, progress), gains, dt=1.0 / rate, t_end=duration,
+                                    loss=float(args.loss), seed=args.seed)
     progress.done()
     if run.diverged is not None:
         # the run stops computing the truth where it diverged (zeros after); the graph is static

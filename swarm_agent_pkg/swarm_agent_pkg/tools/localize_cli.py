@@ -110,7 +110,6 @@ import json
 import math
 import re
 import sys
-import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -131,7 +130,7 @@ from swarm_agent_pkg.core.localization import (
     radius_neighbors,
     simulate_localization,
 )
-from swarm_agent_pkg.tools.weights_cli import InputError
+from swarm_agent_pkg.tools.cli_util import InputError, Progress, data_lines, finite_or_none
 from swarm_common.validate import CoreValueError
 
 __all__ = ["CORE_DEFAULTS", "MODEL_ALIASES", "SensorLine", "consensus_modes", "largest_stable_dt", "main",
@@ -150,9 +149,6 @@ MAX_DT_S = 1.0
 MAX_STEPS = 200_000
 #: a consensus eigenvalue below minus this (per step) rings: the command warns
 RINGING = 0.9
-#: progress lines start once a run has taken this long (s of wall time), then come this often
-PROGRESS_AFTER_S = 3.0
-PROGRESS_EVERY_S = 5.0
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -172,21 +168,6 @@ class SensorLine:
     line: int
 
 
-def _data_lines(path: Path) -> list[tuple[int, str]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a UTF-8 text file ({exc.reason})") from exc
-    out = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if line:
-            out.append((lineno, line))
-    return out
-
-
 def read_sensors(path: Path) -> list[SensorLine]:
     """The sensors of a sensors file (module docstring), in file order.
 
@@ -196,7 +177,7 @@ def read_sensors(path: Path) -> list[SensorLine]:
             rejects, or a file without sensors; the message names the file, the line and the token.
     """
     sensors = []
-    for lineno, line in _data_lines(path):
+    for lineno, line in data_lines(path):
         where = f"{path}: line {lineno}"
         parts = line.split()
         if len(parts) < 2 or "=" in parts[0] or "=" in parts[1]:
@@ -310,48 +291,19 @@ def largest_stable_dt(gamma: float, kp: float, ki: float, lams: Sequence[float],
 
 
 # ------------------------------------------------------------------ the run and its report
-class _Progress:
-    """Prints progress lines on stderr for :func:`simulate_localization` once a run takes a while."""
-
-    def __init__(self, label: str, t_end: float) -> None:
-        self.label = label
-        self.t_end = t_end
-        self.start = time.perf_counter()
-        self.last = self.start + PROGRESS_AFTER_S - PROGRESS_EVERY_S
-        self.printed = False
-
-    def __call__(self, fraction: float) -> None:
-        now = time.perf_counter()
-        if now - self.last >= PROGRESS_EVERY_S:
-            self.last = now
-            self.printed = True
-            print(f"[localize] {self.label}: {fraction * self.t_end:.1f} / {self.t_end:g} s simulated "
-                  f"({100.0 * fraction:.0f} %), {now - self.start:.0f} s elapsed", file=sys.stderr, flush=True)
-
-    def done(self) -> None:
-        if self.printed:
-            print(f"[localize] {self.label}: done in {time.perf_counter() - self.start:.1f} s", file=sys.stderr,
-                  flush=True)
-
-
-def _num(x: object) -> float | None:
-    v = float(x)  # type: ignore[arg-type]
-    return v if math.isfinite(v) else None
-
-
 def _vec(a: object) -> list[float | None] | None:
     """A vector as a list, or None when it has no finite value (an agent without an estimate)."""
     arr = np.asarray(a, dtype=np.float64)
     if not np.any(np.isfinite(arr)):
         return None
-    return [_num(v) for v in arr.reshape(-1)]
+    return [finite_or_none(v) for v in arr.reshape(-1)]
 
 
 def _mat(a: object) -> list[list[float | None]] | None:
     arr = np.asarray(a, dtype=np.float64)
     if not np.any(np.isfinite(arr)):
         return None
-    return [[_num(v) for v in row] for row in arr]
+    return [[finite_or_none(v) for v in row] for row in arr]
 
 
 def _det(p: FloatArray) -> float:
@@ -399,21 +351,21 @@ def target_report(run: LocalizationRun, j: int, models: Sequence[SensorModel]) -
         "estimates_final": [_vec(run.estimates[-1, j, i]) for i in range(n)],
         "P_final": [_mat(p_i[i]) for i in range(n)],
         "P_central_final": _mat(pc),
-        "det_P_final": [_num(d) for d in dets],
-        "det_P_central_final": _num(_det(pc)),
-        "det_P_central_mean": _num(np.mean(dcj)) if dcj.size else None,
-        "P_rel_error_final": None if rel is None else _num(rel),
-        "estimate_error_final": [_num(e) for e in err],
-        "bearings_deg": [_num(math.degrees(th)) for th in theta],
-        "spread": _num(spread),
-        "ranges_final": [_num(r) for r in ranges],
-        "range_error_rel": _num(np.max(np.abs(ranges[ok] - a1[ok]) / a1[ok])) if np.any(ok) else None,
+        "det_P_final": [finite_or_none(d) for d in dets],
+        "det_P_central_final": finite_or_none(_det(pc)),
+        "det_P_central_mean": finite_or_none(np.mean(dcj)) if dcj.size else None,
+        "P_rel_error_final": None if rel is None else finite_or_none(rel),
+        "estimate_error_final": [finite_or_none(e) for e in err],
+        "bearings_deg": [finite_or_none(math.degrees(th)) for th in theta],
+        "spread": finite_or_none(spread),
+        "ranges_final": [finite_or_none(r) for r in ranges],
+        "range_error_rel": finite_or_none(np.max(np.abs(ranges[ok] - a1[ok]) / a1[ok])) if np.any(ok) else None,
     }
 
 
 def _model_dict(m: SensorModel) -> dict[str, Any]:
     return {"kind": m.kind, "a0": m.a0, "a1": m.a1, "a2": m.a2,
-            "alpha": m.alpha if m.kind == "range_bearing" else None, "range_max": _num(m.range_max)}
+            "alpha": m.alpha if m.kind == "range_bearing" else None, "range_max": finite_or_none(m.range_max)}
 
 
 @dataclass(frozen=True)
@@ -440,13 +392,13 @@ class Setup:
         return [s.model for s in self.sensors]
 
     def run(self, gain: float, label: str) -> LocalizationRun:
-        progress = _Progress(label, self.duration)
+        progress = Progress("localize", self.duration, label)
         with np.errstate(all="ignore"):
             out = simulate_localization(
                 np.array([s.position for s in self.sensors], dtype=np.float64), self.models, self.targets,
                 scheme=cast(Any, self.scheme), cost_kind=cast(Any, self.cost), gain=gain, gamma=self.gamma,
                 kp=self.kp, ki=self.ki, dt=self.dt, t_end=self.duration, radius=self.radius, seed=self.seed,
-                x_lin=self.linearize, max_speed=self.max_speed, progress=progress)
+                x_lin=self.linearize, max_speed=self.max_speed, progress=progress.at)
         progress.done()
         return out
 
@@ -464,11 +416,11 @@ def report(setup: Setup, run: LocalizationRun, modes: tuple[float, float]) -> di
         "dt_s": setup.dt,
         "seed": setup.seed,
         "steps": len(run.t) - 1,
-        "radius": _num(setup.radius),
-        "max_speed": _num(setup.max_speed),
+        "radius": finite_or_none(setup.radius),
+        "max_speed": finite_or_none(setup.max_speed),
         "linearize": None if setup.linearize is None else list(setup.linearize),
         "consensus": {"gamma": setup.gamma, "kp": setup.kp, "ki": setup.ki,
-                      "spectral_radius": _num(modes[0]), "min_real_eigenvalue": _num(modes[1])},
+                      "spectral_radius": finite_or_none(modes[0]), "min_real_eigenvalue": finite_or_none(modes[1])},
         "models": [_model_dict(m) for m in setup.models],
         "targets_start": [list(t.start) for t in setup.targets],
         "velocities": [list(t.velocity) for t in setup.targets],
@@ -489,9 +441,10 @@ def static_report(run: LocalizationRun) -> dict[str, Any]:
     per = []
     for j in range(run.targets.shape[1]):
         dcj = dc[:, j][np.isfinite(dc[:, j])]
-        per.append({"det_P_final": [_num(d) for d in dp[-1, j]], "det_P_central_final": _num(dc[-1, j]),
-                    "det_P_central_mean": _num(np.mean(dcj)) if dcj.size else None,
-                    "estimate_error_final": [_num(e) for e in err[-1, j]]})
+        per.append({"det_P_final": [finite_or_none(d) for d in dp[-1, j]],
+                    "det_P_central_final": finite_or_none(dc[-1, j]),
+                    "det_P_central_mean": finite_or_none(np.mean(dcj)) if dcj.size else None,
+                    "estimate_error_final": [finite_or_none(e) for e in err[-1, j]]})
     return {"gain": 0.0, "sensors_final": [_vec(p) for p in run.sensors[-1]],
             "targets_final": [_vec(x) for x in run.targets[-1]], "target_final": _vec(run.targets[-1, 0]),
             **per[0], "per_target": per}

@@ -45,6 +45,7 @@ from swarm_agent_pkg.core.weights import (
     optimal_lmi,
     tau_of,
 )
+from swarm_agent_pkg.tools.cli_util import InputError, data_lines, finite_or_none
 from swarm_common.validate import CoreValueError
 
 __all__ = ["InputError", "main", "read_edges", "read_positions", "read_weighted_edges"]
@@ -52,23 +53,6 @@ __all__ = ["InputError", "main", "read_edges", "read_positions", "read_weighted_
 PROG = "swarm weights"
 
 
-class InputError(ValueError):
-    """A malformed input file; the message names the file and the line."""
-
-
-def _data_lines(path: Path) -> list[tuple[int, str]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a UTF-8 text file ({exc.reason})") from exc
-    out = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if line:
-            out.append((lineno, line))
-    return out
 
 
 def read_edges(path: Path) -> list[tuple[int, int]]:
@@ -97,7 +81,7 @@ def read_weighted_edges(path: Path) -> list[tuple[int, int, float]]:
 def _parse_edges(path: Path, *, weighted: bool) -> list[tuple[int, int, float]]:
     edges: list[tuple[int, int, float]] = []
     seen: dict[tuple[int, int], tuple[float, int]] = {}
-    for lineno, line in _data_lines(path):
+    for lineno, line in data_lines(path):
         parts = line.split()
         try:
             if len(parts) != 2 and not (weighted and len(parts) == 3):
@@ -141,7 +125,7 @@ def read_positions(path: Path, n: int) -> np.ndarray:
     """
     rows: list[tuple[float, float]] = []
     last = 0
-    for lineno, line in _data_lines(path):
+    for lineno, line in data_lines(path):
         last = lineno
         parts = line.split()
         try:
@@ -172,10 +156,6 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--ring", type=int, nargs=2, default=None, metavar=("N", "K"), help="the K-regular ring")
     p.add_argument("--no-optimal", action="store_true", help="skip the (slow for large n) LMI optimum")
     return p
-
-
-def _num(x: float | None) -> float | None:
-    return None if x is None or not np.isfinite(x) else float(x)
 
 
 def _ring_report(n: int, k: int, with_optimal: bool) -> dict[str, object]:
@@ -277,7 +257,7 @@ def _clean(obj: object) -> object:
     if isinstance(obj, list | tuple):
         return [_clean(v) for v in obj]
     if isinstance(obj, float):
-        return _num(obj)
+        return finite_or_none(obj)
     return obj
 
 
