@@ -3,12 +3,15 @@ stderr for long runs, and JSON numbers (non-finite values become null)."""
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["PROGRESS_AFTER_S", "PROGRESS_EVERY_S", "InputError", "Progress", "data_lines", "finite_or_none"]
+__all__ = ["PROGRESS_AFTER_S", "PROGRESS_EVERY_S", "InputError", "Progress", "data_lines", "finite_or_none",
+           "nonnegative_int", "ranged"]
 
 #: progress lines start once a run has taken this long (s of wall time), then come this often
 PROGRESS_AFTER_S = 3.0
@@ -66,3 +69,33 @@ class Progress:
     def done(self) -> None:
         if self.printed:
             print(f"{self.head}done in {time.perf_counter() - self.start:.1f} s", file=sys.stderr, flush=True)
+
+
+def ranged(name: str, lo: float, hi: float, unit: str, *, lo_open: bool = True, hi_open: bool = False,
+           ) -> Callable[[str], float]:
+    """An argparse type: a number in ``(lo, hi]`` (brackets by ``lo_open`` / ``hi_open``); ``hi``
+    itself may be inf, then ``inf`` is accepted (e.g. an unlimited radius)."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        ok = (math.isfinite(v) or (math.isinf(hi) and v == hi)) and (v > lo if lo_open else v >= lo) \
+            and (v < hi if hi_open else v <= hi)
+        if not ok:
+            rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+            raise argparse.ArgumentTypeError(f"expected {name} in {rng}{unit}, got {text!r}")
+        return v
+
+    return parse
+
+
+def nonnegative_int(text: str) -> int:
+    """An argparse type: an integer >= 0."""
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v

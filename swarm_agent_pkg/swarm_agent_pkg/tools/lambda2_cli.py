@@ -57,7 +57,7 @@ import dataclasses
 import json
 import math
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +73,7 @@ from swarm_agent_pkg.core.connectivity import (
     simulate_connectivity,
     spectral_radius,
 )
-from swarm_agent_pkg.tools.cli_util import InputError, Progress, finite_or_none
+from swarm_agent_pkg.tools.cli_util import InputError, Progress, finite_or_none, nonnegative_int, ranged
 from swarm_agent_pkg.tools.weights_cli import read_weighted_edges
 from swarm_common.validate import CoreValueError
 
@@ -316,32 +316,6 @@ def plot(path: Path, run: ConnectivityRun, title: str) -> None:
     plt.close(fig)
 
 
-def _ranged(name: str, lo: float, hi: float, unit: str, *, lo_open: bool = True, hi_open: bool = False,
-            ) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-        if not ok:
-            rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-            raise argparse.ArgumentTypeError(f"expected {name} in {rng}{unit}, got {text!r}")
-        return v
-
-    return parse
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return v
-
-
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=PROG,
@@ -353,13 +327,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="per-edge weights 'i j w' replacing those of EDGES for the edges listed")
     p.add_argument("--gains", choices=sorted(GAIN_SETS), default="fast",
                    help="gain set of core.connectivity.GAIN_SETS (default: fast)")
-    p.add_argument("--rate", type=_ranged("a rate", 0.0, MAX_RATE_HZ, " Hz"), default=10.0, metavar="HZ",
+    p.add_argument("--rate", type=ranged("a rate", 0.0, MAX_RATE_HZ, " Hz"), default=10.0, metavar="HZ",
                    help="updates per second of every agent (default: 10)")
-    p.add_argument("--duration", type=_ranged("a duration", 0.0, MAX_DURATION_S, " s"), default=60.0,
+    p.add_argument("--duration", type=ranged("a duration", 0.0, MAX_DURATION_S, " s"), default=60.0,
                    metavar="S", help="simulated time in seconds (default: 60)")
-    p.add_argument("--loss", type=_ranged("a probability", 0.0, 1.0, "", lo_open=False, hi_open=True),
+    p.add_argument("--loss", type=ranged("a probability", 0.0, 1.0, "", lo_open=False, hi_open=True),
                    default=0.0, metavar="P", help="probability that a broadcast copy is lost (default: 0)")
-    p.add_argument("--seed", type=_seed, default=0, metavar="N",
+    p.add_argument("--seed", type=nonnegative_int, default=0, metavar="N",
                    help="seed of the initial eigenvector components and the losses (default: 0)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="also write lambda2.png, lambda2.csv and lambda2.json to DIR")

@@ -130,7 +130,7 @@ from swarm_agent_pkg.core.localization import (
     radius_neighbors,
     simulate_localization,
 )
-from swarm_agent_pkg.tools.cli_util import InputError, Progress, data_lines, finite_or_none
+from swarm_agent_pkg.tools.cli_util import InputError, Progress, data_lines, finite_or_none, nonnegative_int, ranged
 from swarm_common.validate import CoreValueError
 
 __all__ = ["CORE_DEFAULTS", "MODEL_ALIASES", "SensorLine", "consensus_modes", "largest_stable_dt", "main",
@@ -607,21 +607,6 @@ def plot_static_vs_mobile(path: Path, mobile: LocalizationRun, static: Localizat
 
 
 # ------------------------------------------------------------------ arguments
-def _ranged(name: str, lo: float, hi: float, unit: str, *, lo_open: bool = True, hi_open: bool = False,
-            ) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        v = _float(text)
-        v = math.nan if v is None else v
-        ok = (math.isfinite(v) or (math.isinf(hi) and v == hi)) and (v > lo if lo_open else v >= lo) \
-            and (v < hi if hi_open else v <= hi)
-        if not ok:
-            rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-            raise argparse.ArgumentTypeError(f"expected {name} in {rng}{unit}, got {text!r}")
-        return v
-
-    return parse
-
-
 def _tuple(what: str, count: int, check: Callable[[float], bool] = math.isfinite, need: str = "finite numbers",
            ) -> Callable[[str], tuple[float, ...]]:
     def parse(text: str) -> tuple[float, ...]:
@@ -632,16 +617,6 @@ def _tuple(what: str, count: int, check: Callable[[float], bool] = math.isfinite
         return tuple(cast(float, v) for v in vals)
 
     return parse
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return v
 
 
 def _nonneg(v: float) -> bool:
@@ -668,18 +643,18 @@ def _parser() -> argparse.ArgumentParser:
                    metavar="QX,QY", help="process noise Q = diag(qx, qy) per second, once or per target (default: 0,0)")
     p.add_argument("--scheme", choices=SCHEMES, default="onetime", help="fusion scheme (default: onetime)")
     p.add_argument("--cost", choices=COSTS, default="det", help="det (D-optimal) or trace (A-optimal) (default: det)")
-    p.add_argument("--gain", type=_ranged("a gain", 0.0, 1e9, "", lo_open=False), default=CORE_DEFAULTS["gain"],
+    p.add_argument("--gain", type=ranged("a gain", 0.0, 1e9, "", lo_open=False), default=CORE_DEFAULTS["gain"],
                    metavar="G", help=f"motion gain Gamma = G I of (6.10); 0: static sensors "
                                      f"(default: {CORE_DEFAULTS['gain']:g})")
-    p.add_argument("--duration", type=_ranged("a duration", 0.0, MAX_DURATION_S, " s"), default=60.0,
+    p.add_argument("--duration", type=ranged("a duration", 0.0, MAX_DURATION_S, " s"), default=60.0,
                    metavar="S", help="simulated seconds (default: 60)")
-    p.add_argument("--dt", type=_ranged("a time step", 0.0, MAX_DT_S, " s"), default=CORE_DEFAULTS["dt"],
+    p.add_argument("--dt", type=ranged("a time step", 0.0, MAX_DT_S, " s"), default=CORE_DEFAULTS["dt"],
                    metavar="S", help=f"step of the synchronous network, s (default: {CORE_DEFAULTS['dt']:g})")
-    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="seed of the noise (default: 0)")
-    p.add_argument("--max-speed", type=_ranged("a speed", 0.0, math.inf, ""), default=math.inf, metavar="V",
+    p.add_argument("--seed", type=nonnegative_int, default=0, metavar="N", help="seed of the noise (default: 0)")
+    p.add_argument("--max-speed", type=ranged("a speed", 0.0, math.inf, ""), default=math.inf, metavar="V",
                    help="speed limit of the sensors (length unit per s; default: inf, the thesis's kinematic "
                         "p' = u); a large gain throws the sensors while P_i is still large without one")
-    p.add_argument("--radius", type=_ranged("a radius", 0.0, math.inf, ""), default=math.inf, metavar="R",
+    p.add_argument("--radius", type=ranged("a radius", 0.0, math.inf, ""), default=math.inf, metavar="R",
                    help="communication radius of the disc graph (default: inf, the complete graph)")
     gains = tuple(CORE_DEFAULTS[k] for k in ("gamma", "kp", "ki"))
     p.add_argument("--consensus", type=_tuple("GAMMA,KP,KI", 3, _pos, "finite numbers > 0"), default=gains,
