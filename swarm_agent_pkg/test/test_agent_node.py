@@ -46,6 +46,19 @@ def packet(sender, data, names=("v", "w", "peers", "ledger"), sizes=(5, 5, 1, 10
     return p
 
 
+def camera_fix(var_xy, var_heading, heading=0.0):
+    """A camera fix of the robot centre at the origin with the given variances (planar entries)."""
+    fix = PoseWithCovarianceStamped()
+    cov = np.zeros(36)
+    cov[0] = cov[7] = var_xy
+    cov[14] = cov[21] = cov[28] = 1e6
+    cov[35] = var_heading
+    fix.pose.covariance = cov.tolist()
+    fix.pose.pose.orientation.z = math.sin(heading / 2)
+    fix.pose.pose.orientation.w = math.cos(heading / 2)
+    return fix
+
+
 def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
     agent = AgentNode(namespace=NS, parameter_overrides=[
         Parameter("robot_id", value=3), Parameter("rate_hz", value=20.0),
@@ -63,13 +76,7 @@ def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
     ex.add_node(io)
     try:
         # robot centre at the origin facing +x: reference point (0.035, 0)
-        fix = PoseWithCovarianceStamped()
-        cov = np.zeros(36)
-        cov[0] = cov[7] = 4e-4
-        cov[14] = cov[21] = cov[28] = 1e6
-        cov[35] = 2.5e-3
-        fix.pose.covariance = cov.tolist()
-        fix.pose.pose.orientation.w = 1.0
+        fix = camera_fix(4e-4, 2.5e-3)
         goal = FormationGoal()
         goal.f_star = [1.0, 0.0, 1.0, 0.0, 0.0]  # a goal to the right: move +x
         goal.gamma_diag = [1.0, 1.0, 0.0, 0.0, 0.0]
@@ -198,15 +205,7 @@ def test_localization_task_reads_target_measurements_and_reports_its_estimate(ct
     ex.add_node(agent)
     ex.add_node(io)
     try:
-        fix = PoseWithCovarianceStamped()
-        cov = np.zeros(36)
-        cov[0] = cov[7] = 1e-6
-        cov[14] = cov[21] = cov[28] = 1e6
-        cov[35] = 1e-6
-        fix.pose.covariance = cov.tolist()
-        fix.pose.pose.orientation.z = math.sin(math.pi / 4)  # heading +90 deg
-        fix.pose.pose.orientation.w = math.cos(math.pi / 4)
-        pub_fix.publish(fix)
+        pub_fix.publish(camera_fix(1e-6, 1e-6, heading=math.pi / 2))
         assert spin_until(ex, lambda: agent.agent.have_fix)
         m = TargetMeasurements()
         m.robot_id, m.kind, m.target_ids, m.ranges, m.bearings = 3, "range_bearing", [4], [0.2], [-math.pi / 2]
