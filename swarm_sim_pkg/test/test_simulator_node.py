@@ -355,3 +355,56 @@ def test_no_targets_no_topic(ctx, tmp_path):
         assert rig.io.count_publishers("/sim/targets") == 0
     finally:
         rig.close()
+
+
+def test_lockstep_waits_for_the_target_sensor_then_gives_up_on_it(ctx, tmp_path):
+    """With sensor_lockstep_period the step waits for /target_sensor/tick within that period of
+    sim time (the agent's ticks are sent here every spin), and after lockstep_timeout wall
+    seconds without one it stops waiting."""
+    from std_msgs.msg import Header
+
+    data = yaml.safe_load(TARGETS_YAML)
+    data["targets"] = [{"start": [0.5, 0.0]}]
+    path = tmp_path / "lock.yaml"
+    path.write_text(yaml.safe_dump(data))
+    sim = SimulatorNode(parameter_overrides=[
+        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
+        Parameter("lockstep_period", value=0.02), Parameter("sensor_lockstep_period", value=0.1),
+        Parameter("lockstep_timeout", value=1.5)])
+    io = rclpy.create_node("io")
+    clock: list[Clock] = []
+    io.create_subscription(Clock, "/clock", clock.append, qos.COMMAND)
+    agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.COMMAND)
+    sensor_tick = io.create_publisher(Header, "/target_sensor/tick", qos.COMMAND)
+    ex = SingleThreadedExecutor()
+    ex.add_node(sim)
+    ex.add_node(io)
+
+    def now() -> float:
+        return clock[-1].clock.sec + 1e-9 * clock[-1].clock.nanosec if clock else 0.0
+
+    def spin(seconds: float, sensor: bool, until=None) -> bool:  # type: ignore[no-untyped-def]
+        """Spin for ``seconds`` wall, or until ``until()`` holds (then at most ``seconds``)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not (until is not None and until()):
+            if clock:
+                agent_tick.publish(Header(stamp=clock[-1].clock))
+                if sensor:
+                    sensor_tick.publish(Header(stamp=clock[-1].clock))
+            ex.spin_once(timeout_sec=0.002)
+        return until is None or bool(until())
+
+    try:
+        assert spin(30.0, sensor=False, until=lambda: now() >= 0.09)
+        spin(0.5, sensor=False)
+        assert now() <= 0.1 + 1e-9  # held at the sensor period: no reading reported
+        assert spin(30.0, sensor=True, until=lambda: now() > 0.5)  # it reports every instant: the run goes on
+        held = now()
+        spin(0.5, sensor=False)
+        assert now() <= held + 0.1 + 1e-9  # silent again: held within one sensor period
+        # after the 1.5 s (wall) timeout it stops waiting for the sensor
+        assert spin(30.0, sensor=False, until=lambda: now() > held + 0.5)
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        io.destroy_node()
