@@ -97,6 +97,7 @@ __all__ = [
     "ConsensusEstimator",
     "EstimatorState",
     "NetworkRun",
+    "consensus_eigenvalues",
     "consensus_radius",
     "exact_factors",
     "simulate_network",
@@ -117,20 +118,27 @@ def exact_factors(gamma: float, dt: float) -> tuple[float, float]:
     return decay, h
 
 
-def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: object) -> float:
-    """Per-step contraction of the discrete PI consensus (uncapped) on a graph with Laplacian
-    eigenvalues ``modes`` (unweighted, the consensus's edges; zero excluded).
+def consensus_eigenvalues(gamma: float, kp: float, ki: float, dt: float, modes: object) -> npt.NDArray[np.complex128]:
+    """Eigenvalues of one synchronous step of the discrete PI consensus (uncapped, ``a_ij = kp``,
+    ``b_ij = ki`` on every edge) on a graph with Laplacian eigenvalues ``modes`` (unweighted, the
+    consensus's edges; zero excluded): two per mode, ``(len(modes), 2)``.
 
-    The network mean of ``v`` relaxes by ``d = exp(-gamma dt)`` per step; a Laplacian mode
-    ``lambda`` of ``(v, w)`` steps by ``[[d - h kp lambda, h ki lambda], [-dt ki lambda, 1]]``
-    (``h = (1 - d) / gamma``). The result is the largest modulus of all of them.
+    A Laplacian mode ``lambda`` of ``(v, w)`` steps by ``[[d - h kp lambda, h ki lambda],
+    [-dt ki lambda, 1]]`` with ``d = exp(-gamma dt)``, ``h = (1 - d) / gamma``.
     """
     d, h = math.exp(-gamma * dt), -math.expm1(-gamma * dt) / gamma
-    worst = d
-    for lam in np.asarray(modes, dtype=np.float64).ravel():
-        m = np.array([[d - h * kp * lam, h * ki * lam], [-dt * ki * lam, 1.0]])
-        worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(m)))))
-    return worst
+    lams = np.asarray(modes, dtype=np.float64).ravel()
+    out = np.zeros((lams.size, 2), dtype=np.complex128)
+    for k, lam in enumerate(lams):
+        out[k] = np.linalg.eigvals(np.array([[d - h * kp * lam, h * ki * lam], [-dt * ki * lam, 1.0]]))
+    return out
+
+
+def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: object) -> float:
+    """Per-step contraction of the discrete PI consensus: the largest modulus of
+    :func:`consensus_eigenvalues` and of the network mean's relaxation ``exp(-gamma dt)``."""
+    ev = consensus_eigenvalues(gamma, kp, ki, dt, modes)
+    return max(math.exp(-gamma * dt), float(np.max(np.abs(ev))) if ev.size else 0.0)
 
 
 def stability_cap(degree: int, neighbor_degrees: FloatArray, decay: float) -> FloatArray:

@@ -57,7 +57,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState, consensus_radius
-from swarm_agent_pkg.core.graph import laplacian
+from swarm_agent_pkg.core.graph import laplacian, radius_graph
 from swarm_common.validate import CoreValueError, as_array, check_positive
 
 __all__ = [
@@ -84,6 +84,7 @@ __all__ = [
     "measurement_covariance",
     "pack_info",
     "polar",
+    "radius_adjacency",
     "radius_neighbors",
     "rotation",
     "sample_measurement",
@@ -679,11 +680,17 @@ class LocalizationRun:
     P_central: FloatArray
 
 
+def radius_adjacency(positions: FloatArray, radius: float) -> FloatArray:
+    """0/1 adjacency of the disc graph of ``radius`` (``graph.radius_graph``; ``inf``: complete)."""
+    n = np.shape(positions)[0]
+    if math.isinf(radius):
+        return np.ones((n, n)) - np.eye(n)
+    return radius_graph(positions, radius)
+
+
 def radius_neighbors(positions: FloatArray, radius: float) -> list[list[int]]:
     """Neighbour lists of the disc graph of ``radius`` (``inf``: complete)."""
-    d = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=2)
-    n = positions.shape[0]
-    return [[j for j in range(n) if j != i and d[i, j] <= radius] for i in range(n)]
+    return [[int(j) for j in np.flatnonzero(row)] for row in radius_adjacency(positions, radius)]
 
 
 def simulate_localization(
@@ -734,10 +741,7 @@ def simulate_localization(
     steps = round(check_positive("t_end", t_end) / step)
     if not (isinstance(max_speed, (int, float)) and max_speed > 0):
         raise CoreValueError(f"max_speed: expected a speed > 0 (inf: none), got {max_speed!r}")
-    adj = np.zeros((n, n))
-    for i, nb in enumerate(radius_neighbors(p, radius)):
-        adj[i, nb] = 1.0
-    modes = np.linalg.eigvalsh(laplacian(adj))[1:] if n > 1 else np.zeros(0)
+    modes = np.linalg.eigvalsh(laplacian(radius_adjacency(p, radius)))[1:] if n > 1 else np.zeros(0)
     rho = consensus_radius(check_positive("gamma", gamma), kp, ki, step, modes[modes > 1e-9])
     if not rho < 1.0:
         raise CoreValueError(f"gamma/kp/ki: the PI consensus ({gamma:g}, {kp:g}, {ki:g}) is unstable at "

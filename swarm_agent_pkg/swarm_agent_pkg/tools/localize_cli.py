@@ -45,8 +45,8 @@ top level:
   contraction of the estimator's synchronous update (``spectral_radius``, the core's
   :func:`~swarm_agent_pkg.core.estimators.consensus_radius`: the largest eigenvalue modulus over
   the non-zero Laplacian modes and the forgetting ``exp(-gamma dt)`` of the mean) and the most
-  negative real part of those modes' eigenvalues (``min_real_eigenvalue``, :func:`consensus_modes`;
-  null for a graph without edges).
+  negative real part of those modes' eigenvalues (``min_real_eigenvalue``,
+  :func:`~swarm_agent_pkg.core.estimators.consensus_eigenvalues`; null for a graph without edges).
 * Non-finite values are null; ``radius`` null means the complete graph.
 
 Inputs:
@@ -119,7 +119,8 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core.estimators import consensus_radius
+from swarm_agent_pkg.core.estimators import consensus_eigenvalues, consensus_radius
+from swarm_agent_pkg.core.graph import laplacian
 from swarm_agent_pkg.core.localization import (
     COSTS,
     SCHEMES,
@@ -127,13 +128,13 @@ from swarm_agent_pkg.core.localization import (
     SensorModel,
     TargetSpec,
     polar,
-    radius_neighbors,
+    radius_adjacency,
     simulate_localization,
 )
 from swarm_agent_pkg.tools.cli_util import InputError, Progress, data_lines, finite_or_none, nonnegative_int, ranged
 from swarm_common.validate import CoreValueError
 
-__all__ = ["CORE_DEFAULTS", "MODEL_ALIASES", "SensorLine", "consensus_modes", "largest_stable_dt", "main",
+__all__ = ["CORE_DEFAULTS", "MODEL_ALIASES", "SensorLine", "largest_stable_dt", "main",
            "min_real_eigenvalue", "read_sensors"]
 
 PROG = "swarm localize"
@@ -233,38 +234,16 @@ def _float(text: str) -> float | None:
 
 
 # ------------------------------------------------------------------ consensus stability
-def consensus_modes(gamma: float, kp: float, ki: float, dt: float, lam: float) -> FloatArray:
-    """The two eigenvalues (complex) of the core's PI consensus update for one Laplacian mode ``lam``.
-
-    The agents' :class:`~swarm_agent_pkg.core.estimators.ConsensusEstimator` is uncapped with
-    ``a_ij = kp``, ``b_ij = ki`` on every edge, so per mode the synchronous step is
-    ``[v; w] <- [[exp(-gamma dt) - h kp lam, h ki lam], [-dt ki lam, 1]] [v; w]`` with
-    ``h = (1 - exp(-gamma dt)) / gamma`` (the matrix of the core's
-    :func:`~swarm_agent_pkg.core.estimators.consensus_radius`, which gives only the largest modulus).
-    """
-    decay = math.exp(-gamma * dt)
-    h = -math.expm1(-gamma * dt) / gamma
-    m = np.array([[decay - h * kp * lam, h * ki * lam], [-dt * ki * lam, 1.0]])
-    return np.asarray(np.linalg.eigvals(m))
-
-
 def min_real_eigenvalue(gamma: float, kp: float, ki: float, dt: float, lams: Sequence[float]) -> float:
     """The most negative real part of the eigenvalues over the modes ``lams`` (NaN for none)."""
     if not lams:
         return math.nan
-    return float(min(float(np.min(consensus_modes(gamma, kp, ki, dt, lam).real)) for lam in lams))
+    return float(np.min(consensus_eigenvalues(gamma, kp, ki, dt, lams).real))
 
 
 def _laplacian_modes(positions: FloatArray, radius: float) -> list[float]:
     """The non-zero eigenvalues of the (unweighted) Laplacian of the disc graph of ``radius``."""
-    nbrs = radius_neighbors(positions, radius)
-    n = len(nbrs)
-    lap = np.zeros((n, n))
-    for i, row in enumerate(nbrs):
-        lap[i, i] = len(row)
-        for j in row:
-            lap[i, j] = -1.0
-    return [float(v) for v in np.linalg.eigvalsh(lap) if v > 1e-9]
+    return [float(v) for v in np.linalg.eigvalsh(laplacian(radius_adjacency(positions, radius))) if v > 1e-9]
 
 
 def largest_stable_dt(gamma: float, kp: float, ki: float, lams: Sequence[float], below: float, *,
