@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
+from cli_run import Result, run_tool, write
 
 from swarm_agent_pkg.core.connectivity import GAIN_SETS, spectral_radius
 from swarm_agent_pkg.tools.weights_cli import InputError, read_edges, read_weighted_edges
@@ -18,23 +16,8 @@ from swarm_agent_pkg.tools.weights_cli import InputError, read_edges, read_weigh
 FIG4_1 = Path(__file__).resolve().parents[1] / "graphs" / "fig4_1.edges"
 
 
-class Result:
-    def __init__(self, proc: subprocess.CompletedProcess[str]) -> None:
-        self.code = proc.returncode
-        self.err = proc.stderr
-        self.out: dict[str, Any] | None = json.loads(proc.stdout) if proc.stdout.strip() else None
-
-
 def lambda2(*args: str | Path) -> Result:
-    proc = subprocess.run([sys.executable, "-m", "swarm_agent_pkg.tools.lambda2_cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
-    return Result(proc)
-
-
-def write(tmp_path: Path, name: str, text: str) -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
+    return run_tool("lambda2_cli", *args)
 
 
 def numpy_laplacian(path: Path) -> np.ndarray:

@@ -11,13 +11,12 @@ import inspect
 import json
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from cli_run import Result, run_tool, write
 
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
 from swarm_agent_pkg.core.localization import simulate_localization
@@ -26,23 +25,8 @@ FIG6_2 = "# thesis Fig 6.2\n88.73 106.76\n89.05 75.98   # a comment\n\n99.94 77.
 THESIS = {"a0": 0.3528, "a1": 15.625, "a2": 0.0008, "alpha": 5.0}
 
 
-class Result:
-    def __init__(self, proc: subprocess.CompletedProcess[str]) -> None:
-        self.code = proc.returncode
-        self.err = proc.stderr
-        self.out: dict[str, Any] | None = json.loads(proc.stdout) if proc.stdout.strip() else None
-
-
 def localize(*args: str | Path) -> Result:
-    proc = subprocess.run([sys.executable, "-m", "swarm_agent_pkg.tools.localize_cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
-    return Result(proc)
-
-
-def write(tmp_path: Path, name: str, text: str) -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
+    return run_tool("localize_cli", *args)
 
 
 def f_r(m: dict[str, Any], r: float) -> float:
