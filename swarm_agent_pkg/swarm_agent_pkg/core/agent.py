@@ -690,8 +690,7 @@ class Agent:
             else:
                 if not math.isfinite(b):
                     raise CoreValueError(f"bearings: expected a finite bearing for target {tid}, got {b!r}")
-                ang = float(pose[2]) + float(b)
-                z = ref + float(r) * np.array([math.cos(ang), math.sin(ang)])
+                z = localization.reading_position(ref, float(pose[2]), float(r), float(b))
             kept += task.reading(int(tid), z, t)
         return kept
 

@@ -71,6 +71,7 @@ __all__ = [
     "KalmanState",
     "LocalizationRun",
     "SensorModel",
+    "TargetMotion",
     "TargetSpec",
     "Tracker",
     "TrackerState",
@@ -82,10 +83,12 @@ __all__ = [
     "information",
     "information_vector",
     "measurement_covariance",
+    "noise_factor",
     "pack_info",
     "polar",
     "radius_adjacency",
     "radius_neighbors",
+    "reading_position",
     "rotation",
     "sample_measurement",
     "sensitivities",
@@ -643,6 +646,65 @@ class Fusion:
             raise CoreValueError(f"measurements: expected one per target ({len(self.trackers)}), got {len(zs)}")
 
 
+# ------------------------------------------------------------------ targets
+def noise_factor(q: object) -> FloatArray:
+    """``L`` with ``L L^T = Q`` for a symmetric positive semi-definite 2 x 2 ``Q`` (singular allowed).
+
+    Raises:
+        CoreValueError: ``Q`` not 2 x 2, not finite, not symmetric or with a negative eigenvalue.
+    """
+    qa = as_array("Q", q, shape=(2, 2))
+    if not np.all(np.isfinite(qa)) or not np.allclose(qa, qa.T, rtol=0.0, atol=1e-12 * (1.0 + np.abs(qa).max())):
+        raise CoreValueError(f"Q: expected a finite symmetric 2 x 2 matrix, got {qa.tolist()}")
+    w, v = np.linalg.eigh(0.5 * (qa + qa.T))
+    if w.min() < -1e-12 * max(1.0, float(np.abs(w).max())):
+        raise CoreValueError(f"Q: expected a positive semi-definite matrix, got eigenvalues {w.tolist()}")
+    out: FloatArray = v @ np.diag(np.sqrt(np.clip(w, 0.0, None)))
+    return out
+
+
+class TargetMotion:
+    """Point targets moving by ``x' = u_t + w`` (``w`` white noise of density ``Q``), integrated by
+    Euler-Maruyama: ``x_{k+1} = x_k + dt u_t + sqrt(dt) L n_k``, ``L L^T = Q``, ``n_k`` standard
+    normal; positions are ``(M, 2)`` arrays, rows in the order given. The simulator node and
+    :func:`simulate_localization` both step it."""
+
+    def __init__(self, starts: object, velocities: object, qs: Sequence[object],
+                 ids: Sequence[int] | None = None) -> None:
+        self.start = as_array("starts", starts, ndim=2).reshape(-1, 2)
+        m = self.start.shape[0]
+        self.velocity = as_array("velocities", velocities, ndim=2).reshape(-1, 2)
+        if self.velocity.shape[0] != m or len(qs) != m:
+            raise CoreValueError(f"velocities/qs: expected one per target ({m}), got {self.velocity.shape[0]}, "
+                                 f"{len(qs)}")
+        self.ids = list(range(m)) if ids is None else [int(i) for i in ids]
+        if len(set(self.ids)) != len(self.ids) or len(self.ids) != m:
+            raise CoreValueError(f"targets: expected {m} distinct ids, got {self.ids}")
+        self.factors = [noise_factor(q) for q in qs]
+        self.noisy = [bool(np.any(f)) for f in self.factors]
+
+    def initial(self) -> FloatArray:
+        return self.start.copy()
+
+    def step(self, x: FloatArray, dt: float, rng: np.random.Generator) -> FloatArray:
+        """``x`` advanced by ``dt``. Noise is drawn only for targets with a non-zero ``Q`` (two
+        normals each, in target order), so a noise-free target moves exactly."""
+        out: FloatArray = x + dt * self.velocity
+        sq = math.sqrt(dt)
+        for j, f in enumerate(self.factors):
+            if self.noisy[j]:
+                out[j] += sq * (f @ rng.standard_normal(2))
+        return out
+
+
+def reading_position(p: object, heading: float, rng_m: float, bearing: float) -> FloatArray:
+    """The world point a range-bearing reading ``(rng_m, bearing)`` (the bearing in the body frame
+    of a robot heading ``heading``) from the sensor at ``p`` names."""
+    pa = as_array("p", p, shape=(2,))
+    a = heading + bearing
+    return np.array([pa[0] + rng_m * math.cos(a), pa[1] + rng_m * math.sin(a)])
+
+
 # ------------------------------------------------------------------ a synchronous network
 @dataclass(frozen=True)
 class TargetSpec:
@@ -655,9 +717,7 @@ class TargetSpec:
     def __post_init__(self) -> None:
         as_array("start", self.start, shape=(2,))
         as_array("velocity", self.velocity, shape=(2,))
-        q = as_array("Q", self.Q, shape=(2, 2))
-        if not np.allclose(q, q.T) or np.any(np.linalg.eigvalsh(0.5 * (q + q.T)) < 0.0):
-            raise CoreValueError(f"Q: expected a symmetric positive semi-definite 2 x 2 matrix, got {q.tolist()}")
+        noise_factor(self.Q)
 
 
 @dataclass(frozen=True)
@@ -749,10 +809,10 @@ def simulate_localization(
                              "lower kp, ki or dt")
     rng = np.random.default_rng(seed)
     m_t = len(targets)
-    xt = np.array([t.start for t in targets], dtype=np.float64)
     vel = np.array([t.velocity for t in targets], dtype=np.float64)
     qs = [np.asarray(t.Q, dtype=np.float64) for t in targets]
-    qchol = [np.linalg.cholesky(q + 1e-300 * np.eye(2)) if np.any(q) else np.zeros((2, 2)) for q in qs]
+    motion = TargetMotion([t.start for t in targets], vel, qs)
+    xt = motion.initial()
     fusions = [Fusion(tuple(Tracker(models[i], n, scheme,
                                     KalmanBucy(n, Q=qs[j], u_t=vel[j], sample_dt=step) if scheme == "kalman" else None,
                                     x_lin) for j in range(m_t)), gamma, kp, ki) for i in range(n)]
@@ -817,7 +877,6 @@ def simulate_localization(
         fast = speed > max_speed
         u[fast] *= (max_speed / speed[fast])[:, None]
         p = p + step * u
-        noise = np.array([qchol[j] @ rng.standard_normal(2) for j in range(m_t)])
-        xt = xt + step * vel + math.sqrt(step) * noise
+        xt = motion.step(xt, step, rng)
         z = measure()
     return LocalizationRun(t=t, sensors=out_p, targets=out_t, estimates=out_x, P=out_pm, P_central=out_c)

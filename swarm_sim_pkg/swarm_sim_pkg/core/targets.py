@@ -10,8 +10,11 @@ A reading (:func:`reading`) is one draw of ``swarm_agent_pkg.core.localization.s
 from the sensor's true position (the robot's reference point: its centre plus ``offset`` along
 its heading, :func:`sensor_position`), turned into what a sensor on the robot reports: the range
 ``|z - p|`` and the bearing of ``z - p`` in the robot's body frame (its true heading; NaN for a
-range-only sensor, whose sample is the range itself). :func:`implied_position` inverts it: the
-world-frame point a range-bearing reading puts the target at, which is the sample ``z``.
+range-only sensor, whose sample is the range itself). ``implied_position`` (the core's
+``localization.reading_position``, which the agents use too) inverts it: the world-frame point a
+range-bearing reading puts the target at, which is the sample ``z``. The motion and the noise
+factor are the core's (``localization.TargetMotion``, ``noise_factor``), here for the scenario's
+targets.
 """
 
 from __future__ import annotations
@@ -23,28 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core.localization import SensorModel, sample_measurement
+from swarm_agent_pkg.core import localization
+from swarm_agent_pkg.core.localization import SensorModel, noise_factor, sample_measurement
+from swarm_agent_pkg.core.localization import reading_position as implied_position
 from swarm_common.validate import CoreValueError, as_array
 
 __all__ = ["Target", "TargetMotion", "implied_position", "noise_factor", "reading", "sensor_position"]
 
 FloatArray = npt.NDArray[np.float64]
-
-
-def noise_factor(q: object) -> FloatArray:
-    """``L`` with ``L L^T = Q`` for a symmetric positive semi-definite 2 x 2 ``Q`` (singular allowed).
-
-    Raises:
-        CoreValueError: ``Q`` not 2 x 2, not finite, not symmetric or with a negative eigenvalue.
-    """
-    qa = as_array("Q", q, shape=(2, 2))
-    if not np.all(np.isfinite(qa)) or not np.allclose(qa, qa.T, rtol=0.0, atol=1e-12 * (1.0 + np.abs(qa).max())):
-        raise CoreValueError(f"Q: expected a finite symmetric 2 x 2 matrix, got {qa.tolist()}")
-    w, v = np.linalg.eigh(0.5 * (qa + qa.T))
-    if w.min() < -1e-12 * max(1.0, float(np.abs(w).max())):
-        raise CoreValueError(f"Q: expected a positive semi-definite matrix, got eigenvalues {w.tolist()}")
-    out: FloatArray = v @ np.diag(np.sqrt(np.clip(w, 0.0, None)))
-    return out
 
 
 @dataclass(frozen=True)
@@ -72,31 +61,14 @@ class Target:
         return float(self.q[0][0]), float(self.q[0][1]), float(self.q[1][1])
 
 
-class TargetMotion:
-    """Steps a set of targets; positions are ``(M, 2)`` arrays, rows in the order given."""
+class TargetMotion(localization.TargetMotion):
+    """:class:`swarm_agent_pkg.core.localization.TargetMotion` of the scenario's targets."""
 
     def __init__(self, targets: Sequence[Target]) -> None:
         self.targets = tuple(targets)
-        ids = [t.id for t in self.targets]
-        if len(set(ids)) != len(ids):
-            raise CoreValueError(f"targets: expected distinct ids, got {ids}")
-        self.ids = ids
-        self.velocity = np.array([t.velocity for t in self.targets], dtype=np.float64).reshape(-1, 2)
-        self.factors = [noise_factor(t.q) for t in self.targets]
-        self.noisy = [bool(np.any(f)) for f in self.factors]
-
-    def initial(self) -> FloatArray:
-        return np.array([t.start for t in self.targets], dtype=np.float64).reshape(-1, 2)
-
-    def step(self, x: FloatArray, dt: float, rng: np.random.Generator) -> FloatArray:
-        """``x`` advanced by ``dt`` (Euler-Maruyama). Noise is drawn only for targets with a
-        non-zero ``Q`` (two normals each, in target order), so a noise-free target moves exactly."""
-        out: FloatArray = x + dt * self.velocity
-        sq = math.sqrt(dt)
-        for j, f in enumerate(self.factors):
-            if self.noisy[j]:
-                out[j] += sq * (f @ rng.standard_normal(2))
-        return out
+        super().__init__(np.array([t.start for t in self.targets], dtype=np.float64).reshape(-1, 2),
+                         np.array([t.velocity for t in self.targets], dtype=np.float64).reshape(-1, 2),
+                         [t.q for t in self.targets], ids=[t.id for t in self.targets])
 
 
 def sensor_position(pose: object, offset: float) -> FloatArray:
@@ -124,10 +96,3 @@ def reading(model: SensorModel, p: object, heading: float, x_t: object,
     pa = as_array("p", p, shape=(2,))
     d = z - pa
     return float(math.hypot(d[0], d[1])), _wrap(math.atan2(d[1], d[0]) - heading)
-
-
-def implied_position(p: object, heading: float, rng_m: float, bearing: float) -> FloatArray:
-    """The world point a range-bearing reading ``(rng_m, bearing)`` from ``p`` at ``heading`` names."""
-    pa = as_array("p", p, shape=(2,))
-    a = heading + bearing
-    return np.array([pa[0] + rng_m * math.cos(a), pa[1] + rng_m * math.sin(a)])
