@@ -166,13 +166,16 @@ def test_agent_group_hosts_each_agent_as_its_own_node(monkeypatch):
     try:
         probe = rclpy.create_node("probe")
         want = {("agent", "/epuck_2"), ("agent", "/epuck_5")}
+        want_topics = {f"/epuck_{k}/{t}" for k in (2, 5) for t in ("cmd_vel", "radio/tx", "estimate")}
         deadline = time.monotonic() + 30
         names: set[tuple[str, str]] = set()
-        while time.monotonic() < deadline and not want <= names:
+        topics: dict[str, list[str]] = {}
+        # discovery reports a node's name before all of its topics: wait for both
+        while time.monotonic() < deadline and not (want <= names and want_topics <= set(topics)):
             rclpy.spin_once(probe, timeout_sec=0.2)
             names = set(probe.get_node_names_and_namespaces())
+            topics = dict(probe.get_topic_names_and_types())
         assert want <= names, names
-        topics = dict(probe.get_topic_names_and_types())
         for k in (2, 5):
             assert f"/epuck_{k}/cmd_vel" in topics and f"/epuck_{k}/radio/tx" in topics
             pubs = probe.get_publishers_info_by_topic(f"/epuck_{k}/estimate")
