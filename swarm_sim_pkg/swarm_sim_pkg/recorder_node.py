@@ -33,7 +33,8 @@ to one discovery period) are not recorded, as with ``ros2 bag record``.
 SIGINT and SIGTERM stop spinning; messages already queued are still taken until none came
 for 0.2 s (at most ``drain_time``, 1 s; a second signal cuts this short); then the bag is
 closed (``metadata.yaml`` written, the ``.mcap`` summary finished) and the number of messages
-per topic is logged.
+per topic is logged. The first message on each topic is logged at debug level
+(``--log-level recorder:=debug``), to see when a topic's recording really began.
 
 The node spins on rclpy's EventsExecutor by default (``executor:=single`` for the
 SingleThreadedExecutor): on a loaded machine the recorder's CPU per message decides how far
@@ -191,6 +192,7 @@ class RecorderNode(Node):
         self._n_pubs: dict[str, int] = {}
         self._ignored: set[str] = set()
         self._closed = False
+        self._heard: set[str] = set()  # topics whose first message has come
         # discovery is about the graph, not the experiment: a steady-clock timer, so it runs before
         # /clock starts and at the same wall rate whatever the sim speed (rule 6 is for sim work)
         self.create_timer(float(g("discovery_period").value), self.discover,
@@ -273,6 +275,9 @@ class RecorderNode(Node):
             return
         self.bag.write(topic, max(0, self.get_clock().now().nanoseconds), data)
         self.last_message = time.monotonic()
+        if topic not in self._heard:
+            self._heard.add(topic)
+            self.get_logger().debug(f"first message on {topic}")
 
     def close(self) -> dict[str, int]:
         """Stop recording, finish the bag and log the counts; idempotent. Returns the counts."""

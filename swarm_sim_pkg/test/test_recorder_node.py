@@ -314,11 +314,14 @@ def test_radio_state_published_before_the_recorder_started_is_recorded(tmp_path)
 
         assert wait_for(lambda: len(seen) == 1, 30.0, spin=spin), (tmp_path / "radio.log").read_text()
         start_ns = time.time_ns()
-        proc, log = start_recorder(out, domain, tmp_path)  # the start state is history by now
-        assert wait_for(lambda: node.count_subscribers("/radio/state") >= 2, 20.0, spin=spin), \
-            "the recorder did not subscribe to /radio/state"
+        # the start state is history by now; at debug level the recorder says when it has it
+        proc, log = start_recorder(out, domain, tmp_path, "--log-level", "recorder:=debug")
+        rec_log = tmp_path / f"recorder-{domain}.log"
+        # the radio's writer matches the recorder's reader in another process, so only the recorder can
+        # tell that the latched state arrived (a fixed 0.3 s wait failed once on a loaded machine)
+        assert wait_for(lambda: "first message on /radio/state" in rec_log.read_text(), 30.0, spin=spin), \
+            rec_log.read_text()
         assert wait_for(lambda: pub_cfg.get_subscription_count() > 0, 20.0, spin=spin)
-        time.sleep(0.3)  # the latched state's history reaches the recorder
         change_ns = time.time_ns()
         pub_cfg.publish(RadioConfig(range_m=0.5, loss_prob=-1.0, latency_s=float("nan"), jitter_s=0.02))
         assert wait_for(lambda: len(seen) == 2, 20.0, spin=spin)
