@@ -3,12 +3,17 @@
 Runs under the robot's namespace (``/epuck_<k>``). Topics (relative): ``odom`` and
 ``camera_pose`` in, ``radio/rx`` in, ``radio/tx`` out, ``cmd_vel`` out, ``estimate`` out,
 ``tick`` out (std_msgs/Header stamped with the sim time of every finished control cycle, for
-the simulator's lockstep);
+the simulator's lockstep; ``frame_id`` ``tx`` when the cycle sent a packet, which the lock step
+then also waits to see relayed by the radio);
 ``/swarm/goal`` (latched) in; with ``estimator:=central`` also ``/sim/ground_truth`` in
 (perfect global knowledge, for measuring the cost of decentralization).
 
 The per-cycle logic is ``swarm_agent_pkg.core.agent.Agent`` (ROS-free, also driven by the offline
-study and the tests); this node converts messages and calls it.
+study and the tests); this node converts messages and calls it. On sim time every agent shares
+the simulator's clock, and the agent runs in synchronous rounds (``AgentConfig.rounds``): a
+cycle at t uses the neighbours' packets sent before t, whichever came first. With the
+simulator's lock step (the sensors' instants included) a run then repeats exactly. On wall time
+(real robots) a cycle uses the latest packet, as it comes.
 """
 
 from __future__ import annotations
@@ -179,7 +184,8 @@ class AgentNode(Node):
                 loc_linearize=tuple(float(v) for v in self._optional("loc_linearize")),
                 loc_sample_dt=float(g("loc_sample_dt").value),
                 loc_blend=tuple(float(v) for v in self._optional("loc_blend")), loc_hold=float(g("loc_hold").value),
-                loc_max_speed=float(g("loc_max_speed").value))
+                loc_max_speed=float(g("loc_max_speed").value),
+                rounds=bool(g("use_sim_time").value))  # one clock for every agent: synchronous rounds
         except CoreValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
         self.dt = self.cfg.dt
@@ -276,12 +282,14 @@ class AgentNode(Node):
     # -- the loop ---------------------------------------------------------------------------
     def _tick(self) -> None:
         stamp = self.get_clock().now().to_msg()
+        sent = False
         try:
-            self._cycle(_seconds(stamp))
+            sent = self._cycle(_seconds(stamp))
         finally:  # report the finished cycle (the simulator's lockstep waits for it)
-            self.pub_tick.publish(Header(stamp=stamp))
+            self.pub_tick.publish(Header(stamp=stamp, frame_id="tx" if sent else ""))
 
-    def _cycle(self, now: float) -> None:
+    def _cycle(self, now: float) -> bool:
+        """One control cycle; True if it sent a packet."""
         g = self.get_parameter  # the dynamic parameters, as they are now
         t = self.agent.tuning
         t.avoidance, t.safe_dist, t.alpha_wt = bool(g("avoidance").value), float(g("safe_dist").value), \
@@ -289,7 +297,7 @@ class AgentNode(Node):
         t.lambda_diag = np.array(g("lambda_diag").value, dtype=float)
         res = self.agent.step(now)
         if res is None:
-            return  # no absolute position yet: stay still, say nothing
+            return False  # no absolute position yet: stay still, say nothing
         twist = Twist()
         if self.point:
             twist.linear.x, twist.linear.y = float(res.command[0]), float(res.command[1])
@@ -314,6 +322,7 @@ class AgentNode(Node):
             names, sizes, data = pack_blocks(res.blocks)
             est.layout_names, est.layout_sizes, est.data = names, sizes, data
         self.pub_est.publish(est)
+        return res.packet is not None
 
 
 def main(args: list[str] | None = None) -> None:

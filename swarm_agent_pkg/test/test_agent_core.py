@@ -132,3 +132,39 @@ def test_a_network_of_agents_agrees_on_the_true_statistics() -> None:
     truth = formation.statistics(motion.reference_point(np.array([a.pose.pose() for a in agents]), offset=0.035))
     for a in agents:
         np.testing.assert_allclose(a.formation.f_hat, truth, atol=1e-6)
+
+
+def test_rounds_use_the_packets_sent_before_the_cycle_whatever_came_first() -> None:
+    """With ``rounds`` a cycle at t takes each neighbour's latest packet stamped before t: a
+    network stepped in any interleaving of cycles and receipts gives, bit for bit, the
+    synchronous iteration x(k + 1) = F(x(k)) that delivers every packet after all cycles
+    (the reference run here); without ``rounds`` an early packet changes the result. The
+    ledger entries of a packet reach the estimator once, in the cycle that uses it."""
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(-1, 1, (4, 2)), rng.uniform(-math.pi, math.pi, 4)])
+
+    def run(rounds: bool, early: bool) -> np.ndarray:
+        agents = [Agent(AgentConfig(robot_id=i, rate_hz=10.0, gamma=0.1, a0=1.0, b0=0.5, neighbor_timeout=1.0,
+                                    rounds=rounds)) for i in range(4)]
+        for a, p in zip(agents, poses, strict=True):
+            a.fix(p, COV, 0.0)
+        for k in range(40):
+            t = 0.1 * (k + 1)
+            late = []
+            for i, a in enumerate(agents):  # agent i's packet of t reaches the later agents before their cycle
+                pk = a.step(t).packet
+                msg = InPacket(sender=i, ref=(float(pk.ref[0]), float(pk.ref[1])), degree=pk.degree,
+                               names=pk.names, sizes=pk.sizes, data=pk.data, stamp=t)
+                for j, b in enumerate(agents):
+                    if j > i and early:
+                        b.receive(msg, t)
+                    elif j != i:
+                        late.append((b, msg))
+            for b, msg in late:
+                b.receive(msg, t)
+        return np.array([a.formation.f_hat for a in agents])
+
+    reference = run(rounds=False, early=False)
+    assert np.array_equal(run(rounds=True, early=True), reference)
+    assert np.array_equal(run(rounds=True, early=False), reference)
+    assert not np.allclose(run(rounds=False, early=True), reference, atol=1e-9)

@@ -111,3 +111,29 @@ def test_speed_limit_of_the_task() -> None:
     assert max(speeds) == pytest.approx(1e-3, rel=1e-9)  # the limit binds while P_i is large
     with pytest.raises(CoreValueError, match="loc_max_speed"):
         network(1, loc_max_speed=0.0)
+
+
+def test_a_reading_and_a_fix_of_the_same_instant_give_the_same_cycle_in_either_order() -> None:
+    """Readings are placed at the cycle with the pose estimate at their time, so a camera fix
+    that comes after the reading (same instant, before the cycle) counts as if it came first;
+    and readings that come before the first fix are dropped by the first cycle, not kept."""
+    def agent() -> Agent:
+        a = network(1, robot_model="epuck")[0]
+        for k in range(5):
+            a.odometry([0.01 * k, 0.0, 0.0], 0.1 * k)
+        return a
+
+    fix = ([0.1, 0.9, 0.2], np.diag([1e-4, 1e-4, 1e-3]), 0.4)
+    reading = ("range_bearing", [7], [0.5], [0.3], 0.4)
+    first, second = agent(), agent()
+    first.fix(*fix)
+    first.measure(*reading)
+    second.measure(*reading)
+    second.fix(*fix)
+    r1, r2 = first.step(0.4), second.step(0.4)
+    assert dict(r1.blocks) == dict(r2.blocks) and dict(r1.blocks)["loc_readings"] == [1.0]
+    early = agent()
+    early.measure(*reading)
+    assert early.step(0.4) is None  # no fix yet: the reading cannot be placed
+    early.fix(*fix)
+    assert dict(early.step(0.5).blocks)["loc_readings"] == [0.0]

@@ -94,3 +94,16 @@ def test_neighbours_time_out_and_never_go_back_in_time():
 def test_timeout_must_be_positive():
     with pytest.raises(ValueError, match="timeout: expected a finite value > 0"):
         NeighborTable(timeout=0.0)
+
+
+def test_current_before_a_time_takes_the_latest_packet_sent_before_it():
+    tab = NeighborTable(timeout=1.0)
+    tab.update(Received(sender=2, t=0.1, ref=np.zeros(2), degree=1, blocks={}, stamp=0.1))
+    tab.update(Received(sender=2, t=0.2, ref=np.zeros(2), degree=1, blocks={}, stamp=0.2))
+    tab.update(Received(sender=4, t=0.2, ref=np.zeros(2), degree=1, blocks={}, stamp=0.2))
+    tab.update(Received(sender=5, t=0.15, ref=np.zeros(2), degree=1, blocks={}))  # no stamp: counts as before
+    assert [(p.sender, p.stamp) for p in tab.current()] == [(2, 0.2), (4, 0.2), (5, None)]
+    assert [(p.sender, p.stamp) for p in tab.current(before=0.2)] == [(2, 0.1), (5, None)]
+    assert [(p.sender, p.stamp) for p in tab.current(before=0.3)] == [(2, 0.2), (4, 0.2), (5, None)]
+    tab.update(Received(sender=2, t=0.3, ref=np.zeros(2), degree=1, blocks={}, stamp=0.3))
+    assert [p.stamp for p in tab.current(before=0.2)] == [None]  # only the last two are kept: 0.1 is gone

@@ -90,3 +90,22 @@ def test_late_fixes_are_moved_by_the_odometry_since_they_were_taken():
     fixed = run(True)
     assert lag > 0.01  # uncompensated: pulled back by a good part of the 3 cm travelled
     assert fixed < 1e-6  # compensated: exact with exact odometry
+
+
+def test_pose_at_an_earlier_time_is_the_estimate_moved_back_by_the_odometry_since():
+    """On a circle driven with exact odometry, ``pose_at(t)`` is the true pose at ``t``, a
+    closed form, not the current one; unknown or current times give the current estimate."""
+    f = PoseFilter()
+    w = 0.5  # 0.1 m/s on a circle of radius 0.2 m about (0, 0.2), from the origin heading +x
+
+    def true(t: float) -> np.ndarray:
+        return np.array([0.2 * math.sin(w * t), 0.2 - 0.2 * math.cos(w * t), wrap_angle(w * t)])
+
+    f.update_fix(true(0.0), np.diag([1e-8, 1e-8, 1e-8]))
+    for k in range(31):
+        f.predict_odom(true(0.1 * k), 0.1 * k)
+    np.testing.assert_allclose(f.pose(), true(3.0), atol=1e-6)
+    for t in (2.95, 2.0, 1.3, 0.1):  # 2.95: the latest odometry not after it, at 2.9
+        np.testing.assert_allclose(f.pose_at(t), true(math.floor(t * 10 + 1e-9) / 10), atol=1e-6)
+    np.testing.assert_allclose(f.pose_at(3.0), f.pose())
+    np.testing.assert_allclose(f.pose_at(-1.0), f.pose())  # before the remembered odometry: the current pose

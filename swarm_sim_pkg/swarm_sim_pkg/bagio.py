@@ -791,7 +791,7 @@ def load_run(
         out.sort(key=lambda r: r[0])  # stable: equal times keep the bag's order
         return out
 
-    truth_rows = rows_of(TOPIC_GROUND_TRUTH)
+    truth_rows = _one_per_instant(rows_of(TOPIC_GROUND_TRUTH))
     truth = _truth(truth_rows) if truth_rows else None
     source = "ground_truth" if truth is not None else "none"
     if truth is None and cam_topics:
@@ -993,6 +993,12 @@ def camera_truth(
     return _truth(rows)
 
 
+def _one_per_instant(rows: list[tuple[float, Any]]) -> list[tuple[float, Any]]:
+    """Time-sorted rows with a repeated instant's later copies left out: the simulator says an
+    instant's state again while paused at t = 0 and while its lock step waits for a sensor."""
+    return [r for k, r in enumerate(rows) if k == 0 or r[0] != rows[k - 1][0]]
+
+
 def _truth(rows: list[tuple[float, Any]]) -> GroundTruth:
     """Ground-truth rows ``(t, (ids, active, x, y, theta))`` -> ``K x R`` arrays over the union of ids."""
     ids = sorted({i for _, r in rows for i in r[0]})
@@ -1105,7 +1111,7 @@ def targets(
                            f"{len(act)}, {len(x)}, {len(y)} in message {k}")
         rows.append((t, _header_ns(msg), ([int(i) for i in ids], [bool(a) for a in act],
                                           [float(v) for v in x], [float(v) for v in y])))
-    timed = _timed(rows, t0_ns, stamps)
+    timed = _one_per_instant(_timed(rows, t0_ns, stamps))
     if not timed:
         return None
     all_ids = tuple(sorted({i for _, r in timed for i in r[0]}))

@@ -42,6 +42,12 @@ i.e. with the default lead within the sim step it is due in instead of at the ne
 ``wall_lead`` 0 delivers strictly on the node clock (at the first ``/clock`` message at or
 past the copy's delivery time).
 
+``/radio/tick`` (std_msgs/Header, out): after every packet taken from ``/epuck_<k>/radio/tx``
+(relayed, dropped as invalid or from a switched-off robot), the packet's stamp with
+``frame_id`` = ``k``: the copies due at once have been published. The simulator's lock step
+(``radio_lockstep``) waits for it before it shows the next ``/clock``, so every agent's next
+cycle finds them (copies with a delay are still timed on the wall clock as above).
+
 ``/radio/stats`` (swarm_msgs/RadioStats, 1 Hz on the node clock): cumulative ``sent`` (valid
 packets handed to the channel), ``delivered`` (copies published), ``dropped_loss``,
 ``dropped_range`` (copies to active robots out of range, plus the rare copy whose receiver was
@@ -77,6 +83,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.serialization import serialize_message
+from std_msgs.msg import Header
 
 from swarm_common import qos
 from swarm_common.node_util import float_param, spin_node
@@ -208,6 +215,7 @@ class RadioNode(Node):
 
         self.pub_stats = self.create_publisher(RadioStats, "radio/stats", qos.COMMAND)
         self.pub_state = self.create_publisher(RadioConfig, "radio/state", qos.LATCHED)
+        self.pub_tick = self.create_publisher(Header, "radio/tick", qos.COMMAND)  # for the lock step
         if self._camera:
             for k in robot_ids:
                 self._add_robot(k)
@@ -290,6 +298,12 @@ class RadioNode(Node):
         return self.delivery_clock.now(self.get_clock().now().nanoseconds * 1e-9, w), w
 
     def _on_tx(self, k: int, msg: RadioPacket) -> None:
+        try:
+            self._relay(k, msg)
+        finally:  # the packet is dealt with (the simulator's lock step waits for this)
+            self.pub_tick.publish(Header(stamp=msg.header.stamp, frame_id=str(k)))
+
+    def _relay(self, k: int, msg: RadioPacket) -> None:
         if self._camera:
             self._expire_poses()
         i = self.index[k]

@@ -55,19 +55,39 @@ control cycle) a cycle within the last ``lockstep_period`` of the published sim 
 run then behaves the same on any machine; ``speed`` becomes an upper limit. An agent that
 stays behind for ``lockstep_timeout`` wall seconds (killed, hung) is no longer waited for,
 with a warning, until it reports a current cycle again; robots that are switched off are
-not waited for. With ``sensor_lockstep_period`` > 0 it waits in the same way for the target
-sensor (``/target_sensor/tick``, the instant of its last readings) to have read within that
-period, so that every agent cycle finds the readings of its instant. The step that the last
-missing report unblocks is taken in that report's
-callback, not at the next stepping timer, so a lock-step cycle costs one round trip. While it
-waits the simulator repeats the current ``/clock`` every 0.2 s wall (subscribers take /clock
-best effort; an agent that lost the update would otherwise never run the awaited cycle).
+not waited for.
+
+Sensors in lock step. Each instant's odometry and ground truth (and targets) are published
+before its ``/clock``. With ``sensor_lockstep_period`` > 0 (the target sensor's sample period)
+and ``camera_lockstep_period`` > 0 (the camera stand-in's frame period) the clock of an
+instant at which such a sensor samples (the first ground-truth instant at or after each
+multiple of its period, as the sensors themselves count) is held back until the sensor has
+reported that instant (``/target_sensor/tick``, ``/localizer/tick``: std_msgs/Header, stamp =
+the instant it read). So every agent cycle finds the readings and the camera fix of its
+own instant, whichever process runs first: the run no longer depends on which message won a
+race (a fix taken from the ground truth of the previous instant, a reading that came before
+the first fix). A sensor that stays silent for ``lockstep_timeout`` is no longer waited for,
+with a warning, until it reports a current instant again.
+
+The radio in lock step. With ``radio_lockstep`` an agent whose tick says it sent a packet
+(``frame_id`` ``tx``) counts as done only once the radio has reported that packet relayed
+(``/radio/tick``: its stamp, ``frame_id`` = the sender's id), so the next cycle of every agent
+finds the copies the radio delivers at once (radio latency 0). A robot is waited for in this
+way from its first reported packet on; a radio silent for ``lockstep_timeout`` is no longer
+waited for, until it reports again.
+
+The step (or clock) that the last missing report unblocks is taken in that report's callback,
+not at the next stepping timer, so a lock-step cycle costs one round trip. While it waits the
+simulator repeats the current ``/clock`` every 0.2 s wall (subscribers take /clock best
+effort; an agent that lost the update would otherwise never run the awaited cycle), and while
+it holds a clock for a sensor, the held instant's ground truth (the sensors' input, best
+effort too).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -96,7 +116,44 @@ _NS = 1_000_000_000
 _MIN_PERIOD = 0.002  # s wall: the stepping timer never runs faster than this
 _CATCH_UP = 3  # steps a callback may do beyond its share before the backlog is given up
 _CLOCK_REPEAT_NS = 200_000_000  # wall: a lock-step wait repeats the current /clock this often
-SENSOR = -1  # the target sensor's place among the robots a lock-step wait may be for
+
+
+@dataclass
+class SensorLock:
+    """A sensor node the lock step waits for: its sample period and what it has reported.
+
+    Attributes:
+        key: its place among the robot ids of a lock-step wait (negative: not a robot).
+        name: for log lines.
+        topic: where it reports the instants it has read (std_msgs/Header).
+        period_ns: its sample period (sim ns).
+        expect_ns: the last instant it samples at (the first ground-truth instant at or after a
+            multiple of the period); the clock of that instant waits for it.
+        ack_ns: the last instant it reported.
+        index: the period index (instant // period) of ``expect_ns``; start at -1 for a sensor
+            that samples at t = 0, at 0 for one whose first sample is one period in.
+    """
+
+    key: int
+    name: str
+    topic: str
+    period_ns: int
+    expect_ns: int = -1
+    ack_ns: int = -1
+    index: int = -1
+
+    def sample_due(self, t_ns: int) -> bool:
+        """Ground truth at ``t_ns`` is published: is it an instant this sensor samples at (then
+        expected)?"""
+        i = t_ns // self.period_ns
+        if i <= self.index:
+            return False
+        self.index, self.expect_ns = i, t_ns
+        return True
+
+
+SENSOR, CAMERA, RADIO = -1, -2, -3  # the target sensor's, the camera's and the radio's keys among a
+#                                     lock-step wait's robot ids
 _TARGET_STREAM = 0x7A26E7  # the targets' generator is seeded (seed, this): its own stream
 
 
@@ -166,7 +223,13 @@ class SimulatorNode(Node):
             "stop waiting for an agent that stays behind this long (wall s)", 0.01, 3600.0))
         d("sensor_lockstep_period", 0.0, float_param(
             "with lockstep: also wait for the target sensor (target_sensor/tick) to report its readings "
-            "within this period (sim s; its sample period); 0 = no sensor to wait for", 0.0, 3600.0))
+            "at its sample instants (sim s; its sample period); 0 = no sensor to wait for", 0.0, 3600.0))
+        d("radio_lockstep", False, ParameterDescriptor(
+            description="with lockstep: an agent's cycle that sent a packet counts once the radio has relayed it "
+                        "(radio/tick)", read_only=True))
+        d("camera_lockstep_period", 0.0, float_param(
+            "with lockstep: also wait for the camera stand-in (localizer/tick) to report its frames at their "
+            "instants (sim s; its frame period); 0 = no camera to wait for", 0.0, 3600.0))
 
         g = self.get_parameter
         self.seed = int(g("seed").value)
@@ -178,8 +241,16 @@ class SimulatorNode(Node):
         lp = float(g("lockstep_period").value)
         self.lock_ns = round(lp * _NS) if lp > 0 else self.clock_every * self.step_ns
         self.lock_timeout_ns = round(float(g("lockstep_timeout").value) * _NS)
-        self.sensor_lock_ns = round(float(g("sensor_lockstep_period").value) * _NS)
-        self.sensor_ack_ns = -1  # sim time of the target sensor's last reported reading instant
+        # the target sensor reads from t = 0, the camera's first frame is at one period (their docstrings)
+        self.sensors = [SensorLock(key, name, topic, round(period * _NS), index=first)
+                        for key, name, topic, period, first in (
+            (SENSOR, "the target sensor", "target_sensor/tick", float(g("sensor_lockstep_period").value), -1),
+            (CAMERA, "the camera", "localizer/tick", float(g("camera_lockstep_period").value), 0))
+            if self.lockstep and period > 0]
+        self.clock_held: int | None = None  # an instant whose /clock waits for the sensors' reports
+        self.radio_lock = self.lockstep and bool(g("radio_lockstep").value)
+        self.sent_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last cycle that sent a packet
+        self.relayed_ns: dict[int, int] = {}  # robot id -> stamp of its last packet the radio relayed
         self.ack_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last reported cycle
         self.unresponsive: set[int] = set()
         self.wait_since: int | None = None  # wall time the current lockstep wait began
@@ -246,8 +317,10 @@ class SimulatorNode(Node):
         # -- topics ---------------------------------------------------------------------------
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos.COMMAND)
         self.pub_gt = self.create_publisher(SwarmState, "sim/ground_truth", qos.SENSOR)
-        if self.lockstep and self.sensor_lock_ns > 0:
-            self.create_subscription(Header, "target_sensor/tick", self._on_sensor_tick, qos.COMMAND)
+        for lock in self.sensors:
+            self.create_subscription(Header, lock.topic, lambda m, s=lock: self._on_sensor_tick(s, m), qos.COMMAND)
+        if self.radio_lock:
+            self.create_subscription(Header, "radio/tick", self._on_radio_tick, qos.COMMAND)
         self.pub_targets = (self.create_publisher(SwarmState, "sim/targets", qos.SENSOR)
                             if self.target_motion.ids else None)
         self.pub_contacts = self.create_publisher(UInt32, "sim/contacts", qos.COMMAND)
@@ -281,40 +354,68 @@ class SimulatorNode(Node):
         self.odom_msg[k] = m
         self.create_subscription(Twist, f"epuck_{k}/cmd_vel", lambda m, k=k: self._on_cmd(k, m), qos.COMMAND)
 
-    def _on_sensor_tick(self, msg: Header) -> None:
+    def _on_sensor_tick(self, lock: SensorLock, msg: Header) -> None:
         t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
-        self.sensor_ack_ns = max(t, self.sensor_ack_ns)
-        if SENSOR in self.unresponsive and t > self.clock_ns - self.sensor_lock_ns:
-            self.unresponsive.discard(SENSOR)
-            self.get_logger().info("lockstep: the target sensor reports again; waiting for it from now on")
+        lock.ack_ns = max(t, lock.ack_ns)
+        if lock.key in self.unresponsive and t >= lock.expect_ns:
+            self.unresponsive.discard(lock.key)
+            self.get_logger().info(f"lockstep: {lock.name} reports again; waiting for it from now on")
+        if self.wait_since is not None and not self._lagging():
+            self._on_wall_tick()  # the report the held clock waited for: go on now
+
+    def _on_radio_tick(self, msg: Header) -> None:
+        try:
+            k = int(msg.frame_id)
+        except ValueError:
+            return
+        t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
+        self.relayed_ns[k] = max(t, self.relayed_ns.get(k, -1))
+        if RADIO in self.unresponsive:
+            self.unresponsive.discard(RADIO)
+            self.get_logger().info("lockstep: the radio reports again; waiting for it from now on")
         if self.wait_since is not None and not self._lagging():
             self._on_wall_tick()
 
     def _on_tick_report(self, k: int, msg: Header) -> None:
         t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
         self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
+        if msg.frame_id == "tx":
+            self.sent_ns[k] = max(t, self.sent_ns.get(k, -1))
         if k in self.unresponsive and t > self.clock_ns - self.lock_ns:
             self.unresponsive.discard(k)
             self.get_logger().info(f"lockstep: epuck_{k} reports again; waiting for it from now on")
         if self.wait_since is not None and not self._lagging():
             self._on_wall_tick()  # the last report the step waited for: step now, not at the next timer
 
+    def _late_sensors(self) -> list[int]:
+        """The sensors (keys) that have not yet reported the instant they sample at."""
+        return [s.key for s in self.sensors if s.key not in self.unresponsive and s.ack_ns < s.expect_ns]
+
     def _lagging(self) -> list[int]:
-        """Active robots whose agent has not reported a cycle within one control period of the clock."""
+        """Who the run waits for: while a clock is held, the sensors that have not reported its
+        instant; else the active robots whose agent has not reported a cycle within one control
+        period of the clock, and the radio if it has not relayed a packet such a cycle sent."""
+        if self.clock_held is not None:
+            return self._late_sensors()
         if self.clock_ns < self.lock_ns:
             return []  # no cycle is due before the first period has passed
         due = self.clock_ns - self.lock_ns
         late = [k for i, k in enumerate(self.ids)
                 if self.active[i] and k not in self.unresponsive and self.ack_ns.get(k, -1) <= due]
-        if (self.sensor_lock_ns > 0 and SENSOR not in self.unresponsive and self.clock_ns >= self.sensor_lock_ns
-                and self.sensor_ack_ns <= self.clock_ns - self.sensor_lock_ns):
-            late.append(SENSOR)
+        # a robot counts from its first relayed packet (the radio subscribes to a robot that joins
+        # only once it sees it: its first packets may go unheard, and none would ever be reported)
+        if self.radio_lock and RADIO not in self.unresponsive and any(
+                self.active[i] and k in self.relayed_ns and self.sent_ns.get(k, -1) > self.relayed_ns[k]
+                for i, k in enumerate(self.ids)):
+            late.append(RADIO)
         return late
 
     def _lockstep_ready(self, now: int) -> bool:
         """May the next step be taken? Gives up on agents that stay behind too long."""
         if not self.lockstep:
             return True
+        if self.clock_held is not None and not self._late_sensors():
+            self._release_clock()  # the sensors have read this instant: the agents may run its cycle
         late = self._lagging()
         if not late:
             self.wait_since = None
@@ -328,13 +429,19 @@ class SimulatorNode(Node):
                 # the update would never run the cycle this wait is for. Say the time again.
                 self.last_clock_wall = now
                 self.pub_clock.publish(ClockMsg(clock=_stamp(self.clock_ns)))
+                if self.clock_held is not None:  # the sensors' input is best effort as well
+                    self._publish_truth(_stamp(self.clock_held))
             return False
         self.unresponsive.update(late)
         self.wait_since = None
+        names = {RADIO: "the radio", **{s.key: s.name for s in self.sensors}}
         self.get_logger().warning(
-            f"lockstep: not waiting any more for "
-            f"{', '.join('the target sensor' if k == SENSOR else f'epuck_{k}' for k in late)} "
-            f"(no control cycle reported for {self.lock_timeout_ns / _NS:g} s wall)")
+            f"lockstep: not waiting any more for {', '.join(names.get(k, f'epuck_{k}') for k in late)} "
+            f"(no {'report of the held instant' if self.clock_held is not None else 'report'} for "
+            f"{self.lock_timeout_ns / _NS:g} s wall)")
+        if self.clock_held is not None:
+            self._release_clock()
+            return False  # the agents' cycle of the released instant is awaited next
         return True
 
     def _on_cmd(self, k: int, msg: Twist) -> None:
@@ -461,13 +568,11 @@ class SimulatorNode(Node):
         return cmd
 
     def _publish(self, k: int) -> None:
+        """Instant ``k``'s odometry, ground truth and contacts, then its /clock (held while a
+        sensor that samples at this instant has not reported it)."""
         t_ns = k * self.step_ns
         t = t_ns / _NS
         stamp = _stamp(t_ns)
-        if k % self.clock_every == 0:
-            self.pub_clock.publish(ClockMsg(clock=stamp))
-            self.last_clock_wall = self.wall.now().nanoseconds
-            self.clock_ns = t_ns
         idx = math.floor(t * self.odom_rate + 1e-9)
         if idx > self.last_odom:
             self.last_odom = idx
@@ -476,10 +581,25 @@ class SimulatorNode(Node):
         if idx > self.last_gt:
             self.last_gt = idx
             self._publish_truth(stamp)
+            for lock in self.sensors:
+                lock.sample_due(t_ns)
         idx = math.floor(t + 1e-9)
         if idx > self.last_contacts:
             self.last_contacts = idx
             self.pub_contacts.publish(UInt32(data=min(self.contacts.total_pair_contacts, 2**32 - 1)))
+        if k % self.clock_every == 0:
+            self.clock_held = t_ns
+            if not self._late_sensors():
+                self._release_clock()
+
+    def _release_clock(self) -> None:
+        """Publish the held instant's /clock."""
+        if self.clock_held is None:
+            return
+        self.pub_clock.publish(ClockMsg(clock=_stamp(self.clock_held)))
+        self.last_clock_wall = self.wall.now().nanoseconds
+        self.clock_ns, self.clock_held = self.clock_held, None
+        self.wait_since = None  # a wait for the agents' cycle of this instant starts afresh
 
     def _poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """True poses, odometry poses ``(N, 3)`` and child-frame twists ``(N, 3)`` (vx, vy, wz)."""

@@ -738,3 +738,21 @@ def test_targets_and_target_measurements_round_trip(tmp_path, store):
         w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
     assert bagio.targets(tmp_path / "empty", typestore=store) is None
     assert bagio.target_measurements(tmp_path / "empty", typestore=store) == {}
+
+
+def test_a_repeated_instant_of_the_truth_and_the_targets_is_one_sample(tmp_path, store):
+    """The simulator says an instant's state again (paused at t = 0; a lock-step wait for a
+    sensor): the ground truth and the targets keep one sample per instant."""
+    bag = tmp_path / "bag"
+    with bagio.BagWriter(bag, typestore=store) as w:
+        w.add_topic("/sim/ground_truth", "swarm_msgs/msg/SwarmState")
+        w.add_topic("/sim/targets", "swarm_msgs/msg/SwarmState")
+        for recv, t in enumerate((0.0, 0.0, 0.0, 0.1, 0.2, 0.2, 0.3)):
+            for topic in ("/sim/ground_truth", "/sim/targets"):
+                w.write(topic, 1_000 + recv, serialize_message(_targets_msg(t, [4], [(t, -t)])))
+    run = bagio.load_run(bag, typestore=store)
+    np.testing.assert_allclose(run.truth.t, [0.0, 0.1, 0.2, 0.3])
+    np.testing.assert_allclose(run.truth.x[:, 0], [0.0, 0.1, 0.2, 0.3])
+    tg = bagio.targets(bag, typestore=store)
+    np.testing.assert_allclose(tg.t, [0.0, 0.1, 0.2, 0.3])
+    np.testing.assert_allclose(tg.xy[:, 0, 1], [0.0, -0.1, -0.2, -0.3])

@@ -21,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
 
 from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState  # noqa: E402
@@ -59,8 +60,9 @@ def camera_pose(x, y):
     return m
 
 
-def packet(sender=99, seq=0, names=("v",), sizes=(2,), data=(1.0, 2.0), x=0.1, y=0.2):
+def packet(sender=99, seq=0, names=("v",), sizes=(2,), data=(1.0, 2.0), x=0.1, y=0.2, stamp=(0, 0)):
     p = RadioPacket()
+    p.header.stamp = Time(sec=stamp[0], nanosec=stamp[1])
     p.sender, p.seq, p.x, p.y, p.degree = sender, seq, x, y, 1
     p.layout_names, p.layout_sizes, p.data = list(names), list(sizes), [float(v) for v in data]
     return p
@@ -80,6 +82,8 @@ class Rig:
         self.pub_cfg = self.io.create_publisher(RadioConfig, "/radio/config", qos.COMMAND)
         self.stats: list[RadioStats] = []
         self.io.create_subscription(RadioStats, "/radio/stats", self.stats.append, qos.COMMAND)
+        self.ticks: list[Header] = []  # the lock step's reports: one per packet taken
+        self.io.create_subscription(Header, "/radio/tick", self.ticks.append, qos.COMMAND)
         self.rx: dict[int, list[RadioPacket]] = {}
         self.rx_wall: dict[int, list[float]] = {}
         self.tx = {}
@@ -203,9 +207,9 @@ def test_sender_range_inactive_invalid_and_stats(ctx, executor):
         rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True), 2: (5.0, 0.0, True), 3: (0.2, 0.0, False)})
         n = 20
         for i in range(n):
-            rig.tx[0].publish(packet(sender=99, seq=i, data=(i, -1.5)))  # claims to be robot 99
-            rig.tx[2].publish(packet(sender=0, seq=i))  # out of range of all
-            rig.tx[3].publish(packet(sender=3, seq=i))  # switched off: not sent at all
+            rig.tx[0].publish(packet(sender=99, seq=i, data=(i, -1.5), stamp=(3, i)))  # claims to be robot 99
+            rig.tx[2].publish(packet(sender=0, seq=i, stamp=(3, i)))  # out of range of all
+            rig.tx[3].publish(packet(sender=3, seq=i, stamp=(3, i)))  # switched off: not sent at all
             rig.spin(0.005)
         bad = [
             packet(names=("v", "w"), sizes=(2,)),  # names vs sizes
@@ -229,6 +233,10 @@ def test_sender_range_inactive_invalid_and_stats(ctx, executor):
         assert s.delivered == n and s.dropped_loss == 0
         assert s.dropped_range == n * 1 + n * 2  # 0 -> {2}, 2 -> {0, 1}; 3 is off, no copy
         assert s.dropped_invalid == 4
+        # every packet taken is reported for the lock step, relayed or not, with its sender's id and stamp
+        assert rig.spin_until(lambda: len(rig.ticks) == 3 * n + 4)
+        got = sorted((m.frame_id, m.stamp.sec, m.stamp.nanosec) for m in rig.ticks)
+        assert got == sorted([(k, 3, i) for k in "023" for i in range(n)] + [("1", 0, 0)] * 4)
     finally:
         rig.close()
 

@@ -357,10 +357,14 @@ def test_no_targets_no_topic(ctx, tmp_path):
         rig.close()
 
 
-def test_lockstep_waits_for_the_target_sensor_then_gives_up_on_it(ctx, tmp_path):
-    """With sensor_lockstep_period the step waits for /target_sensor/tick within that period of
-    sim time (the agent's ticks are sent here every spin), and after lockstep_timeout wall
-    seconds without one it stops waiting."""
+def test_lockstep_holds_each_sensor_instant_until_its_sensor_reports_then_gives_up_on_a_silent_one(ctx, tmp_path):
+    """With sensor_lockstep_period (target sensor, reads from t = 0) and camera_lockstep_period
+    (camera, first frame one period in), the /clock of an instant at which a sensor samples is
+    published only after that sensor has reported the instant (the stand-ins here report every
+    ground truth they get, as the real nodes do at their instants), so an agent cycle always
+    finds that instant's readings and fix. A sensor silent for lockstep_timeout wall seconds is
+    no longer waited for, until it reports a current instant again."""
+    from builtin_interfaces.msg import Time
     from std_msgs.msg import Header
 
     data = yaml.safe_load(TARGETS_YAML)
@@ -370,40 +374,127 @@ def test_lockstep_waits_for_the_target_sensor_then_gives_up_on_it(ctx, tmp_path)
     sim = SimulatorNode(parameter_overrides=[
         Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
         Parameter("lockstep_period", value=0.02), Parameter("sensor_lockstep_period", value=0.1),
-        Parameter("lockstep_timeout", value=1.5)])
+        Parameter("camera_lockstep_period", value=0.5), Parameter("lockstep_timeout", value=1.5)])
     io = rclpy.create_node("io")
-    clock: list[Clock] = []
-    io.create_subscription(Clock, "/clock", clock.append, qos.COMMAND)
+    clock: list[float] = []
+    reported: dict[str, set[int]] = {"sensor": set(), "camera": set()}  # instants (ns) the stand-ins reported
+    on = {"sensor": True, "camera": True}
+    first = {"sensor": 0, "camera": 500_000_000}
+    period = {"sensor": 100_000_000, "camera": 500_000_000}
+    shown_unreported: list[tuple[str, float]] = []  # a sensor instant whose clock came before its report
+    ticks = {"sensor": io.create_publisher(Header, "/target_sensor/tick", qos.COMMAND),
+             "camera": io.create_publisher(Header, "/localizer/tick", qos.COMMAND)}
+
+    def on_clock(m: Clock) -> None:
+        t = m.clock.sec * 10**9 + m.clock.nanosec
+        if clock and t == round(clock[-1] * 1e9):
+            return  # a repeat of the held-back time
+        for name in ("sensor", "camera"):
+            if t % period[name] == 0 and t >= first[name] and t not in reported[name]:
+                shown_unreported.append((name, t / 1e9))
+        clock.append(t / 1e9)
+
+    def on_truth(m: SwarmState) -> None:
+        t = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        for name, pub in ticks.items():
+            if on[name]:
+                reported[name].add(t)
+                pub.publish(Header(stamp=m.header.stamp))
+
+    io.create_subscription(Clock, "/clock", on_clock, qos.COMMAND)
+    io.create_subscription(SwarmState, "/sim/ground_truth", on_truth, DEEP)
     agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.COMMAND)
-    sensor_tick = io.create_publisher(Header, "/target_sensor/tick", qos.COMMAND)
     ex = SingleThreadedExecutor()
     ex.add_node(sim)
     ex.add_node(io)
 
     def now() -> float:
-        return clock[-1].clock.sec + 1e-9 * clock[-1].clock.nanosec if clock else 0.0
+        return clock[-1] if clock else 0.0
 
-    def spin(seconds: float, sensor: bool, until=None) -> bool:  # type: ignore[no-untyped-def]
+    def spin(seconds: float, until=None) -> bool:  # type: ignore[no-untyped-def]
         """Spin for ``seconds`` wall, or until ``until()`` holds (then at most ``seconds``)."""
         end = time.monotonic() + seconds
         while time.monotonic() < end and not (until is not None and until()):
-            if clock:
-                agent_tick.publish(Header(stamp=clock[-1].clock))
-                if sensor:
-                    sensor_tick.publish(Header(stamp=clock[-1].clock))
+            if clock:  # the agent: a finished cycle at every clock
+                t = round(clock[-1] * 1e9)
+                agent_tick.publish(Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9)))
             ex.spin_once(timeout_sec=0.002)
         return until is None or bool(until())
 
     try:
-        assert spin(30.0, sensor=False, until=lambda: now() >= 0.09)
-        spin(0.5, sensor=False)
-        assert now() <= 0.1 + 1e-9  # held at the sensor period: no reading reported
-        assert spin(30.0, sensor=True, until=lambda: now() > 0.5)  # it reports every instant: the run goes on
+        assert spin(30.0, until=lambda: now() >= 1.2)
+        assert shown_unreported == []  # every sensor instant's clock came after its report
+        on["camera"] = False
+        assert spin(30.0, until=lambda: now() >= 1.48 - 1e-9)
+        spin(0.5)
+        assert now() == pytest.approx(1.48)  # held before the camera's frame at 1.5, not reported
+        # after the 1.5 s (wall) timeout it stops waiting for the camera; the target sensor still counts
+        assert spin(30.0, until=lambda: now() > 2.2)
+        on["camera"] = True  # reporting again: waited for from its next frame on
+        assert spin(30.0, until=lambda: now() > 3.2)
+        assert [(n, round(t, 6)) for n, t in shown_unreported] == [("camera", 1.5), ("camera", 2.0)]
+        on["sensor"] = False
         held = now()
-        spin(0.5, sensor=False)
-        assert now() <= held + 0.1 + 1e-9  # silent again: held within one sensor period
-        # after the 1.5 s (wall) timeout it stops waiting for the sensor
-        assert spin(30.0, sensor=False, until=lambda: now() > held + 0.5)
+        spin(0.5)
+        assert now() < math.floor(held * 10 + 1e-6) / 10 + 0.1 - 1e-9  # held before the sensor's next instant
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        io.destroy_node()
+
+
+def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ctx, tmp_path):
+    """With radio_lockstep an agent's tick that says ``tx`` counts only once /radio/tick has
+    reported that robot's packet of the same stamp; a silent radio is given up after
+    lockstep_timeout, and waited for again once it reports."""
+    from builtin_interfaces.msg import Time
+    from std_msgs.msg import Header
+
+    path = tmp_path / "radio.yaml"
+    path.write_text(TARGETS_YAML.replace("localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}\n", ""))
+    sim = SimulatorNode(parameter_overrides=[
+        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
+        Parameter("lockstep_period", value=0.02), Parameter("radio_lockstep", value=True),
+        Parameter("lockstep_timeout", value=1.5)])
+    io = rclpy.create_node("io")
+    clock: list[int] = []
+    io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                           qos.COMMAND)
+    agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.COMMAND)
+    radio_tick = io.create_publisher(Header, "/radio/tick", qos.COMMAND)
+    ex = SingleThreadedExecutor()
+    ex.add_node(sim)
+    ex.add_node(io)
+    radio = {"on": True}
+
+    def now() -> float:
+        return clock[-1] / 1e9 if clock else 0.0
+
+    def spin(seconds: float, until=None) -> bool:  # type: ignore[no-untyped-def]
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not (until is not None and until()):
+            if clock:  # the agent sends a packet every cycle; the radio relays it
+                t = clock[-1]
+                stamp = Time(sec=t // 10**9, nanosec=t % 10**9)
+                agent_tick.publish(Header(stamp=stamp, frame_id="tx"))
+                if radio["on"]:
+                    radio_tick.publish(Header(stamp=stamp, frame_id="0"))
+            ex.spin_once(timeout_sec=0.002)
+        return until is None or bool(until())
+
+    try:
+        assert spin(30.0, until=lambda: now() >= 0.5)
+        radio["on"] = False
+        held = now()
+        spin(0.5)
+        assert now() <= held + 0.02 + 1e-9  # the agent reported, the radio did not: held
+        assert spin(30.0, until=lambda: now() > held + 0.5)  # given up after the timeout
+        radio["on"] = True
+        assert spin(30.0, until=lambda: now() > held + 1.0)
+        radio["on"] = False
+        held = now()
+        spin(0.5)
+        assert now() <= held + 0.02 + 1e-9  # waited for again
     finally:
         ex.shutdown()
         sim.destroy_node()

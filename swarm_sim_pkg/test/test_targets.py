@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core.localization import SensorModel, measurement_covariance
+from swarm_agent_pkg.core.localization import SensorModel, measurement_covariance, sample_measurement
 from swarm_common.validate import CoreValueError
 from swarm_sim_pkg.core.targets import (
     Target,
@@ -113,3 +113,14 @@ def test_range_only_readings_and_range_max():
     assert np.var(rs) == pytest.approx(f, rel=0.05)
     assert reading(model, p, 0.0, [1.2, 0.0], rng) is None
     assert reading(model, p, 0.0, [1.0, 0.0], rng) is not None  # range_max itself is seen
+
+
+def test_a_range_only_reading_never_goes_below_zero():
+    """Next to the target (true range 5 mm, std about 32 mm) a good part of the Gaussian samples
+    fall below 0: they are reported as 0, the others as drawn (the same stream without clipping)."""
+    model = SensorModel("range_only", a0=0.001, a1=0.5, a2=0.0)
+    xt = np.array([0.005, 0.0])
+    got = np.array([reading(model, np.zeros(2), 0.0, xt, np.random.default_rng(s))[0] for s in range(2000)])
+    raw = np.array([sample_measurement(model, np.zeros(2), xt, np.random.default_rng(s))[0] for s in range(2000)])
+    assert (raw < 0).mean() > 0.3
+    np.testing.assert_array_equal(got, np.maximum(raw, 0.0))

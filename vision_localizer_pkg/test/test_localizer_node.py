@@ -1,4 +1,5 @@
-"""The localizer node spun in-process with real rclpy: noise statistics, inactive robots, covariance."""
+"""The localizer node spun in-process with real rclpy: frame instants and their reports, noise statistics,
+inactive robots, covariance."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
 
 from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SwarmState  # noqa: E402
@@ -37,19 +38,27 @@ def yaw(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+def stamp_ns(header) -> int:
+    return header.stamp.sec * 10**9 + header.stamp.nanosec
+
+
 def run(params, frames, rate=10.0):
-    """Spin a localizer on sim time for ``frames`` camera periods; returns fixes by robot id."""
+    """Feed a localizer ground truth for ``frames`` camera periods; returns the fixes by robot id,
+    the frame instants and the ``/localizer/tick`` reports.
+
+    The ground truth comes twice per period, 0.3 and 0.8 of a period after each multiple: a
+    frame is the first instant at or after the multiple, so only the first of the two makes one.
+    At t = 0 (where a paused simulator repeats its initial state) there is no frame."""
     node = LocalizerNode(parameter_overrides=[
-        Parameter("use_sim_time", value=True), Parameter("rate", value=rate),
-        *(Parameter(k, value=v) for k, v in params.items())])
+        Parameter("rate", value=rate), *(Parameter(k, value=v) for k, v in params.items())])
     io = rclpy.create_node("io")
-    pub_clock = io.create_publisher(Clock, "/clock", qos.COMMAND)
     pub_gt = io.create_publisher(SwarmState, "/sim/ground_truth", qos.SENSOR)
     fixes: dict[int, list[PoseWithCovarianceStamped]] = {k: [] for k in TRUTH}
     for k in TRUTH:
         io.create_subscription(PoseWithCovarianceStamped, f"/epuck_{k}/camera_pose", fixes[k].append, qos.SENSOR)
+    ticks: list[Header] = []
+    io.create_subscription(Header, "/localizer/tick", ticks.append, qos.COMMAND)
     gt = SwarmState()
-    gt.header.stamp = Time(sec=7, nanosec=250_000_000)
     gt.header.frame_id = "world"
     gt.ids = list(TRUTH)
     gt.x, gt.y, gt.theta = ([float(v[j]) for v in TRUTH.values()] for j in range(3))
@@ -58,35 +67,38 @@ def run(params, frames, rate=10.0):
     ex.add_node(node)
     ex.add_node(io)
     period_ns = round(1e9 / rate)
-    t_ns = 10 * 10**9
 
-    def clock():
-        pub_clock.publish(Clock(clock=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)))
+    def truth_at(t_ns):
+        gt.header.stamp = Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)
+        pub_gt.publish(gt)
 
     def spin_until(cond, timeout=10.0, every=None):
         end = time.monotonic() + timeout
         last = 0.0
         while not cond() and time.monotonic() < end:
-            if every is not None and time.monotonic() - last > 0.05:
+            if every is not None and time.monotonic() - last > 0.05:  # re-sent: best effort may lose it
                 last = time.monotonic()
                 every()
             ex.spin_once(timeout_sec=0.002)
         return cond()
 
     try:
-        # ground truth in, publishers matched (the localizer makes them when a robot appears)
-        def world():
-            clock()
-            pub_gt.publish(gt)
-
-        assert spin_until(lambda: node.truth is not None and all(
-            k in node.pub and node.pub[k].get_subscription_count() > 0 for k in TRUTH), every=world)
-        start = node.frames
-        for i in range(frames):  # one camera frame per clock period (re-sent in case it is lost)
-            t_ns += period_ns
-            assert spin_until(lambda i=i: node.frames >= start + i + 1, timeout=5.0, every=clock)
+        # ground truth at t = 0 in, publishers matched (the localizer makes them when a robot appears)
+        assert spin_until(lambda: all(k in node.pub and node.pub[k].get_subscription_count() > 0 for k in TRUTH)
+                          and io.count_publishers("/localizer/tick") > 0 and node.pub_tick.get_subscription_count() > 0,
+                          every=lambda: truth_at(0))
+        spin_until(lambda: False, timeout=0.1, every=lambda: truth_at(0))
+        assert node.frames == 0 and ticks == []  # no frame at t = 0
+        instants = []
+        for i in range(frames):
+            t_ns = (i + 1) * period_ns + 3 * period_ns // 10
+            instants.append(t_ns)
+            assert spin_until(lambda i=i: node.frames >= i + 1, timeout=5.0, every=lambda t=t_ns: truth_at(t))
+            truth_at(t_ns + period_ns // 2)  # later in the same period: no frame
+        assert spin_until(lambda: len(ticks) >= frames, timeout=5.0)
         spin_until(lambda: False, timeout=0.1)
-        return fixes, node.frames - start
+        assert node.frames == frames
+        return fixes, instants, ticks
     finally:
         ex.shutdown()
         node.destroy_node()
@@ -95,7 +107,9 @@ def run(params, frames, rate=10.0):
 
 def test_noise_statistics_inactive_robots_and_covariance(ctx):
     noise, heading_noise = 0.03, 0.1
-    fixes, frames = run({"noise": noise, "heading_noise": heading_noise, "seed": 5}, frames=300)
+    fixes, instants, ticks = run({"noise": noise, "heading_noise": heading_noise, "seed": 5}, frames=300)
+    frames = len(instants)
+    assert [stamp_ns(m) for m in ticks] == instants  # one report per frame, at its instant
     assert fixes[1] == []  # switched off: never seen
     for k in (0, 2):
         got = fixes[k]
@@ -110,7 +124,8 @@ def test_noise_statistics_inactive_robots_and_covariance(ctx):
             assert err.std(ddof=1) == pytest.approx(std, rel=4 / math.sqrt(2 * n))
         f = got[-1]
         assert f.header.frame_id == "world"
-        assert (f.header.stamp.sec, f.header.stamp.nanosec) == (7, 250_000_000)  # ground-truth time
+        assert set(stamp_ns(m.header) for m in got) <= set(instants)  # stamped with the frames' ground-truth time
+        assert stamp_ns(f.header) == instants[-1]
         assert f.pose.pose.position.z == 0.0
         cov = np.array(f.pose.covariance).reshape(6, 6)
         assert np.allclose(np.diag(cov), [noise**2, noise**2, 1e6, 1e6, 1e6, heading_noise**2])
@@ -123,7 +138,8 @@ def test_noise_statistics_inactive_robots_and_covariance(ctx):
 
 
 def test_zero_noise_reports_the_variance_floor_and_dropout_thins_frames(ctx):
-    fixes, frames = run({"noise": 0.0, "heading_noise": 0.0, "dropout": 0.5, "seed": 3}, frames=200, rate=20.0)
+    fixes, instants, _ = run({"noise": 0.0, "heading_noise": 0.0, "dropout": 0.5, "seed": 3}, frames=200, rate=20.0)
+    frames = len(instants)
     for k in (0, 2):
         got = fixes[k]
         frac = len(got) / frames

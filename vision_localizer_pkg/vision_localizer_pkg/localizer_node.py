@@ -1,12 +1,19 @@
 """The overhead-camera stand-in: noisy pose fixes of every active robot from ground truth.
 
-At ``rate`` Hz on the node clock (sim time when ``use_sim_time`` is set) it takes the latest
-``/sim/ground_truth`` (swarm_msgs/SwarmState) and publishes, for every robot marked active in
-it and seen in this frame, ``/epuck_<k>/camera_pose`` (geometry_msgs/PoseWithCovarianceStamped,
-frame ``world``, stamped with the ground truth's time, or with ``restamp`` the node clock's time
-of the frame, as an external camera system on wall time stamps its fixes). Noise, dropouts and the 36-float
-covariance (x, y, yaw variances on the diagonal; z, roll and pitch unobserved) come from
-``swarm_sim_pkg.core.camera``; variances below ``variance_floor`` are raised to it, so a
+A frame is taken at ``rate`` Hz in the ground truth's time (its stamps: sim time in a run):
+at the first ``/sim/ground_truth`` (swarm_msgs/SwarmState) instant at or after each multiple of
+``1 / rate`` from one period on (none at t = 0, where a paused simulator repeats its initial
+state while the other nodes may still be starting), from that very message. For every robot
+marked active in it and seen in this frame it publishes ``/epuck_<k>/camera_pose``
+(geometry_msgs/PoseWithCovarianceStamped, frame ``world``, stamped with the ground truth's
+time, or with ``restamp`` the node clock's time of the frame, as an external camera system on
+wall time stamps its fixes), then ``/localizer/tick`` (std_msgs/Header, the frame's instant),
+which the simulator's lock step waits for before it shows that instant's ``/clock``
+(``camera_lockstep_period``). The node runs no timer: which ground truth a frame shows does
+not depend on how the processes were scheduled (a timer on sim time fired now and then before
+the instant's ground truth had come, and took the previous one). Noise, dropouts and the
+36-float covariance (x, y, yaw variances on the diagonal; z, roll and pitch unobserved) come
+from ``swarm_sim_pkg.core.camera``; variances below ``variance_floor`` are raised to it, so a
 zero-noise camera still reports a positive-definite covariance a filter can use.
 
 In a real deployment the same node would take the overhead camera instead: an image
@@ -24,6 +31,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from std_msgs.msg import Header
 
 from swarm_common import qos
 from swarm_common.node_util import float_param, spin_node
@@ -34,6 +42,7 @@ __all__ = ["LocalizerNode", "main"]
 
 #: indices of the x, y and yaw variances in the row-major 6 x 6 PoseWithCovariance covariance
 _DIAG = (0, 7, 35)
+_NS = 1_000_000_000
 
 
 
@@ -43,7 +52,7 @@ class LocalizerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("localizer", **kwargs)
         d = self.declare_parameter
-        d("rate", 1.0, float_param("camera frame rate (Hz, node clock)", 1e-3, 1000.0, True))
+        d("rate", 1.0, float_param("camera frame rate (Hz, in the ground truth's time)", 1e-3, 1000.0, True))
         d("noise", 0.02, float_param("position noise std per axis (m)", 0.0, 10.0, True))
         d("heading_noise", 0.05, float_param("heading noise std (rad)", 0.0, math.pi, True))
         d("dropout", 0.0, float_param("probability that a robot is missing from a frame", 0.0, 1.0, True))
@@ -66,11 +75,12 @@ class LocalizerNode(Node):
             cov[j] = max(cov[j], floor)
         self.covariance = [float(c) for c in cov]
         self.restamp = bool(g("restamp").value)
-        self.truth: SwarmState | None = None
+        self.period_ns = max(1, round(_NS / float(g("rate").value)))
+        self.last_index = 0  # the frame period (stamp // period) of the last frame; the first is at 1
         self.pub: dict[int, Publisher] = {}
         self.frames = 0
+        self.pub_tick = self.create_publisher(Header, "localizer/tick", qos.COMMAND)
         self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
-        self.create_timer(1.0 / float(g("rate").value), self._on_frame)
         self.get_logger().info(
             f"camera: {g('rate').value:g} Hz, noise {self.camera.position_std:g} m / "
             f"{self.camera.heading_std:g} rad, dropout {self.camera.dropout_prob:g}")
@@ -85,11 +95,17 @@ class LocalizerNode(Node):
             if int(k) not in self.pub:
                 self.pub[int(k)] = self.create_publisher(
                     PoseWithCovarianceStamped, f"epuck_{int(k)}/camera_pose", qos.SENSOR)
-        self.truth = msg
+        index = (int(msg.header.stamp.sec) * _NS + int(msg.header.stamp.nanosec)) // self.period_ns
+        if index <= self.last_index:
+            return  # no frame due (or the instant repeated)
+        self.last_index = index
+        try:
+            self._frame(msg)
+        finally:  # report the instant done (the simulator's lock step waits for it)
+            self.pub_tick.publish(Header(stamp=msg.header.stamp))
 
-    def _on_frame(self) -> None:
-        gt = self.truth
-        if gt is None or not gt.ids:
+    def _frame(self, gt: SwarmState) -> None:
+        if not gt.ids:
             return
         poses = np.column_stack([np.asarray(gt.x, dtype=float), np.asarray(gt.y, dtype=float),
                                  np.asarray(gt.theta, dtype=float)])

@@ -9,7 +9,9 @@ benchmarks drive the same object.
 - ``receive(packet, now)`` checks a neighbour's packet against the tasks' blocks and files it
   in the neighbour table; a bad one raises ``PacketError`` and is counted.
 - ``step(now)`` is one control cycle: expire silent neighbours; without an absolute fix yet,
-  nothing (the robot stays still, says nothing: None). Else every task steps its estimators
+  nothing (the robot stays still, says nothing: None). Else it takes each neighbour's latest
+  packet (with ``rounds``: the latest sent before ``now``, by the sender's stamp), gives the
+  tasks those packets' ledger entries that they have not had yet, and every task steps its estimators
   over the neighbours heard within ``edge_hold``, the tasks' control terms add up to the
   velocity of the controlled point (formation's law, none without a goal; connectivity's
   (4.23) with its weight; a leader follows its velocity field instead), avoidance (5.42-5.43)
@@ -138,6 +140,11 @@ class AgentConfig:
     loc_sample_dt: float = 0.0
     loc_blend: tuple[float, ...] = ()
     loc_hold: float = 1.0  # a target's latest reading is used for this long (s), then none
+    # synchronous rounds: a cycle at t uses each neighbour's latest packet sent before t (its
+    # stamp), so a packet of the same instant waits for the next cycle whether it came before
+    # this one or after; the same run then gives the same result. Needs the agents' stamps on
+    # one clock (sim time: the agent node turns it on there)
+    rounds: bool = False
     loc_max_speed: float = math.inf  # the task's velocity term is limited to this speed (m/s)
 
     def __post_init__(self) -> None:
@@ -632,6 +639,7 @@ class Agent:
         self.pose = PoseFilter()
         self.have_fix = False
         self.neighbors = NeighborTable(cfg.neighbor_timeout)
+        self.reconciled: dict[int, Received] = {}  # per neighbour, the packet whose ledger entries the tasks took
         self.goal: Goal | None = None
         self.point = cfg.robot_model == "point"
         self.h = 0.0 if self.point else cfg.ref_offset
@@ -646,6 +654,7 @@ class Agent:
         self.latency: list[float] = []  # recent radio latencies (s): sender stamp to receipt
         self.latency_pct: list[float] | None = None
         self.exact_pose: FloatArray | None = None  # set by locate(): perfect localization
+        self.unplaced: dict[int, tuple[float, float, float]] = {}  # target -> (range, bearing, t), see measure
 
     def locate(self, pose: object) -> None:
         """Perfect localization (offline studies): this pose, exactly, instead of the filter's."""
@@ -668,31 +677,47 @@ class Agent:
     def measure(self, kind: str, targets: Sequence[int], ranges: Sequence[float], bearings: Sequence[float],
                 t: float) -> int:
         """The sensor's readings at time ``t``: per target its range (m) and its bearing in the
-        robot's body frame (rad; NaN for range-only). A range-bearing reading becomes a world
-        position with the current pose estimate. Returns the readings kept; raises
-        ``CoreValueError`` for readings that do not fit this agent's sensor."""
+        robot's body frame (rad; NaN for range-only). They are filed as they are and placed at
+        the next ``step``: a range-bearing reading becomes a world position with the pose
+        estimate at ``t`` (``PoseFilter.pose_at``: the estimate of the cycle, with every fix
+        that came before it, moved back by the odometry since ``t``), so a reading and a camera
+        fix of the same instant give the same result in either order of arrival. Readings
+        that are still waiting when a cycle finds no fix yet are dropped. Returns the readings
+        kept (those of tracked targets); raises ``CoreValueError`` for readings that do not fit
+        this agent's sensor."""
         task = self.localization
-        if task is None or not self.have_fix:
+        if task is None:
             return 0
         if kind != self.cfg.loc_model_kind:
             raise CoreValueError(f"kind: this agent's sensor is {self.cfg.loc_model_kind}, got a {kind!r} reading")
         if not (len(targets) == len(ranges) == len(bearings)):
             raise CoreValueError(f"target_ids/ranges/bearings: expected equal lengths, got "
                                  f"{len(targets)}, {len(ranges)}, {len(bearings)}")
-        pose = self.exact_pose.copy() if self.exact_pose is not None else self.pose.pose()
-        ref = self.controlled_point(pose)
-        kept = 0
         for tid, r, b in zip(targets, ranges, bearings, strict=True):
             if not (math.isfinite(r) and r >= 0):
                 raise CoreValueError(f"ranges: expected finite ranges >= 0, got {r!r} for target {tid}")
-            if kind == "range_only":
-                z = np.array([float(r)])
-            else:
-                if not math.isfinite(b):
-                    raise CoreValueError(f"bearings: expected a finite bearing for target {tid}, got {b!r}")
-                z = localization.reading_position(ref, float(pose[2]), float(r), float(b))
-            kept += task.reading(int(tid), z, t)
+            if kind != "range_only" and not math.isfinite(b):
+                raise CoreValueError(f"bearings: expected a finite bearing for target {tid}, got {b!r}")
+        kept = 0
+        for tid, r, b in zip(targets, ranges, bearings, strict=True):
+            if int(tid) in task.ids:
+                self.unplaced[int(tid)] = (float(r), float(b), float(t))  # the newest per target, as the task keeps
+                kept += 1
         return kept
+
+    def _place_readings(self) -> None:
+        """The filed readings, as world points (range-bearing) or ranges, to the localization task."""
+        task = self.localization
+        assert task is not None
+        range_only = self.cfg.loc_model_kind == "range_only"
+        for tid, (r, b, t) in self.unplaced.items():
+            if range_only:
+                z = np.array([r])
+            else:
+                pose = self.exact_pose.copy() if self.exact_pose is not None else self.pose.pose_at(t)
+                z = localization.reading_position(self.controlled_point(pose), float(pose[2]), r, b)
+            task.reading(tid, z, t)
+        self.unplaced.clear()
 
     def set_true_statistics(self, poses: object) -> None:
         """Estimator ``central``: the true f from every active robot's pose ``(N, 3)``."""
@@ -718,12 +743,11 @@ class Agent:
             raise
         sender = int(pkt.sender)
         messages = {t.name: np.concatenate([blocks[t.prefix + n] for n, _ in t.layout]) for t in self.tasks}
-        self.neighbors.update(Received(sender=sender, t=now, ref=ref, degree=int(pkt.degree), blocks=blocks,
-                                       messages=messages))
-        for t in self.tasks:
-            entry = ledger_entry(blocks, self.cfg.robot_id, t.ledger_size,
-                                 names=(t.prefix + "peers", t.prefix + "ledger")) if t.ledger_size else None
-            t.receive(sender, blocks, entry)
+        # in rounds a packet's age counts from its stamp: on the shared clock that is when it was
+        # sent, while the receive time depends on which of the packet and the clock came first
+        heard = pkt.stamp if self.cfg.rounds and pkt.stamp is not None else now
+        self.neighbors.update(Received(sender=sender, t=heard, ref=ref, degree=int(pkt.degree), blocks=blocks,
+                                       messages=messages, stamp=pkt.stamp))
         if pkt.stamp is not None:
             self.latency.append(now - pkt.stamp)
             del self.latency[:-500]
@@ -736,12 +760,23 @@ class Agent:
         # and the estimator and the second-order controller must integrate the true interval
         dt = self.cfg.dt if self.last_tick is None else min(max(now - self.last_tick, 1e-6), 5.0 * self.cfg.dt)
         self.last_tick = now
-        self.neighbors.expire(now)
+        for gone in self.neighbors.expire(now):
+            self.reconciled.pop(gone, None)
         if not self.have_fix:
+            self.unplaced.clear()  # readings before the first fix cannot be placed
             return None
+        if self.unplaced:
+            self._place_readings()
         pose = self.exact_pose.copy() if self.exact_pose is not None else self.pose.pose()
         ref = self.controlled_point(pose)
-        held = self.neighbors.current()
+        held = self.neighbors.current(before=now if self.cfg.rounds else None)
+        for p in held:  # the tasks take a packet's ledger entries once, in the cycle that first uses it
+            if self.reconciled.get(p.sender) is not p:
+                self.reconciled[p.sender] = p
+                for t in self.tasks:
+                    entry = ledger_entry(p.blocks, self.cfg.robot_id, t.ledger_size,
+                                         names=(t.prefix + "peers", t.prefix + "ledger")) if t.ledger_size else None
+                    t.receive(p.sender, p.blocks, entry)
         # couple only over edges heard from recently: integrating a flux against a packet held
         # until the timeout, after the link broke, is flux the other end never computes
         ctx = Cycle(now=now, dt=dt, pose=pose, ref=ref, held=held,

@@ -150,6 +150,7 @@ class Received:
     Attributes:
         sender: the sender id set by the radio.
         t: receive time (s, node clock).
+        stamp: the sender's time of the packet (its cycle; s), or None if unknown.
         ref: ``(2,)`` the sender's reference-point position (m).
         degree: the sender's neighbour count.
         blocks: the checked payload blocks.
@@ -163,31 +164,47 @@ class Received:
     degree: int
     blocks: dict[str, FloatArray]
     messages: dict[str, FloatArray] = field(default_factory=dict)
+    stamp: float | None = None
 
 
 class NeighborTable:
-    """Holds each neighbour's last packet until ``timeout`` seconds pass without a new one."""
+    """Holds each neighbour's last packets until ``timeout`` seconds pass without a new one.
+
+    Per neighbour the last two are kept, for ``current(before=t)``: a cycle at ``t`` in
+    synchronous rounds takes the newest packet *sent* before ``t``, and the one sent at ``t``
+    itself may already have come."""
 
     def __init__(self, timeout: float) -> None:
         self.timeout = check_positive("timeout", timeout)
-        self._last: dict[int, Received] = {}
+        self._last: dict[int, list[Received]] = {}  # per sender, oldest first, at most 2
 
     def update(self, packet: Received) -> None:
         """Store ``packet`` as the sender's latest (an older packet never replaces a newer one)."""
-        old = self._last.get(packet.sender)
-        if old is None or packet.t >= old.t:
-            self._last[packet.sender] = packet
+        held = self._last.setdefault(packet.sender, [])
+        if held and packet.t < held[-1].t:
+            return
+        held.append(packet)
+        del held[:-2]
 
     def expire(self, t: float) -> list[int]:
         """Drop neighbours silent for longer than the timeout at time ``t``; returns their ids."""
-        gone = [s for s, p in self._last.items() if t - p.t > self.timeout]
+        gone = [s for s, held in self._last.items() if t - held[-1].t > self.timeout]
         for s in gone:
             del self._last[s]
         return sorted(gone)
 
-    def current(self) -> list[Received]:
-        """The held packets, ordered by sender id."""
-        return [self._last[s] for s in sorted(self._last)]
+    def current(self, before: float | None = None) -> list[Received]:
+        """Per neighbour (ordered by sender id) its latest packet; with ``before``, its latest
+        with a sender's stamp before that time (a packet without a stamp counts as before), and
+        no packet for a neighbour that has none."""
+        out = []
+        for s in sorted(self._last):
+            held = self._last[s]
+            if before is not None:
+                held = [p for p in held if p.stamp is None or p.stamp < before - 1e-9]
+            if held:
+                out.append(held[-1])
+        return out
 
     def __len__(self) -> int:
         return len(self._last)

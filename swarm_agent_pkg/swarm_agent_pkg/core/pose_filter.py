@@ -146,6 +146,17 @@ class PoseFilter:
         """Current estimate ``(x, y, theta)``."""
         return self.x.copy()
 
+    def pose_at(self, t: float) -> FloatArray:
+        """The estimate at time ``t`` (s, ``predict_odom``'s clock): the current one moved back by
+        the odometry travelled since ``t`` (the reverse of a late fix's compensation). The
+        current estimate when ``t`` is not after the remembered odometry's start or is now."""
+        if not self._history:
+            return self.x.copy()
+        then, now = self._odom_at(float(t)), self._history[-1][1]
+        if then is None:
+            return self.x.copy()
+        return _compose(self.x, _relative(now, then))
+
 
 def _relative(a: FloatArray, b: FloatArray) -> FloatArray:
     """Pose of ``b`` in the frame of ``a`` (both ``(x, y, theta)``)."""

@@ -87,12 +87,13 @@ def reading(model: SensorModel, p: object, heading: float, x_t: object,
             rng: np.random.Generator) -> tuple[float, float] | None:
     """One reading ``(range (m), body-frame bearing (rad))`` of the target at ``x_t`` by a sensor at
     ``p`` on a robot heading ``heading``; ``None`` out of range. Range-only: ``(range, nan)``; its
-    range is the Gaussian sample, which may (rarely, near the target) be negative."""
+    range is the Gaussian sample, clipped at 0 (a sample near the target may fall below it, and a
+    range sensor reports no negative range; the agent refuses one)."""
     z = sample_measurement(model, p, x_t, rng)
     if z is None:
         return None
     if model.kind == "range_only":
-        return float(z[0]), math.nan
+        return max(float(z[0]), 0.0), math.nan
     pa = as_array("p", p, shape=(2,))
     d = z - pa
     return float(math.hypot(d[0], d[1])), _wrap(math.atan2(d[1], d[0]) - heading)

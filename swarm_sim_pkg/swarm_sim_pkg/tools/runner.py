@@ -304,7 +304,11 @@ def launch(run: Run, scenario_file: Path) -> None:
         params = {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
                   "lockstep": bool(sim["lockstep"]), "clock_every": sc.clock_every,
                   "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])}
-        if sc.targets and sc.localization is not None:  # the target sensor reads in lock step too
+        # the sensors and the radio in lock step too: each instant's readings and fixes before its
+        # clock, and every packet relayed before the next (simulator_node docstring)
+        params["camera_lockstep_period"] = 1.0 / float(sc.section("camera")["rate"])
+        params["radio_lockstep"] = True
+        if sc.targets and sc.localization is not None:
             params["sensor_lockstep_period"] = float(sc.localization.sample_dt)
         if run.backend == "sim":
             run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(params)], essential=True)
