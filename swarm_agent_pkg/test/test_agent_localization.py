@@ -137,3 +137,30 @@ def test_a_reading_and_a_fix_of_the_same_instant_give_the_same_cycle_in_either_o
     assert early.step(0.4) is None  # no fix yet: the reading cannot be placed
     early.fix(*fix)
     assert dict(early.step(0.5).blocks)["loc_readings"] == [0.0]
+
+
+def test_in_rounds_a_fix_and_a_reading_count_from_the_first_cycle_after_their_stamp() -> None:
+    """With ``rounds`` what is stamped t (a fix, a reading) is taken by the first cycle after t,
+    whether it came before the cycle at t or after it: four arrival schedules, one result."""
+    fix = ([0.1, 0.9, 0.2], np.diag([1e-4, 1e-4, 1e-3]), 0.4)
+    reading = ("range_bearing", [7], [0.5], [0.3], 0.4)
+    results = []
+    for fix_first in (True, False):
+        for before_cycle in (True, False):
+            a = network(1, robot_model="epuck", rounds=True)[0]
+            for k in range(6):
+                a.odometry([0.01 * k, 0.0, 0.0], 0.1 * k)
+            inputs = [lambda a=a: a.fix(*fix), lambda a=a: a.measure(*reading)]
+            if not fix_first:
+                inputs.reverse()
+            if before_cycle:
+                for f in inputs:
+                    f()
+            assert a.step(0.4) is None  # nothing stamped before 0.4: no fix yet
+            if not before_cycle:
+                for f in inputs:
+                    f()
+            res = a.step(0.5)
+            assert res is not None and dict(res.blocks)["loc_readings"] == [1.0]
+            results.append((dict(res.blocks), tuple(res.pose)))
+    assert all(r == results[0] for r in results)

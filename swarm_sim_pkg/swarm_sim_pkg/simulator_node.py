@@ -59,15 +59,16 @@ not waited for.
 
 Sensors in lock step. Each instant's odometry and ground truth (and targets) are published
 before its ``/clock``. With ``sensor_lockstep_period`` > 0 (the target sensor's sample period)
-and ``camera_lockstep_period`` > 0 (the camera stand-in's frame period) the clock of an
-instant at which such a sensor samples (the first ground-truth instant at or after each
-multiple of its period, as the sensors themselves count) is held back until the sensor has
-reported that instant (``/target_sensor/tick``, ``/localizer/tick``: std_msgs/Header, stamp =
-the instant it read). So every agent cycle finds the readings and the camera fix of its
-own instant, whichever process runs first: the run no longer depends on which message won a
-race (a fix taken from the ground truth of the previous instant, a reading that came before
-the first fix). A sensor that stays silent for ``lockstep_timeout`` is no longer waited for,
-with a warning, until it reports a current instant again.
+and ``camera_lockstep_period`` > 0 (the camera stand-in's frame period) the simulator also
+waits, before it steps on from an instant at which such a sensor samples (the first
+ground-truth instant at or after each multiple of its period, as the sensors themselves
+count), until the sensor has reported that instant (``/target_sensor/tick``,
+``/localizer/tick``: std_msgs/Header, stamp = the instant it read). The sensors read while
+the agents run the instant's cycle, and every reading and fix is there before the next one;
+the agents on sim time take them at the first cycle after their stamp (synchronous rounds,
+``AgentConfig.rounds``), whichever came first. A sensor that stays silent for
+``lockstep_timeout`` is no longer waited for, with a warning, until it reports a current
+instant again.
 
 The radio in lock step. With ``radio_lockstep`` an agent whose tick says it sent a packet
 (``frame_id`` ``tx``) counts as done only once the radio has reported that packet relayed
@@ -76,12 +77,11 @@ finds the copies the radio delivers at once (radio latency 0). A robot is waited
 way from its first reported packet on; a radio silent for ``lockstep_timeout`` is no longer
 waited for, until it reports again.
 
-The step (or clock) that the last missing report unblocks is taken in that report's callback,
-not at the next stepping timer, so a lock-step cycle costs one round trip. While it waits the
+The step that the last missing report unblocks is taken in that report's callback, not at
+the next stepping timer, so a lock-step cycle costs one round trip. While it waits the
 simulator repeats the current ``/clock`` every 0.2 s wall (subscribers take /clock best
 effort; an agent that lost the update would otherwise never run the awaited cycle), and while
-it holds a clock for a sensor, the held instant's ground truth (the sensors' input, best
-effort too).
+a sensor has not reported, the last ground truth (the sensors' input, best effort too).
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ class SensorLock:
         topic: where it reports the instants it has read (std_msgs/Header).
         period_ns: its sample period (sim ns).
         expect_ns: the last instant it samples at (the first ground-truth instant at or after a
-            multiple of the period); the clock of that instant waits for it.
+            multiple of the period); the step on from that instant waits for it.
         ack_ns: the last instant it reported.
         index: the period index (instant // period) of ``expect_ns``; start at -1 for a sensor
             that samples at t = 0, at 0 for one whose first sample is one period in.
@@ -247,7 +247,7 @@ class SimulatorNode(Node):
             (SENSOR, "the target sensor", "target_sensor/tick", float(g("sensor_lockstep_period").value), -1),
             (CAMERA, "the camera", "localizer/tick", float(g("camera_lockstep_period").value), 0))
             if self.lockstep and period > 0]
-        self.clock_held: int | None = None  # an instant whose /clock waits for the sensors' reports
+        self.truth_ns = 0  # the instant of the last ground truth published
         self.radio_lock = self.lockstep and bool(g("radio_lockstep").value)
         self.sent_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last cycle that sent a packet
         self.relayed_ns: dict[int, int] = {}  # robot id -> stamp of its last packet the radio relayed
@@ -361,7 +361,7 @@ class SimulatorNode(Node):
             self.unresponsive.discard(lock.key)
             self.get_logger().info(f"lockstep: {lock.name} reports again; waiting for it from now on")
         if self.wait_since is not None and not self._lagging():
-            self._on_wall_tick()  # the report the held clock waited for: go on now
+            self._on_wall_tick()
 
     def _on_radio_tick(self, msg: Header) -> None:
         try:
@@ -392,16 +392,15 @@ class SimulatorNode(Node):
         return [s.key for s in self.sensors if s.key not in self.unresponsive and s.ack_ns < s.expect_ns]
 
     def _lagging(self) -> list[int]:
-        """Who the run waits for: while a clock is held, the sensors that have not reported its
-        instant; else the active robots whose agent has not reported a cycle within one control
-        period of the clock, and the radio if it has not relayed a packet such a cycle sent."""
-        if self.clock_held is not None:
-            return self._late_sensors()
+        """Who the run waits for: the sensors that have not reported the instant they last
+        sampled at; the active robots whose agent has not reported a cycle within one control
+        period of the clock; the radio if it has not relayed a packet such a cycle sent."""
+        late = self._late_sensors()
         if self.clock_ns < self.lock_ns:
-            return []  # no cycle is due before the first period has passed
+            return late  # no cycle is due before the first period has passed
         due = self.clock_ns - self.lock_ns
-        late = [k for i, k in enumerate(self.ids)
-                if self.active[i] and k not in self.unresponsive and self.ack_ns.get(k, -1) <= due]
+        late += [k for i, k in enumerate(self.ids)
+                 if self.active[i] and k not in self.unresponsive and self.ack_ns.get(k, -1) <= due]
         # a robot counts from its first relayed packet (the radio subscribes to a robot that joins
         # only once it sees it: its first packets may go unheard, and none would ever be reported)
         if self.radio_lock and RADIO not in self.unresponsive and any(
@@ -414,8 +413,6 @@ class SimulatorNode(Node):
         """May the next step be taken? Gives up on agents that stay behind too long."""
         if not self.lockstep:
             return True
-        if self.clock_held is not None and not self._late_sensors():
-            self._release_clock()  # the sensors have read this instant: the agents may run its cycle
         late = self._lagging()
         if not late:
             self.wait_since = None
@@ -429,19 +426,15 @@ class SimulatorNode(Node):
                 # the update would never run the cycle this wait is for. Say the time again.
                 self.last_clock_wall = now
                 self.pub_clock.publish(ClockMsg(clock=_stamp(self.clock_ns)))
-                if self.clock_held is not None:  # the sensors' input is best effort as well
-                    self._publish_truth(_stamp(self.clock_held))
+                if self._late_sensors():  # the sensors' input is best effort as well
+                    self._publish_truth(_stamp(self.truth_ns))
             return False
         self.unresponsive.update(late)
         self.wait_since = None
         names = {RADIO: "the radio", **{s.key: s.name for s in self.sensors}}
         self.get_logger().warning(
             f"lockstep: not waiting any more for {', '.join(names.get(k, f'epuck_{k}') for k in late)} "
-            f"(no {'report of the held instant' if self.clock_held is not None else 'report'} for "
-            f"{self.lock_timeout_ns / _NS:g} s wall)")
-        if self.clock_held is not None:
-            self._release_clock()
-            return False  # the agents' cycle of the released instant is awaited next
+            f"(no report for {self.lock_timeout_ns / _NS:g} s wall)")
         return True
 
     def _on_cmd(self, k: int, msg: Twist) -> None:
@@ -568,8 +561,7 @@ class SimulatorNode(Node):
         return cmd
 
     def _publish(self, k: int) -> None:
-        """Instant ``k``'s odometry, ground truth and contacts, then its /clock (held while a
-        sensor that samples at this instant has not reported it)."""
+        """Instant ``k``'s odometry, ground truth and contacts, then its /clock."""
         t_ns = k * self.step_ns
         t = t_ns / _NS
         stamp = _stamp(t_ns)
@@ -581,6 +573,7 @@ class SimulatorNode(Node):
         if idx > self.last_gt:
             self.last_gt = idx
             self._publish_truth(stamp)
+            self.truth_ns = t_ns
             for lock in self.sensors:
                 lock.sample_due(t_ns)
         idx = math.floor(t + 1e-9)
@@ -588,18 +581,9 @@ class SimulatorNode(Node):
             self.last_contacts = idx
             self.pub_contacts.publish(UInt32(data=min(self.contacts.total_pair_contacts, 2**32 - 1)))
         if k % self.clock_every == 0:
-            self.clock_held = t_ns
-            if not self._late_sensors():
-                self._release_clock()
-
-    def _release_clock(self) -> None:
-        """Publish the held instant's /clock."""
-        if self.clock_held is None:
-            return
-        self.pub_clock.publish(ClockMsg(clock=_stamp(self.clock_held)))
-        self.last_clock_wall = self.wall.now().nanoseconds
-        self.clock_ns, self.clock_held = self.clock_held, None
-        self.wait_since = None  # a wait for the agents' cycle of this instant starts afresh
+            self.pub_clock.publish(ClockMsg(clock=stamp))
+            self.last_clock_wall = self.wall.now().nanoseconds
+            self.clock_ns = t_ns
 
     def _poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """True poses, odometry poses ``(N, 3)`` and child-frame twists ``(N, 3)`` (vx, vy, wz)."""

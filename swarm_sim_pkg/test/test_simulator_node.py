@@ -357,13 +357,14 @@ def test_no_targets_no_topic(ctx, tmp_path):
         rig.close()
 
 
-def test_lockstep_holds_each_sensor_instant_until_its_sensor_reports_then_gives_up_on_a_silent_one(ctx, tmp_path):
+def test_lockstep_steps_on_from_a_sensor_instant_once_its_sensor_reports_then_gives_up_on_a_silent_one(
+        ctx, tmp_path):
     """With sensor_lockstep_period (target sensor, reads from t = 0) and camera_lockstep_period
-    (camera, first frame one period in), the /clock of an instant at which a sensor samples is
-    published only after that sensor has reported the instant (the stand-ins here report every
-    ground truth they get, as the real nodes do at their instants), so an agent cycle always
-    finds that instant's readings and fix. A sensor silent for lockstep_timeout wall seconds is
-    no longer waited for, until it reports a current instant again."""
+    (camera, first frame one period in), the simulator does not step on from an instant at which
+    a sensor samples until that sensor has reported the instant (the stand-ins here report every
+    ground truth they get, as the real nodes do at their instants): no /clock past a sensor
+    instant comes before its report. A sensor silent for lockstep_timeout wall seconds is no
+    longer waited for, until it reports a current instant again."""
     from builtin_interfaces.msg import Time
     from std_msgs.msg import Header
 
@@ -376,23 +377,22 @@ def test_lockstep_holds_each_sensor_instant_until_its_sensor_reports_then_gives_
         Parameter("lockstep_period", value=0.02), Parameter("sensor_lockstep_period", value=0.1),
         Parameter("camera_lockstep_period", value=0.5), Parameter("lockstep_timeout", value=1.5)])
     io = rclpy.create_node("io")
-    clock: list[float] = []
+    clock: list[int] = []
     reported: dict[str, set[int]] = {"sensor": set(), "camera": set()}  # instants (ns) the stand-ins reported
     on = {"sensor": True, "camera": True}
     first = {"sensor": 0, "camera": 500_000_000}
     period = {"sensor": 100_000_000, "camera": 500_000_000}
-    shown_unreported: list[tuple[str, float]] = []  # a sensor instant whose clock came before its report
+    passed_unreported: set[tuple[str, float]] = set()  # a sensor instant the clock went past before its report
     ticks = {"sensor": io.create_publisher(Header, "/target_sensor/tick", qos.COMMAND),
              "camera": io.create_publisher(Header, "/localizer/tick", qos.COMMAND)}
 
     def on_clock(m: Clock) -> None:
         t = m.clock.sec * 10**9 + m.clock.nanosec
-        if clock and t == round(clock[-1] * 1e9):
-            return  # a repeat of the held-back time
         for name in ("sensor", "camera"):
-            if t % period[name] == 0 and t >= first[name] and t not in reported[name]:
-                shown_unreported.append((name, t / 1e9))
-        clock.append(t / 1e9)
+            for s in range(first[name], t, period[name]):  # the instants before this clock
+                if s not in reported[name]:
+                    passed_unreported.add((name, round(s / 1e9, 6)))
+        clock.append(t)
 
     def on_truth(m: SwarmState) -> None:
         t = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
@@ -409,34 +409,34 @@ def test_lockstep_holds_each_sensor_instant_until_its_sensor_reports_then_gives_
     ex.add_node(io)
 
     def now() -> float:
-        return clock[-1] if clock else 0.0
+        return clock[-1] / 1e9 if clock else 0.0
 
     def spin(seconds: float, until=None) -> bool:  # type: ignore[no-untyped-def]
         """Spin for ``seconds`` wall, or until ``until()`` holds (then at most ``seconds``)."""
         end = time.monotonic() + seconds
         while time.monotonic() < end and not (until is not None and until()):
             if clock:  # the agent: a finished cycle at every clock
-                t = round(clock[-1] * 1e9)
+                t = clock[-1]
                 agent_tick.publish(Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9)))
             ex.spin_once(timeout_sec=0.002)
         return until is None or bool(until())
 
     try:
         assert spin(30.0, until=lambda: now() >= 1.2)
-        assert shown_unreported == []  # every sensor instant's clock came after its report
+        assert passed_unreported == set()
         on["camera"] = False
-        assert spin(30.0, until=lambda: now() >= 1.48 - 1e-9)
+        assert spin(30.0, until=lambda: now() >= 1.5 - 1e-9)
         spin(0.5)
-        assert now() == pytest.approx(1.48)  # held before the camera's frame at 1.5, not reported
+        assert now() == pytest.approx(1.5)  # the camera's frame at 1.5 not reported: no step on from it
         # after the 1.5 s (wall) timeout it stops waiting for the camera; the target sensor still counts
         assert spin(30.0, until=lambda: now() > 2.2)
         on["camera"] = True  # reporting again: waited for from its next frame on
         assert spin(30.0, until=lambda: now() > 3.2)
-        assert [(n, round(t, 6)) for n, t in shown_unreported] == [("camera", 1.5), ("camera", 2.0)]
+        assert passed_unreported == {("camera", 1.5), ("camera", 2.0)}
         on["sensor"] = False
         held = now()
         spin(0.5)
-        assert now() < math.floor(held * 10 + 1e-6) / 10 + 0.1 - 1e-9  # held before the sensor's next instant
+        assert now() <= math.ceil(held * 10 - 1e-6) / 10 + 1e-9  # held at the sensor's next instant
     finally:
         ex.shutdown()
         sim.destroy_node()

@@ -8,7 +8,7 @@ marked active in it and seen in this frame it publishes ``/epuck_<k>/camera_pose
 (geometry_msgs/PoseWithCovarianceStamped, frame ``world``, stamped with the ground truth's
 time, or with ``restamp`` the node clock's time of the frame, as an external camera system on
 wall time stamps its fixes), then ``/localizer/tick`` (std_msgs/Header, the frame's instant),
-which the simulator's lock step waits for before it shows that instant's ``/clock``
+which the simulator's lock step waits for before it steps on from that instant
 (``camera_lockstep_period``). The node runs no timer: which ground truth a frame shows does
 not depend on how the processes were scheduled (a timer on sim time fired now and then before
 the instant's ground truth had come, and took the previous one). Noise, dropouts and the

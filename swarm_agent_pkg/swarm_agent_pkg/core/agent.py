@@ -51,7 +51,7 @@ from swarm_agent_pkg.core.packets import (
     pack_ledger,
     unpack_layout,
 )
-from swarm_agent_pkg.core.pose_filter import PoseFilter
+from swarm_agent_pkg.core.pose_filter import PoseFilter, check_fix
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weights
 from swarm_common.validate import CoreValueError
 
@@ -140,12 +140,13 @@ class AgentConfig:
     loc_sample_dt: float = 0.0
     loc_blend: tuple[float, ...] = ()
     loc_hold: float = 1.0  # a target's latest reading is used for this long (s), then none
-    # synchronous rounds: a cycle at t uses each neighbour's latest packet sent before t (its
-    # stamp), so a packet of the same instant waits for the next cycle whether it came before
-    # this one or after; the same run then gives the same result. Needs the agents' stamps on
-    # one clock (sim time: the agent node turns it on there)
-    rounds: bool = False
     loc_max_speed: float = math.inf  # the task's velocity term is limited to this speed (m/s)
+    # synchronous rounds: a cycle at t uses each neighbour's latest packet sent before t (its
+    # stamp), and the camera fixes and target readings stamped before t, so what is stamped t
+    # waits for the next cycle whether it came before this one or after; the same run then
+    # gives the same result. Needs every stamp on one clock (sim time: the agent node turns it
+    # on there)
+    rounds: bool = False
 
     def __post_init__(self) -> None:
         for name, allowed in (("estimator", ESTIMATORS), ("exchange", EXCHANGES), ("weight_scheme", EDGE_SCHEMES),
@@ -654,7 +655,8 @@ class Agent:
         self.latency: list[float] = []  # recent radio latencies (s): sender stamp to receipt
         self.latency_pct: list[float] | None = None
         self.exact_pose: FloatArray | None = None  # set by locate(): perfect localization
-        self.unplaced: dict[int, tuple[float, float, float]] = {}  # target -> (range, bearing, t), see measure
+        self.unplaced: list[tuple[int, float, float, float]] = []  # (target, range, bearing, t), see measure
+        self.unfused: list[tuple[FloatArray, FloatArray, float]] = []  # rounds: fixes (pose, cov, t) to come
 
     def locate(self, pose: object) -> None:
         """Perfect localization (offline studies): this pose, exactly, instead of the filter's."""
@@ -667,7 +669,12 @@ class Agent:
         self.pose.predict_odom(pose, t)
 
     def fix(self, pose: object, cov: object, t: float | None = None) -> None:
-        """An absolute pose fix with its 3 x 3 covariance (raises ``CoreValueError`` if unusable)."""
+        """An absolute pose fix with its 3 x 3 covariance (raises ``CoreValueError`` if unusable).
+        With ``rounds`` (and a stamp) it is fused at the first cycle after ``t``."""
+        if self.cfg.rounds and t is not None:
+            z, R = check_fix(pose, cov)
+            self.unfused.append((z, R, float(t)))
+            return
         self.pose.update_fix(pose, cov, t)
         self.have_fix = True
 
@@ -678,13 +685,13 @@ class Agent:
                 t: float) -> int:
         """The sensor's readings at time ``t``: per target its range (m) and its bearing in the
         robot's body frame (rad; NaN for range-only). They are filed as they are and placed at
-        the next ``step``: a range-bearing reading becomes a world position with the pose
-        estimate at ``t`` (``PoseFilter.pose_at``: the estimate of the cycle, with every fix
-        that came before it, moved back by the odometry since ``t``), so a reading and a camera
-        fix of the same instant give the same result in either order of arrival. Readings
-        that are still waiting when a cycle finds no fix yet are dropped. Returns the readings
-        kept (those of tracked targets); raises ``CoreValueError`` for readings that do not fit
-        this agent's sensor."""
+        the next ``step`` (with ``rounds``: the first after ``t``): a range-bearing reading
+        becomes a world position with the pose estimate at ``t`` (``PoseFilter.pose_at``: the
+        estimate of the cycle, with every fix that came before it, moved back by the odometry
+        since ``t``), so a reading and a camera fix of the same instant give the same result in
+        either order of arrival. Readings due when a cycle finds no fix yet are dropped.
+        Returns the readings kept (those of tracked targets); raises ``CoreValueError`` for
+        readings that do not fit this agent's sensor."""
         task = self.localization
         if task is None:
             return 0
@@ -701,23 +708,31 @@ class Agent:
         kept = 0
         for tid, r, b in zip(targets, ranges, bearings, strict=True):
             if int(tid) in task.ids:
-                self.unplaced[int(tid)] = (float(r), float(b), float(t))  # the newest per target, as the task keeps
+                self.unplaced.append((int(tid), float(r), float(b), float(t)))
                 kept += 1
+        del self.unplaced[:-64]  # a bound: the task keeps only the newest per target
         return kept
 
-    def _place_readings(self) -> None:
-        """The filed readings, as world points (range-bearing) or ranges, to the localization task."""
+    def _due(self, stamp: float, now: float) -> bool:
+        """May a cycle at ``now`` take an input stamped ``stamp``? In rounds only one from before."""
+        return not self.cfg.rounds or stamp < now - 1e-9
+
+    def _place_readings(self, now: float) -> None:
+        """The filed readings due at ``now``, as world points (range-bearing) or ranges, to the
+        localization task (in arrival order: the task keeps the newest per target)."""
         task = self.localization
         assert task is not None
         range_only = self.cfg.loc_model_kind == "range_only"
-        for tid, (r, b, t) in self.unplaced.items():
+        for tid, r, b, t in self.unplaced:
+            if not self._due(t, now):
+                continue
             if range_only:
                 z = np.array([r])
             else:
                 pose = self.exact_pose.copy() if self.exact_pose is not None else self.pose.pose_at(t)
                 z = localization.reading_position(self.controlled_point(pose), float(pose[2]), r, b)
             task.reading(tid, z, t)
-        self.unplaced.clear()
+        self.unplaced = [u for u in self.unplaced if not self._due(u[3], now)]
 
     def set_true_statistics(self, poses: object) -> None:
         """Estimator ``central``: the true f from every active robot's pose ``(N, 3)``."""
@@ -762,11 +777,17 @@ class Agent:
         self.last_tick = now
         for gone in self.neighbors.expire(now):
             self.reconciled.pop(gone, None)
-        if not self.have_fix:
-            self.unplaced.clear()  # readings before the first fix cannot be placed
+        if self.unfused:  # rounds: the fixes stamped before this cycle, in their order
+            due = sorted((f for f in self.unfused if self._due(f[2], now)), key=lambda f: f[2])
+            self.unfused = [f for f in self.unfused if not self._due(f[2], now)]
+            for z, R, t_fix in due:
+                self.pose.update_fix(z, R, t_fix)
+                self.have_fix = True
+        if not self.have_fix:  # readings due before the first fix cannot be placed
+            self.unplaced = [u for u in self.unplaced if not self._due(u[3], now)]
             return None
         if self.unplaced:
-            self._place_readings()
+            self._place_readings(now)
         pose = self.exact_pose.copy() if self.exact_pose is not None else self.pose.pose()
         ref = self.controlled_point(pose)
         held = self.neighbors.current(before=now if self.cfg.rounds else None)

@@ -149,7 +149,8 @@ class Received:
 
     Attributes:
         sender: the sender id set by the radio.
-        t: receive time (s, node clock).
+        t: when it was heard (s): the receive time on the node clock; in the agent's synchronous
+            rounds (``AgentConfig.rounds``, on a shared clock) the sender's stamp.
         stamp: the sender's time of the packet (its cycle; s), or None if unknown.
         ref: ``(2,)`` the sender's reference-point position (m).
         degree: the sender's neighbour count.

@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from swarm_common.validate import CoreValueError, as_array, check_nonnegative
 
-__all__ = ["PoseFilter", "PoseFilterConfig", "wrap_angle"]
+__all__ = ["PoseFilter", "PoseFilterConfig", "check_fix", "wrap_angle"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -119,14 +119,11 @@ class PoseFilter:
             t_fix: when the fix was taken (s, same clock as ``predict_odom``'s ``t``); the fix
                 is moved by the odometry travelled since then. None: no compensation.
         """
-        z = as_array("fix", fix, shape=(3,))
+        z, R = check_fix(fix, cov)
         if t_fix is not None and self._history:
             then, now = self._odom_at(float(t_fix)), self._history[-1][1]
             if then is not None:
                 z = _compose(z, _relative(then, now))
-        R = as_array("cov", cov, shape=(3, 3))
-        if np.any(np.diag(R) <= 0.0):
-            raise CoreValueError(f"cov: expected positive variances on the diagonal, got {np.diag(R)!r}")
         if not self.initialised:
             self.x = z.copy()
             self.x[2] = wrap_angle(float(z[2]))
@@ -156,6 +153,15 @@ class PoseFilter:
         if then is None:
             return self.x.copy()
         return _compose(self.x, _relative(now, then))
+
+
+def check_fix(fix: object, cov: object) -> tuple[FloatArray, FloatArray]:
+    """A fix ``(3,)`` and its covariance ``(3, 3)`` as arrays; ``CoreValueError`` if unusable."""
+    z = as_array("fix", fix, shape=(3,))
+    R = as_array("cov", cov, shape=(3, 3))
+    if np.any(np.diag(R) <= 0.0):
+        raise CoreValueError(f"cov: expected positive variances on the diagonal, got {np.diag(R)!r}")
+    return z, R
 
 
 def _relative(a: FloatArray, b: FloatArray) -> FloatArray:
