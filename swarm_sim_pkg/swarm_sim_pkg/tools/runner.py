@@ -304,8 +304,8 @@ def launch(run: Run, scenario_file: Path) -> None:
         params = {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
                   "lockstep": bool(sim["lockstep"]), "clock_every": sc.clock_every,
                   "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])}
-        # the sensors and the radio in lock step too: each instant's readings and fixes before its
-        # clock, and every packet relayed before the next (simulator_node docstring)
+        # the sensors and the radio in lock step too: a step waits for the camera's and the target
+        # sensor's reports of their sample instants and for every packet relayed (simulator_node)
         params["camera_lockstep_period"] = 1.0 / float(sc.section("camera")["rate"])
         params["radio_lockstep"] = True
         if sc.targets and sc.localization is not None:
