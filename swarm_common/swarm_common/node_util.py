@@ -15,7 +15,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["EXECUTORS", "ClockCycle", "float_param", "make_executor", "spin_node", "spin_nodes", "yaw_of"]
+__all__ = ["EXECUTORS", "ClockCycle", "float_param", "make_executor", "spin_node", "spin_nodes", "stamp_ns", "yaw_of"]
 
 EXECUTORS = ("events", "single")
 """``events``: rclpy's EventsExecutor (C++ event queue; experimental in Jazzy, handles sim-time
@@ -29,6 +29,11 @@ def float_param(desc: str, lo: float, hi: float, read_only: bool = False) -> Par
         description=desc, read_only=read_only,
         floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
     )
+
+
+def stamp_ns(stamp: Any) -> int:
+    """A ``builtin_interfaces/Time`` (a header's stamp) in integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def yaw_of(q: Any) -> float:

@@ -102,7 +102,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Header, UInt32
 
 from swarm_common import qos
-from swarm_common.node_util import float_param, spin_node
+from swarm_common.node_util import float_param, spin_node, stamp_ns
 from swarm_msgs.msg import SimCommand, SwarmState
 from swarm_sim_pkg.core.arena import Arena, ContactState
 from swarm_sim_pkg.core.camera import wrap_angles, yaw_to_quaternion
@@ -142,14 +142,11 @@ class SensorLock:
     ack_ns: int = -1
     index: int = -1
 
-    def sample_due(self, t_ns: int) -> bool:
-        """Ground truth at ``t_ns`` is published: is it an instant this sensor samples at (then
-        expected)?"""
+    def truth_published(self, t_ns: int) -> None:
+        """Ground truth at ``t_ns`` is out: if the sensor samples at it, it is expected now."""
         i = t_ns // self.period_ns
-        if i <= self.index:
-            return False
-        self.index, self.expect_ns = i, t_ns
-        return True
+        if i > self.index:
+            self.index, self.expect_ns = i, t_ns
 
 
 SENSOR, CAMERA, RADIO = -1, -2, -3  # the target sensor's, the camera's and the radio's keys among a
@@ -355,37 +352,39 @@ class SimulatorNode(Node):
         self.create_subscription(Twist, f"epuck_{k}/cmd_vel", lambda m, k=k: self._on_cmd(k, m), qos.COMMAND)
 
     def _on_sensor_tick(self, lock: SensorLock, msg: Header) -> None:
-        t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
+        t = stamp_ns(msg.stamp)
         lock.ack_ns = max(t, lock.ack_ns)
         if lock.key in self.unresponsive and t >= lock.expect_ns:
             self.unresponsive.discard(lock.key)
             self.get_logger().info(f"lockstep: {lock.name} reports again; waiting for it from now on")
-        if self.wait_since is not None and not self._lagging():
-            self._on_wall_tick()
+        self._step_if_unblocked()
 
     def _on_radio_tick(self, msg: Header) -> None:
         try:
             k = int(msg.frame_id)
         except ValueError:
             return
-        t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
-        self.relayed_ns[k] = max(t, self.relayed_ns.get(k, -1))
+        self.relayed_ns[k] = max(stamp_ns(msg.stamp), self.relayed_ns.get(k, -1))
         if RADIO in self.unresponsive:
             self.unresponsive.discard(RADIO)
             self.get_logger().info("lockstep: the radio reports again; waiting for it from now on")
-        if self.wait_since is not None and not self._lagging():
-            self._on_wall_tick()
+        self._step_if_unblocked()
 
     def _on_tick_report(self, k: int, msg: Header) -> None:
-        t = int(msg.stamp.sec) * _NS + int(msg.stamp.nanosec)
+        t = stamp_ns(msg.stamp)
         self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
         if msg.frame_id == "tx":
             self.sent_ns[k] = max(t, self.sent_ns.get(k, -1))
         if k in self.unresponsive and t > self.clock_ns - self.lock_ns:
             self.unresponsive.discard(k)
             self.get_logger().info(f"lockstep: epuck_{k} reports again; waiting for it from now on")
+        self._step_if_unblocked()
+
+    def _step_if_unblocked(self) -> None:
+        """After a report: if it was the last one a lock-step wait needed, step now, not at the
+        next stepping timer."""
         if self.wait_since is not None and not self._lagging():
-            self._on_wall_tick()  # the last report the step waited for: step now, not at the next timer
+            self._on_wall_tick()
 
     def _late_sensors(self) -> list[int]:
         """The sensors (keys) that have not yet reported the instant they sample at."""
@@ -575,7 +574,7 @@ class SimulatorNode(Node):
             self._publish_truth(stamp)
             self.truth_ns = t_ns
             for lock in self.sensors:
-                lock.sample_due(t_ns)
+                lock.truth_published(t_ns)
         idx = math.floor(t + 1e-9)
         if idx > self.last_contacts:
             self.last_contacts = idx

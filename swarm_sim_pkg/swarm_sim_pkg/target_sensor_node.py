@@ -40,7 +40,7 @@ from std_msgs.msg import Header
 
 from swarm_agent_pkg.core.localization import MODEL_KINDS, SensorModel
 from swarm_common import qos
-from swarm_common.node_util import float_param, spin_node
+from swarm_common.node_util import float_param, spin_node, stamp_ns
 from swarm_common.validate import CoreValueError
 from swarm_msgs.msg import SwarmState, TargetMeasurements
 from swarm_sim_pkg.core.targets import reading, sensor_position
@@ -52,7 +52,7 @@ _MODEL_PARAMS = ("a0", "a1", "a2", "alpha", "range_max")
 
 
 def _stamp_ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * _NS + int(msg.header.stamp.nanosec)
+    return stamp_ns(msg.header.stamp)
 
 
 def models_from_params(robot_ids: list[int], kinds: list[str],

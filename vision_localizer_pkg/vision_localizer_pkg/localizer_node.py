@@ -34,7 +34,7 @@ from rclpy.publisher import Publisher
 from std_msgs.msg import Header
 
 from swarm_common import qos
-from swarm_common.node_util import float_param, spin_node
+from swarm_common.node_util import float_param, spin_node, stamp_ns
 from swarm_msgs.msg import SwarmState
 from swarm_sim_pkg.core.camera import CameraModel, yaw_to_quaternion
 
@@ -95,7 +95,7 @@ class LocalizerNode(Node):
             if int(k) not in self.pub:
                 self.pub[int(k)] = self.create_publisher(
                     PoseWithCovarianceStamped, f"epuck_{int(k)}/camera_pose", qos.SENSOR)
-        index = (int(msg.header.stamp.sec) * _NS + int(msg.header.stamp.nanosec)) // self.period_ns
+        index = stamp_ns(msg.header.stamp) // self.period_ns
         if index <= self.last_index:
             return  # no frame due (or the instant repeated)
         self.last_index = index
