@@ -45,9 +45,9 @@ def odometry(bag: Path, k: int) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def emulated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def emulated(tmp_path_factory: pytest.TempPathFactory, ros_domains) -> Path:
     out = tmp_path_factory.mktemp("emulated")
-    res = runner(DATA / "e2e_emulated.yaml", out, "--backend", "emulated", domain=120 + os.getpid() % 20)
+    res = runner(DATA / "e2e_emulated.yaml", out, "--backend", "emulated", domain=ros_domains.take())
     assert res.returncode == 0, res.stderr[-4000:]
     return out
 
@@ -109,15 +109,14 @@ def test_emulated_odometry_drifts_like_the_simulators(emulated: Path) -> None:
     assert err[-1] > 1e-4  # it does drift
 
 
-def test_epuck_backend_against_emulated_robots(tmp_path: Path) -> None:
+def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) -> None:
     """``--backend epuck`` with a robots file pointing at emulator pseudo-terminals: no simulator
     and no localizer started by the runner; poses from an external localizer; the radio gates on
     them; the bag has no ground truth (left out), so the metrics come from the camera poses."""
     from ament_index_python.packages import get_package_prefix
 
-    domain = 140 + os.getpid() % 20
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONUNBUFFERED="1")
+    domain = ros_domain
+    env = dict(os.environ, PYTHONUNBUFFERED="1")  # the test's ROS_DOMAIN_ID (conftest.py)
     ptys = tmp_path / "ptys"
     emu = Path(get_package_prefix("epuck_bridge_pkg")) / "lib" / "epuck_bridge_pkg" / "epuck_emulator"
     loc = Path(get_package_prefix("vision_localizer_pkg")) / "lib" / "vision_localizer_pkg" / "localizer_node"

@@ -28,17 +28,18 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "tests" / "data" / "e2e_epuck.yaml"
 
 
-def run(out: Path, *extra: str, timeout: float = 900.0) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, SWARM_DOMAIN_ID=str(150 + os.getpid() % 50))
+def run(out: Path, *extra: str, domain: int, timeout: float = 900.0) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, SWARM_DOMAIN_ID=str(domain))
     return subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out", str(out),
                            "--speed", "100", "--quiet", *extra], capture_output=True, text=True, timeout=timeout,
                           env=env)
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
+def finished(tmp_path_factory, ros_domains):
     out = tmp_path_factory.mktemp("e2e")
-    res = run(out, "--record-lockstep")  # all agents in one process (the default), ticks recorded
+    # all agents in one process (the default), ticks recorded
+    res = run(out, "--record-lockstep", domain=ros_domains.take())
     assert res.returncode == 0, res.stderr[-3000:]
     return out, res
 
@@ -148,7 +149,7 @@ def test_lockstep_every_agent_ran_every_control_cycle(finished):
 
 
 def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
-    env = dict(os.environ, SWARM_DOMAIN_ID=str(200 + os.getpid() % 30))
+    env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
     proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out",
                              str(tmp_path), "--speed", "4"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env, start_new_session=True)
@@ -187,9 +188,9 @@ def _pids_in_domain(domain: str, needle: str) -> list[int]:
     return pids
 
 
-def test_a_killed_agent_does_not_stop_the_run(tmp_path):
-    domain = str(100 + os.getpid() % 40)
-    env = dict(os.environ, SWARM_DOMAIN_ID=domain)
+def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
+    domain = str(ros_domain)
+    env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
     proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out",
                              str(tmp_path), "--speed", "8", "--quiet", "--agents-per-process", "1"],
                             stdout=subprocess.PIPE,

@@ -30,9 +30,9 @@ H = 0.035  # the e-pucks' reference point: the sensor
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def run(tmp_path_factory: pytest.TempPathFactory, ros_domains) -> Path:
     out = tmp_path_factory.mktemp("localization")
-    env = dict(os.environ, SWARM_DOMAIN_ID=str(160 + os.getpid() % 20))
+    env = dict(os.environ, SWARM_DOMAIN_ID=str(ros_domains.take()))
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out", str(out),
                           "--quiet", "--agents-per-process", "1"], capture_output=True, text=True, timeout=900,
                          env=env)

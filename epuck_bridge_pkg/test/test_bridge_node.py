@@ -31,7 +31,6 @@ from swarm_common import qos  # noqa: E402
 from swarm_common.node_util import yaw_of  # noqa: E402
 from swarm_sim_pkg.core.epuck import EpuckModel  # noqa: E402
 
-DOMAIN_ID = 218
 R, B, STEPS = 0.0205, 0.053, 1000
 
 
@@ -59,7 +58,7 @@ class Rig:
         self.port = PtyPort(tmp / "epuck_4", SercomDevice(self.robot), banner_delay=0.05)
         self.procs: list[subprocess.Popen[bytes]] = []
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
+        rclpy.init(context=self.ctx)  # the test's ROS_DOMAIN_ID (conftest.py)
         self.node = rclpy.create_node("bridge_test", context=self.ctx)
         self.ex = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -89,8 +88,7 @@ class Rig:
         assert done.wait(5)
 
     def start_bridge(self, *params: str) -> subprocess.Popen[bytes]:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                   PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.log = self.tmp / "bridge.log"
         args = [bridge_exe(), "--ros-args", "-r", "__ns:=/epuck_4", "-p", f"port:={self.port.link}",
                 "-p", "robot_id:=4"]

@@ -24,7 +24,6 @@ from epuck_bridge_pkg.link import LinkError, LinkTimeoutError, SerialLink  # noq
 from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SimCommand, SwarmState  # noqa: E402
 
-DOMAIN_ID = 217
 YAML = """
 name: emulator_test
 duration: 100.0
@@ -83,9 +82,7 @@ class Rig:
 
 @pytest.fixture
 def rig(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(domain_id=DOMAIN_ID)
+    rclpy.init()  # the test's own ROS_DOMAIN_ID (conftest.py)
     r = Rig(tmp_path)
     yield r
     r.close()

@@ -150,18 +150,17 @@ def test_group_args_split_ids_from_the_shared_ros_arguments():
             group_args(argv)
 
 
-def test_agent_group_hosts_each_agent_as_its_own_node(monkeypatch):
+def test_agent_group_hosts_each_agent_as_its_own_node():
     """A real agent_group process: two nodes, /epuck_2/agent and /epuck_5/agent, each with its
     own robot_id and the shared parameters, each with its own topics."""
     import os
     import subprocess
     import sys
 
-    env = dict(os.environ, ROS_DOMAIN_ID=str(170 + os.getpid() % 40), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ)  # the test's ROS_DOMAIN_ID (conftest.py)
     proc = subprocess.Popen([sys.executable, "-c", "from swarm_agent_pkg.agent_node import group_main; group_main()",
                              "--ids", "2", "5", "--ros-args", "-p", "rate_hz:=5.0"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    monkeypatch.setenv("ROS_DOMAIN_ID", env["ROS_DOMAIN_ID"])  # the probe below joins the group's domain
     rclpy.init()
     try:
         probe = rclpy.create_node("probe")

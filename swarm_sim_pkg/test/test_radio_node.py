@@ -27,8 +27,6 @@ from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState  # noqa: E402
 from swarm_sim_pkg.radio_node import RadioNode, check_packet  # noqa: E402
 
-DOMAIN_ID = 222  # outside the runner's 10..209 so a concurrent run cannot cross-talk
-
 try:
     from rclpy.experimental import EventsExecutor
 except ImportError:  # older rclpy
@@ -36,15 +34,6 @@ except ImportError:  # older rclpy
 
 EXECUTORS = ["single", pytest.param("events", marks=pytest.mark.skipif(EventsExecutor is None,
                                                                        reason="rclpy has no EventsExecutor"))]
-
-
-@pytest.fixture
-def ctx(monkeypatch):
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(domain_id=DOMAIN_ID)
-    yield
-    rclpy.try_shutdown()
 
 
 @pytest.fixture(params=EXECUTORS)
@@ -200,7 +189,7 @@ def test_check_packet(pkt, reason):
 
 
 # -- the node ---------------------------------------------------------------------------------------
-def test_sender_range_inactive_invalid_and_stats(ctx, executor):
+def test_sender_range_inactive_invalid_and_stats(ros_ctx, executor):
     rig = Rig([0, 1, 2, 3], {"range": 1.0}, executor)
     try:
         # 0 and 1 in range; 2 far from everyone; 3 next to 0 but switched off
@@ -241,7 +230,7 @@ def test_sender_range_inactive_invalid_and_stats(ctx, executor):
         rig.close()
 
 
-def test_loss_rate_over_hundreds_of_copies(ctx, executor):
+def test_loss_rate_over_hundreds_of_copies(ros_ctx, executor):
     p_loss, n = 0.3, 300
     rig = Rig([0, 1, 2], {"loss": p_loss, "seed": 7}, executor)
     try:
@@ -266,7 +255,7 @@ def test_loss_rate_over_hundreds_of_copies(ctx, executor):
         rig.close()
 
 
-def test_jittered_traffic_balances_the_counters_once_nothing_is_in_flight(ctx, executor):
+def test_jittered_traffic_balances_the_counters_once_nothing_is_in_flight(ros_ctx, executor):
     # 4 robots, one out of range of the others, one switched off; jitter reorders copies
     rig = Rig([0, 1, 2, 3], {"range": 0.9, "loss": 0.2, "latency": 0.01, "jitter": 0.02, "seed": 3}, executor)
     try:
@@ -289,7 +278,7 @@ def test_jittered_traffic_balances_the_counters_once_nothing_is_in_flight(ctx, e
         rig.close()
 
 
-def test_latency_on_sim_time_and_runtime_config(ctx, executor):
+def test_latency_on_sim_time_and_runtime_config(ros_ctx, executor):
     rig = Rig([0, 1], {"latency": 0.5, "range": 2.0, "wall_lead": 0.0}, executor)  # strictly on sim time
     try:
         rig.world({0: (0.0, 0.0, True), 1: (1.5, 0.0, True)})
@@ -339,7 +328,7 @@ def _stamp_s(s):
     return s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
 
 
-def test_radio_state_is_latched_at_start_and_after_every_accepted_config(ctx, executor):
+def test_radio_state_is_latched_at_start_and_after_every_accepted_config(ros_ctx, executor):
     rig = Rig([0, 1], {"range": 0.0, "loss": 0.1, "latency": 0.02, "jitter": 0.01}, executor)
     r = rig.radio
     try:
@@ -381,7 +370,7 @@ def test_radio_state_is_latched_at_start_and_after_every_accepted_config(ctx, ex
         rig.close()
 
 
-def test_a_short_delay_is_served_by_the_wall_clock_while_sim_time_stands_still(ctx, executor):
+def test_a_short_delay_is_served_by_the_wall_clock_while_sim_time_stands_still(ros_ctx, executor):
     latency = 0.08
     rig = Rig([0, 1], {"latency": latency, "wall_lead": 0.2}, executor)
     try:
@@ -397,7 +386,7 @@ def test_a_short_delay_is_served_by_the_wall_clock_while_sim_time_stands_still(c
         rig.close()
 
 
-def test_by_default_the_lead_is_one_clock_period(ctx, executor):
+def test_by_default_the_lead_is_one_clock_period(ros_ctx, executor):
     rig = Rig([0, 1], {"latency": 0.04}, executor)
     try:
         rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True)})
@@ -414,7 +403,7 @@ def test_by_default_the_lead_is_one_clock_period(ctx, executor):
         rig.close()
 
 
-def test_a_delay_beyond_the_lead_waits_for_sim_time_then_the_wall_clock(ctx, executor):
+def test_a_delay_beyond_the_lead_waits_for_sim_time_then_the_wall_clock(ros_ctx, executor):
     rig = Rig([0, 1], {"latency": 0.5, "wall_lead": 0.2}, executor)
     try:
         rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True)})
@@ -434,7 +423,7 @@ def test_a_delay_beyond_the_lead_waits_for_sim_time_then_the_wall_clock(ctx, exe
         rig.close()
 
 
-def test_wall_lead_zero_delivers_only_when_sim_time_gets_there(ctx, executor):
+def test_wall_lead_zero_delivers_only_when_sim_time_gets_there(ros_ctx, executor):
     rig = Rig([0, 1], {"latency": 0.01, "wall_lead": 0.0}, executor)
     try:
         rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True)})
@@ -453,7 +442,7 @@ def test_wall_lead_zero_delivers_only_when_sim_time_gets_there(ctx, executor):
         rig.close()
 
 
-def test_real_time_delay_and_a_receiver_switched_off_in_flight(ctx, executor):
+def test_real_time_delay_and_a_receiver_switched_off_in_flight(ros_ctx, executor):
     latency = 0.15
     rig = Rig([0, 1, 2], {"latency": latency}, executor, sim_time=False)
     try:
@@ -477,12 +466,12 @@ def test_real_time_delay_and_a_receiver_switched_off_in_flight(ctx, executor):
         rig.close()
 
 
-def test_bad_jitter_model_is_refused(ctx):
+def test_bad_jitter_model_is_refused(ros_ctx):
     with pytest.raises(ValueError, match="jitter_model"):
         RadioNode(parameter_overrides=[Parameter("jitter_model", value="gaussian")])
 
 
-def test_camera_poses_gate_the_radio_and_expire(ctx, executor):
+def test_camera_poses_gate_the_radio_and_expire(ros_ctx, executor):
     timeout = 2.0
     rig = Rig([0, 1, 2], {"pose_source": "camera", "robot_ids": [0, 1, 2], "range": 1.0,
                           "pose_timeout": timeout}, executor)
@@ -541,6 +530,6 @@ def test_camera_poses_gate_the_radio_and_expire(ctx, executor):
         ({"pose_source": "camera", "robot_ids": [0], "pose_timeout": 0.0}, "pose_timeout: expected a value > 0"),
     ],
 )
-def test_bad_pose_parameters_are_refused(ctx, params, match):
+def test_bad_pose_parameters_are_refused(ros_ctx, params, match):
     with pytest.raises(ValueError, match=match):
         RadioNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])

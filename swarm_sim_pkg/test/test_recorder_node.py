@@ -68,13 +68,8 @@ def test_lockstep_topics(name, lockstep):
     assert is_lockstep_topic(name) is lockstep
 
 
-def _domain(offset):
-    """210..220: outside the runner's 10..209, the node tests' 221..223 and the end-to-end test's 230.."""
-    return 210 + (os.getpid() + offset) % 11
-
-
 def start_recorder(out, domain, tmp_path, *extra):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     log = open(tmp_path / f"recorder-{domain}.log", "w")  # noqa: SIM115 - closed by the caller
     proc = subprocess.Popen(
         [sys.executable, "-m", "swarm_sim_pkg.recorder_node", "--ros-args", "-p", f"output:={out}",
@@ -114,8 +109,8 @@ def truth_msg(k):
     return m
 
 
-def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
-    domain = _domain(0)
+def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path, ros_domain):
+    domain = ros_domain
     out = tmp_path / "bag"
     rclpy.init(domain_id=domain)
     proc, log = start_recorder(out, domain, tmp_path)
@@ -220,10 +215,10 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path):
     assert [d.goal_id for t, _, d in decoded if t == "/swarm/goal"] == [1, 2]
 
 
-def test_recorder_sigterm_on_sim_time(tmp_path):
+def test_recorder_sigterm_on_sim_time(tmp_path, ros_domain):
     """The SingleThreadedExecutor variant (the SIGINT test runs the default EventsExecutor), lz4
     chunks, lock-step topics recorded."""
-    domain = _domain(4)
+    domain = ros_domain
     out = tmp_path / "bag"
     rclpy.init(domain_id=domain)
     proc, log = start_recorder(out, domain, tmp_path, "-p", "use_sim_time:=true", "-p", "executor:=single",
@@ -290,12 +285,12 @@ def test_recorder_sigterm_on_sim_time(tmp_path):
     assert "(lz4; lock-step topics recorded)" in (tmp_path / f"recorder-{domain}.log").read_text()
 
 
-def test_radio_state_published_before_the_recorder_started_is_recorded(tmp_path):
+def test_radio_state_published_before_the_recorder_started_is_recorded(tmp_path, ros_domain):
     """A real radio_node process starts first and states its model on /radio/state (latched); the recorder,
     started afterwards, still records it, and then the state after a /radio/config change."""
-    domain = _domain(6)
+    domain = ros_domain
     out = tmp_path / "bag"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ)
     radio_log = open(tmp_path / "radio.log", "w")  # noqa: SIM115 - closed below
     radio = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.radio_node", "--ros-args", "-p", "range:=0.8",
                               "-p", "loss:=0.2", "-p", "latency:=0.01"], env=env, stdout=radio_log,
@@ -367,7 +362,7 @@ def test_radio_state_published_before_the_recorder_started_is_recorded(tmp_path)
 def test_recorder_refuses_a_bad_setup(tmp_path, extra, exists, message):
     if exists:
         (tmp_path / "bag").mkdir()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(8)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ)
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.recorder_node", "--ros-args", "-p",
                           f"output:={tmp_path / 'bag'}", *extra], env=env, capture_output=True, text=True,
                          timeout=30)

@@ -25,7 +25,6 @@ from swarm_msgs.msg import SimCommand, SwarmState  # noqa: E402
 from swarm_sim_pkg.core.epuck import EpuckModel  # noqa: E402
 from swarm_sim_pkg.simulator_node import SimulatorNode  # noqa: E402
 
-DOMAIN_ID = 221  # outside the runner's 10..209 so a concurrent run cannot cross-talk
 SPEED = 20.0
 #: best effort like the simulator's sensor topics, but a deep reader queue: the simulator and
 #: the io node share one executor, and a burst of steps must not overflow the io node's queue
@@ -43,15 +42,6 @@ sim: {{step: {step}, odom_rate: 10.0, ground_truth_rate: 20.0}}
 drift: {{wheel_radius_std: 0.0, axle_std: 0.0, slip_std: 0.0}}
 goal: {{f_star: [0, 0, 0, 0, 0], gamma_diag: [0, 0, 0, 0, 0]}}
 """
-
-
-@pytest.fixture
-def ctx(monkeypatch):
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(domain_id=DOMAIN_ID)
-    yield
-    rclpy.try_shutdown()
 
 
 def scenario(tmp_path, model="epuck"):
@@ -127,7 +117,7 @@ def twist(v=0.0, w=0.0, vy=0.0):
     return t
 
 
-def test_forward_motion_clock_odometry_off_and_watchdog(ctx, tmp_path):
+def test_forward_motion_clock_odometry_off_and_watchdog(ros_ctx, tmp_path):
     rig = Rig(scenario(tmp_path))
     try:
         assert rig.spin_until(lambda: rig.pub_cmd[0].get_subscription_count() > 0 and len(rig.got["gt"]) > 0)
@@ -221,7 +211,7 @@ def test_forward_motion_clock_odometry_off_and_watchdog(ctx, tmp_path):
         rig.close()
 
 
-def test_added_robot_moves_and_collides(ctx, tmp_path):
+def test_added_robot_moves_and_collides(ros_ctx, tmp_path):
     rig = Rig(scenario(tmp_path))
     try:
         rig.add_robot_io(7)
@@ -245,7 +235,7 @@ def test_added_robot_moves_and_collides(ctx, tmp_path):
         rig.close()
 
 
-def test_point_model_follows_world_velocity(ctx, tmp_path):
+def test_point_model_follows_world_velocity(ros_ctx, tmp_path):
     rig = Rig(scenario(tmp_path, model="point"))
     try:
         assert rig.spin_until(lambda: rig.pub_cmd[0].get_subscription_count() > 0 and len(rig.got["gt"]) > 0)
@@ -266,7 +256,7 @@ def test_point_model_follows_world_velocity(ctx, tmp_path):
         rig.close()
 
 
-def test_parameters_are_checked(ctx, tmp_path):
+def test_parameters_are_checked(ros_ctx, tmp_path):
     with pytest.raises(ValueError, match="scenario"):
         SimulatorNode()
     with pytest.raises(InvalidParameterValueException):
@@ -300,7 +290,7 @@ localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}
 """
 
 
-def test_targets_move_by_their_velocity_and_noise_and_are_published_with_the_truth(ctx, tmp_path):
+def test_targets_move_by_their_velocity_and_noise_and_are_published_with_the_truth(ros_ctx, tmp_path):
     from swarm_sim_pkg.core.targets import TargetMotion
     from swarm_sim_pkg.simulator_node import _TARGET_STREAM
 
@@ -347,7 +337,7 @@ def test_targets_move_by_their_velocity_and_noise_and_are_published_with_the_tru
         rig.close()
 
 
-def test_no_targets_no_topic(ctx, tmp_path):
+def test_no_targets_no_topic(ros_ctx, tmp_path):
     rig = Rig(scenario(tmp_path), n=3)
     try:
         assert rig.sim.pub_targets is None
@@ -358,7 +348,7 @@ def test_no_targets_no_topic(ctx, tmp_path):
 
 
 def test_lockstep_steps_on_from_a_sensor_instant_once_its_sensor_reports_then_gives_up_on_a_silent_one(
-        ctx, tmp_path):
+        ros_ctx, tmp_path):
     """With sensor_lockstep_period (target sensor, reads from t = 0) and camera_lockstep_period
     (camera, first frame one period in), the simulator does not step on from an instant at which
     a sensor samples until that sensor has reported the instant (the stand-ins here report every
@@ -443,7 +433,7 @@ def test_lockstep_steps_on_from_a_sensor_instant_once_its_sensor_reports_then_gi
         io.destroy_node()
 
 
-def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ctx, tmp_path):
+def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ros_ctx, tmp_path):
     """With radio_lockstep an agent's tick that says ``tx`` counts only once /radio/tick has
     reported that robot's packet of the same stamp; a silent radio is given up after
     lockstep_timeout, and waited for again once it reports."""

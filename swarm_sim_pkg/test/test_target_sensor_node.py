@@ -22,20 +22,10 @@ from swarm_msgs.msg import SwarmState, TargetMeasurements  # noqa: E402
 from swarm_sim_pkg.core.targets import implied_position, sensor_position  # noqa: E402
 from swarm_sim_pkg.target_sensor_node import TargetSensorNode  # noqa: E402
 
-DOMAIN_ID = 224  # outside the runner's 10..209 and the other node tests' domains
 DEEP = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
 OFFSET = 0.035
 RB = {"kind": "range_bearing", "a0": 0.002, "a1": 0.3, "a2": 0.05, "alpha": 4.0, "range_max": 1.0}
 RO = {"kind": "range_only", "a0": 0.001, "a1": 0.5, "a2": 0.1, "alpha": 1.0, "range_max": math.inf}
-
-
-@pytest.fixture
-def ctx(monkeypatch):
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(domain_id=DOMAIN_ID)
-    yield
-    rclpy.try_shutdown()
 
 
 def params(models: dict[int, dict], **extra):
@@ -121,7 +111,7 @@ def centre_for(sensor_xy, heading):
     return [sensor_xy[0] - OFFSET * math.cos(heading), sensor_xy[1] - OFFSET * math.sin(heading), heading]
 
 
-def test_readings_follow_the_model_in_every_heading_out_of_range_absent(ctx):
+def test_readings_follow_the_model_in_every_heading_out_of_range_absent(ros_ctx):
     p = np.array([0.2, -0.1])
     headings = [0.0, 1.2, -2.5, 3.0]
     models = {k: dict(RB) for k in range(4)} | {4: dict(RO)}
@@ -172,7 +162,7 @@ def test_readings_follow_the_model_in_every_heading_out_of_range_absent(ctx):
         rig.close()
 
 
-def test_switched_off_unknown_and_empty_robots(ctx):
+def test_switched_off_unknown_and_empty_robots(ros_ctx):
     models = {0: dict(RB), 1: dict(RB), 2: dict(RB)}
     poses = [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [5.0, 5.0, 0.0], [0.1, 0.1, 0.0]]
     rig = Rig(models, range(4))
@@ -198,7 +188,7 @@ def test_switched_off_unknown_and_empty_robots(ctx):
         rig.close()
 
 
-def test_readings_at_the_rate_on_ground_truth_instants_and_nothing_without_truth(ctx):
+def test_readings_at_the_rate_on_ground_truth_instants_and_nothing_without_truth(ros_ctx):
     rig = Rig({0: dict(RB)}, [0], rate_hz=10.0)
     try:
         # targets but no ground truth yet: nothing, not even a publisher
@@ -235,7 +225,7 @@ def test_readings_at_the_rate_on_ground_truth_instants_and_nothing_without_truth
     ({0: {**RB, "a0": -1.0}}, {}, r"parameter a0: .* \(robot 0\)"),
     ({0: {**RB, "range_max": 0.0}}, {}, r"parameter range_max: .* \(robot 0\)"),
 ])
-def test_bad_parameters_name_the_parameter(ctx, models, extra, match):
+def test_bad_parameters_name_the_parameter(ros_ctx, models, extra, match):
     if not models:
         with pytest.raises(ValueError, match=match):
             TargetSensorNode()

@@ -23,8 +23,6 @@ from swarm_sim_pkg.core.scenario import load_scenario  # noqa: E402
 from swarm_sim_pkg.core.targets import implied_position, sensor_position  # noqa: E402
 from swarm_sim_pkg.tools import runner  # noqa: E402
 
-DOMAIN_ID = 225  # outside the runner's 10..209 and the other tests' domains
-
 SCENARIO = {
     "name": "targets_stack", "duration": 100.0, "seed": 2, "robot_model": "epuck",
     "robots": {"placement": "list", "poses": [[0.0, 0.0, 0.0], [0.6, 0.0, 2.0], [0.0, 0.6, -1.0]]},
@@ -48,7 +46,7 @@ def test_simulator_sensor_and_recorder_make_a_bag_bagio_reads(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(SCENARIO))
     sc = load_scenario(path)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ)  # the test's ROS_DOMAIN_ID (conftest.py)
     bag = tmp_path / "bag"
     cmds = {
         "recorder": [_exe("recorder_node"), *runner.ros_args({"output": str(bag), "use_sim_time": True,
@@ -58,7 +56,7 @@ def test_simulator_sensor_and_recorder_make_a_bag_bagio_reads(tmp_path):
         "sensor": [_exe("target_sensor_node"), *runner.ros_args(runner.target_sensor_params(sc, 4))],
     }
     procs = {}
-    rclpy.init(domain_id=DOMAIN_ID)
+    rclpy.init()
     node = rclpy.create_node("targets_stack_test")
     try:
         for name, cmd in cmds.items():

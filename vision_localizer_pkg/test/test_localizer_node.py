@@ -21,17 +21,7 @@ from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SwarmState  # noqa: E402
 from vision_localizer_pkg.localizer_node import LocalizerNode  # noqa: E402
 
-DOMAIN_ID = 223  # outside the runner's 10..209 so a concurrent run cannot cross-talk
 TRUTH = {0: (0.3, -0.2, 3.1, True), 1: (1.0, 1.0, 0.0, False), 2: (-0.5, 0.4, -1.0, True)}
-
-
-@pytest.fixture
-def ctx(monkeypatch):
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(domain_id=DOMAIN_ID)
-    yield
-    rclpy.try_shutdown()
 
 
 def yaw(q) -> float:
@@ -105,7 +95,7 @@ def run(params, frames, rate=10.0):
         io.destroy_node()
 
 
-def test_noise_statistics_inactive_robots_and_covariance(ctx):
+def test_noise_statistics_inactive_robots_and_covariance(ros_ctx):
     noise, heading_noise = 0.03, 0.1
     fixes, instants, ticks = run({"noise": noise, "heading_noise": heading_noise, "seed": 5}, frames=300)
     frames = len(instants)
@@ -137,7 +127,7 @@ def test_noise_statistics_inactive_robots_and_covariance(ctx):
     assert abs(np.corrcoef(a, b)[0, 1]) < 4 / math.sqrt(n)
 
 
-def test_zero_noise_reports_the_variance_floor_and_dropout_thins_frames(ctx):
+def test_zero_noise_reports_the_variance_floor_and_dropout_thins_frames(ros_ctx):
     fixes, instants, _ = run({"noise": 0.0, "heading_noise": 0.0, "dropout": 0.5, "seed": 3}, frames=200, rate=20.0)
     frames = len(instants)
     for k in (0, 2):
