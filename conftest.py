@@ -128,7 +128,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         group = _shared_fixture_group(item)
         if group is not None and not any(True for _ in item.iter_markers("xdist_group")):
             item.add_marker(pytest.mark.xdist_group(name=group))
-    durations: dict[str, float] = config.cache.get(CACHE_KEY, {}) if config.cache else {}
+    cache = getattr(config, "cache", None)
+    durations: dict[str, float] = cache.get(CACHE_KEY, {}) if cache is not None else {}
     cost: dict[str, float] = {}
     for item in items:
         unit = _unit(item)
@@ -153,14 +154,15 @@ def pytest_runtest_logreport(report: pytest.TestReport) -> None:
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
-    if os.environ.get("PYTEST_XDIST_WORKER") or session.config.cache is None or not _DURATIONS:
+    cache = getattr(session.config, "cache", None)  # None under -p no:cacheprovider
+    if os.environ.get("PYTEST_XDIST_WORKER") or cache is None or not _DURATIONS:
         return
     if session.config.option.collectonly or getattr(session.config.option, "keyword", "") or \
             getattr(session.config.option, "markexpr", ""):
         return
-    known: dict[str, float] = session.config.cache.get(CACHE_KEY, {})
+    known: dict[str, float] = cache.get(CACHE_KEY, {})
     known.update({k: round(v, 3) for k, v in _DURATIONS.items()})
-    session.config.cache.set(CACHE_KEY, known)
+    cache.set(CACHE_KEY, known)
 
 
 # ---------------------------------------------------------------------------------- strictness

@@ -391,6 +391,34 @@ def test_per_agent_step_equals_network_step(graph, kind, gamma, dt):
     assert np.allclose(per_agent, run.y[1], atol=1e-12, rtol=1e-12)
 
 
+@pytest.mark.parametrize("kind", ["P", "PI"])
+def test_network_run_follows_weights_that_change_every_step(kind):
+    """A new weight array every step, its entries switching among three graphs (one with a
+    missing edge): each step of the network run uses that step's weights, as the agent-by-agent
+    rounds do (the network run rebuilds its edge gains by value, not by the array's identity)."""
+    rng = np.random.default_rng(21)
+    n, dt, steps = 5, 0.1, 15
+    graphs = []
+    for k in range(3):
+        w = np.triu(rng.uniform(0.2, 2.0, (n, n)), 1)
+        if k == 1:
+            w[0, 1] = w[2, 4] = 0.0
+        graphs.append(w + w.T)
+    seq = [graphs[k] for k in rng.integers(0, 3, steps)]
+    est = ConsensusEstimator(kind, 0.5, 2)
+    r = rng.normal(size=(n, 2))
+    w, v = rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+    run = simulate_network(est, n=n, inputs=lambda t: r, a_weights=lambda t: seq[round(t / dt)].copy(),
+                           b_weights=lambda t: 0.4 * seq[round(t / dt)], dt=dt, t_end=steps * dt, w0=w, v0=v)
+    for k in range(steps):
+        new = agents_step(est, w, v if kind == "PI" else None, r, seq[k], 0.4 * seq[k], dt)
+        w = np.array([s.w for s in new])
+        if kind == "PI":
+            v = np.array([s.v for s in new])
+        y = np.array([est.output(s, r[i]) for i, s in enumerate(new)])
+        np.testing.assert_allclose(run.y[k + 1], y, rtol=1e-12, atol=1e-12, err_msg=f"step {k}")
+
+
 @settings(max_examples=80, deadline=None)
 @given(balanced_graph(), st.sampled_from(["P", "PI"]), st.floats(0.0, 10.0), st.sampled_from(RATES),
        st.floats(0.0, 0.7))

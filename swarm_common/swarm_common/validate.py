@@ -61,7 +61,7 @@ def as_array(
         if mismatch:
             pretty = "(" + ", ".join("any" if w is None else str(w) for w in want) + ")"
             raise CoreValueError(f"{name}: expected shape {pretty}, got {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
+    if finite and not np.isfinite(arr).all():
         raise CoreValueError(f"{name}: expected finite values, got NaN or inf in {arr!r}")
     return arr
 

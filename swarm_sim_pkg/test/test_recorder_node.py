@@ -78,6 +78,15 @@ def start_recorder(out, domain, tmp_path, *extra):
     return proc, log
 
 
+BE_SENT = 10  # messages from the best-effort cmd_vel publisher
+
+
+def is_subsequence(got, sent):
+    """``got`` is ``sent`` with some elements left out, order kept (what best effort guarantees)."""
+    it = iter(sent)
+    return all(any(g == s for s in it) for g in got)
+
+
 def wait_for(cond, timeout, step=0.02, spin=None):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -153,7 +162,7 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path, ros_doma
         pub_cmd_be = node.create_publisher(Twist, "/epuck_2/cmd_vel", qos.SENSOR)
         assert wait_for(lambda: pub_cmd_be.get_subscription_count() > 0, 20.0), "no best-effort re-subscription"
         time.sleep(0.2)
-        for k in range(3):
+        for k in range(BE_SENT):
             tw = Twist()
             tw.linear.x = 1.0 + k
             pub_cmd_be.publish(tw)
@@ -176,7 +185,8 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path, ros_doma
         rclpy.try_shutdown()
 
     text = (tmp_path / f"recorder-{domain}.log").read_text()
-    assert "closed: 25 messages on 5 topics" in text, text
+    closed = re.search(r"closed: (\d+) messages on 5 topics", text)
+    assert closed, text
     assert "/epuck_2/cmd_vel: a new publisher needs a weaker QoS; subscribed again" in text
     got = {}
     for topic, t, m in bagio.read_bag(out):
@@ -186,19 +196,28 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path, ros_doma
     assert [m.goal_id for _, m in got["/swarm/goal"]] == [1, 2]
     assert list(got["/swarm/goal"][1][1].f_star) == [0.1, -0.2, 0.13, 0.02, 0.08]
     assert list(got["/swarm/goal"][0][1].lambda_diag) == []
+    # reliable topics: every message, in order; best effort (ground truth, the second cmd_vel
+    # publisher): what came through is in order and unchanged, but a copy may be lost (on loopback
+    # rarely; a loaded machine can drop one), so at least one of each, not all of them
     truth = [m for _, m in got["/sim/ground_truth"]]
-    assert [list(m.x) for m in truth] == [[0.1 * k, -0.1 * k] for k in range(5)]
-    assert [list(m.active) for m in truth] == [[True, k % 2 == 0] for k in range(5)]
+    sent_x = [[0.1 * k, -0.1 * k] for k in range(5)]
+    assert 1 <= len(truth) and is_subsequence([list(m.x) for m in truth], sent_x), [list(m.x) for m in truth]
+    for m in truth:
+        k = sent_x.index(list(m.x))
+        assert list(m.active) == [True, k % 2 == 0]
     assert [m.f_hat[0] for _, m in got["/epuck_2/estimate"]] == [0.1 * k for k in range(5)]
     assert [m.neighbor_count for _, m in got["/epuck_2/estimate"]] == list(range(5))
-    assert [m.linear.x for _, m in got["/epuck_2/cmd_vel"]] == [0.01 * k for k in range(5)] + [1.0, 2.0, 3.0]
+    cmd = [m.linear.x for _, m in got["/epuck_2/cmd_vel"]]
+    assert cmd[:5] == [0.01 * k for k in range(5)]  # reliable, before the best-effort publisher came
+    assert 1 <= len(cmd[5:]) and is_subsequence(cmd[5:], [1.0 + k for k in range(BE_SENT)]), cmd
     assert [m.data for _, m in got["/sim/contacts"]] == list(range(5))
+    assert int(closed.group(1)) == sum(len(rows) for rows in got.values())
     # receive times on the wall clock (no use_sim_time), increasing within a topic
     for rows in got.values():
         ts = [t for t, _ in rows]
         assert ts == sorted(ts) and abs(ts[0] / 1e9 - time.time()) < 120
     info = bagio.topic_counts(out)
-    assert info["/sim/ground_truth"] == ("swarm_msgs/msg/SwarmState", 5)
+    assert info["/sim/ground_truth"] == ("swarm_msgs/msg/SwarmState", len(truth))
     meta = (out / "metadata.yaml").read_text()
     assert "version: 9" in meta and "best_effort" in meta and "transient_local" in meta
     assert "(zstd; lock-step topics left out)" in text

@@ -476,22 +476,25 @@ def simulate_network(
     rs = np.zeros((steps + 1, n, d))
     acts = np.zeros((steps + 1, n), dtype=bool)
     lim = np.zeros(steps + 1, dtype=np.int64)
-    cache_key: tuple[int, int, bytes] | None = None
+    # the edge gains of the last step, rebuilt only when the weights or the membership change
+    # (compared by value: a signal may return a new array with the same entries every step)
+    seen: tuple[FloatArray, FloatArray | None, npt.NDArray[np.bool_]] | None = None
     la = lbh = lbd = np.zeros((n, n))
     n_lim = 0
+    all_on = np.ones(n, dtype=bool)
     for s in range(steps + 1):
         t = float(ts[s])
         r_t = as_array("inputs(t)", inputs(t), shape=(n, d))
-        act = np.ones(n, dtype=bool) if active is None else np.asarray(active(t), dtype=bool)
+        act = all_on if active is None else np.asarray(active(t), dtype=bool)
         rs[s], acts[s] = r_t, act
         ys[s, act] = (w + r_t)[act] if estimator.kind == "P" else v[act]
         if s == steps:
             break
-        a_raw = a_weights(t)
-        b_raw = None if b_weights is None else b_weights(t)
-        key = (id(a_raw), id(b_raw), act.tobytes())
-        if key != cache_key:  # weights or membership changed: rebuild the edge gains
-            cache_key = key
+        a_raw = np.asarray(a_weights(t), dtype=np.float64)
+        b_raw = None if b_weights is None else np.asarray(b_weights(t), dtype=np.float64)
+        if seen is None or not (np.array_equal(act, seen[2]) and np.array_equal(a_raw, seen[0])
+                                and (b_raw is None or np.array_equal(b_raw, seen[1]))):
+            seen = (a_raw.copy(), None if b_raw is None else b_raw.copy(), act.copy())
             a_t = as_symmetric("a_weights(t)", a_raw, n)
             b_t = np.zeros((n, n)) if b_raw is None else as_symmetric("b_weights(t)", b_raw, n)
             if np.any(a_t < 0.0) or np.any(b_t < 0.0):
@@ -510,15 +513,14 @@ def simulate_network(
             if estimator.kind == "PI":
                 n_lim += int(np.count_nonzero(link & (step * b_t > 0.5 * cap)))
         lim[s] = n_lim
-        frozen = ~act
+        frozen = ~act[:, None]  # an inactive agent keeps its state
         if estimator.kind == "P":
             w_new = decay * w - la @ (w + r_t)
-            w = np.where(frozen[:, None], w, w_new)
+            w = np.where(frozen, w, w_new)
         else:
             v_new = decay * v + (1.0 - decay) * r_t - la @ v + lbh @ w
             w_new = w - lbd @ v
-            v = np.where(frozen[:, None], v, v_new)
-            w = np.where(frozen[:, None], w, w_new)
+            v, w = np.where(frozen, v, v_new), np.where(frozen, w, w_new)
     return NetworkRun(t=ts, y=ys, r=rs, active=acts, limited_edges=lim)
 
 
