@@ -16,6 +16,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from ground_truth import shape_errors, truth_arrays
+
 from swarm_agent_pkg.core import formation, motion
 from swarm_sim_pkg import bagio
 
@@ -39,8 +41,9 @@ def diagnostics(bag: Path, k: int) -> dict[str, str]:
 
 
 def odometry(bag: Path, k: int) -> np.ndarray:
-    rows = [(t * 1e-9, m.pose.pose.position.x, m.pose.pose.position.y)
-            for _, t, m in bagio.read_bag(bag, topics=[f"/epuck_{k}/odom"])]
+    """Robot k's odometry as recorded: header stamp (s), x, y (m)."""
+    rows = [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.pose.pose.position.x, m.pose.pose.position.y)
+            for _, _, m in bagio.read_bag(bag, topics=[f"/epuck_{k}/odom"])]
     return np.array(rows)
 
 
@@ -53,50 +56,70 @@ def emulated(tmp_path_factory: pytest.TempPathFactory, ros_domains) -> Path:
 
 
 def test_emulated_run_reaches_the_goal_from_its_bag(emulated: Path) -> None:
+    """Judged from the emulator's ground truth in the bag: the formation starts far from its goal
+    (e about 0.2) and holds it over the last 10 s in spite of the link faults: centroid within
+    10 mm, covariance within 5 %, e within 5 % (measured: about 3 mm, 2 %, 2 %)."""
     info = json.loads((emulated / "run.json").read_text())
     assert info["backend"] == "emulated"
     assert set(info["exit_codes"]) == {"recorder", "emulator", "radio", "localizer", "agents_0-3",
                                        *(f"bridge_{k}" for k in range(4))}
     assert all(code == 0 for code in info["exit_codes"].values()), info["exit_codes"]
+    ts, poses, act = truth_arrays(emulated / "bag")
+    f_star = np.array([0.0, 0.0, 0.12, 0.0, 0.12])  # e2e_epuck.yaml's goal
+    assert act.all() and ts[-1] >= 39.9
+    assert shape_errors(poses[0], f_star)[2] > 0.15
+    window = np.flatnonzero(ts > ts[-1] - 10.0)
+    assert window.size >= 95
+    worst = np.array([shape_errors(poses[i], f_star) for i in window]).max(axis=0)
+    assert worst[0] <= 0.010 and worst[1] <= 0.05 and worst[2] <= 0.05, \
+        f"worst centroid {1000 * worst[0]:.1f} mm, covariance {100 * worst[1]:.2f} %, e {100 * worst[2]:.2f} %"
+    # the analysis judged the same ground truth: its final e is the last sample's
     m = json.loads((emulated / "metrics.json").read_text())
     assert m["run"].get("truth_source", "ground_truth") == "ground_truth"
-    limit = 0.05
-    for ph in m["phases"]:
-        assert ph["final_error"] <= limit, ph
+    assert m["phases"][-1]["final_error"] == pytest.approx(shape_errors(poses[-1], f_star)[2], rel=1e-6)
     # the agents saw odometry from the bridges only: no simulator odometry in this run
     counts = bagio.topic_counts(emulated / "bag")
     for k in range(4):
-        assert counts[f"/epuck_{k}/odom"][1] > 10 * 50  # about 10 Hz over the 60 s
+        assert counts[f"/epuck_{k}/odom"][1] > 10 * 30  # about 10 Hz over the 40 s, less the faults
         assert f"/epuck_{k}/diagnostics" in counts
 
 
 def test_emulated_faults_are_survived_and_counted(emulated: Path) -> None:
+    """Each fault three ways: the emulator says it injected it (its log), the bridge counted it
+    (its diagnostics), and the odometry in the bag shows it: no reply, no odometry, so a gap
+    while robot 0's link is down (2 s) and while robot 1's replies are garbled (2 s), a shorter
+    one while robot 2's replies come after the bridge's read timeout; robot 3 had no fault."""
+    emu_log = (emulated / "logs" / "emulator.log").read_text()
+    for line in ("fault: epuck_0 link dropped for 2 s", "fault over: epuck_0 link back",
+                 "fault: epuck_1 replies get 3 garbage bytes in front for 2 s", "fault over: epuck_1 replies clean",
+                 "fault: epuck_2 replies delayed by 150 ms for 1 s", "fault over: epuck_2 replies no longer delayed"):
+        assert line in emu_log, line
     bag = emulated / "bag"
     d0, d1, d2 = (diagnostics(bag, k) for k in range(3))
     assert int(d0["link_losses"]) >= 1 and int(d0["reconnects"]) >= 1 and d0["connected"] == "true"
     assert int(d1["bad_replies"]) >= 1 and int(d1["bytes_rejected"]) >= 3 and d1["connected"] == "true"
     assert int(d2["timeouts"]) >= 1 and d2["connected"] == "true"
-    # robot 0's odometry across the 2 s drop: it pauses and goes on, it never jumps
-    od = odometry(bag, 0)
-    t, xy = od[:, 0], od[:, 1:]
-    gaps = np.diff(t)
-    assert gaps.max() >= 1.5  # the link was down
-    step = np.hypot(*np.diff(xy, axis=0).T)
     vmax = 1000 * 2 * np.pi * 0.0205 / 1000  # the e-puck's top speed (m/s)
-    assert np.all(step <= vmax * (gaps + 0.1) + 1e-6)
-    after = t > t[np.argmax(gaps)]
-    assert after.sum() > 100  # odometry goes on after the reconnect
+    for k, (t_fault, min_gap) in {0: (12.0, 1.5), 1: (16.0, 1.5), 2: (20.0, 0.2), 3: (None, None)}.items():
+        od = odometry(bag, k)
+        t, xy = od[:, 0], od[:, 1:]
+        gaps = np.diff(t)
+        if t_fault is None:
+            assert gaps.max() < 0.5, (k, gaps.max())
+        else:
+            i = int(np.argmax(gaps))
+            assert gaps[i] >= min_gap and t_fault - 0.5 <= t[i] <= t_fault + 1.0, (k, t[i], gaps[i])
+            assert (t > t[i + 1]).sum() > 100  # odometry goes on after the fault
+        # across every gap it pauses and goes on, it never jumps (garbage is never read as counters)
+        step = np.hypot(*np.diff(xy, axis=0).T)
+        assert np.all(step <= vmax * (gaps + 0.1) + 1e-6), k
 
 
 def test_emulated_odometry_drifts_like_the_simulators(emulated: Path) -> None:
     """The bridge's dead reckoning (from the counters it read) against the emulator's ground
     truth: it drifts (calibration error, slip), but by centimetres, not more."""
     bag = emulated / "bag"
-    truth_t, truth = [], []
-    for _, t, msg in bagio.read_bag(bag, topics=["/sim/ground_truth"]):
-        truth_t.append(t * 1e-9)
-        truth.append(np.column_stack([msg.x, msg.y, msg.theta]))
-    tt, tr = np.array(truth_t), np.array(truth)
+    tt, tr, _ = truth_arrays(bag)
     od = odometry(bag, 3)  # robot 3 had no fault: its odometry is continuous from the start
     x0, y0, th0 = tr[0, 3]  # the odometry frame is the robot's pose when its bridge connected
     c, s_ = np.cos(th0), np.sin(th0)
@@ -172,7 +195,7 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) 
         refs = motion.reference_point(poses, offset=0.035)
         return float(formation.relative_error(formation.statistics(refs), f_star))
 
-    assert full.size > 10, f"{full.size} camera frames with every robot seen"
+    assert full.size > 6, f"{full.size} camera frames with every robot seen"  # 1 Hz camera, 12 s
     assert err(full[-1]) < 0.5 * err(full[0]), (err(full[0]), err(full[-1]))
     radio = [msg for _, _, msg in bagio.read_bag(out / "bag", topics=["/radio/stats"])]
     assert radio and radio[-1].delivered > 100, radio[-1:]  # the radio relayed on camera poses

@@ -1,8 +1,11 @@
 """End to end: a short scenario run as real processes; assertions on numbers read back from its bag.
 
-Nothing here trusts what the agents report about themselves: positions, goal errors and
-radio counts come from the recorded ground truth and radio statistics. Timing does not
-enter any assertion (the run is paced in sim time; a slow machine only takes longer).
+Nothing here trusts what the agents or the radio report about themselves: the formation's
+centroid, covariance and goal error come from the recorded ground truth, computed here with
+numpy; the loss rate and the lock step from the packets the agents sent (``radio/tx``) and
+those the radio delivered (``radio/rx``), as recorded. Timing does not enter any assertion
+(the run is paced in sim time; a slow machine only takes longer), and the tests that stop a
+run part-way wait for the runner's own progress lines, not for a number of seconds.
 """
 
 from __future__ import annotations
@@ -10,9 +13,11 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -21,11 +26,17 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from ground_truth import packets, shape_errors, truth_arrays
+
 from swarm_agent_pkg.core import formation, motion
 from swarm_sim_pkg import bagio
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "tests" / "data" / "e2e_epuck.yaml"
+SHORT = ROOT / "tests" / "data" / "e2e_short.yaml"  # 25 s, no events
+# the scenario's phases: (start, end, goal f*, robots on)
+F1, F2 = np.array([0.0, 0.0, 0.12, 0.0, 0.12]), np.array([0.1, 0.0, 0.1, 0.0, 0.09])
+PHASES = [(0.0, 50.0, F1, 4), (50.0, 90.0, F2, 4), (90.0, 120.0, F2, 3)]
 
 
 def run(out: Path, *extra: str, domain: int, timeout: float = 900.0) -> subprocess.CompletedProcess[str]:
@@ -44,14 +55,50 @@ def finished(tmp_path_factory, ros_domains):
     return out, res
 
 
-def truth_arrays(bag: Path):
-    xs, ts, act = [], [], []
-    for topic, t_ns, msg in bagio.read_bag(bag, topics=["/sim/ground_truth"]):
-        assert topic == "/sim/ground_truth"
-        ts.append(t_ns * 1e-9)
-        xs.append(np.column_stack([msg.x, msg.y, msg.theta]))
-        act.append(np.array(msg.active, dtype=bool))
-    return np.array(ts), np.array(xs), np.array(act)
+class Progress:
+    """The runner's stderr, read line by line in a thread (its progress lines say the sim time)."""
+
+    SIM = re.compile(r"\[run\] sim\s+([0-9.]+)/")
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.lines: list[str] = []
+        self._cv = threading.Condition()
+        self._thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
+        self._thread.start()
+
+    def _read(self, proc: subprocess.Popen[str]) -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            with self._cv:
+                self.lines.append(line)
+                self._cv.notify_all()
+        with self._cv:
+            self.lines.append("")  # end of output
+            self._cv.notify_all()
+
+    def wait_sim_time(self, t: float, timeout: float = 180.0) -> float:
+        """Block until a progress line reports sim time >= ``t`` (s); returns that sim time."""
+        deadline = time.monotonic() + timeout
+        seen = 0
+        with self._cv:
+            while True:
+                for line in self.lines[seen:]:
+                    if line == "":
+                        raise AssertionError(f"the runner ended before sim time {t:g} s:\n{self.text()[-3000:]}")
+                    m = self.SIM.search(line)
+                    if m and float(m.group(1)) >= t:
+                        return float(m.group(1))
+                seen = len(self.lines)
+                left = deadline - time.monotonic()
+                assert left > 0, f"no sim time >= {t:g} s in {timeout:g} s:\n{self.text()[-3000:]}"
+                self._cv.wait(left)
+
+    def text(self) -> str:
+        return "".join(self.lines)
+
+    def join(self) -> str:
+        self._thread.join(timeout=60)
+        return self.text()
 
 
 def test_runner_prints_the_output_directory_last(finished):
@@ -83,39 +130,83 @@ def test_every_process_ran_and_stopped_cleanly(finished):
     assert info["sim_time_reached_s"] >= 120.0
 
 
-def test_goal_error_from_ground_truth_drops_and_matches_metrics(finished):
+def test_every_phase_reaches_its_goal_in_the_ground_truth(finished):
+    """Each phase starts far from its goal (the first from the start poses, the others after the
+    goal change and the switch-off) and holds it over its last 10 s: centroid within 10 mm,
+    covariance within 5 %, e within 5 % (the scenario's pass threshold). Measured on this
+    scenario: at most 3.1 mm, 2.5 %, 2.8 %; at each phase's start e is 0.2, 0.58 and 0.8."""
     out, _ = finished
     ts, poses, act = truth_arrays(out / "bag")
-    assert len(ts) > 500 and poses.shape[1] == 4
-    f1 = np.array([0.0, 0.0, 0.12, 0.0, 0.12])
-    refs0 = motion.reference_point(poses[0], offset=0.035)
-    e_start = formation.relative_error(formation.statistics(refs0), f1)
-    i50 = np.searchsorted(ts, 49.9)
-    e_49 = formation.relative_error(formation.statistics(motion.reference_point(poses[i50], offset=0.035)), f1)
-    assert e_49 < 0.5 * e_start
-    # robot 3 is switched off at t = 90 and does not move afterwards
-    after = ts > 91.0
+    assert len(ts) > 1000 and poses.shape[1] == 4
+    for start, end, f_star, n_on in PHASES:
+        first = int(np.flatnonzero(ts > start + 0.05)[0])  # the switch-off is in the truth 0.1 s later
+        assert act[first].sum() == n_on, (start, act[first])
+        e_start = shape_errors(poses[first][act[first]], f_star)[2]
+        assert e_start > 0.15, (start, e_start)
+        window = np.flatnonzero((ts > end - 10.0) & (ts <= end - 0.05))
+        assert window.size >= 95, (end, window.size)  # 10 Hz ground truth
+        errs = np.array([shape_errors(poses[i][act[i]], f_star) for i in window])
+        assert act[window].sum(axis=1).tolist() == [n_on] * window.size
+        worst = errs.max(axis=0)
+        assert worst[0] <= 0.010 and worst[1] <= 0.05 and worst[2] <= 0.05, \
+            f"phase [{start:g}, {end:g}]: worst centroid {1000 * worst[0]:.1f} mm, covariance " \
+            f"{100 * worst[1]:.2f} %, e {100 * worst[2]:.2f} % over its last 10 s"
+
+
+def test_switched_off_robot_stays_put(finished):
+    out, _ = finished
+    ts, poses, act = truth_arrays(out / "bag")
+    after = ts > 90.15
+    assert after.sum() > 250
     assert not act[after, 3].any() and act[after, :3].all()
     assert np.ptp(poses[after, 3, :2], axis=0).max() < 1e-6
-    # the analysis computed its final error from the same ground truth
-    m = json.loads((out / "metrics.json").read_text())
-    last = m["phases"][-1]
-    refs = motion.reference_point(poses[-1][:3], offset=0.035)
-    f2 = np.asarray(last["f_star"])
-    assert last["final_error"] == pytest.approx(formation.relative_error(formation.statistics(refs), f2), abs=0.02)
 
 
-def test_radio_counts_are_consistent_with_the_loss_model(finished):
+def test_metrics_report_the_ground_truths_final_errors(finished):
+    """metrics.json's final e, centroid and covariance errors of each phase are those of the
+    phase's last ground-truth sample (header stamp before the phase's end; the run's last
+    sample closes the last phase), recomputed here with numpy."""
     out, _ = finished
+    ts, poses, act = truth_arrays(out / "bag")
+    m = json.loads((out / "metrics.json").read_text())
+    assert [(ph["t_start"], ph["n_active"]) for ph in m["phases"]] == [(a, n) for a, _, _, n in PHASES]
+    for ph, (_, end, f_star, _) in zip(m["phases"], PHASES, strict=True):
+        np.testing.assert_allclose(ph["f_star"], f_star, atol=1e-12)
+        last = len(ts) - 1 if ph is m["phases"][-1] else int(np.flatnonzero(ts < end - 1e-6)[-1])
+        cen, cov, e = shape_errors(poses[last][act[last]], f_star)
+        assert ph["final_error"] == pytest.approx(e, rel=1e-6), (ph["index"], ts[last])
+        assert ph["final_centroid_error"] == pytest.approx(cen, rel=1e-6, abs=1e-9)
+        assert ph["final_covariance_error"] == pytest.approx(cov, rel=1e-6)
+
+
+def test_radio_loss_rate_from_the_packets_in_the_bag(finished):
+    """Every broadcast of the four robots while all are on (range is infinite) has three
+    receivers; the 20 % loss leaves about 80 % of those copies on the receivers' ``radio/rx``
+    (binomial 4-sigma band). No copy comes back to its sender, none is delivered twice, none
+    that was never sent; the radio's own counters say the same."""
+    out, _ = finished
+    tx, rx = packets(out / "bag")
+    sent = {(k, seq): stamp for k, rows in tx.items() for stamp, seq in rows}
+    assert len(sent) == sum(len(rows) for rows in tx.values())  # (sender, seq) is unique
+    copies: dict[tuple[int, int], int] = {}
+    for j, rows in rx.items():
+        assert len(rows) == len(set(rows)), f"epuck_{j} got a packet twice"
+        for key in rows:
+            assert key in sent, f"epuck_{j} got {key}, which no agent sent"
+            assert key[0] != j, f"epuck_{j} heard its own packet {key}"
+            copies[key] = copies.get(key, 0) + 1
+    # all four on and nothing of it in flight at the switch-off (latency 5 ms)
+    both = [key for key, stamp in sent.items() if 5.0 <= stamp <= 89.0]
+    attempts = 3 * len(both)
+    assert attempts > 3000
+    delivered = sum(copies.get(key, 0) for key in both)
+    loss = 1.0 - delivered / attempts
+    assert abs(loss - 0.2) < 4 * math.sqrt(0.2 * 0.8 / attempts), f"loss {loss:.4f} over {attempts} copies"
+    # robot 3 is off from 90 s: nothing from it is delivered, nothing reaches it
+    assert not any(key[0] == 3 and sent[key] > 90.1 for key in copies)
     stats = [msg for _, _, msg in bagio.read_bag(out / "bag", topics=["/radio/stats"])]
-    assert stats, "no /radio/stats in the bag"
-    s = stats[-1]
-    attempts = s.delivered + s.dropped_loss
-    assert attempts > 500
-    loss = s.dropped_loss / attempts
-    # 20 % loss: binomial 4-sigma band
-    assert abs(loss - 0.2) < 4 * math.sqrt(0.2 * 0.8 / attempts)
-    assert s.dropped_invalid == 0
+    assert stats and stats[-1].dropped_invalid == 0
+    assert stats[-1].delivered == sum(len(rows) for rows in rx.values())
 
 
 def test_agents_estimates_agree_with_truth_at_the_end_of_phase_one(finished):
@@ -133,43 +224,51 @@ def test_agents_estimates_agree_with_truth_at_the_end_of_phase_one(finished):
         assert np.linalg.norm(y - true_f) <= 0.15 * np.linalg.norm(true_f)
 
 
-def test_lockstep_every_agent_ran_every_control_cycle(finished):
-    """The simulator waits for the agents: no agent skips a 10 Hz cycle, however slow the machine."""
+def test_lockstep_every_agent_broadcast_every_cycle(finished):
+    """The simulator waits for the agents, so no agent misses a cycle however slow the machine:
+    each agent's broadcasts in the bag (5 Hz, every other 10 Hz cycle) are numbered without a
+    gap and stamped exactly 0.2 s apart to the end of the run; robot 3 included (switched off,
+    its agent still runs, the radio just stops relaying it)."""
     out, _ = finished
-    stamps: dict[str, list[float]] = {}
+    tx, _ = packets(out / "bag")
+    for k, rows in tx.items():
+        stamps, seqs = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        assert rows and stamps[0] < 3.0 and stamps[-1] >= 119.7, (k, stamps[:1], stamps[-1:])
+        assert np.all(np.diff(seqs) == 1), f"epuck_{k}: broadcasts missing after seq {seqs[:-1][np.diff(seqs) != 1]}"
+        np.testing.assert_allclose(np.diff(stamps), 0.2, atol=1e-6, err_msg=f"epuck_{k}")
+    # the recorded lock-step reports agree: one tick per 10 Hz cycle while robot 3 is on
+    ticks: dict[str, list[float]] = {}
     for topic, _, msg in bagio.read_bag(out / "bag", topics=[f"/epuck_{k}/tick" for k in range(4)]):
-        stamps.setdefault(topic, []).append(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
-    assert len(stamps) == 4
-    for topic, v in stamps.items():
+        ticks.setdefault(topic, []).append(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
+    assert len(ticks) == 4
+    for topic, v in ticks.items():
         t = np.sort(np.asarray(v))
-        assert t[-1] >= 119.9, topic
-        if topic == "/epuck_3/tick":  # robot 3 is switched off at 90 s: its agent is not waited for
-            t = t[t <= 90.0]
+        t = t[t <= 90.0] if topic == "/epuck_3/tick" else t
         np.testing.assert_allclose(np.diff(t), 0.1, atol=1e-6, err_msg=topic)
 
 
 def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
     env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
-    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out",
-                             str(tmp_path), "--speed", "4"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out",
+                             str(tmp_path), "--speed", "4"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True, env=env, start_new_session=True)
+    progress = Progress(proc)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (tmp_path / "bag").exists():
-            time.sleep(0.2)
-        time.sleep(8.0)
+        reached = progress.wait_sim_time(2.0)  # running, and recording, for 2 s of sim time
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=180)
+        proc.wait(timeout=180)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+    err = progress.join()
     assert proc.returncode == 130, err[-2000:]
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["interrupted"] is True
+    assert reached <= info["sim_time_reached_s"] < 25.0
     for name in info["exit_codes"]:
         assert info["exit_codes"][name] is not None
     n = sum(1 for _ in bagio.read_bag(tmp_path / "bag", topics=["/sim/ground_truth"]))
-    assert n > 10
+    assert n > 10  # 10 Hz over at least 2 s
     assert (tmp_path / "metrics.json").exists()
 
 
@@ -189,35 +288,44 @@ def _pids_in_domain(domain: str, needle: str) -> list[int]:
 
 
 def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
+    """Agent 1 (its own process) is killed at the first progress line past 5 s of sim time (at
+    speed 5 the lines come every 10 s of sim time) in a 40 s run: the simulator stops waiting for
+    it, the run ends normally, and the agents left agree again."""
     domain = str(ros_domain)
     env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
-    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out",
-                             str(tmp_path), "--speed", "8", "--quiet", "--agents-per-process", "1"],
-                            stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out",
+                             str(tmp_path), "--speed", "5", "--agents-per-process", "1"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    progress = Progress(proc)
     try:
-        victim: list[int] = []
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not victim:
-            time.sleep(0.5)
-            victim = _pids_in_domain(domain, "__ns:=/epuck_1")
-        assert victim, "agent 1 never started"
-        time.sleep(4.0)
+        killed_at = progress.wait_sim_time(5.0)
+        assert killed_at <= 15.0, f"the first progress line past 5 s came at {killed_at} s"
+        victim = _pids_in_domain(domain, "__ns:=/epuck_1")
+        assert victim, "agent 1 is not running"
         os.kill(victim[0], signal.SIGKILL)
-        _, err = proc.communicate(timeout=600)
+        proc.wait(timeout=600)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+    err = progress.join()
     assert proc.returncode == 0, err[-2000:]
     assert "agent_1 exited with code -9; the run goes on without it" in err
     sim_log = (tmp_path / "logs" / "simulator.log").read_text()
     assert "lockstep: not waiting any more for epuck_1" in sim_log
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["exit_codes"]["agent_1"] == -9
-    assert info["sim_time_reached_s"] >= 120.0
-    # the agents still talking (0 and 2; robot 3 is switched off at 90 s) agree with each other again
+    assert info["sim_time_reached_s"] >= 25.0
+    # agent 1 broadcast until it was killed and never after; the others to the end
+    tx, _ = packets(tmp_path / "bag")
+    assert killed_at - 0.5 <= tx[1][-1][0] <= killed_at + 5.0, (killed_at, tx[1][-1])
+    for k in (0, 2, 3):
+        assert tx[k][-1][0] >= 24.7, (k, tx[k][-1])
+    # the agents still talking agree with each other again
     last = {}
-    for topic, _, msg in bagio.read_bag(tmp_path / "bag", topics=["/epuck_0/estimate", "/epuck_2/estimate"]):
+    topics = [f"/epuck_{k}/estimate" for k in (0, 2, 3)]
+    for topic, _, msg in bagio.read_bag(tmp_path / "bag", topics=topics):
         last[topic] = np.asarray(msg.f_hat)
-    y0, y2 = last["/epuck_0/estimate"], last["/epuck_2/estimate"]
-    assert np.linalg.norm(y0 - y2) <= 0.05 * np.linalg.norm(y0)
+    y0 = last["/epuck_0/estimate"]
+    for topic in topics[1:]:
+        assert np.linalg.norm(last[topic] - y0) <= 0.05 * np.linalg.norm(y0), topic

@@ -4,7 +4,7 @@
 base: e2e_epuck.yaml
 name: e2e_emulated
 description: end-to-end test scenario behind the emulator, with link faults
-duration: 60.0
+duration: 40.0
 events:
   - {t: 12.0, label: "robot 0 link dropped 2 s", fault: {robot: 0, kind: drop, duration: 2.0}}
   - {t: 16.0, label: "robot 1 garbage bytes", fault: {robot: 1, kind: corrupt, bytes: 3, duration: 2.0}}
