@@ -35,19 +35,33 @@ def _call(server: PtyServer, fn: object) -> None:
     assert done.wait(5)
 
 
+def _wait_written(server: PtyServer, port: PtyPort, timeout: float = 5.0) -> None:
+    """Until the emulated robot has written every reply and banner it had due (an event, not a
+    sleep: a loaded machine only makes it come later)."""
+    deadline = time.monotonic() + timeout
+    box: list[bool] = []
+    while True:
+        _call(server, lambda: box.append(not port.pending))
+        if box[-1]:
+            return
+        assert time.monotonic() < deadline, "the emulator never wrote what it had due"
+        time.sleep(0.01)
+
+
 @pytest.mark.parametrize("mode", ["binary", "ascii"])
 def test_exchange_sets_speeds_and_reads_counters(served: tuple[PtyServer, PtyPort, WallClockRobot], mode: str) -> None:
-    _, port, robot = served
+    server, port, robot = served
     link = SerialLink(str(port.link), mode=mode, timeout=0.5)
     link.open()
     assert link.version().startswith("Version 1.2.2")
+    t0 = time.monotonic()
     counters, rtt = link.exchange(400, -200)
-    assert robot.wheels == (400, -200) and 0 < rtt < 0.5
+    assert robot.wheels == (400, -200) and 0 < rtt <= time.monotonic() - t0  # the exchange's own time
     time.sleep(0.3)
     counters, _ = link.exchange(0, 0)
     c = robot.counters()
-    assert counters == c and c[0] > 50 and c[1] < -25  # about 0.3 s at 400 / -200 steps/s
-    time.sleep(0.2)  # the banner came 50 ms after the open: never taken for a reply
+    assert counters == c and c[0] >= 400 * 0.3 - 1 and c[1] <= -200 * 0.3 + 1  # at least 0.3 s at 400 / -200 steps/s
+    _wait_written(server, port)  # the banner came 50 ms after the open: never taken for a reply
     assert link.exchange(0, 0)[0] == c
     link.close()
 
@@ -58,7 +72,7 @@ def test_garbage_in_front_of_a_reply_is_rejected_and_the_stream_resynchronised(
     link = SerialLink(str(port.link), timeout=0.5)
     link.open()
     link.version()
-    time.sleep(0.1)  # after the banner
+    _wait_written(server, port)  # after the banner
     good = link.exchange(0, 0)[0]
     for n in (1, 3, 4, 8, 11):  # 4 and 8 bytes: as long as a counters field / the whole reply
         _call(server, lambda n=n: setattr(port, "corrupt", n))
@@ -76,13 +90,13 @@ def test_late_reply_times_out_then_is_discarded(served: tuple[PtyServer, PtyPort
     link = SerialLink(str(port.link), timeout=0.1)
     link.open()
     link.version()
-    time.sleep(0.1)  # after the banner
+    _wait_written(server, port)  # after the banner
     link.exchange(0, 0)
     _call(server, lambda: setattr(port, "delay", 0.3))
     with pytest.raises(LinkTimeoutError):
         link.exchange(100, 100)
     _call(server, lambda: setattr(port, "delay", 0.0))
-    time.sleep(0.4)  # the late reply arrives now
+    _wait_written(server, port)  # the late reply has arrived, before the next request
     counters, _ = link.exchange(0, 0)
     assert counters == robot.counters()
     assert link.bytes_rejected >= 8
