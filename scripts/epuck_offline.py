@@ -22,7 +22,9 @@ synchronous clock (every agent steps at the same instants; broadcasts in the age
 ``--stagger``), delivery within one control cycle, and, by default, perfect poses
 (``--sensing camera``: each agent's pose is the agents' ``PoseFilter`` fed with exact
 odometry increments and the scenario's noisy camera fixes). ``--trace FILE`` writes every
-step's errors, estimate spread and pose error as CSV.
+step's errors, estimate spread and pose error as CSV; ``--poses FILE`` every robot's true pose
+(x, y, theta) and whether it is on after each step, so what the summary says can be recomputed
+from the poses alone.
 
 ``--estimate`` chooses what each agent's controller is fed:
 
@@ -255,6 +257,7 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
     rec_spread = np.zeros(steps)
     rec_contacts = np.zeros(steps, dtype=int)
     rec_pose = np.zeros(steps)
+    rec_poses = np.zeros((steps, n, 4)) if args.poses else None  # x, y, theta, on after each step
     min_sep = math.inf
     decay = math.exp(-gamma * dt)
     cur = -1
@@ -307,6 +310,8 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
         moved = arena.resolve(xy + np.column_stack([dx, dy]), contacts, previous=prev, active=active)
         xy, th, contacts = moved.positions, th_new, moved.contacts
         f_new = formation.statistics(motion.reference_point(true_poses(), offset=OFFSET)[active])
+        if rec_poses is not None:
+            rec_poses[k] = np.column_stack([true_poses(), active])
         cen, cov = metrics.formation_errors(f_new, f_star)
         rec_phase[k] = phase
         rec_e[k] = formation.relative_error(metrics.in_units(f_new, scale), metrics.in_units(f_star, scale))
@@ -328,7 +333,9 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
                               "gamma": gamma, "a0": a0, "b0": b0,
                               "gain_diag": [float(v) for v in phases[0].gains[0] / unit_gain],
                               "lambda_diag": [float(v) for v in phases[0].gains[1] / unit_gain],
-                              "phases_s": [p.end - p.start for p in phases]}
+                              "phases_s": [p.end - p.start for p in phases],
+                              "f_star": [[float(v) for v in p.f_star] for p in phases],  # SI, per phase
+                              "length_scale": scale, "ref_offset": OFFSET}
     acc = np.array(args.accept) * np.array([1e-3, 1e-2, 1e-2])
     mar = np.array(args.margin) * np.array([1e-3, 1e-2, 1e-2])
     for p, ph in enumerate(phases):
@@ -352,6 +359,11 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
         cols = np.column_stack([np.arange(steps) * dt + dt, rec_phase, rec_e, rec_c, rec_cov, rec_spread, rec_pose])
         np.savetxt(path, cols, fmt="%.6g", delimiter=",",
                    header="t_s,phase,e,centroid_error_m,covariance_error,estimate_spread,pose_error_rms_m")
+    if rec_poses is not None:
+        path = Path(str(args.poses).format(seed=seed))
+        cols = np.column_stack([np.arange(steps) * dt + dt, rec_phase, rec_poses.reshape(steps, 4 * n)])
+        names = ",".join(f"x_{i},y_{i},theta_{i},on_{i}" for i in range(n))
+        np.savetxt(path, cols, fmt="%.17g", delimiter=",", header=f"t_s,phase,{names}")
     out["min_separation_m"] = round(min_sep, 3)
     return out
 
@@ -433,6 +445,7 @@ def main() -> int:
                     help="centroid (mm), covariance (%%), e (%%) for margin_s")
     ap.add_argument("--markdown", action="store_true", help="print the per-seed table instead of JSON")
     ap.add_argument("--trace", help="write every step's errors to this CSV ({seed} is replaced by the seed)")
+    ap.add_argument("--poses", help="write every robot's true pose after each step to this CSV ({seed} as --trace)")
     ap.add_argument("--progress", action="store_true")
     args = ap.parse_args()
     seeds = args.seeds or ([args.seed] if args.seed is not None else [load_scenario(args.scenario).seed])

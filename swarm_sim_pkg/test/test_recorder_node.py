@@ -201,7 +201,7 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path, ros_doma
     # rarely; a loaded machine can drop one), so at least one of each, not all of them
     truth = [m for _, m in got["/sim/ground_truth"]]
     sent_x = [[0.1 * k, -0.1 * k] for k in range(5)]
-    assert 1 <= len(truth) and is_subsequence([list(m.x) for m in truth], sent_x), [list(m.x) for m in truth]
+    assert len(truth) >= 1 and is_subsequence([list(m.x) for m in truth], sent_x), [list(m.x) for m in truth]
     for m in truth:
         k = sent_x.index(list(m.x))
         assert list(m.active) == [True, k % 2 == 0]
@@ -209,7 +209,7 @@ def test_recorder_sigint_records_every_type_with_matching_qos(tmp_path, ros_doma
     assert [m.neighbor_count for _, m in got["/epuck_2/estimate"]] == list(range(5))
     cmd = [m.linear.x for _, m in got["/epuck_2/cmd_vel"]]
     assert cmd[:5] == [0.01 * k for k in range(5)]  # reliable, before the best-effort publisher came
-    assert 1 <= len(cmd[5:]) and is_subsequence(cmd[5:], [1.0 + k for k in range(BE_SENT)]), cmd
+    assert len(cmd[5:]) >= 1 and is_subsequence(cmd[5:], [1.0 + k for k in range(BE_SENT)]), cmd
     assert [m.data for _, m in got["/sim/contacts"]] == list(range(5))
     assert int(closed.group(1)) == sum(len(rows) for rows in got.values())
     # receive times on the wall clock (no use_sim_time), increasing within a topic
