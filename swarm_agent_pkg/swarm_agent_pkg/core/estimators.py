@@ -478,7 +478,8 @@ def simulate_network(
     lim = np.zeros(steps + 1, dtype=np.int64)
     # the edge gains of the last step, rebuilt only when the weights or the membership change
     # (compared by value: a signal may return a new array with the same entries every step)
-    seen: tuple[FloatArray, FloatArray | None, npt.NDArray[np.bool_]] | None = None
+    seen: tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]] | None = None
+    no_b: FloatArray = np.zeros(0)  # the P estimator's (absent) integral weights
     la = lbh = lbd = np.zeros((n, n))
     n_lim = 0
     all_on = np.ones(n, dtype=bool)
@@ -491,12 +492,12 @@ def simulate_network(
         if s == steps:
             break
         a_raw = np.asarray(a_weights(t), dtype=np.float64)
-        b_raw = None if b_weights is None else np.asarray(b_weights(t), dtype=np.float64)
+        b_raw = no_b if b_weights is None else np.asarray(b_weights(t), dtype=np.float64)
         if seen is None or not (np.array_equal(act, seen[2]) and np.array_equal(a_raw, seen[0])
-                                and (b_raw is None or np.array_equal(b_raw, seen[1]))):
-            seen = (a_raw.copy(), None if b_raw is None else b_raw.copy(), act.copy())
+                                and np.array_equal(b_raw, seen[1])):
+            seen = (a_raw.copy(), b_raw.copy(), act.copy())
             a_t = as_symmetric("a_weights(t)", a_raw, n)
-            b_t = np.zeros((n, n)) if b_raw is None else as_symmetric("b_weights(t)", b_raw, n)
+            b_t = np.zeros((n, n)) if b_weights is None else as_symmetric("b_weights(t)", b_raw, n)
             if np.any(a_t < 0.0) or np.any(b_t < 0.0):
                 raise CoreValueError("a_weights/b_weights: expected weights >= 0, got a negative entry")
             link = ((a_t != 0.0) | (b_t != 0.0)) & act[:, None] & act[None, :]
