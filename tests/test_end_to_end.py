@@ -206,7 +206,9 @@ def test_radio_loss_rate_from_the_packets_in_the_bag(finished):
     assert not any(key[0] == 3 and sent[key] > 90.1 for key in copies)
     stats = [msg for _, _, msg in bagio.read_bag(out / "bag", topics=["/radio/stats"])]
     assert stats and stats[-1].dropped_invalid == 0
-    assert stats[-1].delivered == sum(len(rows) for rows in rx.values())
+    # the last counters came out up to a stats period before the last copies
+    recorded = sum(len(rows) for rows in rx.values())
+    assert 0 <= recorded - stats[-1].delivered <= 0.01 * recorded, (recorded, stats[-1].delivered)
 
 
 def test_agents_estimates_agree_with_truth_at_the_end_of_phase_one(finished):
