@@ -6,6 +6,7 @@ component, i.e. an ``N x d`` float64 array. Weight / Laplacian matrices are ``N 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -47,21 +48,28 @@ def as_array(
     Raises:
         CoreValueError: naming ``name``, the expected and the actual value.
     """
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise CoreValueError(f"{name}: expected an array of numbers, got {value!r}") from exc
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr: FloatArray = value  # the common case in the per-cycle code: nothing to convert
+    else:
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise CoreValueError(f"{name}: expected an array of numbers, got {value!r}") from exc
     if ndim is not None and arr.ndim != ndim:
         raise CoreValueError(f"{name}: expected {ndim} dimensions, got shape {arr.shape}")
     if shape is not None:
         want = tuple(shape)
-        mismatch = arr.ndim != len(want) or any(
-            w is not None and w != a for w, a in zip(want, arr.shape, strict=True)
-        )
+        mismatch = arr.ndim != len(want)
+        if not mismatch:
+            for w, a in zip(want, arr.shape, strict=True):
+                if w is not None and w != a:
+                    mismatch = True
+                    break
         if mismatch:
             pretty = "(" + ", ".join("any" if w is None else str(w) for w in want) + ")"
             raise CoreValueError(f"{name}: expected shape {pretty}, got {arr.shape}")
-    if finite and not np.isfinite(arr).all():
+    # a finite sum means finite entries (NaN and inf propagate); only a huge sum needs the full check
+    if finite and not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
         raise CoreValueError(f"{name}: expected finite values, got NaN or inf in {arr!r}")
     return arr
 

@@ -421,11 +421,18 @@ def simulate_connectivity(
     sent = got = 0
     diverged = None
 
+    last: list[tuple[FloatArray, FloatArray, FloatArray, float]] = []  # (raw, a, L, lambda_2) of the last step
+
     def graph_at(s: int) -> tuple[FloatArray, FloatArray]:
-        a = as_symmetric("weights(t)", wfun(float(t[s])), n).copy()
+        raw = np.asarray(wfun(float(t[s])), dtype=np.float64)
+        if last and np.array_equal(raw, last[0][0]):  # the same graph as the step before (by value)
+            _, a, lap, lam[s] = last[0]
+            return a, lap
+        a = as_symmetric("weights(t)", raw, n).copy()
         np.fill_diagonal(a, 0.0)
         lap = laplacian(a)
         lam[s] = float(np.linalg.eigvalsh(lap)[1])
+        last[:] = [(raw.copy(), a, lap, float(lam[s]))]
         return a, lap
 
     for s in range(steps + 1):

@@ -285,20 +285,19 @@ class ConsensusEstimator:
             )
         step = check_positive("dt", dt)
         ids = None if neighbor_ids is None else self._ids(neighbor_ids, k)
-        out, limited = self._edge_outflows(state, r_arr, msgs, a, b, step, degree, neighbor_degrees)
-        decay, _ = exact_factors(self.gamma, step)
-        flat = self._flat(state)
-        own = np.zeros_like(flat)
+        decay, h = exact_factors(self.gamma, step)
+        out, limited = self._edge_outflows(state, r_arr, msgs, a, b, step, degree, neighbor_degrees, decay, h)
+        dec = self._block_decay(decay)
+        new = dec * self._flat(state)
         if self.kind == "PI":
-            own[:d] = (1.0 - decay) * r_arr
-        new = self._block_decay(decay) * flat + own - out.sum(axis=0)
-        ledger = dict(state.ledger)
-        if ids is not None:
-            dec = self._block_decay(decay)
-            for j in ledger:  # every entry forgets at the same rate as the state it is part of
-                ledger[j] = dec * ledger[j]
-            for row, j in enumerate(ids):
-                ledger[j] = ledger.get(j, np.zeros(self.message_size)) + out[row]
+            new[:d] += (1.0 - decay) * r_arr
+        if k:
+            new -= out.sum(axis=0)
+        if ids is None:  # the ledger is left as it is (shared: no state's ledger is changed in place)
+            return self._from_flat(new, limited, state.ledger)
+        ledger = {j: dec * entry for j, entry in state.ledger.items()}  # entries forget like the state
+        for row, j in enumerate(ids):
+            ledger[j] = ledger[j] + out[row] if j in ledger else out[row].copy()
         return self._from_flat(new, limited, ledger)
 
     # -- pairwise-consistent exchange (the edge ledger) ----------------------------------
@@ -322,9 +321,7 @@ class ConsensusEstimator:
         changing, and ageing it by the forgetting alone (without the inflow it kept getting)
         would bias every reconciliation.
         """
-        theirs = as_array("their_entry", their_entry, shape=(self.message_size,))
-        if not np.all(np.isfinite(theirs)):
-            raise CoreValueError("their_entry: expected finite values")
+        theirs = as_array("their_entry", their_entry, shape=(self.message_size,))  # finite, or an error
         mine = state.ledger.get(int(sender), np.zeros(self.message_size))
         agreed = 0.5 * (mine - theirs)
         ledger = dict(state.ledger)
@@ -342,6 +339,8 @@ class ConsensusEstimator:
         step: float,
         degree: int | None,
         neighbor_degrees: object | None,
+        decay: float,
+        h: float,
     ) -> tuple[FloatArray, int]:
         """Per-edge outflows ``E_ij`` (``(k, message_size)``) over one step, and the capped-edge count.
 
@@ -358,7 +357,6 @@ class ConsensusEstimator:
             if neighbor_degrees is None
             else as_array("neighbor_degrees", neighbor_degrees, shape=(k,))
         )
-        decay, h = exact_factors(self.gamma, step)
         cap = stability_cap(deg, nd, decay) if self.cap else np.full(k, np.inf)
         ca = np.minimum(h * a_arr, cap)
         limited = int(np.count_nonzero(h * a_arr > cap))
@@ -371,15 +369,19 @@ class ConsensusEstimator:
         cb_h = np.minimum(h * b_arr, 0.5 * cap)
         cb_dt = np.minimum(step * b_arr, 0.5 * cap)
         limited += int(np.count_nonzero(step * b_arr > 0.5 * cap))
-        dv = state.v[None, :] - msgs[:, :d]
-        dw = state.w[None, :] - msgs[:, d:]
-        return np.hstack([ca[:, None] * dv - cb_h[:, None] * dw, cb_dt[:, None] * dv]), limited
+        dv = state.v - msgs[:, :d]
+        out = np.empty((k, 2 * d))
+        np.multiply(cb_dt[:, None], dv, out=out[:, d:])
+        out[:, :d] = ca[:, None] * dv - cb_h[:, None] * (state.w - msgs[:, d:])
+        return out, limited
 
     def _block_decay(self, decay: float) -> FloatArray:
         """Per-element forgetting of the state blocks: P ``w`` and PI ``v`` forget, PI ``w`` does not."""
         if self.kind == "P":
             return np.full(self.dim, decay)
-        return np.concatenate([np.full(self.dim, decay), np.ones(self.dim)])
+        out = np.ones(2 * self.dim)
+        out[: self.dim] = decay
+        return out
 
     def _flat(self, state: EstimatorState) -> FloatArray:
         return state.w.copy() if self.kind == "P" else np.concatenate([state.v, state.w])
@@ -403,7 +405,7 @@ class ConsensusEstimator:
     @staticmethod
     def _weights(name: str, value: object, k: int) -> FloatArray:
         arr = as_array(name, value, shape=(k,)) if k else np.zeros(0)
-        if np.any(arr < 0.0):
+        if k and arr.min() < 0.0:
             raise CoreValueError(f"{name}: expected weights >= 0, got {arr!r}")
         return arr
 
