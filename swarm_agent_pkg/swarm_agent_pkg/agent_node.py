@@ -197,7 +197,7 @@ class AgentNode(Node):
         self.pub_cmd = self.create_publisher(Twist, "cmd_vel", qos.COMMAND)
         self.pub_tx = self.create_publisher(RadioPacket, "radio/tx", qos.RADIO)
         self.pub_est = self.create_publisher(AgentEstimate, "estimate", qos.COMMAND)
-        self.pub_tick = self.create_publisher(Header, "tick", qos.COMMAND)
+        self.pub_tick = self.create_publisher(Header, "tick", qos.LOCKSTEP)
         self.create_subscription(Odometry, "odom", self._on_odom, qos.SENSOR)
         self.create_subscription(PoseWithCovarianceStamped, "camera_pose", self._on_fix, qos.SENSOR)
         self.create_subscription(RadioPacket, "radio/rx", self._on_packet, qos.RADIO)

@@ -10,7 +10,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-__all__ = ["COMMAND", "LATCHED", "RADIO", "SENSOR"]
+__all__ = ["COMMAND", "LATCHED", "LOCKSTEP", "RADIO", "SENSOR"]
 
 #: pose and odometry streams: newest value wins
 SENSOR: QoSProfile = qos_profile_sensor_data
@@ -32,4 +32,11 @@ LATCHED = QoSProfile(
 #: DDS transport itself must not drop them
 RADIO = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST, depth=50, reliability=QoSReliabilityPolicy.RELIABLE
+)
+
+#: lock-step reports (``tick`` topics: one per agent cycle, per sensor frame, per radio packet
+#: taken): the simulator waits for each, so none may be dropped, also not in a burst of one per
+#: robot (the radio's, when every agent broadcasts in the same cycle)
+LOCKSTEP = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliability=QoSReliabilityPolicy.RELIABLE
 )

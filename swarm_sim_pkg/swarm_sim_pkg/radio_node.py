@@ -215,7 +215,7 @@ class RadioNode(Node):
 
         self.pub_stats = self.create_publisher(RadioStats, "radio/stats", qos.COMMAND)
         self.pub_state = self.create_publisher(RadioConfig, "radio/state", qos.LATCHED)
-        self.pub_tick = self.create_publisher(Header, "radio/tick", qos.COMMAND)  # for the lock step
+        self.pub_tick = self.create_publisher(Header, "radio/tick", qos.LOCKSTEP)  # for the lock step
         if self._camera:
             for k in robot_ids:
                 self._add_robot(k)

@@ -315,9 +315,9 @@ class SimulatorNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos.COMMAND)
         self.pub_gt = self.create_publisher(SwarmState, "sim/ground_truth", qos.SENSOR)
         for lock in self.sensors:
-            self.create_subscription(Header, lock.topic, lambda m, s=lock: self._on_sensor_tick(s, m), qos.COMMAND)
+            self.create_subscription(Header, lock.topic, lambda m, s=lock: self._on_sensor_tick(s, m), qos.LOCKSTEP)
         if self.radio_lock:
-            self.create_subscription(Header, "radio/tick", self._on_radio_tick, qos.COMMAND)
+            self.create_subscription(Header, "radio/tick", self._on_radio_tick, qos.LOCKSTEP)
         self.pub_targets = (self.create_publisher(SwarmState, "sim/targets", qos.SENSOR)
                             if self.target_motion.ids else None)
         self.pub_contacts = self.create_publisher(UInt32, "sim/contacts", qos.COMMAND)
@@ -340,7 +340,7 @@ class SimulatorNode(Node):
         self._make_robot_io(k)
         if self.lockstep:
             self.create_subscription(Header, f"epuck_{k}/tick", lambda m, k=k: self._on_tick_report(k, m),
-                                     qos.COMMAND)
+                                     qos.LOCKSTEP)
 
     def _make_robot_io(self, k: int) -> None:
         """Robot ``k``'s command input and odometry output (``cmd_vel``, ``odom``)."""

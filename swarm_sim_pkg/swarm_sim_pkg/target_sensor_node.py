@@ -126,7 +126,7 @@ class TargetSensorNode(Node):
         self.samples = self.messages = self.readings = self.out_of_range = self.stale = 0
         self.per_robot: dict[int, int] = dict.fromkeys(self.models, 0)
         # the instant of the last readings, for the simulator's lock step (simulator_node docstring)
-        self.pub_tick = self.create_publisher(Header, "target_sensor/tick", qos.COMMAND)
+        self.pub_tick = self.create_publisher(Header, "target_sensor/tick", qos.LOCKSTEP)
         self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
         self.create_subscription(SwarmState, "sim/targets", self._on_targets, qos.SENSOR)
         kinds = sorted({m.kind for m in self.models.values()})

@@ -72,7 +72,7 @@ class Rig:
         self.stats: list[RadioStats] = []
         self.io.create_subscription(RadioStats, "/radio/stats", self.stats.append, qos.COMMAND)
         self.ticks: list[Header] = []  # the lock step's reports: one per packet taken
-        self.io.create_subscription(Header, "/radio/tick", self.ticks.append, qos.COMMAND)
+        self.io.create_subscription(Header, "/radio/tick", self.ticks.append, qos.LOCKSTEP)
         self.rx: dict[int, list[RadioPacket]] = {}
         self.rx_wall: dict[int, list[float]] = {}
         self.tx = {}

@@ -373,8 +373,8 @@ def test_lockstep_steps_on_from_a_sensor_instant_once_its_sensor_reports_then_gi
     first = {"sensor": 0, "camera": 500_000_000}
     period = {"sensor": 100_000_000, "camera": 500_000_000}
     passed_unreported: set[tuple[str, float]] = set()  # a sensor instant the clock went past before its report
-    ticks = {"sensor": io.create_publisher(Header, "/target_sensor/tick", qos.COMMAND),
-             "camera": io.create_publisher(Header, "/localizer/tick", qos.COMMAND)}
+    ticks = {"sensor": io.create_publisher(Header, "/target_sensor/tick", qos.LOCKSTEP),
+             "camera": io.create_publisher(Header, "/localizer/tick", qos.LOCKSTEP)}
 
     def on_clock(m: Clock) -> None:
         t = m.clock.sec * 10**9 + m.clock.nanosec
@@ -393,7 +393,7 @@ def test_lockstep_steps_on_from_a_sensor_instant_once_its_sensor_reports_then_gi
 
     io.create_subscription(Clock, "/clock", on_clock, qos.COMMAND)
     io.create_subscription(SwarmState, "/sim/ground_truth", on_truth, DEEP)
-    agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.COMMAND)
+    agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.LOCKSTEP)
     ex = SingleThreadedExecutor()
     ex.add_node(sim)
     ex.add_node(io)
@@ -401,12 +401,14 @@ def test_lockstep_steps_on_from_a_sensor_instant_once_its_sensor_reports_then_gi
     def now() -> float:
         return clock[-1] / 1e9 if clock else 0.0
 
+    reported_at = [-1]  # the clock the agent stand-in last reported a cycle at
+
     def spin(seconds: float, until=None) -> bool:  # type: ignore[no-untyped-def]
         """Spin for ``seconds`` wall, or until ``until()`` holds (then at most ``seconds``)."""
         end = time.monotonic() + seconds
         while time.monotonic() < end and not (until is not None and until()):
-            if clock:  # the agent: a finished cycle at every clock
-                t = clock[-1]
+            if clock and clock[-1] != reported_at[0]:  # the agent: one finished cycle per clock
+                t = reported_at[0] = clock[-1]
                 agent_tick.publish(Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9)))
             ex.spin_once(timeout_sec=0.002)
         return until is None or bool(until())
@@ -450,12 +452,13 @@ def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ros_ctx,
     clock: list[int] = []
     io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
                            qos.COMMAND)
-    agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.COMMAND)
-    radio_tick = io.create_publisher(Header, "/radio/tick", qos.COMMAND)
+    agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.LOCKSTEP)
+    radio_tick = io.create_publisher(Header, "/radio/tick", qos.LOCKSTEP)
     ex = SingleThreadedExecutor()
     ex.add_node(sim)
     ex.add_node(io)
     radio = {"on": True}
+    reported_at: list[tuple[int, bool] | None] = [None]  # (clock, radio on) the stand-ins last reported at
 
     def now() -> float:
         return clock[-1] / 1e9 if clock else 0.0
@@ -463,8 +466,9 @@ def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ros_ctx,
     def spin(seconds: float, until=None) -> bool:  # type: ignore[no-untyped-def]
         end = time.monotonic() + seconds
         while time.monotonic() < end and not (until is not None and until()):
-            if clock:  # the agent sends a packet every cycle; the radio relays it
+            if clock and (clock[-1], radio["on"]) != reported_at[0]:  # one packet per cycle; the radio relays it
                 t = clock[-1]
+                reported_at[0] = (t, radio["on"])
                 stamp = Time(sec=t // 10**9, nanosec=t % 10**9)
                 agent_tick.publish(Header(stamp=stamp, frame_id="tx"))
                 if radio["on"]:

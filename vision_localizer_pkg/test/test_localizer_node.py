@@ -47,7 +47,7 @@ def run(params, frames, rate=10.0):
     for k in TRUTH:
         io.create_subscription(PoseWithCovarianceStamped, f"/epuck_{k}/camera_pose", fixes[k].append, qos.SENSOR)
     ticks: list[Header] = []
-    io.create_subscription(Header, "/localizer/tick", ticks.append, qos.COMMAND)
+    io.create_subscription(Header, "/localizer/tick", ticks.append, qos.LOCKSTEP)
     gt = SwarmState()
     gt.header.frame_id = "world"
     gt.ids = list(TRUTH)

@@ -79,7 +79,7 @@ class LocalizerNode(Node):
         self.last_index = 0  # the frame period (stamp // period) of the last frame; the first is at 1
         self.pub: dict[int, Publisher] = {}
         self.frames = 0
-        self.pub_tick = self.create_publisher(Header, "localizer/tick", qos.COMMAND)
+        self.pub_tick = self.create_publisher(Header, "localizer/tick", qos.LOCKSTEP)
         self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
         self.get_logger().info(
             f"camera: {g('rate').value:g} Hz, noise {self.camera.position_std:g} m / "
