@@ -50,7 +50,7 @@ def odometry(bag: Path, k: int) -> np.ndarray:
 @pytest.fixture(scope="module")
 def emulated(tmp_path_factory: pytest.TempPathFactory, ros_domains) -> Path:
     out = tmp_path_factory.mktemp("emulated")
-    res = runner(DATA / "e2e_emulated.yaml", out, "--backend", "emulated", domain=ros_domains.take())
+    res = runner(DATA / "e2e_emulated.yaml", out, "--backend", "emulated", "--no-plots", domain=ros_domains.take())
     assert res.returncode == 0, res.stderr[-4000:]
     return out
 
@@ -132,6 +132,7 @@ def test_emulated_odometry_drifts_like_the_simulators(emulated: Path) -> None:
     assert err[-1] > 1e-4  # it does drift
 
 
+@pytest.mark.slow
 def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) -> None:
     """``--backend epuck`` with a robots file pointing at emulator pseudo-terminals: no simulator
     and no localizer started by the runner; poses from an external localizer; the radio gates on
@@ -164,7 +165,7 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) 
         assert res.returncode == 2 and "entry 7: unknown robot id" in res.stderr
         out = tmp_path / "run"
         res = runner(scen, out, "--backend", "epuck", "--robots", str(robots), "--record-exclude", "^/sim/",
-                     domain=domain)
+                     "--no-plots", domain=domain)
         assert res.returncode == 0, res.stderr[-4000:]
         assert "robot 3 on" in res.stderr and "Version 1.2.2" in res.stderr  # every port answered V
     finally:

@@ -249,6 +249,7 @@ def test_lockstep_every_agent_broadcast_every_cycle(finished):
         np.testing.assert_allclose(np.diff(t), 0.1, atol=1e-6, err_msg=topic)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
     env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
     proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out",
@@ -289,6 +290,7 @@ def _pids_in_domain(domain: str, needle: str) -> list[int]:
     return pids
 
 
+@pytest.mark.slow
 def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
     """Agent 1 (its own process) is killed at the first progress line past 5 s of sim time (at
     speed 5 the lines come every 10 s of sim time) in a 40 s run: the simulator stops waiting for
@@ -296,7 +298,7 @@ def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
     domain = str(ros_domain)
     env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
     proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out",
-                             str(tmp_path), "--speed", "5", "--agents-per-process", "1"],
+                             str(tmp_path), "--speed", "5", "--agents-per-process", "1", "--no-plots"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
                             start_new_session=True)
     progress = Progress(proc)
@@ -313,6 +315,7 @@ def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
     err = progress.join()
     assert proc.returncode == 0, err[-2000:]
     assert "agent_1 exited with code -9; the run goes on without it" in err
+    assert (tmp_path / "metrics.json").exists() and not list(tmp_path.glob("*.png"))  # --no-plots
     sim_log = (tmp_path / "logs" / "simulator.log").read_text()
     assert "lockstep: not waiting any more for epuck_1" in sim_log
     info = json.loads((tmp_path / "run.json").read_text())

@@ -37,6 +37,7 @@ def recompute(poses: np.ndarray, f_star: np.ndarray, h: float, scale: float) -> 
     return float(e), float(np.linalg.norm(mu - mu_s)), float(np.linalg.norm(cov - cov_s) / np.linalg.norm(cov_s))
 
 
+@pytest.mark.slow
 def test_the_demo_loop_converges_and_its_summary_is_that_of_its_poses(tmp_path: Path) -> None:
     """The summary's and the trace's errors against a recomputation from the true poses the
     script wrote (``--poses``), not against its own arrays."""
@@ -76,6 +77,7 @@ def test_the_demo_loop_converges_and_its_summary_is_that_of_its_poses(tmp_path: 
     assert d["phase0"]["final_error_pct"] < 1.0 and d["phase0"]["accept_s"] is not None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", [["--sensing", "camera"], ["--estimate", "lagged"], ["--estimate", "central"],
                                      ["--output", "neighbourhood", "--diff-noise", "1e-4"],
                                      ["--deadband", "0.01", "--warmup", "3"], ["--exchange", "plain"]])

@@ -68,6 +68,7 @@ def test_static_agents_recover_the_centralized_covariance() -> None:
     assert res[0].packet.sizes[:2] == [5, 5]
 
 
+@pytest.mark.slow
 def test_mobile_agents_spread_their_bearings() -> None:
     """Gradient control (6.10) of det P: the bearings about the target spread towards
     |sum exp(2j theta)| / n = 0 and the ranges approach the sweet spot a1."""

@@ -320,6 +320,7 @@ def random_case(a: FloatArray, dt: float) -> tuple[ConnectivityGains, float, flo
     return g, rate, t_end
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(a=connected_graphs(), seed=st.integers(0, 2**16))
 def test_every_agent_finds_numpys_lambda2_on_random_graphs(a: FloatArray, seed: int) -> None:
@@ -335,6 +336,7 @@ def test_every_agent_finds_numpys_lambda2_on_random_graphs(a: FloatArray, seed: 
     assert run.delivered == 1.0
 
 
+@pytest.mark.slow
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(a=connected_graphs(), seed=st.integers(0, 2**16), loss=st.floats(0.1, 0.3))
 def test_packet_loss_keeps_the_estimate(a: FloatArray, seed: int, loss: float) -> None:

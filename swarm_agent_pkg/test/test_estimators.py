@@ -63,6 +63,7 @@ def pi_slowest_rate(a: np.ndarray, a0: float, b0: float, g: float) -> float:
     return float(np.min(-ev.real))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rate", RATES)
 @pytest.mark.parametrize("gains", [STIFF, EPUCK], ids=["stiff", "epuck"])
 @pytest.mark.parametrize("graph", ["complete", "ring2"])
@@ -90,6 +91,7 @@ def test_pi_matches_continuous_time_after_transient(rate, gains, graph):
     assert np.abs(run.y[-1] - r_const.mean(axis=0)).max() / scale <= 1e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rate", [2.5, 10.0, 50.0])
 def test_pi_tracks_slow_input_like_continuous_time(rate):
     g = EPUCK

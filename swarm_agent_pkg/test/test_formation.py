@@ -204,6 +204,7 @@ def closed_loop(gamma, lam, f_star, p0, t_end, t_eval=None, rtol=1e-9, atol=1e-1
     return sol
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("lam_mm", "t_end"), [(None, 10.0), (np.full(5, 1e-3), 3000.0)], ids=["lambda0", "lambda1e-3"]
 )

@@ -147,6 +147,7 @@ def test_sweet_spot_with_spread_bearings_is_stationary(n: int, kind: str) -> Non
         assert np.linalg.norm(u) < 1e-12 * max(1.0, float(np.linalg.norm(info.dy_dr)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_gradient_flow_reaches_the_sweet_spot_from_random_starts(seed: int) -> None:
     """Centralized D-optimal gradient flow of four identical sensors (exact P about the true
@@ -241,6 +242,7 @@ def test_kalman_bucy_matches_a_discrete_kalman_filter() -> None:
         assert np.mean(err) < 0.25 * math.sqrt(np.trace(p_d))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["onetime", "kalman"])
 def test_decentralized_network_recovers_the_central_p(scheme: str) -> None:
     """Static sensors (gain 0) on a complete graph: after the transient every P_i is within 5 %

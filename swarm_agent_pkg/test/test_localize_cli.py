@@ -239,6 +239,7 @@ def test_consensus_spectral_radius_is_that_of_the_core_estimator(tmp_path: Path)
     assert d["consensus"]["min_real_eigenvalue"] == pytest.approx(float(np.min(ev.real)), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_four_sensors_spread_to_the_optimal_geometry_at_the_sweet_spot(tmp_path: Path) -> None:
     """Issue 12's acceptance: four identical range-bearing sensors end with spread <= 0.1, ranges within 10 %.
 

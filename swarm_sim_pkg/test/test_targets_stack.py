@@ -42,6 +42,7 @@ def _exe(name: str) -> str:
     return runner.executable("swarm_sim_pkg", name)
 
 
+@pytest.mark.slow
 def test_simulator_sensor_and_recorder_make_a_bag_bagio_reads(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(SCENARIO))

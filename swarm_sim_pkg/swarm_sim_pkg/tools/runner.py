@@ -367,7 +367,8 @@ def check_robots(path: Path, sc: Scenario, say: Any) -> dict[int, str]:
 def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    estimator: str | None = None, quiet: bool = False,
                    agents_per_process: int | None = None, record_lockstep: bool = False,
-                   record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None) -> int:
+                   record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None,
+                   plots: bool = True) -> int:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -637,7 +638,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                       t0_ns=None if run.sim_time else start_epoch_ns[0],
                       settle_threshold=float(sc.section("metrics")["settle_threshold"]),
                       run_info=info, length_scale=float(sc.section("units")["length_scale"]),
-                      connectivity=_connectivity_config(sc), localization=localization_config(sc))
+                      connectivity=_connectivity_config(sc), localization=localization_config(sc),
+                      make_plots=plots)
     summarize(metrics, sc, say)
     return 130 if interrupted else 0
 
@@ -812,6 +814,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robots", type=Path, default=None, metavar="FILE",
                     help="--backend epuck: YAML robot id -> serial device, e.g. '0: /dev/rfcomm0'")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--no-plots", action="store_true", help="metrics.json only, no PNGs (quicker for many runs)")
     args = ap.parse_args(argv)
     if args.record_exclude:
         try:
@@ -838,7 +841,7 @@ def main(argv: list[str] | None = None) -> int:
     kwargs: dict[str, Any] = {"speed": args.speed, "estimator": args.estimator, "quiet": args.quiet,
                               "agents_per_process": args.agents_per_process,
                               "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude,
-                              "backend": args.backend, "robots": args.robots}
+                              "backend": args.backend, "robots": args.robots, "plots": not args.no_plots}
     try:
         if args.seeds > 1:
             first = sc.seed if args.seed is None else args.seed
