@@ -120,7 +120,7 @@ def _unit(item: pytest.Item) -> str:
 def _cost(item: pytest.Item, durations: dict[str, float]) -> float:
     if durations:  # seconds in the last run; a new test counts as half a second
         return durations.get(item.nodeid, 0.5)
-    return 20.0 if item.get_closest_marker("slow") else 0.1
+    return 10.0 if item.get_closest_marker("slow") else 0.1
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -134,10 +134,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         unit = _unit(item)
         cost[unit] = cost.get(unit, 0.0) + _cost(item, durations)
-    if not durations:  # a shared stack run is worth starting early
-        for item in items:
-            if _unit(item) != item.nodeid:
-                cost[_unit(item)] += 10.0
+    if not durations:  # a shared stack run (a module's fixture, 20-60 s) first, then the slow ones
+        for unit in {_unit(item) for item in items if _unit(item) != item.nodeid}:
+            cost[unit] += 60.0
     first = {}
     for i, item in enumerate(items):
         first.setdefault(_unit(item), i)

@@ -138,8 +138,10 @@ def test_every_phase_reaches_its_goal_in_the_ground_truth(finished):
     out, _ = finished
     ts, poses, act = truth_arrays(out / "bag")
     assert len(ts) > 1000 and poses.shape[1] == 4
-    for start, end, f_star, n_on in PHASES:
-        first = int(np.flatnonzero(ts > start + 0.05)[0])  # the switch-off is in the truth 0.1 s later
+    starts = event_times(out / "bag")
+    ends = [*starts[1:], ts[-1] + 0.05]
+    for (_, _, f_star, n_on), start, end in zip(PHASES, starts, ends, strict=True):
+        first = int(np.flatnonzero(ts >= start + 0.05)[0])
         assert act[first].sum() == n_on, (start, act[first])
         e_start = shape_errors(poses[first][act[first]], f_star)[2]
         assert e_start > 0.15, (start, e_start)
@@ -153,10 +155,22 @@ def test_every_phase_reaches_its_goal_in_the_ground_truth(finished):
             f"{100 * worst[1]:.2f} %, e {100 * worst[2]:.2f} % over its last 10 s"
 
 
+def event_times(bag: Path) -> list[float]:
+    """When the phases really began, from the bag: 0, the second goal's stamp, and the first
+    ground truth with robot 3 off. The runner applies the events as its sim clock passes their
+    times (50 s, 90 s); the sim may have stepped on a little by then."""
+    goals = [msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+             for _, _, msg in bagio.read_bag(bag, topics=["/swarm/goal"])]
+    ts, _, act = truth_arrays(bag)
+    t_off = float(ts[np.flatnonzero(~act[:, 3])[0]])
+    assert len(goals) == 2 and 50.0 <= goals[1] <= 52.0 and 90.0 <= t_off <= 92.0, (goals, t_off)
+    return [0.0, goals[1], t_off]
+
+
 def test_switched_off_robot_stays_put(finished):
     out, _ = finished
     ts, poses, act = truth_arrays(out / "bag")
-    after = ts > 90.15
+    after = ts >= event_times(out / "bag")[2]
     assert after.sum() > 250
     assert not act[after, 3].any() and act[after, :3].all()
     assert np.ptp(poses[after, 3, :2], axis=0).max() < 1e-6
@@ -202,8 +216,9 @@ def test_radio_loss_rate_from_the_packets_in_the_bag(finished):
     delivered = sum(copies.get(key, 0) for key in both)
     loss = 1.0 - delivered / attempts
     assert abs(loss - 0.2) < 4 * math.sqrt(0.2 * 0.8 / attempts), f"loss {loss:.4f} over {attempts} copies"
-    # robot 3 is off from 90 s: nothing from it is delivered, nothing reaches it
-    assert not any(key[0] == 3 and sent[key] > 90.1 for key in copies)
+    # robot 3 is off from 90 s: nothing it sends after that is delivered
+    t_off = event_times(out / "bag")[2]
+    assert not any(key[0] == 3 and sent[key] >= t_off for key in copies)
     stats = [msg for _, _, msg in bagio.read_bag(out / "bag", topics=["/radio/stats"])]
     assert stats and stats[-1].dropped_invalid == 0
     # the last counters came out up to a stats period before the last copies
