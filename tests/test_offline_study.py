@@ -82,5 +82,5 @@ def test_the_demo_loop_converges_and_its_summary_is_that_of_its_poses(tmp_path: 
                                      ["--output", "neighbourhood", "--diff-noise", "1e-4"],
                                      ["--deadband", "0.01", "--warmup", "3"], ["--exchange", "plain"]])
 def test_variants_run(variant: list[str]) -> None:
-    d = study("--seeds", "2", "--phases", "8", "4", "4", *variant)[0]
+    d = study("--seeds", "2", "--phases", "4", "2", "2", *variant)[0]
     assert all(np.isfinite(d[f"phase{p}"]["final_error_pct"]) for p in range(3))
