@@ -8,9 +8,10 @@ the next test. Every process a test starts inherits ``ROS_DOMAIN_ID`` / ``SWARM_
 are per worker already (``tmp_path``); pseudo-terminals are allocated per test.
 
 Scheduling: tests that share a module-scoped fixture (one stack run read by many tests) are one
-work unit (an ``xdist_group``), so the run happens once, on one worker. Units run longest first
-(durations of the last run from pytest's cache; without a cache, the ``slow`` ones and the shared
-stack runs first), so no worker is left with a long test at the end.
+work unit (an ``xdist_group``), so the run happens once, on one worker. Units run longest first,
+so no worker is left with a long test at the end: by the durations of the last run (pytest's
+cache), on a fresh clone by those in ``tests/durations.json`` (written by
+``./scripts/swarm test --store-durations``), and for a test in neither by its ``slow`` marker.
 
 Strictness: under ``./scripts/swarm test`` (``SWARM_REQUIRE_ROS=1``) a missing rclpy or
 swarm_msgs fails the session, and a test or module that skips fails: the README's command runs
@@ -20,8 +21,10 @@ every test or says why not.
 from __future__ import annotations
 
 import itertools
+import json
 import os
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -29,6 +32,12 @@ import pytest
 # benchmarks (bench_radio and friends) run beside a test session.
 FIRST_DOMAIN, LAST_DOMAIN, DOMAINS_PER_WORKER = 1, 224, 28
 CACHE_KEY = "swarm/durations"
+DURATIONS_FILE = Path(__file__).resolve().parent / "tests" / "durations.json"
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--store-durations", action="store_true",
+                     help=f"write this run's test durations to {DURATIONS_FILE.name} (the order of a fresh clone)")
 
 
 def _worker() -> int:
@@ -118,9 +127,9 @@ def _unit(item: pytest.Item) -> str:
 
 
 def _cost(item: pytest.Item, durations: dict[str, float]) -> float:
-    if durations:  # seconds in the last run; a new test counts as half a second
-        return durations.get(item.nodeid, 0.5)
-    return 10.0 if item.get_closest_marker("slow") else 0.1
+    if item.nodeid in durations:  # seconds in the last run
+        return durations[item.nodeid]
+    return 10.0 if item.get_closest_marker("slow") else 0.5
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -130,6 +139,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.xdist_group(name=group))
     cache = getattr(config, "cache", None)
     durations: dict[str, float] = cache.get(CACHE_KEY, {}) if cache is not None else {}
+    if not durations and DURATIONS_FILE.exists():
+        durations = json.loads(DURATIONS_FILE.read_text())
     cost: dict[str, float] = {}
     for item in items:
         unit = _unit(item)
@@ -162,6 +173,10 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
     known: dict[str, float] = cache.get(CACHE_KEY, {})
     known.update({k: round(v, 3) for k, v in _DURATIONS.items()})
     cache.set(CACHE_KEY, known)
+    if session.config.getoption("store_durations"):
+        # the tests of a second or more: the rest count as half a second either way
+        long = {k: round(v, 1) for k, v in sorted(_DURATIONS.items()) if v >= 1.0}
+        DURATIONS_FILE.write_text(json.dumps(long, indent=0) + "\n")
 
 
 # ---------------------------------------------------------------------------------- strictness
