@@ -33,9 +33,11 @@ def numpy_laplacian(path: Path) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def thesis200(tmp_path_factory: pytest.TempPathFactory) -> tuple[Result, Path]:
-    """The thesis's gains at 200 Hz for 80 s on Fig 4.1, with --out (the file's one long run, ~15 s)."""
+    """The thesis's gains at 200 Hz for 60 s on Fig 4.1, with --out (the file's one long run, ~10 s idle).
+
+    The estimates come within 1 % at about 45 s (time constant 8 s): 60 s leaves them within 0.2 %."""
     out = tmp_path_factory.mktemp("thesis200")
-    return lambda2(FIG4_1, "--gains", "thesis", "--rate", "200", "--duration", "80", "--out", out), out
+    return lambda2(FIG4_1, "--gains", "thesis", "--rate", "200", "--duration", "60", "--out", out), out
 
 
 def test_lambda2_is_numpys_and_the_fig41_spectrum(thesis200: tuple[Result, Path]) -> None:
@@ -54,12 +56,12 @@ def test_thesis_gains_converge_at_200hz(thesis200: tuple[Result, Path]) -> None:
     d = res.out
     assert d is not None
     lam = d["lambda2"]
-    assert d["rate_hz"] == 200.0 and d["duration_s"] == 80.0 and d["gains_name"] == "thesis"
+    assert d["rate_hz"] == 200.0 and d["duration_s"] == 60.0 and d["gains_name"] == "thesis"
     assert d["gains"] == {"gamma": 25.0, "kp": 50.0, "ki": 10.0, "k1": 6.0, "k2": 1.0, "k3": 20.0, "cap": True}
     assert len(d["estimates"]) == 5
     for est in d["estimates"] + d["estimates_ratio"]:
         assert est == pytest.approx(lam, rel=0.01)
-    assert d["time_to_1pct"] is not None and 0.0 < d["time_to_1pct"] < 80.0
+    assert d["time_to_1pct"] is not None and 0.0 < d["time_to_1pct"] < 60.0
     assert d["time_to_5pct"] <= d["time_to_1pct"]
     assert d["theorem4"] == {"ok": True, "message": None}
     assert d["stable"] is True and 0.99 < d["spectral_radius"] < 1.0 and d["stable_rate_hz"] is None
@@ -80,7 +82,7 @@ def test_out_writes_png_csv_json(thesis200: tuple[Result, Path]) -> None:
     assert header == (["t_s", "lambda2_true"] + [f"est_{i}" for i in range(n)] + [f"x_{i}" for i in range(n)]
                       + [f"ratio_{i}" for i in range(n)])
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
-    assert rows.shape == (80 * 200 + 1, 2 + 3 * n)
+    assert rows.shape == (60 * 200 + 1, 2 + 3 * n)
     assert np.allclose(rows[:, 0], np.arange(rows.shape[0]) / 200.0, atol=1e-9)
     assert np.allclose(rows[:, 1], d["lambda2"], rtol=1e-9)
     est, x, ratio = rows[:, 2 : 2 + n], rows[:, 2 + n : 2 + 2 * n], rows[:, 2 + 2 * n :]
