@@ -102,7 +102,10 @@ def test_counters_run_at_the_quantized_rate_in_sim_time(rig: Rig) -> None:
     # ground truth moved on the arc the counted steps make (no calibration error nor slip in
     # this scenario): from (1, 1, 0), with the counters read once the robot stands still. Whole
     # steps come unevenly per 10 ms step, so the true path is a chain of slightly different
-    # arcs: within a few micrometres of the one arc (measured 5e-6 m)
+    # arcs: a wheel's count is never more than one step s off the even share, so the heading
+    # never more than s / axle off the one arc's, and the end point at most ds * s / axle away
+    # (the path length ds grows with the sim time a loaded machine lets pass before the stop;
+    # measured 5e-6 m after 4 s idle, 1.1e-4 m on a loaded machine)
     link.exchange(0, 0)
     n0 = len(rig.gt)
     assert rig.spin(lambda: len(rig.gt) > n0 + 2)
@@ -113,7 +116,8 @@ def test_counters_run_at_the_quantized_rate_in_sim_time(rig: Rig) -> None:
     x, y = 1.0 + ds / dth * math.sin(dth), 1.0 - ds / dth * (math.cos(dth) - 1.0)
     gt = rig.gt[-1]
     i = list(gt.ids).index(2)
-    assert gt.x[i] == pytest.approx(x, abs=5e-5) and gt.y[i] == pytest.approx(y, abs=5e-5)
+    bound = abs(ds) * s / 0.053 + 1e-6
+    assert math.hypot(gt.x[i] - x, gt.y[i] - y) <= bound, (gt.x[i], gt.y[i], x, y, bound)
     assert math.remainder(gt.theta[i] - dth, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
     link.close()
 
