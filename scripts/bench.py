@@ -14,11 +14,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, simulate_network
+from swarm_common import cli
 
 
 def time_per_call(fn, min_seconds: float = 1.0) -> float:
@@ -90,11 +92,11 @@ def bench_agent(neighbours: int) -> dict[str, float]:
     return {"neighbours": neighbours, "us_per_agent_cycle": us}
 
 
-def main() -> int:
+def _main(argv: Any = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", choices=["full", "quick", "none"], default="full")
     ap.add_argument("--out", type=Path, default=Path("out") / "bench")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     report: dict[str, object] = {}
     print("[bench] estimator step cost ...", file=sys.stderr)
@@ -114,6 +116,11 @@ def main() -> int:
     (args.out / "bench.json").write_text(text + "\n")
     print(text)
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("swarm bench", _main, argv)
 
 
 if __name__ == "__main__":

@@ -55,6 +55,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from swarm_common import cli
+
 ROOT = Path(__file__).resolve().parents[1]
 V, W, TURN = 0.02, 0.4, 4.0  # m/s, rad/s, s between changes of the turn's sign
 
@@ -125,7 +127,7 @@ def _interrupt(*_: Any) -> None:
 
 
 # ------------------------------------------------------------------ the bench
-def main() -> int:
+def _main(argv: Any = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", type=int, default=8, help="e-pucks (emulated) and bridge processes")
     ap.add_argument("--rate", type=float, default=10.0, help="the bridges' rate parameter (exchanges per second)")
@@ -134,7 +136,7 @@ def main() -> int:
     ap.add_argument("--scenario", default="epuck_experiment", help="installed scenario name or YAML (e-pucks)")
     ap.add_argument("--connect-timeout", type=float, default=90.0)
     ap.add_argument("--out", type=Path, default=Path("out") / "bench-bridge")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if args.robots < 1:
         ap.error("--robots: expected >= 1")
     if not 0.1 <= args.rate <= 100.0:
@@ -452,6 +454,11 @@ def plot(rep: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("swarm bench-bridge", _main, argv)
 
 
 if __name__ == "__main__":

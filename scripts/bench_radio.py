@@ -50,6 +50,8 @@ from typing import Any
 
 import numpy as np
 
+from swarm_common import cli
+
 STEP = 0.05  # sim s per /clock message by default (the end-to-end scenario's sim.step)
 ROUND = 0.1  # sim s between broadcasts (10 Hz)
 
@@ -398,7 +400,7 @@ def bench_e2e(n: int, seconds: float, domain: int, radio: Radio, *, profile: Pat
         rclpy.try_shutdown()
 
 
-def main() -> int:
+def _main(argv: Any = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[8, 32, 64])
     ap.add_argument("--parts", nargs="+", choices=["channel", "node", "e2e"], default=["channel", "node", "e2e"])
@@ -415,7 +417,7 @@ def main() -> int:
                     help="extra environment variable of the e2e radio process (repeatable)")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--sink", type=int, nargs=2, default=None, help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if args.sink is not None:
         return sink_main(*args.sink)
     radio = Radio(args.loss, args.latency, args.jitter)
@@ -443,6 +445,11 @@ def main() -> int:
         args.out.write_text(text + "\n")
     print(text)
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("bench_radio", _main, argv)
 
 
 if __name__ == "__main__":

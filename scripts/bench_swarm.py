@@ -45,6 +45,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from swarm_common import cli
+
 ROOT = Path(__file__).resolve().parents[1]
 PARTS = ("free", "lockstep", "ttg", "demo", "bag", "tests")
 DEFAULT_PARTS = ("free", "lockstep", "ttg", "demo", "bag")
@@ -187,7 +189,7 @@ def pct(v: list[float], q: float) -> float | None:
 
 
 # ------------------------------------------------------------------ the bench
-def main() -> int:
+def _main(argv: Any = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[8, 16, 32, 64])
     ap.add_argument("--groupings", nargs="+", default=["1", "half", "0"],
@@ -206,7 +208,7 @@ def main() -> int:
                          "n (n - 1) per-receiver copies, which /radio/stats counts; '' records everything)")
     ap.add_argument("--out", type=Path, default=Path("out") / "bench-swarm")
     ap.add_argument("--probe", nargs=2, metavar=("N", "FILE"), help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if args.probe:
         return probe_main(int(args.probe[0]), Path(args.probe[1]))
     for g in args.groupings:
@@ -351,6 +353,11 @@ def plot(report: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("swarm bench-swarm", _main, argv)
 
 
 if __name__ == "__main__":

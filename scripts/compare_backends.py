@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from swarm_common import cli
+
 KEYS = (("final_error", "final e", 100.0, "%"), ("final_centroid_error", "centroid", 1000.0, "mm"),
         ("final_covariance_error", "covariance", 100.0, "%"), ("time_to_settle", "settled after", 1.0, "s"),
         ("contacts", "contacts", 1.0, ""))
@@ -104,7 +106,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swarm compare-backends", description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default="epuck_experiment", help="scenario (default epuck_experiment)")
     ap.add_argument("--backends", nargs="+", default=["sim", "emulated"], choices=["sim", "emulated"])
@@ -150,6 +152,11 @@ def main(argv: list[str] | None = None) -> int:
     print(table(result))
     print(f"\n{args.out / 'compare_backends.json'}, {args.out / 'compare_backends.png'}")
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("swarm compare-backends", _main, argv)
 
 
 if __name__ == "__main__":

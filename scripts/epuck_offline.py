@@ -74,6 +74,7 @@ import numpy as np
 
 from swarm_agent_pkg.core import control, formation, motion
 from swarm_agent_pkg.core.agent import Agent, AgentConfig, Cycle, Goal, InPacket, Tuning
+from swarm_common import cli
 from swarm_sim_pkg.core import metrics
 from swarm_sim_pkg.core.arena import Arena
 from swarm_sim_pkg.core.camera import CameraModel
@@ -406,7 +407,7 @@ def markdown(results: list[dict[str, object]]) -> str:
     return "\n".join(rows)
 
 
-def main() -> int:
+def _main(argv: Any = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(SCENARIO), help="scenario YAML (default: epuck_experiment)")
     ap.add_argument("--controller", choices=sorted(control.FIRST_ORDER_LAWS), help="default: the scenario's")
@@ -447,7 +448,7 @@ def main() -> int:
     ap.add_argument("--trace", help="write every step's errors to this CSV ({seed} is replaced by the seed)")
     ap.add_argument("--poses", help="write every robot's true pose after each step to this CSV ({seed} as --trace)")
     ap.add_argument("--progress", action="store_true")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     seeds = args.seeds or ([args.seed] if args.seed is not None else [load_scenario(args.scenario).seed])
     results = []
     for seed in seeds:
@@ -460,6 +461,11 @@ def main() -> int:
     elif len(results) > 1:
         print(json.dumps({"worst": worst(results)}))
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("epuck_offline", _main, argv)
 
 
 if __name__ == "__main__":

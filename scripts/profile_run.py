@@ -32,6 +32,8 @@ from typing import Any
 
 import yaml
 
+from swarm_common import cli
+
 KINDS = (
     ("start-up (imports, node creation)", ("importlib", "Node.__init__", "_find_and_load")),
     ("bag write", ("BagWriter", "Writer.write", "Writer.close")),
@@ -96,7 +98,7 @@ def table(agg: dict[str, collections.Counter[str]], cpu: dict[str, float], top: 
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swarm profile", description=__doc__.splitlines()[0])
     ap.add_argument("scenario", help="scenario YAML file or installed name")
     ap.add_argument("--duration", type=float, default=60.0, help="sim seconds to run (default 60)")
@@ -143,6 +145,11 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "profile.md").write_text(text + "\n")
     print(text)
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("swarm profile", _main, argv)
 
 
 if __name__ == "__main__":

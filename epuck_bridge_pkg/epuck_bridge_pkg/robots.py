@@ -21,6 +21,7 @@ from pathlib import Path
 import yaml
 
 from epuck_bridge_pkg.link import LinkError, probe_version
+from swarm_common import strict_yaml
 
 __all__ = ["RobotsFileError", "check_ports", "load_robots_file"]
 
@@ -39,7 +40,7 @@ def load_robots_file(path: str | Path, ids: Iterable[int], *, check_devices: boo
     """
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
+        data = strict_yaml.safe_load(p.read_text())
     except OSError as exc:
         raise RobotsFileError(f"{p}: cannot read the robots file: {exc.strerror}") from exc
     except yaml.YAMLError as exc:
@@ -57,14 +58,14 @@ def load_robots_file(path: str | Path, ids: Iterable[int], *, check_devices: boo
         if not isinstance(dev, str) or not dev.strip():
             raise RobotsFileError(f"{p}: entry {key}: expected a device path, got {dev!r}")
         out[key] = dev.strip()
-    missing = [k for k in want if k not in out]
-    if missing:
-        raise RobotsFileError(f"{p}: no device for robot(s) {', '.join(map(str, missing))} of the scenario")
     seen: dict[str, int] = {}
-    for k, dev in out.items():
+    for k, dev in out.items():  # before the missing ones: a shared device is named in any file
         if dev in seen:
             raise RobotsFileError(f"{p}: entries {seen[dev]} and {k}: both name {dev}")
         seen[dev] = k
+    missing = [k for k in want if k not in out]
+    if missing:
+        raise RobotsFileError(f"{p}: no device for robot(s) {', '.join(map(str, missing))} of the scenario")
     if check_devices:
         gone = [f"{k}: {dev}" for k, dev in sorted(out.items()) if not os.path.exists(dev)]
         if gone:

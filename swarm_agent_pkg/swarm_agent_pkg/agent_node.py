@@ -37,6 +37,7 @@ from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
 from swarm_agent_pkg.core.packets import PacketError, pack_blocks
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES
 from swarm_common import qos
+from swarm_common.limits import RANGES
 from swarm_common.node_util import ClockCycle, float_param, spin_node, spin_nodes, yaw_of
 from swarm_common.validate import CoreValueError
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState, TargetMeasurements
@@ -44,6 +45,11 @@ from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 
 def _seconds(stamp: Time) -> float:
     return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+
+
+#: the parameters declared by type only (no default): unset is []
+ARRAYS = ("conn_gain_values", "leaders", "leader_velocity", "loc_targets", "loc_model", "loc_q", "loc_target_velocity",
+          "loc_linearize", "loc_blend")
 
 
 class AgentNode(Node):
@@ -55,10 +61,10 @@ class AgentNode(Node):
         d("robot_id", 0, ParameterDescriptor(
             description="this robot's id k (namespace /epuck_<k>)", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=100000, step=1)]))
-        d("rate_hz", 2.5, float_param("control and estimation rate (Hz)", 0.1, 200.0, True))
+        d("rate_hz", 2.5, float_param("control and estimation rate (Hz)", *RANGES["agent.rate_hz"], True))
         d("broadcast_hz", 0.0, float_param(
             "radio broadcast rate (Hz); 0 = rate_hz; rounded to every k-th control cycle",
-                                    0.0, 200.0, True))
+                *RANGES["agent.broadcast_hz"], True))
         d("broadcast_stagger", True, ParameterDescriptor(
             description="broadcast on the cycles robot_id mod k (k = control cycles per broadcast), so that "
                         "the robots do not all transmit in the same cycle (real radios are not synchronised; "
@@ -66,21 +72,21 @@ class AgentNode(Node):
                         "robot on cycles 0, k, 2k, ...", read_only=True))
         d("estimator", "PI", ParameterDescriptor(
             description="PI | P | central (true f from /sim/ground_truth)", read_only=True))
-        d("gamma", 0.02, float_param("estimator forgetting factor gamma (1/s)", 0.0, 1000.0, True))
-        d("a0", 0.23, float_param("proportional consensus gain a0 (1/s)", 0.0, 1000.0, True))
-        d("b0", 0.03, float_param("integral consensus gain b0 (1/s)", 0.0, 1000.0, True))
+        d("gamma", 0.02, float_param("estimator forgetting factor gamma (1/s)", *RANGES["agent.gamma"], True))
+        d("a0", 0.23, float_param("proportional consensus gain a0 (1/s)", *RANGES["agent.a0"], True))
+        d("b0", 0.03, float_param("integral consensus gain b0 (1/s)", *RANGES["agent.b0"], True))
         d("exchange", "ledger", ParameterDescriptor(
             description="ledger: packets also carry this agent's edge-ledger entries and neighbours split "
                         "the difference (keeps the network sums under asynchrony, loss and delay; "
                         "core/estimators.py) | plain: the thesis's exchange of states only", read_only=True))
         d("weight_scheme", "equal", ParameterDescriptor(
             description="edge weights: " + " | ".join(EDGE_SCHEMES), read_only=True))
-        d("neighbor_timeout", 2.0, float_param("drop a neighbour silent for this long (s)", 0.01, 3600.0))
+        d("neighbor_timeout", 2.0, float_param("drop a neighbour silent for this long (s)",
+            *RANGES["agent.neighbor_timeout"]))
         d("edge_hold", 0.0, float_param(
             "couple the estimator over an edge only while its last packet is at most this old (s); "
             "0 = until the neighbour timeout. Short holds stop one-sided flux after a link breaks "
-            "(radius-limited graphs) but make edges flicker under packet loss",
-            0.0, 3600.0, True))
+            "(radius-limited graphs) but make edges flicker under packet loss", *RANGES["agent.edge_hold"], True))
         d("controller", "first_order", ParameterDescriptor(
             description="first_order (5.32, the e-puck law) | first_order_central ((5.32) on the centroid and "
                         "covariance; the goal's gamma/lambda are W/Lambda) | second_order_p (5.15) | "
@@ -89,14 +95,15 @@ class AgentNode(Node):
         d("robot_model", "epuck", ParameterDescriptor(
             description="epuck: unicycle cmd_vel for the reference point; point: holonomic world-frame "
                         "cmd_vel (linear.x, linear.y) of the robot position", read_only=True))
-        d("damping", 0.0, float_param("second-order damping B = b I (1/s)", 0.0, 10000.0, True))
-        d("zeta_gain", 0.0, float_param("second-order PI nonlinear damping c (5.28)", 0.0, 10000.0, True))
+        d("damping", 0.0, float_param("second-order damping B = b I (1/s)", *RANGES["agent.damping"], True))
+        d("zeta_gain", 0.0, float_param("second-order PI nonlinear damping c (5.28)", *RANGES["agent.zeta_gain"], True))
         d("lambda_diag", [1e-3] * 5, ParameterDescriptor(
             description="nonlinear damping Lambda diagonal, SI units (overridden by the goal's)"))
-        d("ref_offset", 0.035, float_param("reference point ahead of the axle h (m)", 0.001, 1.0, True))
+        d("ref_offset", 0.035, float_param("reference point ahead of the axle h (m)",
+            *RANGES["agent.ref_offset"], True))
         d("avoidance", True, ParameterDescriptor(description="obstacle avoidance (5.42-5.43)"))
-        d("safe_dist", 0.2, float_param("avoidance SAFEDIST between reference points (m)", 0.121, 5.0))
-        d("alpha_wt", 0.5, float_param("avoidance turning exponent alpha_wt", 0.01, 1.0))
+        d("safe_dist", 0.2, float_param("avoidance SAFEDIST between reference points (m)", *RANGES["agent.safe_dist"]))
+        d("alpha_wt", 0.5, float_param("avoidance turning exponent alpha_wt", *RANGES["agent.alpha_wt"]))
         d("max_wheel_steps", 1000.0, float_param("wheel speed limit (steps/s)", 1.0, 5000.0, True))
         d("tasks", ["formation"], ParameterDescriptor(
             description="the agent's tasks, in packet order: formation (needs /swarm/goal), connectivity "
@@ -111,14 +118,16 @@ class AgentNode(Node):
             description="with conn_gain_values: cap the consensus's edge gains for stability (core/estimators.py)",
             read_only=True))
         d("conn_radius", 0.0, float_param(
-            "radius of the connectivity weights a_ij = exp(-d^2 / (2 sigma^2)), 0 beyond (m)", 0.0, 1e6, True))
-        d("conn_epsilon", 0.01, float_param("the weight at the radius (sets sigma)", 1e-12, 0.999999, True))
+            "radius of the connectivity weights a_ij = exp(-d^2 / (2 sigma^2)), 0 beyond (m)",
+                *RANGES["connectivity.radius"], True))
+        d("conn_epsilon", 0.01, float_param("the weight at the radius (sets sigma)",
+            *RANGES["connectivity.epsilon"], True))
         d("conn_control_gain", 0.0, float_param(
             "weight of the connectivity-maintaining law (4.23) in the command (m^2/s); 0: estimate only",
-            0.0, 1e9, True))
+                *RANGES["connectivity.control_gain"], True))
         d("conn_lambda_target", 0.0, float_param(
             "> 0: weigh (4.23) by max(0, 1 - lambda2_estimate / target) besides conn_control_gain (a guard)",
-            0.0, 1e9, True))
+                *RANGES["connectivity.lambda_target"], True))
         d("conn_seed", 0, ParameterDescriptor(description="seed of the initial x_i (with robot_id)", read_only=True))
         d("leaders", Parameter.Type.INTEGER_ARRAY, ParameterDescriptor(
             description="ids of the leaders: they move by leader_velocity instead of by the tasks' laws",
@@ -154,38 +163,10 @@ class AgentNode(Node):
 
         g = self.get_parameter
         self.robot_id = int(g("robot_id").value)
+        values = {name: (self._optional(name) if name in ARRAYS else self.get_parameter(name).value)
+                  for name in list(self._parameters)}  # every declared one
         try:
-            self.cfg = AgentConfig(
-                robot_id=self.robot_id, rate_hz=float(g("rate_hz").value), broadcast_hz=float(g("broadcast_hz").value),
-                broadcast_stagger=bool(g("broadcast_stagger").value), estimator=str(g("estimator").value),
-                gamma=float(g("gamma").value), a0=float(g("a0").value), b0=float(g("b0").value),
-                exchange=str(g("exchange").value), weight_scheme=str(g("weight_scheme").value),
-                neighbor_timeout=float(g("neighbor_timeout").value), edge_hold=float(g("edge_hold").value),
-                controller=str(g("controller").value), robot_model=str(g("robot_model").value),
-                damping=float(g("damping").value), zeta_gain=float(g("zeta_gain").value),
-                ref_offset=float(g("ref_offset").value), max_wheel_steps=float(g("max_wheel_steps").value),
-                tasks=tuple(str(v) for v in g("tasks").value),
-                conn_gains=tuple(float(v) for v in self._optional("conn_gain_values"))
-                if self._optional("conn_gain_values") else str(g("conn_gains").value),
-                conn_cap=bool(g("conn_cap").value), conn_radius=float(g("conn_radius").value),
-                conn_epsilon=float(g("conn_epsilon").value),
-                conn_control_gain=float(g("conn_control_gain").value), conn_seed=int(g("conn_seed").value),
-                conn_lambda_target=float(g("conn_lambda_target").value),
-                leader_velocity=tuple(float(v) for v in self._optional("leader_velocity"))
-                if self.robot_id in self._optional("leaders") else (),
-                loc_scheme=str(g("loc_scheme").value), loc_cost=str(g("loc_cost").value),
-                loc_gain=float(g("loc_gain").value),
-                loc_consensus=tuple(float(v) for v in g("loc_consensus").value), loc_n=int(g("loc_n").value),
-                loc_targets=tuple(int(v) for v in self._optional("loc_targets")),
-                loc_model_kind=str(g("loc_model_kind").value),
-                loc_model=tuple(float(v) for v in self._optional("loc_model")),
-                loc_q=tuple(float(v) for v in self._optional("loc_q")),
-                loc_target_velocity=tuple(float(v) for v in self._optional("loc_target_velocity")),
-                loc_linearize=tuple(float(v) for v in self._optional("loc_linearize")),
-                loc_sample_dt=float(g("loc_sample_dt").value),
-                loc_blend=tuple(float(v) for v in self._optional("loc_blend")), loc_hold=float(g("loc_hold").value),
-                loc_max_speed=float(g("loc_max_speed").value),
-                rounds=bool(g("use_sim_time").value))  # one clock for every agent: synchronous rounds
+            self.cfg = AgentConfig.from_params(values)
         except CoreValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
         self.dt = self.cfg.dt

@@ -86,6 +86,7 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
 
 from swarm_common import qos
+from swarm_common.limits import RANGES
 from swarm_common.node_util import float_param, spin_node
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState
 from swarm_sim_pkg.core.radio import DeliveryClock, RadioChannel, RadioModel
@@ -132,11 +133,11 @@ class RadioNode(Node):
         super().__init__("radio", **kwargs)
         d = self.declare_parameter
         d("range", math.inf, float_param("communication range between true centres (m); 0 or inf: all-to-all",
-                                  0.0, math.inf, True))
-        d("loss", 0.0, float_param("probability that one copy of a packet is lost", 0.0, 1.0, True))
-        d("latency", 0.0, float_param("fixed delay of every copy (s)", 0.0, 60.0, True))
+            *RANGES["radio.range"], True))
+        d("loss", 0.0, float_param("probability that one copy of a packet is lost", *RANGES["radio.loss"], True))
+        d("latency", 0.0, float_param("fixed delay of every copy (s)", *RANGES["radio.latency"], True))
         d("jitter", 0.0, float_param(
-            "jitter scale (s): std of the half-normal, or width of the uniform", 0.0, 60.0, True))
+            "jitter scale (s): std of the half-normal, or width of the uniform", *RANGES["radio.jitter"], True))
         d("jitter_model", "normal", ParameterDescriptor(
             description="normal (half-normal jitter of std `jitter`) | uniform (on [0, jitter])",
             read_only=True))

@@ -102,6 +102,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Header, UInt32
 
 from swarm_common import qos
+from swarm_common.limits import RANGES
 from swarm_common.node_util import float_param, spin_node, stamp_ns
 from swarm_msgs.msg import SimCommand, SwarmState
 from swarm_sim_pkg.core.arena import Arena, ContactState
@@ -197,7 +198,7 @@ class SimulatorNode(Node):
             read_only=True, integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
         d("speed", 1.0, float_param("sim seconds per wall second (0 < speed <= 1000)", 1e-3, 1000.0, True))
         d("step", float(sim["step"]), float_param("simulation step (sim s; default: the scenario's sim.step)",
-                                           1e-4, 1.0, True))
+            *RANGES["sim.step"], True))
         d("command_timeout", 1.0, float_param("a cmd_vel older than this (sim s) counts as zero", 1e-3, 3600.0, True))
         d("body_radius", EpuckModel().body_radius, float_param(
             "robot disc radius for collisions (m); the e-puck's by default, also for point robots "

@@ -40,6 +40,7 @@ from std_msgs.msg import Header
 
 from swarm_agent_pkg.core.localization import MODEL_KINDS, SensorModel
 from swarm_common import qos
+from swarm_common.limits import RANGES
 from swarm_common.node_util import float_param, spin_node, stamp_ns
 from swarm_common.validate import CoreValueError
 from swarm_msgs.msg import SwarmState, TargetMeasurements
@@ -89,7 +90,7 @@ class TargetSensorNode(Node):
         super().__init__("target_sensor", **kwargs)
         d = self.declare_parameter
         d("rate_hz", 10.0, float_param("readings per second of sim time (taken at ground-truth instants)",
-                                       1e-3, 1000.0, True))
+            *RANGES["localization.rate_hz"], True))
         d("robot_ids", Parameter.Type.INTEGER_ARRAY, ParameterDescriptor(
             description="the robots carrying a sensor (one entry each in kinds, a0, ..., range_max)", read_only=True))
         d("kinds", Parameter.Type.STRING_ARRAY, ParameterDescriptor(

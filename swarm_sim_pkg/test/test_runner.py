@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -155,3 +156,96 @@ def test_launch_starts_one_target_sensor_when_the_scenario_has_targets(monkeypat
         if want:
             assert sensors[0][0] == "/bin/target_sensor_node" and "seed:=6" in sensors[0]
             assert "robot_ids:=[0,1,2]" in sensors[0] and "sensor_offset:=0.035" in sensors[0]
+
+
+# ---------------------------------------------------------------- issue 19: outcomes a script can trust
+def _scenario(tmp_path: Path, **over) -> Path:
+    import yaml
+
+    d = {"name": "t", "duration": 10.0, "robots": {"count": 3},
+         "goal": {"f_star": [0, 0, 1, 0, 1], "gamma_diag": [1, 1, 1, 1, 1]}}
+    d.update(over)
+    p = tmp_path / "s.yaml"
+    p.write_text(yaml.safe_dump(d))
+    return p
+
+
+@pytest.mark.parametrize(("over", "args", "match"), [
+    ({"agent": {"estimator": "pi"}}, [], r"'agent.estimator' must be one of PI, P, central, got 'pi'"),
+    ({"agent": {"controller": "first_order_centrl"}}, [], r"'agent.controller' must be one of first_order,"),
+    ({"agent": {"gamma": 0.0}}, [], r"'agent.gamma': robot 0's agent would refuse it: gamma: expected a finite "
+                                    r"value > 0, got 0.0"),
+    ({"events": [{"t": 1.0, "robots_off": [12]}]}, [], r"names robot 12, which does not exist"),
+    ({}, ["--seed", "-1"], r"'--seed' must be an integer in \[0, 2147483644\]"),
+    ({}, ["--seed", "2147483644", "--seeds", "2"], r"'--seed \+ --seeds - 1' must be an integer"),
+    ({"robots": {"count": 3, "area": [0, 0.1, 0, 0.1], "min_separation": 0.2}}, [],
+     r"cannot place 3 robots 0.2 m apart"),
+    ({}, ["--speed", "0.0001"], r"--speed: expected a number in \[0.001, 1000\]"),
+])
+def test_a_value_a_process_would_refuse_is_refused_before_anything_starts(tmp_path, capsys, over, args, match):
+    out = tmp_path / "out"
+    rc = runner.main([str(_scenario(tmp_path, **over)), "--out", str(out), *args])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert re.search(match, lines[-1]) and lines[-1].startswith("swarm run: error: "), err
+    assert all(ln.startswith(("usage: ", "  ")) for ln in lines[:-1]), err  # argparse's usage, then the one line
+    assert "Traceback" not in err
+    assert not out.exists()  # nothing was created either
+
+
+def test_an_existing_out_is_refused_and_force_replaces_only_a_run(tmp_path, capsys):
+    sc = _scenario(tmp_path)
+    prev = tmp_path / "prev"
+    (prev / "bag").mkdir(parents=True)
+    (prev / "run.json").write_text("{}")
+    assert runner.main([str(sc), "--out", str(prev)]) == 2
+    assert "--out " + str(prev) + ": already exists and holds bag, run.json; choose another directory, or add " \
+        "--force to replace it" in capsys.readouterr().err
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    assert runner.main([str(sc), "--out", str(a_file), "--force"]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+    other = tmp_path / "thesis"
+    other.mkdir()
+    (other / "chapter1.tex").write_text("precious")
+    assert runner.main([str(sc), "--out", str(other), "--force"]) == 2
+    assert "holds none; not removing it" in capsys.readouterr().err and (other / "chapter1.tex").exists()
+    runner.check_out(prev, force=True)  # a previous run's output goes, whole
+    assert not prev.exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    runner.check_out(empty, force=False)  # an empty directory (mktemp -d) is fine
+
+
+class _Log:
+    name = "/run/logs/x.log"
+
+
+@pytest.mark.parametrize(("essential", "code", "fails"), [
+    (False, -9, False), (False, -15, False), (False, -2, False),  # a robot lost: killed from outside
+    (False, 1, True), (False, 2, True), (False, -11, True), (False, -6, True),  # it ended by itself or crashed
+    (True, -9, True), (True, 0, True), (True, 1, True),  # the recorder, simulator ... however they end
+])
+def test_which_ends_of_a_process_fail_the_run(essential, code, fails):
+    c = runner.Child("agent_1", [], None, _Log(), essential)  # type: ignore[arg-type]
+    why = runner.death(c, code)
+    assert (why is not None) == fails
+    if fails:
+        assert why.startswith("agent_1 ") and "/run/logs/x.log" in why
+        assert ("SIGSEGV" in why) == (code == -11)
+
+
+def test_failures_name_each_missed_threshold():
+    from swarm_sim_pkg.core.scenario import parse_scenario
+
+    sc = parse_scenario({"name": "t", "duration": 10.0, "robots": {"count": 3}, "metrics": {"pass_threshold": 0.03},
+                         "goal": {"f_star": [0, 0, 1, 0, 1], "gamma_diag": [1, 1, 1, 1, 1]}})
+    m = {"phases": [{"index": 0, "final_error": 0.01}, {"index": 1, "final_error": 0.031},
+                    {"index": 2, "final_error": None}],
+         "connectivity": {"lambda2_min": 0.5, "floor": 0.6, "ever_disconnected": False}}
+    assert runner.failures(m, sc) == ["phase 1: final e 3.10 % > 3 %", "phase 2: final e not measured > 3 %",
+                                      "connectivity: true lambda_2 fell to 0.5 < floor 0.6"]
+    m["phases"] = m["phases"][:1]
+    m["connectivity"]["lambda2_min"] = 0.7
+    assert runner.failures(m, sc) == []

@@ -12,6 +12,7 @@ import yaml
 
 from swarm_agent_pkg.core import formation
 from swarm_sim_pkg.core.scenario import (
+    installed_dirs,
     ScenarioError,
     initial_poses,
     load_scenario,
@@ -79,10 +80,10 @@ def test_scaling_preserves_the_first_order_trajectory():
     [
         (minimal(duraton=5), r"unknown key 'duraton'"),
         (minimal(agent={"gama": 1.0}), r"unknown key 'agent.gama'"),
-        (minimal(radio={"loss": 1.5}), r"'radio.loss' must be in \[0.0, 1.0\]"),
+        (minimal(radio={"loss": 1.5}), r"'radio.loss' must be a number in \[0, 1\], got 1.5"),
         (minimal(robot_model="tank"), r"'robot_model' must be one of epuck, point"),
         (minimal(events=[{"t": 1.0, "robot_off": [1]}]), r"unknown key 'events\[0\].robot_off'"),
-        (minimal(events=[{"t": 99.0, "robots_off": [1]}]), r"'events\[0\].t' must be in"),
+        (minimal(events=[{"t": -1.0, "robots_off": [1]}]), r"'events\[0\].t' must be a number in \[0, inf\]"),
         (minimal(goal={"f_star": [1, 2], "gamma_diag": [1] * 5}), r"'goal.f_star' must be a list of 5"),
         ({"name": "x", "robots": {"count": 2}}, r"missing required key 'duration'"),
         (minimal(sim={"lockstep": "yes"}), r"'sim.lockstep' must be true or false"),
@@ -94,9 +95,9 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "drop"}}]),
          r"missing key 'events\[0\].fault.duration' \(needed by kind drop\)"),
         (minimal(events=[{"t": 1.0, "fault": {"robot": -1, "kind": "drop", "duration": 1}}]),
-         r"'events\[0\].fault.robot' must be a robot id"),
+         r"'events\[0\].fault.robot' must be an integer in \[0, 9999\], got -1"),
         (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "delay", "delay": -0.1}}]),
-         r"'events\[0\].fault.delay' must be in"),
+         r"'events\[0\].fault.delay' must be a number in"),
         (minimal(events=[{"t": 1.0, "fault": {"robot": 0, "kind": "corrupt", "byts": 3}}]),
          r"unknown key 'events\[0\].fault.byts'"),
         (minimal(tasks=["formation", "flocking"]), r"'tasks\[1\]' must be one of formation, connectivity"),
@@ -108,10 +109,50 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(connectivity={"gains": {"gamma": 1, "kp": 1, "ki": 1, "k1": 1, "k2": 1}}),
          r"missing key 'connectivity.gains.k3'"),
         (minimal(connectivity={"gains": {"gamma": 1, "kp": 1, "ki": 1, "k1": 1, "k2": 1, "k3": 0}}),
-         r"'connectivity.gains.k3' must be in"),
-        (minimal(connectivity={"epsilon": 1.0}), r"'connectivity.epsilon' must be in"),
+         r"'connectivity.gains.k3' must be a number in \(0, inf\), got 0"),
+        (minimal(connectivity={"epsilon": 1.0}), r"'connectivity.epsilon' must be a number in \(0, 1\), got 1.0"),
         (minimal(connectivity={"leaders": [3]}), r"'connectivity.leaders\[0\]' must be a robot id in 0..2"),
         (minimal(connectivity={"leader_velocity": [1, 2]}), r"'connectivity.leader_velocity' must be \[vx, ay, kx\]"),
+        # values the consumers refuse, named at load (issue 19): enumerations of the agent core,
+        # the nodes' declared ranges (swarm_common.limits), ids against the robots
+        (minimal(agent={"estimator": "pi"}), r"'agent.estimator' must be one of PI, P, central, got 'pi'"),
+        (minimal(agent={"controller": "first_order_centrl"}),
+         r"'agent.controller' must be one of first_order, first_order_central, second_order_p, second_order_pi"),
+        (minimal(agent={"weight_scheme": "metropolis_hastings"}), r"'agent.weight_scheme' must be one of equal"),
+        (minimal(agent={"exchange": "ledgers"}), r"'agent.exchange' must be one of ledger, plain"),
+        (minimal(agent={"safe_dist": 0.1}), r"'agent.safe_dist' must be a number in \[0.121, 5\], got 0.1"),
+        (minimal(agent={"rate_hz": 500}), r"'agent.rate_hz' must be a number in \[0.1, 200\], got 500"),
+        (minimal(agent={"avoidance": 1}), r"'agent.avoidance' must be true or false, got 1"),
+        (minimal(events=[{"t": 1.0, "robots_off": [12]}]),
+         r"'events\[0\].robots_off' names robot 12, which does not exist at t = 1 s \(robots 0-2\)"),
+        (minimal(events=[{"t": 1.0, "robots_on": []}]), r"'events\[0\].robots_on' must be a non-empty list"),
+        (minimal(events=[{"t": 1.0, "add_robot": {"id": 2, "pose": [0, 0, 0]}}]),
+         r"'events\[0\].add_robot.id' 2 is already a robot at t = 1 s \(robots 0-2\)"),
+        (minimal(events=[{"t": 2.0, "robots_off": [5]}, {"t": 1.0, "add_robot": {"id": 4, "pose": [0, 0, 0]}}]),
+         r"'events\[0\].robots_off' names robot 5, which does not exist at t = 2 s \(robots 0-2, 4\)"),
+        (minimal(events=[{"t": 1.0, "add_robot": {"id": 4, "pose": [0, ".", 0]}}]),
+         r"'events\[0\].add_robot.pose\[1\]' must be a number, got '.'"),
+        (minimal(events=[{"t": 1.0, "fault": {"robot": 7, "kind": "drop", "duration": 1}}]),
+         r"'events\[0\].fault.robot' names robot 7, which does not exist"),
+        (minimal(events=[{"t": 1.0, "radio": {"latency": 100}}]),
+         r"'events\[0\].radio.latency' must be a number in \[0, 60\], got 100"),
+        (minimal(events=[{"t": 1.0, "radio": {}}]), r"'events\[0\].radio' must set at least one of"),
+        (minimal(events=[{"t": 1.0, "goal": {"f_star": [0] * 5, "gamma_diag": [-1] * 5}}]),
+         r"'events\[0\].goal.gamma_diag' must be >= 0"),
+        (minimal(seed=-1), r"'seed' must be an integer in \[0, 2147483644\]"),
+        (minimal(seed=1.5), r"'seed' must be an integer"),
+        (minimal(duration=-5), r"'duration' must be a number in \(0, inf\), got -5"),
+        (minimal(duration=0), r"'duration' must be a number in \(0, inf\), got 0"),
+        (minimal(robots={"count": 3.5}), r"'robots.count' must be an integer in \[1, 1000\], got 3.5"),
+        (minimal(robots={"count": 3, "area": [1, -1, -1, 1]}), r"'robots.area' must be .* with xmin < xmax"),
+        (minimal(sim={"step": 0}), r"'sim.step' must be a number in \[0.0001, 1\], got 0"),
+        (minimal(sim={"point_order": 3}), r"'sim.point_order' must be an integer in \[1, 2\], got 3"),
+        (minimal(camera={"noise": -0.1}), r"'camera.noise' must be a number in \[0, 10\], got -0.1"),
+        (minimal(radio={"range": -1}), r"'radio.range' must be a number in \[0, inf\], got -1"),
+        (minimal(radio={"jitter": 61}), r"'radio.jitter' must be a number in \[0, 60\], got 61"),
+        (minimal(drift={"slip_std": 0.5}), r"'drift.slip_std' must be a number in \[0, 0.1\], got 0.5"),
+        (minimal(metrics={"settle_threshold": -0.1}), r"'metrics.settle_threshold' must be a number in \(0, inf\)"),
+        (minimal(arena={"width": 0}), r"'arena.width' must be a number in \[0.07, 10000\], got 0"),
     ],
 )
 def test_bad_scenarios_name_the_key_and_the_file(data, match):
@@ -174,6 +215,50 @@ def test_base_errors_name_the_file(tmp_path, files, match):
         (tmp_path / name).write_text(yaml.safe_dump(data))
     with pytest.raises(ScenarioError, match=match):
         load_scenario(tmp_path / "a.yaml")
+
+
+SOURCE_SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+def test_base_may_name_an_installed_scenario_and_a_copy_keeps_its_base(tmp_path):
+    """``base: epuck_experiment`` (no path, no .yaml) and a shipped scenario copied elsewhere, whose
+    relative ``base: epuck_experiment.yaml`` is not next to it: both found among ``search``."""
+    (tmp_path / "short.yaml").write_text("base: epuck_experiment\nname: short\nduration: 20\n")
+    sc = load_scenario(tmp_path / "short.yaml", search=[SOURCE_SCENARIOS])
+    full = load_scenario(SOURCE_SCENARIOS / "epuck_experiment.yaml")
+    assert sc.n_robots == full.n_robots and np.array_equal(sc.f_star, full.f_star) and sc.duration == 20.0
+    copy_ = tmp_path / "balanced.yaml"
+    copy_.write_text((SOURCE_SCENARIOS / "epuck_experiment_balanced.yaml").read_text())
+    assert load_scenario(copy_, search=[SOURCE_SCENARIOS]).raw == load_scenario(
+        SOURCE_SCENARIOS / "epuck_experiment_balanced.yaml").raw
+    with pytest.raises(ScenarioError, match=r"'base: nonesuch': no such scenario file next to it .* nor an "
+                                            r"installed scenario"):
+        (tmp_path / "bad.yaml").write_text("base: nonesuch\nname: bad\n")
+        load_scenario(tmp_path / "bad.yaml", search=[SOURCE_SCENARIOS])
+
+
+def test_the_installed_scenarios_are_found_by_default(tmp_path):
+    pytest.importorskip("ament_index_python")
+    dirs = installed_dirs()
+    assert dirs and (dirs[0] / "epuck_experiment.yaml").is_file(), dirs
+    (tmp_path / "short.yaml").write_text("base: epuck_experiment\nname: short\nduration: 20\n")
+    assert load_scenario(tmp_path / "short.yaml").n_robots == 8
+
+
+def test_events_after_a_shortened_duration_are_dropped_with_a_note():
+    sc = parse_scenario(minimal(duration=20.0, events=[{"t": 10.0, "robots_off": [1]}, {"t": 30.0, "robots_on": [1]},
+                                                       {"t": 20.0, "robots_on": [1]}]), path="my.yaml")
+    assert [(e.t, e.kind) for e in sc.events] == [(10.0, "robots_off"), (20.0, "robots_on")]
+    assert sc.notes == ("events[1] (t = 30 s) is after the end of the run (20 s): dropped",)
+
+
+def test_a_key_given_twice_is_named_with_its_lines(tmp_path):
+    p = tmp_path / "twice.yaml"
+    p.write_text("name: twice\nduration: 10\nrobots: {count: 3}\ngoal: {f_star: [0, 0, 1, 0, 1], gamma_diag: "
+                 "[1, 1, 1, 1, 1]}\nagent:\n  gamma: 0.1\n  a0: 0.2\n  gamma: 0.3\n")
+    with pytest.raises(ScenarioError, match=r"twice\.yaml: not valid YAML: line 8: key 'gamma' is given twice "
+                                            r"\(first on line 6\)"):
+        load_scenario(p)
 
 
 def test_base_is_refused_outside_a_file():

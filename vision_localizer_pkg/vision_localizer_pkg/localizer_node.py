@@ -23,7 +23,6 @@ on the same topics with the same covariance layout; the agents would not notice 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -34,6 +33,7 @@ from rclpy.publisher import Publisher
 from std_msgs.msg import Header
 
 from swarm_common import qos
+from swarm_common.limits import RANGES
 from swarm_common.node_util import float_param, spin_node, stamp_ns
 from swarm_msgs.msg import SwarmState
 from swarm_sim_pkg.core.camera import CameraModel, yaw_to_quaternion
@@ -52,10 +52,11 @@ class LocalizerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("localizer", **kwargs)
         d = self.declare_parameter
-        d("rate", 1.0, float_param("camera frame rate (Hz, in the ground truth's time)", 1e-3, 1000.0, True))
-        d("noise", 0.02, float_param("position noise std per axis (m)", 0.0, 10.0, True))
-        d("heading_noise", 0.05, float_param("heading noise std (rad)", 0.0, math.pi, True))
-        d("dropout", 0.0, float_param("probability that a robot is missing from a frame", 0.0, 1.0, True))
+        d("rate", 1.0, float_param("camera frame rate (Hz, in the ground truth's time)", *RANGES["camera.rate"], True))
+        d("noise", 0.02, float_param("position noise std per axis (m)", *RANGES["camera.noise"], True))
+        d("heading_noise", 0.05, float_param("heading noise std (rad)", *RANGES["camera.heading_noise"], True))
+        d("dropout", 0.0, float_param("probability that a robot is missing from a frame",
+            *RANGES["camera.dropout"], True))
         d("seed", 1, ParameterDescriptor(
             description="seed of the noise and dropout draws", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))

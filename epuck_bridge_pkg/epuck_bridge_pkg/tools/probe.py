@@ -12,11 +12,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from epuck_bridge_pkg.robots import RobotsFileError, check_ports, load_robots_file
+from swarm_common import cli
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="probe", description=__doc__.splitlines()[0])
     ap.add_argument("ports", nargs="*", help="serial devices")
     ap.add_argument("--robots", help="a robots file (YAML id -> device); all its robots are probed")
@@ -39,6 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     out = {(str(k) if args.robots else ports[k]): (v if isinstance(v, str) else f"error: {v}") for k, v in res.items()}
     print(json.dumps(out, indent=2))
     return 0 if all(isinstance(v, str) for v in res.values()) else 1
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("probe", _main, argv)
 
 
 if __name__ == "__main__":

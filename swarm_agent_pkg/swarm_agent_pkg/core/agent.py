@@ -30,9 +30,11 @@ outgoing packet (``blocks``) and its estimate blocks into the result (``estimate
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -170,6 +172,46 @@ class AgentConfig:
             self.localization_fusion()  # raises on bad settings, naming the parameter
         if self.leader_velocity and len(self.leader_velocity) != 3:
             raise CoreValueError(f"leader_velocity: expected [] or [vx, ay, kx], got {list(self.leader_velocity)!r}")
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> AgentConfig:
+        """The configuration from the agent node's parameter values (``agent_node``'s names; an
+        unset array parameter as ``[]``, a missing one takes the field's default).
+
+        The node and the scenario check (``swarm_sim_pkg.core.launch``) both build the config
+        here, so a run is refused at load by the same checks that would stop its agents.
+
+        Raises:
+            CoreValueError: naming the parameter.
+        """
+        fields_ = {f.name: f for f in dataclasses.fields(cls)}
+        kw: dict[str, Any] = {}
+        floats = ("loc_consensus", "loc_model", "loc_q", "loc_target_velocity", "loc_linearize", "loc_blend")
+        for name, value in params.items():
+            if name not in fields_:
+                continue
+            f = fields_[name]
+            if name == "tasks":
+                kw[name] = tuple(str(v) for v in value)
+            elif name == "loc_targets":
+                kw[name] = tuple(int(v) for v in value)
+            elif name in floats:
+                kw[name] = tuple(float(v) for v in value)
+            elif f.type in ("float", float):
+                kw[name] = float(value)
+            elif f.type in ("int", int):
+                kw[name] = int(value)
+            elif f.type in ("bool", bool):
+                kw[name] = bool(value)
+            elif f.type in ("str", str):
+                kw[name] = str(value)
+        gains = list(params.get("conn_gain_values") or [])
+        kw["conn_gains"] = tuple(float(v) for v in gains) if gains else str(params.get("conn_gains", "fast"))
+        leaders = [int(v) for v in params.get("leaders") or []]
+        kw["leader_velocity"] = tuple(float(v) for v in params.get("leader_velocity") or []) \
+            if int(params.get("robot_id", 0)) in leaders else ()
+        kw["rounds"] = bool(params.get("use_sim_time", False))  # one clock for every agent: synchronous rounds
+        return cls(**kw)
 
     def connectivity_gains(self) -> connectivity.ConnectivityGains:
         """The connectivity task's gains: a set of ``connectivity.GAIN_SETS`` or six values."""

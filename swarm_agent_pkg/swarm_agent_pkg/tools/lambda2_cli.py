@@ -75,6 +75,7 @@ from swarm_agent_pkg.core.connectivity import (
 )
 from swarm_agent_pkg.tools.cli_util import InputError, Progress, finite_or_none, nonnegative_int, ranged
 from swarm_agent_pkg.tools.weights_cli import read_weighted_edges
+from swarm_common import cli
 from swarm_common.validate import CoreValueError
 
 __all__ = ["STABLE_RATES", "Graph", "load_graph", "main", "stable_rate"]
@@ -344,7 +345,7 @@ def _warn(msg: str) -> None:
     print(f"{PROG}: warning: {msg}", file=sys.stderr, flush=True)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = _parser()
     args = parser.parse_args(argv)
@@ -411,6 +412,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     json.dump(out, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run(PROG, _main, argv)
 
 
 if __name__ == "__main__":

@@ -132,6 +132,7 @@ from swarm_agent_pkg.core.localization import (
     simulate_localization,
 )
 from swarm_agent_pkg.tools.cli_util import InputError, Progress, data_lines, finite_or_none, nonnegative_int, ranged
+from swarm_common import cli
 from swarm_common.validate import CoreValueError
 
 __all__ = ["CORE_DEFAULTS", "MODEL_ALIASES", "SensorLine", "largest_stable_dt", "main",
@@ -698,7 +699,7 @@ def _join_negative(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = _parser()
     args = parser.parse_args(_join_negative(sys.argv[1:] if argv is None else argv))
@@ -785,6 +786,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     json.dump(out, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run(PROG, _main, argv)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +47,7 @@ from swarm_agent_pkg.core.weights import (
     tau_of,
 )
 from swarm_agent_pkg.tools.cli_util import InputError, data_lines, finite_or_none
+from swarm_common import cli
 from swarm_common.validate import CoreValueError
 
 __all__ = ["InputError", "main", "read_edges", "read_positions", "read_weighted_edges"]
@@ -219,7 +221,7 @@ def _graph_report(
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = _parser()
     args = parser.parse_args(argv)
@@ -259,6 +261,11 @@ def _clean(obj: object) -> object:
     if isinstance(obj, float):
         return finite_or_none(obj)
     return obj
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run(PROG, _main, argv)
 
 
 if __name__ == "__main__":

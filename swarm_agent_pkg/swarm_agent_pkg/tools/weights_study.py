@@ -39,6 +39,7 @@ from swarm_agent_pkg.core.weights_study import (
     full_config,
     quick_config,
 )
+from swarm_common import cli
 
 __all__ = ["main", "plot_table", "write_csv"]
 
@@ -150,7 +151,7 @@ def _rows(table: StudyTable) -> list[dict[str, float | None]]:
     ]
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _main(argv: Sequence[str] | None = None) -> int:
     """Run the study; returns the exit status."""
     args = _parser().parse_args(argv)
     if args.jobs is not None and args.jobs < 1:
@@ -206,6 +207,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         fh.write("\n")
     print(f"[weights-study] all done in {summary['total_s']} s -> {out / 'summary.json'}", file=sys.stderr)
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run(PROG, _main, argv)
 
 
 if __name__ == "__main__":

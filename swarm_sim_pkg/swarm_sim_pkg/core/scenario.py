@@ -26,7 +26,11 @@ import numpy.typing as npt
 import yaml
 
 from swarm_agent_pkg.core import connectivity, localization
-from swarm_agent_pkg.core.agent import TASKS
+from swarm_agent_pkg.core.agent import ESTIMATORS, EXCHANGES, TASKS
+from swarm_agent_pkg.core.control import CONTROLLERS
+from swarm_agent_pkg.core.weights import EDGE_SCHEMES
+from swarm_common import strict_yaml
+from swarm_common.limits import RANGES
 from swarm_sim_pkg.core.targets import Target
 
 __all__ = [
@@ -36,6 +40,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "initial_poses",
+    "installed_dirs",
     "load_scenario",
     "parse_localization",
     "parse_scenario",
@@ -52,6 +57,15 @@ DEGREES = np.array([1, 1, 2, 2, 2])
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message names the file and the key."""
+
+
+SEED_MAX = 2**31 - 1 - 3
+"""The largest seed: the radio, the camera and the target sensor take seed + 1, + 2, + 3, and the
+nodes' ROS integer seed parameters stop at 2^31 - 1."""
+
+#: the agents' settings that name one of a list, with the list their consumer accepts
+AGENT_CHOICES: dict[str, tuple[str, ...]] = {"estimator": ESTIMATORS, "exchange": EXCHANGES,
+                                             "weight_scheme": tuple(EDGE_SCHEMES), "controller": CONTROLLERS}
 
 
 def scale_moments(f: object, length_scale: float) -> FloatArray:
@@ -258,6 +272,7 @@ class Scenario:
     tasks: tuple[str, ...] = ("formation",)
     targets: tuple[Target, ...] = ()
     localization: Localization | None = None
+    notes: tuple[str, ...] = ()  # what the loader changed and the user should hear (events dropped ...)
 
     @property
     def has_formation(self) -> bool:
@@ -319,8 +334,25 @@ def _num(
     v = float(value)
     ok = (lo <= v <= hi) if inclusive else (lo < v < hi)
     if math.isnan(v) or not ok:
-        raise ScenarioError(f"{path}: '{where}' must be in [{lo}, {hi}], got {value!r}")
+        raise ScenarioError(f"{path}: '{where}' must be a number in {interval(lo, hi, inclusive)}, got {value!r}")
     return v
+
+
+def interval(lo: float, hi: float, inclusive: bool = True) -> str:
+    """``[lo, hi]`` (``inclusive``) or ``(lo, hi)``: the form of every range in the messages."""
+    return f"{'[' if inclusive else '('}{lo:g}, {hi:g}{']' if inclusive else ')'}"
+
+
+def _ranged(path: str, key: str, value: Any) -> float:
+    """A value its node declares with the range ``limits.RANGES[key]`` (both ends allowed)."""
+    lo, hi = RANGES[key]
+    return _num(path, key, value, lo=lo, hi=hi)
+
+
+def _int(path: str, where: str, value: Any, lo: int, hi: int, what: str = "") -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ScenarioError(f"{path}: '{where}' must be an integer in [{lo}, {hi}]{what}, got {value!r}")
+    return value
 
 
 def _vec5(path: str, where: str, value: Any) -> FloatArray:
@@ -341,9 +373,8 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     for req in ("name", "duration"):
         if raw[req] is None:
             raise ScenarioError(f"{path}: missing required key '{req}'")
-    duration = _num(path, "duration", raw["duration"], lo=0.0, inclusive=False) if raw["duration"] else 0.0
-    if not duration > 0:
-        raise ScenarioError(f"{path}: 'duration' must be > 0, got {raw['duration']!r}")
+    duration = _num(path, "duration", raw["duration"], lo=0.0, hi=_INF, inclusive=False)
+    _int(path, "seed", raw["seed"], 0, SEED_MAX, " (the radio, camera and target sensor use seed + 1 .. + 3)")
     model = raw["robot_model"]
     if model not in ROBOT_MODELS:
         raise ScenarioError(f"{path}: 'robot_model' must be one of {', '.join(ROBOT_MODELS)}, got {model!r}")
@@ -360,15 +391,20 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
             for j, v in enumerate(p):
                 _num(path, f"robots.poses[{i}][{j}]", v)
         n = len(poses)
-        if robots["count"] is not None and int(robots["count"]) != n:
+        if robots["count"] is not None and robots["count"] != n:
             raise ScenarioError(f"{path}: 'robots.count' is {robots['count']} but {n} poses are listed")
     else:
         if robots["count"] is None:
             raise ScenarioError(f"{path}: missing required key 'robots.count'")
-        n = int(_num(path, "robots.count", robots["count"], lo=1, hi=1000))
+        n = _int(path, "robots.count", robots["count"], 1, 1000)
         area = robots["area"]
         if not isinstance(area, list) or len(area) != 4:
             raise ScenarioError(f"{path}: 'robots.area' must be [xmin, xmax, ymin, ymax], got {area!r}")
+        xmin, xmax, ymin, ymax = (_finite(path, f"robots.area[{i}]", v) for i, v in enumerate(area))
+        if not (xmin < xmax and ymin < ymax):
+            raise ScenarioError(f"{path}: 'robots.area' must be [xmin, xmax, ymin, ymax] with xmin < xmax and "
+                                f"ymin < ymax, got {area!r}")
+        _num(path, "robots.min_separation", robots["min_separation"], lo=0.0)
     s = _num(path, "units.length_scale", raw["units"]["length_scale"], lo=0.0, inclusive=False)
     tasks = _tasks(path, raw["tasks"])
     _connectivity(path, raw, n, tasks)
@@ -387,16 +423,27 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     if np.any(gamma_diag < 0) or np.any(lambda_diag < 0):
         raise ScenarioError(f"{path}: 'goal.gamma_diag' and 'goal.lambda_diag' must be >= 0")
     agent = raw["agent"]
-    for k in ("gamma", "a0", "b0", "neighbor_timeout", "safe_dist", "alpha_wt", "ref_offset", "damping",
-              "zeta_gain", "edge_hold"):
-        _num(path, f"agent.{k}", agent[k], lo=0.0)
-    _num(path, "agent.rate_hz", agent["rate_hz"], lo=0.0, inclusive=False)
-    if not isinstance(agent["broadcast_stagger"], bool):
-        raise ScenarioError(f"{path}: 'agent.broadcast_stagger' must be true or false, "
-                            f"got {agent['broadcast_stagger']!r}")
+    for k in [k for k in RANGES if k.startswith("agent.")]:
+        agent[k[6:]] = _ranged(path, k, agent[k[6:]])  # a float: ROS declares these DOUBLE (5 -> 5.0)
+    for k, allowed in AGENT_CHOICES.items():
+        if agent[k] not in allowed:
+            raise ScenarioError(f"{path}: 'agent.{k}' must be one of {', '.join(allowed)}, got {agent[k]!r}")
+    for k in ("broadcast_stagger", "avoidance"):
+        _bool(path, f"agent.{k}", agent[k])
     sim = raw["sim"]
-    if not isinstance(sim["lockstep"], bool):
-        raise ScenarioError(f"{path}: 'sim.lockstep' must be true or false, got {sim['lockstep']!r}")
+    sim["step"] = _ranged(path, "sim.step", sim["step"])
+    for k in ("odom_rate", "ground_truth_rate"):
+        _num(path, f"sim.{k}", sim[k], lo=0.0, hi=_INF, inclusive=False)
+    _int(path, "sim.point_order", sim["point_order"], 1, 2)
+    _num(path, "sim.point_damping", sim["point_damping"], lo=0.0, hi=0.0)  # the core PointModel has none
+    _num(path, "sim.point_max_speed", sim["point_max_speed"], lo=0.0)
+    for k in ("wheel_radius_std", "axle_std", "slip_std"):
+        _num(path, f"drift.{k}", raw["drift"][k], lo=0.0, hi=0.1)  # relative: 10 % is far beyond a real e-puck
+    for k in ("width", "height"):
+        _num(path, f"arena.{k}", raw["arena"][k], lo=0.07, hi=1e4)  # at least one e-puck across
+    for k in ("settle_threshold", "pass_threshold"):
+        _num(path, f"metrics.{k}", raw["metrics"][k], lo=0.0, hi=_INF, inclusive=False)
+    _bool(path, "sim.lockstep", sim["lockstep"])
     every = sim["clock_every"]
     if isinstance(every, bool) or not isinstance(every, int) or not 0 <= every <= 1000:
         raise ScenarioError(f"{path}: 'sim.clock_every' must be an integer in [0, 1000] (0: the agents' "
@@ -405,20 +452,23 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     if isinstance(app, bool) or not isinstance(app, int) or app < 0:
         raise ScenarioError(f"{path}: 'runtime.agents_per_process' must be an integer >= 0 (0: all agents in "
                             f"one process), got {app!r}")
-    radio = raw["radio"]
-    _num(path, "radio.loss", radio["loss"], lo=0.0, hi=1.0)
-    for k in ("latency", "jitter"):
-        _num(path, f"radio.{k}", radio[k], lo=0.0)
-    cam = raw["camera"]
-    _num(path, "camera.rate", cam["rate"], lo=0.0, inclusive=False)
-    _num(path, "camera.dropout", cam["dropout"], lo=0.0, hi=1.0)
-    events = _events(raw["events"], path, s, n, duration)
+    for sec in ("radio", "camera"):
+        for k in [k for k in RANGES if k.startswith(f"{sec}.")]:
+            raw[sec][k.split(".")[1]] = _ranged(path, k, raw[sec][k.split(".")[1]])
+    notes: list[str] = []
+    events = _events(raw["events"], path, s, n, duration, notes)
     targets = parse_targets(path, raw["targets"])
     loc = parse_localization(path, raw, n, tasks, targets, events)
     return Scenario(name=str(raw["name"]), path=path, duration=duration, seed=int(raw["seed"]),
                     robot_model=model, n_robots=n, f_star=f_star, gamma_diag=gamma_diag,
                     lambda_diag=lambda_diag, events=events, raw=raw, tasks=tasks, targets=targets,
-                    localization=loc)
+                    localization=loc, notes=tuple(notes))
+
+
+def _bool(path: str, where: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ScenarioError(f"{path}: '{where}' must be true or false, got {value!r}")
+    return value
 
 
 def _tasks(path: str, value: Any) -> tuple[str, ...]:
@@ -682,10 +732,18 @@ def _teams(path: str, value: Any, n: int, target_ids: list[int], events: list[Ev
     return tuple(out)
 
 
-def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Event]:
+ROBOT_ID_MAX = 9999
+"""The largest robot id (the bridge node's range; namespaces /epuck_0 .. /epuck_9999)."""
+
+
+def _events(items: Any, path: str, s: float, n: int, duration: float, notes: list[str]) -> list[Event]:
+    """The time-line, sorted by ``t``; events after ``duration`` are dropped with a note (a
+    shortened copy of a scenario keeps its events), robot ids are checked against the robots
+    that exist at the event (``0 .. n-1`` and those added before)."""
     if not isinstance(items, list):
         raise ScenarioError(f"{path}: 'events' must be a list, got {items!r}")
     out: list[Event] = []
+    where_of: dict[int, str] = {}
     for i, ev in enumerate(items):
         where = f"events[{i}]"
         if not isinstance(ev, dict):
@@ -696,7 +754,10 @@ def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Ev
             raise ScenarioError(f"{path}: unknown key '{where}.{unknown[0]}' (known: {known})")
         if "t" not in ev:
             raise ScenarioError(f"{path}: missing key '{where}.t'")
-        t = _num(path, f"{where}.t", ev["t"], lo=0.0, hi=duration)
+        t = _num(path, f"{where}.t", ev["t"], lo=0.0)
+        if t > duration:
+            notes.append(f"{where} (t = {t:g} s) is after the end of the run ({duration:g} s): dropped")
+            continue
         actions = [k for k in ev if k not in ("t", "label")]
         if len(actions) != 1:
             raise ScenarioError(f"{path}: '{where}' needs exactly one action, got {actions}")
@@ -712,47 +773,115 @@ def _events(items: Any, path: str, s: float, n: int, duration: float) -> list[Ev
             for k in ("gamma_diag", "lambda_diag"):
                 if merged[k] is not None:
                     value[k] = scale_gains(_vec5(path, f"{where}.goal.{k}", merged[k]), s)
+                    if np.any(value[k] < 0):
+                        raise ScenarioError(f"{path}: '{where}.goal.{k}' must be >= 0, got {merged[k]!r}")
         elif kind in ("robots_off", "robots_on"):
-            if not isinstance(value, list) or not all(isinstance(k, int) and 0 <= k < 10000 for k in value):
-                raise ScenarioError(f"{path}: '{where}.{kind}' must be a list of robot ids, got {value!r}")
+            if not isinstance(value, list) or not value or not all(
+                    isinstance(k, int) and not isinstance(k, bool) for k in value):
+                raise ScenarioError(f"{path}: '{where}.{kind}' must be a non-empty list of robot ids, got {value!r}")
         elif kind == "radio":
             value = _merge({"range": None, "loss": None, "latency": None, "jitter": None}, value,
                            f"{where}.radio", path)
-            if value["loss"] is not None:
-                _num(path, f"{where}.radio.loss", value["loss"], lo=0.0, hi=1.0)
+            for k in ("range", "loss", "latency", "jitter"):
+                if value[k] is not None:
+                    value[k] = _num(path, f"{where}.radio.{k}", value[k], lo=RANGES[f"radio.{k}"][0],
+                                    hi=RANGES[f"radio.{k}"][1])
+            if all(v is None for v in value.values()):
+                raise ScenarioError(f"{path}: '{where}.radio' must set at least one of range, loss, latency, jitter")
         elif kind == "add_robot":
             value = _merge({"id": None, "pose": None}, value, f"{where}.add_robot", path)
             pose = value["pose"]
-            if not isinstance(value["id"], int) or not isinstance(pose, list) or len(pose) != 3:
-                raise ScenarioError(f"{path}: '{where}.add_robot' needs id (int) and pose [x, y, theta]")
+            _int(path, f"{where}.add_robot.id", value["id"], 0, ROBOT_ID_MAX)
+            if not isinstance(pose, list) or len(pose) != 3:
+                raise ScenarioError(f"{path}: '{where}.add_robot.pose' must be [x, y, theta], got {pose!r}")
+            value["pose"] = [_finite(path, f"{where}.add_robot.pose[{i}]", v) for i, v in enumerate(pose)]
         elif kind == "fault":
             value = _merge({"robot": None, "kind": None, "duration": None, "delay": None, "bytes": None}, value,
                            f"{where}.fault", path)
-            if isinstance(value["robot"], bool) or not isinstance(value["robot"], int) or value["robot"] < 0:
-                raise ScenarioError(f"{path}: '{where}.fault.robot' must be a robot id, got {value['robot']!r}")
+            _int(path, f"{where}.fault.robot", value["robot"], 0, ROBOT_ID_MAX)
             if value["kind"] not in FAULT_KINDS:
                 raise ScenarioError(f"{path}: '{where}.fault.kind' must be one of {', '.join(FAULT_KINDS)}, "
                                     f"got {value['kind']!r}")
             need = {"drop": "duration", "delay": "delay", "corrupt": "bytes"}[value["kind"]]
             if value[need] is None:
                 raise ScenarioError(f"{path}: missing key '{where}.fault.{need}' (needed by kind {value['kind']})")
-            for k in ("duration", "delay", "bytes"):
+            for k in ("duration", "delay"):
                 if value[k] is not None:
-                    _num(path, f"{where}.fault.{k}", value[k], lo=0.0)
+                    _finite(path, f"{where}.fault.{k}", value[k], lo=0.0)
+            if value["bytes"] is not None:
+                _int(path, f"{where}.fault.bytes", value["bytes"], 0, 10**6)
+        where_of[len(out)] = where
         out.append(Event(t=t, kind=kind, value=value, label=str(ev.get("label", ""))))
-    return sorted(out, key=lambda e: e.t)
+    order = sorted(range(len(out)), key=lambda i: out[i].t)  # stable: same-t events keep the file's order
+    robots = set(range(n))
+    for i in order:  # robot ids against the robots that exist then
+        ev, where = out[i], where_of[i]
+        if ev.kind == "add_robot":
+            new = int(ev.value["id"])
+            if new in robots:
+                raise ScenarioError(f"{path}: '{where}.add_robot.id' {new} is already a robot at t = {ev.t:g} s "
+                                    f"(robots {_ids(robots)})")
+            robots.add(new)
+        ids = ev.value if ev.kind in ("robots_off", "robots_on") else [ev.value["robot"]] if ev.kind == "fault" else []
+        key = f"{where}.{ev.kind}" + (".robot" if ev.kind == "fault" else "")
+        for k in ids:
+            if k not in robots:
+                raise ScenarioError(f"{path}: '{key}' names robot {k}, which does not exist at t = {ev.t:g} s "
+                                    f"(robots {_ids(robots)})")
+    return [out[i] for i in order]
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def _ids(ids: set[int]) -> str:
+    """Robot ids as ranges: ``0-7, 12``."""
+    out: list[str] = []
+    for k in sorted(ids):
+        if out and out[-1].split("-")[-1] == str(k - 1):
+            out[-1] = f"{out[-1].split('-')[0]}-{k}"
+        else:
+            out.append(str(k))
+    return ", ".join(out)
+
+
+def load_scenario(path: str | Path, search: Sequence[Path] | None = None) -> Scenario:
     """Read and validate a scenario YAML file.
 
-    A file may start from another one with ``base: OTHER.yaml`` (a path relative to the file's
-    own directory, so installed scenarios find each other): the base is read first, then this
-    file's mappings are laid over it key by key; lists and values replace the base's whole
-    (``events`` included). A file with a ``base`` must set its own ``name``.
+    A file may start from another one with ``base: OTHER``: a path relative to the file's own
+    directory (``.yaml`` may be left out), else the name of a scenario in ``search`` (default: the
+    scenarios installed with swarm_sim_pkg, ``installed_dirs``), so a copied scenario keeps its
+    base. The base is read first, then this file's mappings are laid over it key by key; lists
+    and values replace the base's whole (``events`` included). A file with a ``base`` must set its
+    own ``name``. A key given twice in one mapping is an error (naming its lines).
     """
     p = Path(path)
-    return parse_scenario(_read_with_bases(p, ()), path=str(p))
+    return parse_scenario(_read_with_bases(p, (), search), path=str(p))
+
+
+def installed_dirs() -> tuple[Path, ...]:
+    """Where the installed scenarios are (``share/swarm_sim_pkg/scenarios``), if the package is installed."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:  # no ROS index: only files next to the scenario
+        return ()
+    try:
+        return (Path(get_package_share_directory("swarm_sim_pkg")) / "scenarios",)
+    except (PackageNotFoundError, ValueError, LookupError):
+        return ()
+
+
+def _find_base(p: Path, ref: str, search: Sequence[Path] | None) -> Path:
+    """The file ``base: ref`` of ``p`` names (see ``load_scenario``)."""
+    rel = p.parent / ref
+    cands = [rel] if rel.suffix in (".yaml", ".yml") else [rel, rel.with_name(rel.name + ".yaml")]
+    for c in cands:
+        if c.is_file():
+            return c.resolve()
+    name = Path(ref).name if Path(ref).suffix in (".yaml", ".yml") else Path(ref).name + ".yaml"
+    dirs = installed_dirs() if search is None else tuple(search)
+    for d in dirs:
+        if (d / name).is_file():
+            return (d / name).resolve()
+    where = f" nor an installed scenario (in {', '.join(map(str, dirs))})" if dirs else ""
+    raise ScenarioError(f"{p}: 'base: {ref}': no such scenario file next to it ({cands[-1]}){where}")
 
 
 def _read_yaml(p: Path) -> Any:
@@ -761,12 +890,12 @@ def _read_yaml(p: Path) -> Any:
     except OSError as exc:
         raise ScenarioError(f"{p}: cannot read scenario file: {exc.strerror}") from exc
     try:
-        return yaml.safe_load(text)
+        return strict_yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{p}: not valid YAML: {exc}") from exc
 
 
-def _read_with_bases(p: Path, chain: tuple[Path, ...]) -> Any:
+def _read_with_bases(p: Path, chain: tuple[Path, ...], search: Sequence[Path] | None) -> Any:
     data = _read_yaml(p)
     if not isinstance(data, dict):
         return data
@@ -781,12 +910,10 @@ def _read_with_bases(p: Path, chain: tuple[Path, ...]) -> Any:
     if "name" not in data:
         raise ScenarioError(f"{p}: a scenario with a 'base' must set its own 'name'")
     _merge(SCHEMA, data, "", str(p))  # this file's own keys, checked against this file's name
-    bp = (p.parent / ref).resolve()
+    bp = _find_base(p, ref, search)
     if bp in (*chain, p.resolve()):
         raise ScenarioError(f"{p}: 'base: {ref}' makes a cycle ({' -> '.join(q.name for q in (*chain, p, bp))})")
-    if not bp.exists():
-        raise ScenarioError(f"{p}: 'base: {ref}': no such scenario file {bp}")
-    base = _read_with_bases(bp, (*chain, p.resolve()))
+    base = _read_with_bases(bp, (*chain, p.resolve()), search)
     if not isinstance(base, dict):
         raise ScenarioError(f"{bp}: expected a mapping at the top level, got {type(base).__name__}")
     return _overlay(base, data)

@@ -47,6 +47,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from swarm_common import cli
 from swarm_sim_pkg import bagio, plots
 from swarm_sim_pkg.core import connectivity_metrics as cm
 from swarm_sim_pkg.core import localization_metrics as lm
@@ -312,7 +313,7 @@ def _mm(v: Any) -> str:
     return f"{1000 * v:.0f} mm" if isinstance(v, int | float) else "n/a"
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="analyze", description=__doc__.splitlines()[0])
     ap.add_argument("bag", type=Path, help="the run's bag directory")
     ap.add_argument("--out", type=Path, required=True, help="output directory for metrics.json and PNGs")
@@ -359,6 +360,11 @@ def main(argv: list[str] | None = None) -> int:
         print(_connectivity_line(conn_res))
     print(args.out / "metrics.json")
     return 0
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("analyze", _main, argv)
 
 
 if __name__ == "__main__":

@@ -13,11 +13,13 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
+from swarm_common import cli
 from swarm_sim_pkg.tools import runner
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="swarm demo", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="output directory (default out/demo-<time>)")
     parser.add_argument("--speed", type=float, default=100.0,
@@ -34,6 +36,11 @@ def main(argv: list[str] | None = None) -> int:
         extra += ["--agents-per-process", str(args.agents_per_process)]
     return runner.main([args.scenario, "--out", str(out), "--speed", str(args.speed),
                         "--seeds", str(args.seeds), *extra])
+
+
+def main(argv: Any = None) -> int:
+    """The command line (exit codes and errors: ``swarm_common.cli``)."""
+    return cli.run("swarm demo", _main, argv)
 
 
 if __name__ == "__main__":

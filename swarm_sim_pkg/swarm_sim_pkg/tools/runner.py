@@ -28,8 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from swarm_common import cli
 from swarm_sim_pkg.core import metrics as metrics_core
-from swarm_sim_pkg.core.scenario import GAIN_KEYS, Event, Scenario, ScenarioError, load_scenario
+from swarm_sim_pkg.core.scenario import GAIN_KEYS, SEED_MAX, Event, Scenario, ScenarioError, load_scenario
 
 PKG = "swarm_sim_pkg"
 
@@ -344,6 +345,39 @@ real robots from a robots file, one ``bridge_node`` each, no simulator and no lo
 lab's localizer publishes ``/epuck_<k>/camera_pose``), everything on wall time."""
 
 
+def param_origin(name: str, estimator: str | None) -> str:
+    """The scenario key (or flag) an agent parameter comes from, for messages."""
+    if name == "estimator" and estimator:
+        return "--estimator"
+    for prefix, section in (("conn_", "connectivity"), ("loc_", "localization")):
+        if name.startswith(prefix):
+            return f"{section}.{name[len(prefix):]}"
+    named = {"robot_model": "robot_model", "lambda_diag": "goal.lambda_diag", "tasks": "tasks",
+             "leaders": "connectivity.leaders", "leader_velocity": "connectivity.leader_velocity"}
+    return named.get(name, f"agent.{name}")
+
+
+def preflight(run: Run, seed: int) -> None:
+    """Build, ROS-free, what the processes would build from this run's values, with the consumers' own
+    checks: every agent (``Agent(AgentConfig.from_params(...))`` on the parameters its node will be
+    given, as the node does) and the simulator's initial placement (the same seed). Raises ``ScenarioError`` naming the
+    scenario key, before any process starts."""
+    from swarm_agent_pkg.core.agent import Agent, AgentConfig
+    from swarm_common.validate import CoreValueError
+    from swarm_sim_pkg.core.scenario import initial_poses
+
+    sc = run.sc
+    for k in robot_ids(sc):
+        try:
+            Agent(AgentConfig.from_params(run.agent_params(k)))
+        except CoreValueError as exc:
+            name = str(exc).split(":", 1)[0]
+            raise ScenarioError(f"{sc.path}: '{param_origin(name, run.estimator)}': robot {k}'s agent would refuse "
+                                f"it: {exc}") from exc
+    if run.backend != "epuck":
+        initial_poses(sc, np.random.default_rng(seed))  # ScenarioError: the robots do not fit in robots.area
+
+
 def check_robots(path: Path, sc: Scenario, say: Any) -> dict[int, str]:
     """The robots file's ports, every one of which answered ``V`` (else ``ScenarioError``)."""
     from epuck_bridge_pkg.robots import RobotsFileError, check_ports, load_robots_file
@@ -363,12 +397,88 @@ def check_robots(path: Path, sc: Scenario, say: Any) -> dict[int, str]:
     return ports
 
 
+# ---------------------------------------------------------------- outcomes
+class ProcessDiedError(RuntimeError):
+    """A process of the run ended before the run's end in a way that fails it (``death``)."""
+
+
+def check_seed(seed: object, where: str = "--seed") -> int:
+    """``seed`` as an int in ``[0, SEED_MAX]`` (else ``ScenarioError`` naming ``where``)."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise ScenarioError(f"'{where}' must be an integer in [0, {SEED_MAX}] (the radio, camera and target sensor "
+                            f"use seed + 1 .. + 3), got {seed!r}")
+    return seed
+
+
+LOST_SIGNALS = (signal.SIGKILL, signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT)
+"""An agent or bridge process ended by one of these from outside the run is a robot lost (the
+swarm goes on without it: the killed-agent behaviour); ending by itself with a nonzero code, or by
+a crash signal (SIGSEGV, SIGABRT ...), is a failure of the run (exit code 3). Essential processes
+(recorder, simulator or emulator, radio, localizer, target sensor) fail the run however they end."""
+
+
+def death(c: Child, code: int) -> str | None:
+    """Why process ``c``'s end (``code``) fails the run, or None for a robot lost (``LOST_SIGNALS``)."""
+    if not c.essential and code < 0 and -code in [int(s) for s in LOST_SIGNALS]:
+        return None
+    how = f"was killed by {signal.Signals(-code).name}" if code < 0 and -code in signal.valid_signals() \
+        else f"exited with code {code}"
+    return f"{c.name} {how} before the run's end; see {c.log.name}"
+
+
+def check_out(out: Path, *, force: bool) -> None:
+    """Refuse an output path that exists and is not an empty directory (``force``: replace a previous
+    run's output whole); a run never writes into, nor analyses, another run's files."""
+    import shutil
+
+    if not out.exists() and not out.is_symlink():
+        return
+    if not out.is_dir():
+        raise ScenarioError(f"--out {out}: exists and is not a directory")
+    entries = sorted(q.name for q in out.iterdir())
+    if not entries:
+        return
+    if not force:
+        raise ScenarioError(f"--out {out}: already exists and holds {', '.join(entries[:4])}"
+                            f"{' ...' if len(entries) > 4 else ''}; choose another directory, or add --force to "
+                            f"replace it")
+    marks = {"run.json", "bag", "scenario.yaml", "seeds.json", "metrics.json"}
+    if not marks & set(entries) and not any(e.startswith("seed-") for e in entries):
+        raise ScenarioError(f"--out {out}: --force replaces only a previous run's output (run.json, bag/ ...), "
+                            f"and this directory holds none; not removing it")
+    shutil.rmtree(out)
+
+
+def failures(metrics: dict[str, Any], sc: Scenario) -> list[str]:
+    """What missed the scenario's thresholds: a phase whose final e is above ``metrics.pass_threshold``
+    (or was never measured), a connectivity run that fell below ``connectivity.floor`` or apart."""
+    out = []
+    if sc.has_formation:
+        limit = float(sc.section("metrics")["pass_threshold"])
+        for ph in metrics.get("phases", []):
+            fe = ph.get("final_error")
+            if fe is None or not fe <= limit:
+                out.append(f"phase {ph.get('index')}: final e "
+                           f"{'not measured' if fe is None else f'{100 * fe:.2f} %'} > {100 * limit:g} %")
+    conn = metrics.get("connectivity")
+    if conn and "lambda2_min" in conn:
+        floor = float(conn.get("floor") or 0.0)
+        if conn.get("ever_disconnected"):
+            out.append(f"connectivity: disconnected at {conn.get('first_disconnected_t')} s")
+        elif floor > 0 and not float(conn["lambda2_min"]) >= floor:
+            out.append(f"connectivity: true lambda_2 fell to {conn['lambda2_min']:.4g} < floor {floor:g}")
+    return out
+
+
 # ---------------------------------------------------------------- the run
 def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    estimator: str | None = None, quiet: bool = False,
                    agents_per_process: int | None = None, record_lockstep: bool = False,
                    record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None,
-                   plots: bool = True) -> int:
+                   plots: bool = True, check: bool = False) -> int:
+    """One run into ``out`` (an empty or new directory); returns its exit code (``swarm_common.cli``):
+    0, 1 with ``check`` when a threshold is missed (``failures``), 3 when a process died
+    (``death``), 130 when interrupted. Bad input raises ``ScenarioError`` before anything starts."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -385,8 +495,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     path = scenario_path(scenario)
     sc = load_scenario(path)
     seed = sc.seed if seed is None else seed
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scenario.yaml").write_text(path.read_text())
+    check_seed(seed)
+    check_out(out, force=False)
     domain = int(os.environ.get("SWARM_DOMAIN_ID", 10 + os.getpid() % 200))
     if not 0 <= domain <= 232:
         raise ScenarioError(f"SWARM_DOMAIN_ID: expected a ROS domain id 0..232, got {domain}")
@@ -410,6 +520,11 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
               agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude,
               backend=backend, ports=ports)
+    preflight(run, seed)
+    for note in sc.notes:
+        say(f"note: {note}")
+    out.mkdir(parents=True, exist_ok=True)  # only once every input is accepted
+    (out / "scenario.yaml").write_text(path.read_text())
     os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
 
     say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots ({backend} backend), {sc.duration:g} s "
@@ -505,6 +620,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     t_first: float | None = None
     wall_first = wall0
     interrupted = False
+    died: str | None = None  # why the run failed: a process that died (death)
     codes: dict[str, int | None] = {}
     pending = list(sc.events)
     start_wall = [time.monotonic()]  # wall time of the start (the epuck backend's time origin)
@@ -533,10 +649,12 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
             for c in run.children:
                 if c.proc.poll() is None or c.reported:
                     continue
-                if c.essential:
-                    raise RuntimeError(f"{c.name} exited with code {c.proc.returncode}; see {out}/logs/{c.name}.log")
-                c.reported = True  # an agent that died before the start is not waited for
-                say(f"{c.name} exited with code {c.proc.returncode}; the run goes on without it")
+                why = death(c, c.proc.returncode)
+                if why is not None:
+                    raise ProcessDiedError(why)
+                c.reported = True  # an agent killed before the start is not waited for
+                say(f"{c.name} was killed ({signal.Signals(-c.proc.returncode).name}); the run goes on without "
+                    f"robot(s) {', '.join(map(str, c.robots))}")
                 for rid in c.robots:
                     need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{rid}/")}
                     need["/swarm/goal"] -= 1
@@ -586,9 +704,11 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                 code = c.proc.poll()
                 if code is not None and not c.reported:
                     c.reported = True
-                    if c.essential:
-                        raise RuntimeError(f"{c.name} exited with code {code}; see {out}/logs/{c.name}.log")
-                    say(f"{c.name} exited with code {code}; the run goes on without it")
+                    why = death(c, code)
+                    if why is not None:
+                        raise ProcessDiedError(why)
+                    say(f"{c.name} was killed ({signal.Signals(-code).name}); the run goes on without robot(s) "
+                        f"{', '.join(map(str, c.robots))}")
             if time.monotonic() - last_print > 2.0 and not quiet:
                 last_print = time.monotonic()
                 e = lam2 = float("nan")
@@ -611,19 +731,24 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
         say("interrupted: stopping every process and keeping the bag")
-    except RuntimeError as exc:
-        interrupted = True
-        say(f"run aborted: {exc}")
+    except ProcessDiedError as exc:
+        died = str(exc)
+        say(f"run failed: {exc}")
     finally:
         resources = run.resources()
         codes = run.stop()
         node.destroy_node()
         rclpy.try_shutdown()
+    rec = next(c for c in run.children if c.name == "recorder")
+    if died is None and not interrupted and rec.proc.returncode != 0:  # the bag may be cut short
+        died = f"the recorder exited with code {rec.proc.returncode} at the stop; see {rec.log.name}"
+        say(f"run failed: {died}")
     wall = time.monotonic() - wall0
     h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
     info = {
         "scenario": sc.name, "scenario_file": str(path), "seed": seed, "speed_requested": speed,
-        "ros_domain_id": domain, "wall_time_s": wall, "interrupted": interrupted, "exit_codes": codes,
+        "ros_domain_id": domain, "wall_time_s": wall, "interrupted": interrupted, "failed": died,
+        "exit_codes": codes,
         "commands": {c.name: c.cmd for c in run.children}, "estimator_override": estimator,
         "agents_per_process": per, "record_exclude": record_exclude, "backend": backend,
         "ports": {str(k): v for k, v in ports.items()},
@@ -631,6 +756,10 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         "resources": resources, "bag": _bag_info(out / "bag", t_sim),
     }
     (out / "run.json").write_text(json.dumps(info, indent=2) + "\n")
+    if not (out / "bag" / "metadata.yaml").exists():
+        say(f"processes stopped after {wall:.1f} s wall; the recorder wrote no bag ({out / 'bag'}): nothing to "
+            f"analyse")
+        return cli.INTERRUPTED if interrupted else cli.PROCESS_DIED
     say(f"processes stopped after {wall:.1f} s wall; analysing {out / 'bag'}")
     # phases are the goal's and the robots': a link fault is a disturbance inside one
     events = [{"t": e.t, "kind": e.kind, "label": e.label} for e in sc.events if e.kind != "fault"]
@@ -641,7 +770,18 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                       connectivity=_connectivity_config(sc), localization=localization_config(sc),
                       make_plots=plots)
     summarize(metrics, sc, say)
-    return 130 if interrupted else 0
+    missed = failures(metrics, sc)
+    if interrupted:
+        return cli.INTERRUPTED
+    if died is not None:
+        say(f"FAILED: {died}")
+        return cli.PROCESS_DIED
+    if check and missed:
+        say("check FAILED: " + "; ".join(missed))
+        return cli.CHECK_FAILED
+    if check:
+        say("check passed: every phase met its thresholds")
+    return cli.OK
 
 
 def _bag_info(bag: Path, t_sim: float) -> dict[str, Any] | None:
@@ -786,13 +926,19 @@ def run_seeds(path: Path, out: Path, seeds: list[int], say: Any, **kwargs: Any) 
     return rc
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="swarm run", description=__doc__.splitlines()[0])
+def build_parser(prog: str = "swarm run") -> argparse.ArgumentParser:
+    """The command line of ``swarm run`` (docs/commands.md's flag table is generated from it)."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("scenario", help="scenario YAML file, or the name of an installed scenario")
-    ap.add_argument("--out", type=Path, default=None, help="output directory (default out/<name>-<time>)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output directory, new or empty (default out/<name>-<time>)")
+    ap.add_argument("--force", action="store_true",
+                    help="replace an existing --out that holds a previous run's output (whole)")
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 when a phase misses its thresholds (metrics.pass_threshold, connectivity.floor)")
     ap.add_argument("--speed", type=float, default=100.0,
-                    help="upper limit of sim seconds per wall second (default 100; in lock step the agents "
-                         "set the pace)")
+                    help="upper limit of sim seconds per wall second, in [0.001, 1000] (default 100; in lock step "
+                         "the agents set the pace)")
     ap.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     ap.add_argument("--seeds", type=int, default=1, metavar="N",
                     help="run N seeds one after another (the seed, seed + 1, ...) into DIR/seed-<s> and "
@@ -815,14 +961,25 @@ def main(argv: list[str] | None = None) -> int:
                     help="--backend epuck: YAML robot id -> serial device, e.g. '0: /dev/rfcomm0'")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--no-plots", action="store_true", help="metrics.json only, no PNGs (quicker for many runs)")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``swarm run``: exit codes as in ``swarm_common.cli`` (0 ok, 1 check failed, 2 bad input,
+    3 a process died, 130 interrupted)."""
+    return cli.run("swarm run", _main, argv)
+
+
+def _main(argv: Any = None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
     if args.record_exclude:
         try:
             re.compile(args.record_exclude)
         except re.error as exc:
             ap.error(f"--record-exclude: not a regular expression: {exc}")
-    if not 0 < args.speed <= 1000:
-        ap.error(f"--speed: expected 0 < X <= 1000, got {args.speed}")
+    if not 1e-3 <= args.speed <= 1000:
+        ap.error(f"--speed: expected a number in [0.001, 1000], got {args.speed}")
     if args.seeds < 1:
         ap.error(f"--seeds: expected N >= 1, got {args.seeds}")
     if args.backend == "epuck" and args.robots is None:
@@ -834,28 +991,35 @@ def main(argv: list[str] | None = None) -> int:
     try:
         path = scenario_path(args.scenario)
         sc = load_scenario(path)
+        first = sc.seed if args.seed is None else check_seed(args.seed)
+        check_seed(first + args.seeds - 1, "--seed + --seeds - 1" if args.seeds > 1 else "--seed")
+        out = args.out or Path("out") / time.strftime(f"{_safe(sc.name)}-%Y%m%d-%H%M%S")
+        check_out(out, force=args.force)
     except ScenarioError as exc:
         print(f"swarm run: error: {exc}", file=sys.stderr)
-        return 2
-    out = args.out or Path("out") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S")
+        return cli.BAD_INPUT
     kwargs: dict[str, Any] = {"speed": args.speed, "estimator": args.estimator, "quiet": args.quiet,
                               "agents_per_process": args.agents_per_process,
                               "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude,
-                              "backend": args.backend, "robots": args.robots, "plots": not args.no_plots}
+                              "backend": args.backend, "robots": args.robots, "plots": not args.no_plots,
+                              "check": args.check}
     try:
         if args.seeds > 1:
-            first = sc.seed if args.seed is None else args.seed
             rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
                            lambda m: print(f"[run] {m}", file=sys.stderr, flush=True), **kwargs)
         else:
             rc = run_experiment(str(path), out, seed=args.seed, **kwargs)
     except ScenarioError as exc:  # a robots file, a backend that does not fit the scenario ...
         print(f"swarm run: error: {exc}", file=sys.stderr)
-        return 2
+        return cli.BAD_INPUT
     print(out.resolve())
     return rc
 
 
+def _safe(name: str) -> str:
+    """A scenario name as a file name (the default output directory): no '/', no strftime '%'."""
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", name) or "run"
+
+
 if __name__ == "__main__":
     sys.exit(main())
-
