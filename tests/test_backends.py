@@ -163,6 +163,7 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) 
         bad.write_text(f"0: {ptys}/epuck_0\n7: /dev/null\n")
         res = runner(scen, tmp_path / "bad", "--backend", "epuck", "--robots", str(bad), domain=domain)
         assert res.returncode == 2 and "entry 7: unknown robot id" in res.stderr
+        assert not (tmp_path / "bad").exists()  # a refused robots file leaves no output folder
         out = tmp_path / "run"
         res = runner(scen, out, "--backend", "epuck", "--robots", str(robots), "--record-exclude", "^/sim/",
                      "--no-plots", domain=domain)

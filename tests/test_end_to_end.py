@@ -306,14 +306,46 @@ def _pids_in_domain(domain: str, needle: str) -> list[int]:
 
 
 @pytest.mark.slow
+def test_a_dead_essential_process_fails_the_run(tmp_path, ros_domain):
+    """The radio is killed 2 s of sim time into a run: the runner stops everything, keeps and
+    analyses the bag it wrote, and exits 3 naming the radio and its log (not 0, not 130)."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out", str(out),
+                             "--speed", "4", "--no-plots"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True, env=dict(os.environ), start_new_session=True)
+    progress = Progress(proc)
+    try:
+        progress.wait_sim_time(2.0)
+        victim = _pids_in_domain(str(ros_domain), "radio_node")
+        assert victim, "the radio is not running"
+        os.kill(victim[0], signal.SIGKILL)
+        proc.wait(timeout=180)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    err = progress.join()
+    assert proc.returncode == 3, err[-2000:]
+    assert f"run failed: radio was killed by SIGKILL before the run's end; see {out}/logs/radio.log" in err, err[-2000:]
+    assert "Traceback" not in err
+    info = json.loads((out / "run.json").read_text())
+    assert info["failed"].startswith("radio was killed by SIGKILL") and info["exit_codes"]["radio"] == -9
+    assert sum(1 for _ in bagio.read_bag(out / "bag", topics=["/sim/ground_truth"])) > 10
+    assert (out / "metrics.json").exists()
+
+
+@pytest.mark.slow
 def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
     """Agent 1 (its own process) is killed at the first progress line past 5 s of sim time (at
-    speed 5 the lines come every 10 s of sim time) in a 40 s run: the simulator stops waiting for
-    it, the run ends normally, and the agents left agree again."""
+    speed 5 the lines come every 10 s of sim time) in a 25 s run: the simulator stops waiting for
+    it, the run goes on to its end, and the agents left agree again. The run is judged with
+    --check against a threshold no run meets (1e-9): exit 1, the phase named."""
     domain = str(ros_domain)
     env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
-    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out",
-                             str(tmp_path), "--speed", "5", "--agents-per-process", "1", "--no-plots"],
+    strict = tmp_path / "strict.yaml"
+    strict.write_text(f"base: {SHORT}\nname: strict\nmetrics: {{pass_threshold: 1.0e-9}}\n")
+    tmp_path = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(strict), "--out",
+                             str(tmp_path), "--speed", "5", "--agents-per-process", "1", "--no-plots", "--check"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
                             start_new_session=True)
     progress = Progress(proc)
@@ -328,8 +360,9 @@ def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     err = progress.join()
-    assert proc.returncode == 0, err[-2000:]
-    assert "agent_1 exited with code -9; the run goes on without it" in err
+    assert proc.returncode == 1, err[-2000:]
+    assert "agent_1 was killed (SIGKILL); the run goes on without robot(s) 1" in err
+    assert "check FAILED: phase 0: final e " in err and "> 1e-07 %" in err, err[-2000:]
     assert (tmp_path / "metrics.json").exists() and not list(tmp_path.glob("*.png"))  # --no-plots
     sim_log = (tmp_path / "logs" / "simulator.log").read_text()
     assert "lockstep: not waiting any more for epuck_1" in sim_log

@@ -146,6 +146,11 @@ def test_robots_file_checks(tmp_path: Path, served: tuple[PtyServer, PtyPort, Wa
     f.write_text(f"0: {port.link}\n1: {port.link}\n")
     with pytest.raises(RobotsFileError, match="both name"):
         load_robots_file(f, [0, 1])
+    with pytest.raises(RobotsFileError, match="entries 0 and 1: both name"):  # named before the missing ones
+        load_robots_file(f, [0, 1, 2, 3], check_devices=False)
+    f.write_text(f"0: {port.link}\n0: /dev/other\n")  # PyYAML alone keeps the last silently
+    with pytest.raises(RobotsFileError, match=r"not valid YAML: line 2: key 0 is given twice \(first on line 1\)"):
+        load_robots_file(f, [0])
     f.write_text(f"0: {port.link}\n")
     assert load_robots_file(f, [0]) == {0: str(port.link)}
     assert check_ports({0: str(port.link)}, timeout=2.0)[0] == "Version 1.2.2 August 2008 GCtronic"

@@ -162,17 +162,13 @@ def test_missing_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     ],
 )
 def test_argument_errors_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    assert exc.value.code == 2
+    assert main(argv) == 2  # argparse's usage error, as an exit code (swarm_common.cli)
     assert "usage:" in capsys.readouterr().err
 
 
 def test_n_smaller_than_max_node_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     edges = write(tmp_path, "g.txt", "0 1\n1 4\n")
-    with pytest.raises(SystemExit) as exc:
-        main([str(edges), "--n", "3"])
-    assert exc.value.code == 2
+    assert main([str(edges), "--n", "3"]) == 2  # argparse's usage error, as an exit code (swarm_common.cli)
     assert "--n: expected at least max node + 1 = 5" in capsys.readouterr().err
 
 

@@ -12,9 +12,9 @@ import yaml
 
 from swarm_agent_pkg.core import formation
 from swarm_sim_pkg.core.scenario import (
-    installed_dirs,
     ScenarioError,
     initial_poses,
+    installed_dirs,
     load_scenario,
     parse_scenario,
     scale_gains,

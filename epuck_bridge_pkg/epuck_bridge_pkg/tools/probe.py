@@ -14,8 +14,10 @@ import json
 import sys
 from typing import Any
 
+import yaml
+
 from epuck_bridge_pkg.robots import RobotsFileError, check_ports, load_robots_file
-from swarm_common import cli
+from swarm_common import cli, strict_yaml
 
 
 def _main(argv: list[str] | None = None) -> int:
@@ -26,15 +28,15 @@ def _main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not args.ports and not args.robots:
         ap.error("give serial devices or --robots FILE")
+    if not 0 < args.timeout <= 600:
+        ap.error(f"--timeout: expected seconds in (0, 600], got {args.timeout:g}")
     ports = dict(enumerate(args.ports))
     if args.robots:
         try:
-            import yaml
-
             with open(args.robots) as f:
-                ids = [int(k) for k in (yaml.safe_load(f) or {}) if isinstance(k, int)]
+                ids = [int(k) for k in (strict_yaml.safe_load(f.read()) or {}) if isinstance(k, int)]
             ports = load_robots_file(args.robots, ids, check_devices=False)
-        except (RobotsFileError, OSError) as exc:
+        except (RobotsFileError, OSError, yaml.YAMLError) as exc:
             print(f"probe: error: {exc}", file=sys.stderr)
             return 2
     res = check_ports(ports, args.timeout)

@@ -305,6 +305,11 @@ def _connectivity_line(c: Mapping[str, Any]) -> str:
             f"{_pct(worst['final_rel_error'])}")
 
 
+def unit_text(length_scale: float) -> str:
+    """The unit the goal error e is measured in, for the lines that print it (e depends on it)."""
+    return "in SI, metres" if length_scale == 1.0 else f"in units of {length_scale:g} m"
+
+
 def _pct(v: Any) -> str:
     return f"{100 * v:.2f} %" if isinstance(v, int | float) else "n/a"
 
@@ -349,11 +354,12 @@ def _main(argv: list[str] | None = None) -> int:
         return 2
     if not res["run"]["has_goal"]:
         print("no /swarm/goal in the bag: no formation phases")
+    unit = unit_text(args.length_scale)
     for ph in res["phases"]:
         st = ph["time_to_settle"]
         settled = f"after {st:.1f} s" if st is not None else "never"
         print(f"phase {ph['index']} [{ph['t_start']:.1f}, {ph['t_end']:.1f}] s ({', '.join(ph['labels'])}): "
-              f"final e {_pct(ph['final_error'])}, centroid {_mm(ph['final_centroid_error'])} off, "
+              f"final e {_pct(ph['final_error'])} ({unit}), centroid {_mm(ph['final_centroid_error'])} off, "
               f"covariance {_pct(ph['final_covariance_error'])} off, settled {settled}, {ph['n_active']} active")
     conn_res = res.get("connectivity")
     if conn_res is not None:

@@ -29,13 +29,16 @@ def _main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agents-per-process", type=int, default=None, metavar="K",
                         help="agents per process (default: the scenario's, all in one; 1: one process per agent)")
     parser.add_argument("--scenario", default="epuck_experiment", help="scenario to run (default epuck_experiment)")
+    parser.add_argument("--check", action="store_true", help="exit 1 when a phase misses its thresholds")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out holding a previous run")
     args = parser.parse_args(argv)
     out = args.out or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
     extra = ["--seed", str(args.seed)] if args.seed is not None else []
     if args.agents_per_process is not None:
         extra += ["--agents-per-process", str(args.agents_per_process)]
+    extra += [flag for flag, on in (("--check", args.check), ("--force", args.force)) if on]
     return runner.main([args.scenario, "--out", str(out), "--speed", str(args.speed),
-                        "--seeds", str(args.seeds), *extra])
+                        "--seeds", str(args.seeds), *extra], prog="swarm demo")
 
 
 def main(argv: Any = None) -> int:

@@ -825,14 +825,18 @@ def _connectivity_config(sc: Scenario) -> dict[str, float] | None:
 
 
 def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
+    from swarm_sim_pkg.tools.analyze import unit_text
+
     limit = float(sc.section("metrics")["pass_threshold"])
+    scale = float(sc.section("units")["length_scale"])
+    unit = unit_text(scale) + (" (the scenario's units.length_scale)" if scale != 1.0 else "")
     for ph in metrics.get("phases", []):
         fe = ph.get("final_error")
         st = ph.get("time_to_settle")
         ok = fe is not None and fe <= limit
         si, cen, cov = ph.get("final_error_si"), ph.get("final_centroid_error"), ph.get("final_covariance_error")
         say(f"phase {ph.get('index')} [{ph.get('t_start', 0):.0f}, {ph.get('t_end', 0):.0f}] s: "
-            f"final e = {100 * fe if fe is not None else float('nan'):.2f} % "
+            f"final e = {100 * fe if fe is not None else float('nan'):.2f} % {unit} "
             f"({'<=' if ok else '>'} {100 * limit:g} %), settled "
             f"{f'{st:.0f} s after the phase began' if st is not None else 'never'}; "
             f"centroid off by {1000 * cen if cen is not None else float('nan'):.1f} mm, covariance off by "
@@ -964,14 +968,14 @@ def build_parser(prog: str = "swarm run") -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``swarm run``: exit codes as in ``swarm_common.cli`` (0 ok, 1 check failed, 2 bad input,
-    3 a process died, 130 interrupted)."""
-    return cli.run("swarm run", _main, argv)
+def main(argv: list[str] | None = None, prog: str = "swarm run") -> int:
+    """``swarm run`` (``prog``: the name the messages give, e.g. ``swarm demo``): exit codes as in
+    ``swarm_common.cli`` (0 ok, 1 check failed, 2 bad input, 3 a process died, 130 interrupted)."""
+    return cli.run(prog, lambda a: _main(a, prog), argv)
 
 
-def _main(argv: Any = None) -> int:
-    ap = build_parser()
+def _main(argv: Any = None, prog: str = "swarm run") -> int:
+    ap = build_parser(prog)
     args = ap.parse_args(argv)
     if args.record_exclude:
         try:
@@ -996,7 +1000,7 @@ def _main(argv: Any = None) -> int:
         out = args.out or Path("out") / time.strftime(f"{_safe(sc.name)}-%Y%m%d-%H%M%S")
         check_out(out, force=args.force)
     except ScenarioError as exc:
-        print(f"swarm run: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return cli.BAD_INPUT
     kwargs: dict[str, Any] = {"speed": args.speed, "estimator": args.estimator, "quiet": args.quiet,
                               "agents_per_process": args.agents_per_process,
@@ -1010,7 +1014,7 @@ def _main(argv: Any = None) -> int:
         else:
             rc = run_experiment(str(path), out, seed=args.seed, **kwargs)
     except ScenarioError as exc:  # a robots file, a backend that does not fit the scenario ...
-        print(f"swarm run: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return cli.BAD_INPUT
     print(out.resolve())
     return rc

@@ -1,0 +1,128 @@
+"""No traceback reaches a user from a documented command (issue 19): bad input gets one line
+naming it and exit code 2, a closed standard output exit code 141 (128 + SIGPIPE), each as
+``swarm_common.cli`` documents. Every command runs as the user starts it (a subprocess)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from swarm_common import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG4_1 = ROOT / "swarm_agent_pkg" / "graphs" / "fig4_1.edges"
+
+#: every documented command (docs/commands.md) as it is started, by its prog name
+COMMANDS = {
+    "swarm run": ["-m", "swarm_sim_pkg.tools.runner"],
+    "swarm demo": ["-m", "swarm_sim_pkg.tools.demo"],
+    "analyze": ["-m", "swarm_sim_pkg.tools.analyze"],
+    "swarm weights": ["-m", "swarm_agent_pkg.tools.weights_cli"],
+    "swarm weights-study": ["-m", "swarm_agent_pkg.tools.weights_study"],
+    "swarm lambda2": ["-m", "swarm_agent_pkg.tools.lambda2_cli"],
+    "swarm localize": ["-m", "swarm_agent_pkg.tools.localize_cli"],
+    "probe": ["-m", "epuck_bridge_pkg.tools.probe"],
+    "swarm bench": [str(ROOT / "scripts" / "bench.py")],
+    "swarm bench-swarm": [str(ROOT / "scripts" / "bench_swarm.py")],
+    "swarm bench-bridge": [str(ROOT / "scripts" / "bench_bridge.py")],
+    "swarm compare-backends": [str(ROOT / "scripts" / "compare_backends.py")],
+    "swarm profile": [str(ROOT / "scripts" / "profile_run.py")],
+    "epuck_offline": [str(ROOT / "scripts" / "epuck_offline.py")],
+    "bench_radio": [str(ROOT / "scripts" / "bench_radio.py")],
+}
+
+
+def run(prog: str, *args: str | Path, closed_stdout: bool = False,
+        cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """Start ``prog``'s command with ``args``; ``closed_stdout``: its stdout a pipe nobody reads
+    (the read end closed, as after ``| head`` has exited)."""
+    cmd = [sys.executable, *COMMANDS[prog], *map(str, args)]
+    if not closed_stdout:
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=cwd or ROOT)
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        return subprocess.run(cmd, stdout=w, stderr=subprocess.PIPE, text=True, timeout=300, cwd=cwd or ROOT)
+    finally:
+        os.close(w)
+
+
+def one_line_error(res: subprocess.CompletedProcess[str], prog: str) -> str:
+    """The error line (the last of stderr) after asserting there is no traceback."""
+    assert "Traceback" not in res.stderr, res.stderr[-3000:]
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert lines, f"{prog}: no message on stderr (exit {res.returncode})"
+    assert lines[-1].startswith(f"{prog}: "), lines[-1]
+    return lines[-1]
+
+
+@pytest.mark.parametrize("prog", sorted(COMMANDS))
+def test_every_command_starts_and_help_into_a_closed_stdout_is_quiet(prog):
+    """Every command imports and parses (``--help`` exits 0 with its usage); into a closed stdout
+    argparse drops the help (its own choice: no output, exit 0) and nothing else is said."""
+    res = run(prog, "--help")
+    assert res.returncode == 0 and res.stdout.startswith("usage: "), (prog, res.stderr[-2000:])
+    res = run(prog, "--help", closed_stdout=True)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-3000:]
+
+
+@pytest.mark.parametrize(("prog", "args"), [
+    ("swarm weights", [FIG4_1]),
+    ("swarm lambda2", [FIG4_1, "--gains", "thesis", "--rate", "200", "--duration", "0.1"]),
+    ("swarm localize", ["--sensors", ROOT / "swarm_agent_pkg" / "sensors" / "fig6_2.sensors", "--target", "100,100",
+                        "--duration", "0.2"]),
+])
+def test_results_into_a_closed_pipe_end_with_141_and_one_line(prog, args):
+    """``swarm weights EDGES | head`` and ``swarm lambda2 ... | head`` with head gone."""
+    res = run(prog, *args, closed_stdout=True)
+    assert res.returncode == cli.BROKEN_PIPE, res.stderr[-3000:]
+    assert "broken pipe" in one_line_error(res, prog)
+
+
+def test_a_fully_closed_stdout_runs_nothing(tmp_path):
+    """``cmd >&-``: fd 1 closed at start; the command says so instead of writing into nothing."""
+    cmd = [sys.executable, *COMMANDS["swarm weights"], str(FIG4_1)]
+    res = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=300,
+                         cwd=ROOT, preexec_fn=lambda: os.close(1))
+    assert res.returncode == cli.BROKEN_PIPE
+    assert "standard output is closed; nothing was run" in one_line_error(res, "swarm weights")
+
+
+def test_bad_inputs_get_one_line_and_exit_code_2(tmp_path):
+    """The inputs that gave tracebacks (issue 19), each with its own line."""
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    cases = [
+        ("swarm run", ["epuck_experiment", "--seed", "-1", "--out", tmp_path / "r1"], "'--seed' must be an integer"),
+        ("swarm run", ["epuck_experiment", "--out", a_file], f"--out {a_file}: exists and is not a directory"),
+        ("swarm run", ["no_such_scenario"], "no_such_scenario: not a file and not an installed scenario"),
+        ("probe", ["/dev/null", "--timeout", "0"], "--timeout: expected seconds in (0, 600], got 0"),
+        ("analyze", ["/nonexistent", "--out", tmp_path / "a"], "/nonexistent"),
+        ("swarm demo", ["--seed", "-3", "--out", tmp_path / "d"], "'--seed' must be an integer"),
+    ]
+    for prog, args, needle in cases:
+        res = run(prog, *args)
+        assert res.returncode == cli.BAD_INPUT, (prog, args, res.stderr[-2000:])
+        line = one_line_error(res, prog)
+        assert needle in line, (prog, args, line)
+    assert not (tmp_path / "r1").exists() and not (tmp_path / "d").exists()
+
+
+def test_the_flag_tables_of_the_docs_are_the_parsers():
+    """docs/commands.md's flag tables and scenario list are generated (scripts/commands_doc.py):
+    the page is current, and it has a table for every documented command."""
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "commands_doc.py"), "--check"],
+                         capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-3000:]
+    doc = (ROOT / "docs" / "commands.md").read_text()
+    for prog in COMMANDS:
+        if prog != "bench_radio":  # a measurement script of docs/radio.md, not a command
+            assert f"<!-- BEGIN flags: {prog} -->" in doc, prog
+    shipped = sorted(p.stem for p in (ROOT / "swarm_sim_pkg" / "scenarios").glob("*.yaml"))
+    assert all(f"| `{name}` |" in doc for name in shipped)
