@@ -215,7 +215,7 @@ def _main(argv: Any = None) -> int:
         if g != "half" and not (g.isdigit()):
             ap.error(f"--groupings: expected integers >= 0 or 'half', got {g!r}")
 
-    from swarm_sim_pkg.tools.runner import run_experiment
+    from swarm_sim_pkg.tools.runner import check_out, run_experiment
 
     args.out.mkdir(parents=True, exist_ok=True)
     domain = str(60 + os.getpid() % 60)
@@ -238,6 +238,7 @@ def _main(argv: Any = None) -> int:
             d = args.out / f"free_n{n}_k{k}"
             scen = args.out / f"bench_n{n}.yaml"
             scen.write_text(yaml.safe_dump(scaling_scenario(n, args.duration)))
+            check_out(d, force=True)  # the previous bench's run of this case, replaced
             probe = Probe(n, d, domain)
             run_experiment(str(scen), d, speed=1.0, seed=None, quiet=True, agents_per_process=k,
                            record_exclude=args.record_exclude or None)
@@ -265,6 +266,7 @@ def _main(argv: Any = None) -> int:
         d = args.out / f"lockstep_n{n}_k{k}"
         scen = args.out / f"bench_lockstep_n{n}.yaml"
         scen.write_text(yaml.safe_dump(lockstep_scenario(n, args.lockstep_duration)))
+        check_out(d, force=True)
         t0 = time.monotonic()
         run_experiment(str(scen), d, speed=1000.0, seed=None, quiet=True, agents_per_process=k)
         wall = time.monotonic() - t0
@@ -281,6 +283,7 @@ def _main(argv: Any = None) -> int:
         for est in ("PI", "central"):
             say(f"time to goal, estimator {est} ...")
             d = args.out / f"ttg_{est}"
+            check_out(d, force=True)
             run_experiment(str(E2E), d, speed=100.0, seed=None, estimator=est, quiet=True)
             m = json.loads((d / "metrics.json").read_text())
             ttg[est] = [ph.get("time_to_settle") for ph in m["phases"]]

@@ -126,12 +126,13 @@ def _main(argv: list[str] | None = None) -> int:
             dirs[name] = Path(d)
     else:
         from swarm_sim_pkg.core.scenario import load_scenario
-        from swarm_sim_pkg.tools.runner import run_experiment, run_seeds, scenario_path
+        from swarm_sim_pkg.tools.runner import check_out, run_experiment, run_seeds, scenario_path
 
         path = scenario_path(args.scenario)
         first = load_scenario(path).seed if args.seed is None else args.seed
         for b in args.backends:
             d = args.out / b
+            check_out(d, force=True)  # this backend's runs of an earlier comparison, replaced
             print(f"[compare] {args.scenario} on the {b} backend, {args.seeds} seed(s) -> {d}", file=sys.stderr)
             kw: dict[str, Any] = {"speed": 100.0, "quiet": True, "backend": b}
             if args.seeds > 1:

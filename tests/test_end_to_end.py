@@ -10,6 +10,7 @@ run part-way wait for the runner's own progress lines, not for a number of secon
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -19,6 +20,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -264,20 +266,27 @@ def test_lockstep_every_agent_broadcast_every_cycle(finished):
         np.testing.assert_allclose(np.diff(t), 0.1, atol=1e-6, err_msg=topic)
 
 
-@pytest.mark.slow
-def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
-    env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
-    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out",
-                             str(tmp_path), "--speed", "4"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, env=env, start_new_session=True)
+@contextlib.contextmanager
+def live_run(scenario: Path, out: Path, *args: str) -> Iterator[tuple[subprocess.Popen[str], Progress]]:
+    """The runner on ``scenario`` into ``out`` in its own session (the test's SWARM_DOMAIN_ID,
+    conftest.py), its stderr read by a ``Progress``; killed, whole, if still running at the end."""
+    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(scenario), "--out", str(out),
+                             *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ), start_new_session=True)
     progress = Progress(proc)
     try:
-        reached = progress.wait_sim_time(2.0)  # running, and recording, for 2 s of sim time
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=180)
+        yield proc, progress
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
+    with live_run(SHORT, tmp_path, "--speed", "4") as (proc, progress):
+        reached = progress.wait_sim_time(2.0)  # running, and recording, for 2 s of sim time
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=180)
     err = progress.join()
     assert proc.returncode == 130, err[-2000:]
     info = json.loads((tmp_path / "run.json").read_text())
@@ -310,19 +319,12 @@ def test_a_dead_essential_process_fails_the_run(tmp_path, ros_domain):
     """The radio is killed 2 s of sim time into a run: the runner stops everything, keeps and
     analyses the bag it wrote, and exits 3 naming the radio and its log (not 0, not 130)."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SHORT), "--out", str(out),
-                             "--speed", "4", "--no-plots"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, env=dict(os.environ), start_new_session=True)
-    progress = Progress(proc)
-    try:
+    with live_run(SHORT, out, "--speed", "4", "--no-plots") as (proc, progress):
         progress.wait_sim_time(2.0)
         victim = _pids_in_domain(str(ros_domain), "radio_node")
         assert victim, "the radio is not running"
         os.kill(victim[0], signal.SIGKILL)
         proc.wait(timeout=180)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
     err = progress.join()
     assert proc.returncode == 3, err[-2000:]
     assert f"run failed: radio was killed by SIGKILL before the run's end; see {out}/logs/radio.log" in err, err[-2000:]
@@ -340,25 +342,17 @@ def test_a_killed_agent_does_not_stop_the_run(tmp_path, ros_domain):
     it, the run goes on to its end, and the agents left agree again. The run is judged with
     --check against a threshold no run meets (1e-9): exit 1, the phase named."""
     domain = str(ros_domain)
-    env = dict(os.environ)  # the test's SWARM_DOMAIN_ID (conftest.py)
     strict = tmp_path / "strict.yaml"
     strict.write_text(f"base: {SHORT}\nname: strict\nmetrics: {{pass_threshold: 1.0e-9}}\n")
     tmp_path = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(strict), "--out",
-                             str(tmp_path), "--speed", "5", "--agents-per-process", "1", "--no-plots", "--check"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
-                            start_new_session=True)
-    progress = Progress(proc)
-    try:
+    with live_run(strict, tmp_path, "--speed", "5", "--agents-per-process", "1", "--no-plots", "--check") as (
+            proc, progress):
         killed_at = progress.wait_sim_time(5.0)
         assert killed_at <= 15.0, f"the first progress line past 5 s came at {killed_at} s"
         victim = _pids_in_domain(domain, "__ns:=/epuck_1")
         assert victim, "agent 1 is not running"
         os.kill(victim[0], signal.SIGKILL)
         proc.wait(timeout=600)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
     err = progress.join()
     assert proc.returncode == 1, err[-2000:]
     assert "agent_1 was killed (SIGKILL); the run goes on without robot(s) 1" in err

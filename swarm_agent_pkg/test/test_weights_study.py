@@ -137,9 +137,9 @@ def test_only_and_seed_reproducibility(tmp_path: Path, capsys: pytest.CaptureFix
 
 
 def test_bad_arguments_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["--quick"]) == 2  # argparse's usage error, as an exit code (swarm_common.cli)
-    assert main(["--out", str(tmp_path), "--only", "fig9"]) == 2  # argparse's usage error, as an exit code (swarm_common.cli)
-    assert main(["--out", str(tmp_path), "--jobs", "0"]) == 2  # argparse's usage error, as an exit code (swarm_common.cli)
+    assert main(["--quick"]) == 2  # argparse's usage errors, as exit codes (swarm_common.cli)
+    assert main(["--out", str(tmp_path), "--only", "fig9"]) == 2
+    assert main(["--out", str(tmp_path), "--jobs", "0"]) == 2
     capsys.readouterr()
 
 

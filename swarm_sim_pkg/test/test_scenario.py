@@ -153,6 +153,7 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(drift={"slip_std": 0.5}), r"'drift.slip_std' must be a number in \[0, 0.1\], got 0.5"),
         (minimal(metrics={"settle_threshold": -0.1}), r"'metrics.settle_threshold' must be a number in \(0, inf\)"),
         (minimal(arena={"width": 0}), r"'arena.width' must be a number in \[0.07, 10000\], got 0"),
+        (minimal(agent={"rate_hz": 0.1}, sim={"step": 0.0001}), r"make a control period of 100000 steps"),
     ],
 )
 def test_bad_scenarios_name_the_key_and_the_file(data, match):

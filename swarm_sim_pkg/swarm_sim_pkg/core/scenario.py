@@ -448,6 +448,12 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     if isinstance(every, bool) or not isinstance(every, int) or not 0 <= every <= 1000:
         raise ScenarioError(f"{path}: 'sim.clock_every' must be an integer in [0, 1000] (0: the agents' "
                             f"control period), got {every!r}")
+    if every == 0:  # /clock once per control period: the simulator publishes at most every 1000th step
+        steps = 1.0 / (float(agent["rate_hz"]) * float(sim["step"]))
+        if abs(steps - round(steps)) < 1e-6 and round(steps) > 1000:
+            raise ScenarioError(f"{path}: 'sim.step' {sim['step']:g} s and 'agent.rate_hz' {agent['rate_hz']:g} Hz "
+                                f"make a control period of {round(steps)} steps, and /clock at most every 1000th step: "
+                                f"set 'sim.clock_every' in [1, 1000]")
     app = raw["runtime"]["agents_per_process"]
     if isinstance(app, bool) or not isinstance(app, int) or app < 0:
         raise ScenarioError(f"{path}: 'runtime.agents_per_process' must be an integer >= 0 (0: all agents in "
@@ -645,7 +651,7 @@ def parse_localization(path: str, raw: dict[str, Any], n: int, tasks: tuple[str,
     else:
         raise ScenarioError(f"{path}: 'localization.sensors' must be a mapping {{kind, a0, a1, a2, alpha, "
                             f"range_max}} or a list of them (one per robot), got {sensors!r}")
-    rate = _finite(path, "localization.rate_hz", c["rate_hz"], positive=True)
+    rate = _ranged(path, "localization.rate_hz", c["rate_hz"])
     gt_rate = _num(path, "sim.ground_truth_rate", raw["sim"]["ground_truth_rate"], lo=0.0, inclusive=False)
     ratio = gt_rate / rate
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
