@@ -110,7 +110,8 @@ def flags_table(parser: argparse.ArgumentParser) -> str:
         elif a.default is None or a.default == argparse.SUPPRESS:
             default = "-"
         else:
-            default = "`" + (" ".join(map(str, a.default)) if isinstance(a.default, list) else str(a.default)) + "`"
+            text = " ".join(map(str, a.default)) if isinstance(a.default, list) else str(a.default)
+            default = "`" + text.replace(f"{ROOT}/", "") + "`"  # a path in the checkout: relative to it
         help_ = (a.help or "") % {"default": a.default, "prog": parser.prog} if a.help else ""
         rows.append(f"| `{_cell(flag)}` | {default} | {_cell(help_)} |")
     return "\n".join(rows)

@@ -358,10 +358,10 @@ def param_origin(name: str, estimator: str | None) -> str:
 
 
 def preflight(run: Run, seed: int) -> None:
-    """Build, ROS-free, what the processes would build from this run's values, with the consumers' own
-    checks: every agent (``Agent(AgentConfig.from_params(...))`` on the parameters its node will be
-    given, as the node does) and the simulator's initial placement (the same seed). Raises ``ScenarioError`` naming the
-    scenario key, before any process starts."""
+    """Build, ROS-free, what the processes would build from this run's values, with the consumers'
+    own checks: every agent (``Agent(AgentConfig.from_params(...))`` on the parameters its node
+    will be given, as the node does) and the simulator's initial placement (the same seed).
+    Raises ``ScenarioError`` naming the scenario key, before any process starts."""
     from swarm_agent_pkg.core.agent import Agent, AgentConfig
     from swarm_common.validate import CoreValueError
     from swarm_sim_pkg.core.scenario import initial_poses
@@ -673,7 +673,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
             elif time.monotonic() - ready_since >= settle:
                 break  # everyone is seen; DDS matching in the other processes has had time too
         else:
-            raise RuntimeError(f"processes did not connect within {timeout:.0f} s: still waiting for "
+            raise ProcessDiedError(f"processes did not connect within {timeout:.0f} s: still waiting for "
                                f"{', '.join(sorted(missing)[:6])}; see {out}/logs")
         say(f"all {len(run.children)} processes connected after {time.monotonic() - wall0:.1f} s; starting sim time")
         start = SimCommand()
@@ -739,8 +739,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         codes = run.stop()
         node.destroy_node()
         rclpy.try_shutdown()
-    rec = next(c for c in run.children if c.name == "recorder")
-    if died is None and not interrupted and rec.proc.returncode != 0:  # the bag may be cut short
+    rec = next((c for c in run.children if c.name == "recorder"), None)
+    if died is None and not interrupted and rec is not None and rec.proc.returncode != 0:  # the bag may be cut short
         died = f"the recorder exited with code {rec.proc.returncode} at the stop; see {rec.log.name}"
         say(f"run failed: {died}")
     wall = time.monotonic() - wall0
