@@ -85,7 +85,7 @@ def test_scaling_preserves_the_first_order_trajectory():
         (minimal(events=[{"t": 1.0, "robot_off": [1]}]), r"unknown key 'events\[0\].robot_off'"),
         (minimal(events=[{"t": -1.0, "robots_off": [1]}]), r"'events\[0\].t' must be a number in \[0, inf\]"),
         (minimal(goal={"f_star": [1, 2], "gamma_diag": [1] * 5}), r"'goal.f_star' must be a list of 5"),
-        ({"name": "x", "robots": {"count": 2}}, r"missing required key 'duration'"),
+        ({"name": "x", "robots": {"count": 2}}, r"missing key 'duration'"),
         (minimal(sim={"lockstep": "yes"}), r"'sim.lockstep' must be true or false"),
         (minimal(agent={"broadcast_stagger": 1}), r"'agent.broadcast_stagger' must be true or false"),
         (minimal(sim={"clock_every": -1}), r"'sim.clock_every' must be an integer in \[0, 1000\]"),

@@ -235,7 +235,7 @@ class Localization:
         for team in self.teams:
             if k in team.robots:
                 return team
-        raise ScenarioError(f"localization.teams: robot {k} is in no team")
+        raise ScenarioError(f"'localization.teams': robot {k} is in no team")
 
     @property
     def sample_dt(self) -> float:
@@ -250,7 +250,7 @@ class Localization:
         if self.uniform:
             return self.sensors[0]
         if not 0 <= k < len(self.sensors):
-            raise ScenarioError(f"localization.sensors: no sensor for robot {k} (the list has {len(self.sensors)})")
+            raise ScenarioError(f"'localization.sensors': no sensor for robot {k} (the list has {len(self.sensors)})")
         return self.sensors[k]
 
 
@@ -372,7 +372,7 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     raw = _merge(SCHEMA, data, "", path)
     for req in ("name", "duration"):
         if raw[req] is None:
-            raise ScenarioError(f"{path}: missing required key '{req}'")
+            raise ScenarioError(f"{path}: missing key '{req}'")
     duration = _num(path, "duration", raw["duration"], lo=0.0, hi=_INF, inclusive=False)
     _int(path, "seed", raw["seed"], 0, SEED_MAX, " (the radio, camera and target sensor use seed + 1 .. + 3)")
     model = raw["robot_model"]
@@ -384,7 +384,7 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     if robots["placement"] == "list":
         poses = robots["poses"]
         if not isinstance(poses, list) or not poses:
-            raise ScenarioError(f"{path}: 'robots.poses' must be a non-empty list of [x, y, theta]")
+            raise ScenarioError(f"{path}: 'robots.poses' must be a non-empty list of [x, y, theta], got {poses!r}")
         for i, p in enumerate(poses):
             if not isinstance(p, list) or len(p) != 3:
                 raise ScenarioError(f"{path}: 'robots.poses[{i}]' must be [x, y, theta], got {p!r}")
@@ -395,7 +395,7 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
             raise ScenarioError(f"{path}: 'robots.count' is {robots['count']} but {n} poses are listed")
     else:
         if robots["count"] is None:
-            raise ScenarioError(f"{path}: missing required key 'robots.count'")
+            raise ScenarioError(f"{path}: missing key 'robots.count'")
         n = _int(path, "robots.count", robots["count"], 1, 1000)
         area = robots["area"]
         if not isinstance(area, list) or len(area) != 4:
@@ -416,12 +416,13 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
             goal[k] = [0.0] * 5
     for k in ("f_star", "gamma_diag"):
         if goal[k] is None:
-            raise ScenarioError(f"{path}: missing required key 'goal.{k}'")
+            raise ScenarioError(f"{path}: missing key 'goal.{k}'")
     f_star = scale_moments(_vec5(path, "goal.f_star", goal["f_star"]), s)
     gamma_diag = scale_gains(_vec5(path, "goal.gamma_diag", goal["gamma_diag"]), s)
     lambda_diag = scale_gains(_vec5(path, "goal.lambda_diag", goal["lambda_diag"]), s)
     if np.any(gamma_diag < 0) or np.any(lambda_diag < 0):
-        raise ScenarioError(f"{path}: 'goal.gamma_diag' and 'goal.lambda_diag' must be >= 0")
+        raise ScenarioError(f"{path}: 'goal.gamma_diag' and 'goal.lambda_diag' must be >= 0, got "
+                            f"{goal['gamma_diag']!r} and {goal['lambda_diag']!r}")
     agent = raw["agent"]
     for k in [k for k in RANGES if k.startswith("agent.")]:
         agent[k[6:]] = _ranged(path, k, agent[k[6:]])  # a float: ROS declares these DOUBLE (5 -> 5.0)
@@ -494,7 +495,7 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
         unknown = sorted(set(g) - set(GAIN_KEYS) - {"cap"})
         if unknown:
             raise ScenarioError(f"{path}: unknown key 'connectivity.gains.{unknown[0]}' "
-                                f"(known: {', '.join(GAIN_KEYS)})")
+                                f"(known keys here: {', '.join(GAIN_KEYS)})")
         for k in GAIN_KEYS:
             if k not in g:
                 raise ScenarioError(f"{path}: missing key 'connectivity.gains.{k}'")
@@ -757,7 +758,7 @@ def _events(items: Any, path: str, s: float, n: int, duration: float, notes: lis
         unknown = sorted(set(ev) - EVENT_KEYS)
         if unknown:
             known = ", ".join(sorted(EVENT_KEYS))
-            raise ScenarioError(f"{path}: unknown key '{where}.{unknown[0]}' (known: {known})")
+            raise ScenarioError(f"{path}: unknown key '{where}.{unknown[0]}' (known keys here: {known})")
         if "t" not in ev:
             raise ScenarioError(f"{path}: missing key '{where}.t'")
         t = _num(path, f"{where}.t", ev["t"], lo=0.0)
