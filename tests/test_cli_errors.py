@@ -103,7 +103,8 @@ def test_bad_inputs_get_one_line_and_exit_code_2(tmp_path):
         ("swarm run", ["epuck_experiment", "--out", a_file], f"--out {a_file}: exists and is not a directory"),
         ("swarm run", ["no_such_scenario"], "no_such_scenario: not a file and not an installed scenario"),
         ("probe", ["/dev/null", "--timeout", "0"], "--timeout: expected seconds in (0, 600], got 0"),
-        ("analyze", ["/nonexistent", "--out", tmp_path / "a"], "/nonexistent"),
+        ("analyze", ["/nonexistent", "--out", tmp_path / "a"],
+         "/nonexistent: not a bag directory (no metadata.yaml; no such directory)"),
         ("swarm demo", ["--seed", "-3", "--out", tmp_path / "d"], "'--seed' must be an integer"),
     ]
     for prog, args, needle in cases:

@@ -343,6 +343,10 @@ def _main(argv: list[str] | None = None) -> int:
                     help=f"connectivity metrics: relative error of an estimate counted as within "
                          f"(default {cm.DEFAULT_TOLERANCE:g})")
     args = ap.parse_args(argv)
+    if not (args.bag / "metadata.yaml").is_file():
+        print(f"analyze: error: {args.bag}: not a bag directory (no metadata.yaml"
+              f"{'' if args.bag.is_dir() else '; no such directory'})", file=sys.stderr)
+        return 2
     conn = {k: getattr(args, f"conn_{k}") for k in CONNECTIVITY_KEYS}
     try:
         res = analyze(args.bag, args.out, events=args.events, h=args.h, settle_threshold=args.tol,
