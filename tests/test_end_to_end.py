@@ -110,6 +110,23 @@ def test_runner_prints_the_output_directory_last(finished):
         assert (out / name).stat().st_size > 0, name
 
 
+def test_the_closest_approach_is_printed_from_the_ground_truth(finished):
+    """The run's last lines give the closest approach of two robot centres and the contacts: the
+    distance, the pair and the time recomputed from /sim/ground_truth with numpy."""
+    out, res = finished
+    m = re.search(r"closest approach: ([0-9.]+) mm between the centres of robots (\d+) and (\d+) at t = ([0-9.]+) s "
+                  r"\(touching at 70 mm\); contacts: (\d+|n/a)", res.stderr)
+    assert m, res.stderr[-3000:]
+    ts, poses, _ = truth_arrays(out / "bag")
+    d = np.linalg.norm(poses[:, :, None, :2] - poses[:, None, :, :2], axis=-1)
+    n = poses.shape[1]
+    d[:, np.arange(n), np.arange(n)] = np.inf
+    k, i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+    assert float(m.group(1)) == pytest.approx(1000 * d[k, i, j], abs=0.05)
+    assert {int(m.group(2)), int(m.group(3))} == {int(i), int(j)}
+    assert float(m.group(4)) == pytest.approx(ts[k], abs=0.05)
+
+
 def test_every_process_ran_and_stopped_cleanly(finished):
     out, _ = finished
     info = json.loads((out / "run.json").read_text())

@@ -825,6 +825,7 @@ def _connectivity_config(sc: Scenario) -> dict[str, float] | None:
 
 
 def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
+    from swarm_sim_pkg.core.epuck import EpuckModel
     from swarm_sim_pkg.tools.analyze import unit_text
 
     limit = float(sc.section("metrics")["pass_threshold"])
@@ -842,6 +843,14 @@ def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
             f"centroid off by {1000 * cen if cen is not None else float('nan'):.1f} mm, covariance off by "
             f"{100 * cov if cov is not None else float('nan'):.2f} %; in SI e = "
             f"{100 * si if si is not None else float('nan'):.2f} %")
+    run = metrics.get("run", {})
+    sep = run.get("min_separation")
+    if isinstance(sep, dict) and sep.get("distance") is not None:
+        contacts = run.get("contacts")
+        say(f"closest approach: {1000 * sep['distance']:.1f} mm between the centres of robots "
+            f"{' and '.join(map(str, sep.get('ids', [])))} at t = {sep.get('t', float('nan')):.1f} s"
+            + (f" (touching at {1000 * 2 * EpuckModel().body_radius:.0f} mm)" if sc.robot_model == "epuck" else "")
+            + f"; contacts: {'n/a' if contacts is None else f'{contacts:.0f}'}")
     conn = metrics.get("connectivity")
     if conn and "lambda2_min" in conn:
         worst = conn.get("worst", {})
