@@ -127,3 +127,23 @@ def test_the_flag_tables_of_the_docs_are_the_parsers():
             assert f"<!-- BEGIN flags: {prog} -->" in doc, prog
     shipped = sorted(p.stem for p in (ROOT / "swarm_sim_pkg" / "scenarios").glob("*.yaml"))
     assert all(f"| `{name}` |" in doc for name in shipped)
+
+
+def test_a_bug_is_one_line_exit_4_and_its_traceback_in_a_file(capsys):
+    """What no documented input should reach: an unexpected exception (a bug) is one line that
+    names the file holding the traceback, exit 4; a ValueError from a validator is bad input."""
+    def bug(_argv):
+        raise RuntimeError("boom\nsecond line")
+
+    assert cli.run("swarm x", bug) == cli.INTERNAL
+    line = capsys.readouterr().err.strip()
+    assert line.startswith("swarm x: internal error: RuntimeError: boom; second line (traceback in ")
+    path = Path(line.split("traceback in ")[1].split(";")[0])
+    assert "RuntimeError: boom" in path.read_text() and "Traceback" in path.read_text()
+    path.unlink()
+
+    def bad(_argv):
+        raise ValueError("'x' must be a number in [0, 1], got 2")
+
+    assert cli.run("swarm x", bad) == cli.BAD_INPUT
+    assert capsys.readouterr().err.strip() == "swarm x: error: 'x' must be a number in [0, 1], got 2"
