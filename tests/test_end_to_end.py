@@ -299,13 +299,18 @@ def live_run(scenario: Path, out: Path, *args: str) -> Iterator[tuple[subprocess
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path, sig, ros_domain):
+    """Ctrl-C (SIGINT), or a SIGTERM from a job scheduler: exit 130, every child stopped (none left
+    in the run's ROS domain), the bag readable and analysed."""
     with live_run(SHORT, tmp_path, "--speed", "4") as (proc, progress):
         reached = progress.wait_sim_time(2.0)  # running, and recording, for 2 s of sim time
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         proc.wait(timeout=180)
     err = progress.join()
     assert proc.returncode == 130, err[-2000:]
+    assert "interrupted: stopping every process and keeping the bag" in err and "Traceback" not in err
+    assert not _pids_in_domain(str(ros_domain), "swarm_")  # no process of the run is left
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["interrupted"] is True
     assert reached <= info["sim_time_reached_s"] < 25.0

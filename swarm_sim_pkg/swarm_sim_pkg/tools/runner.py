@@ -484,6 +484,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Float64
 
     from swarm_agent_pkg.core import formation, graph, motion
@@ -530,7 +531,10 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots ({backend} backend), {sc.duration:g} s "
         f"{'sim time' if run.sim_time else 'wall time'} at speed {speed if run.sim_time else 1.0:g}, "
         f"seed {seed}, ROS_DOMAIN_ID {domain}, output {out}")
-    rclpy.init()
+    # Ctrl-C stays Python's KeyboardInterrupt: rclpy's own handler would shut the context down
+    # under a running spin (an RCLError at the next one instead of a clean interruption)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _interrupt)  # a SIGTERM stops the run like Ctrl-C: children stopped, bag kept
     node = rclpy.create_node("runner", parameter_overrides=[Parameter("use_sim_time", value=run.sim_time)])
     pub_goal = node.create_publisher(FormationGoal, "/swarm/goal", qos.LATCHED)
     pub_cmd = node.create_publisher(SimCommand, "/sim/command", qos.COMMAND)
@@ -734,6 +738,11 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     except ProcessDiedError as exc:
         died = str(exc)
         say(f"run failed: {exc}")
+    except RuntimeError:  # rclpy's RCLError when its SIGINT handler shut the context down between two spins
+        if rclpy.ok():
+            raise
+        interrupted = True
+        say("interrupted: stopping every process and keeping the bag")
     finally:
         resources = run.resources()
         codes = run.stop()
@@ -782,6 +791,10 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     if check:
         say("check passed: every phase met its thresholds")
     return cli.OK
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
 
 
 def _bag_info(bag: Path, t_sim: float) -> dict[str, Any] | None:
