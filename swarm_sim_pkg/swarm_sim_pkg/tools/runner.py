@@ -531,10 +531,17 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots ({backend} backend), {sc.duration:g} s "
         f"{'sim time' if run.sim_time else 'wall time'} at speed {speed if run.sim_time else 1.0:g}, "
         f"seed {seed}, ROS_DOMAIN_ID {domain}, output {out}")
-    # Ctrl-C stays Python's KeyboardInterrupt: rclpy's own handler would shut the context down
-    # under a running spin (an RCLError at the next one instead of a clean interruption)
+    # Ctrl-C and SIGTERM set a flag the loops below check between spins: rclpy's own handler would
+    # shut the context down under a running spin (an RCLError at the next one), Python's default
+    # raises wherever the main thread is, and a parent that ignores SIGINT leaves it ignored
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)  # a SIGTERM stops the run like Ctrl-C: children stopped, bag kept
+    stop_signal: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, _frame: stop_signal.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def check_stop() -> None:
+        if stop_signal:
+            raise KeyboardInterrupt(signal.Signals(stop_signal[0]).name)
     node = rclpy.create_node("runner", parameter_overrides=[Parameter("use_sim_time", value=run.sim_time)])
     pub_goal = node.create_publisher(FormationGoal, "/swarm/goal", qos.LATCHED)
     pub_cmd = node.create_publisher(SimCommand, "/sim/command", qos.COMMAND)
@@ -650,6 +657,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         missing = dict(need)
         while time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
+            check_stop()
             for c in run.children:
                 if c.proc.poll() is None or c.reported:
                     continue
@@ -697,6 +705,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         h = float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
         while t_sim < sc.duration:
             rclpy.spin_once(node, timeout_sec=0.05)
+            check_stop()
             t_sim = node.get_clock().now().nanoseconds * 1e-9 if run.sim_time else time.monotonic() - start_wall[0]
             if t_first is None and t_sim > 0:
                 t_first, wall_first = t_sim, time.monotonic()
@@ -748,6 +757,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         codes = run.stop()
         node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     rec = next((c for c in run.children if c.name == "recorder"), None)
     if died is None and not interrupted and rec is not None and rec.proc.returncode != 0:  # the bag may be cut short
         died = f"the recorder exited with code {rec.proc.returncode} at the stop; see {rec.log.name}"
@@ -791,10 +802,6 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     if check:
         say("check passed: every phase met its thresholds")
     return cli.OK
-
-
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
 
 
 def _bag_info(bag: Path, t_sim: float) -> dict[str, Any] | None:
