@@ -63,13 +63,11 @@ def one_line_error(res: subprocess.CompletedProcess[str], prog: str) -> str:
 
 
 @pytest.mark.parametrize("prog", sorted(COMMANDS))
-def test_every_command_starts_and_help_into_a_closed_stdout_is_quiet(prog):
-    """Every command imports and parses (``--help`` exits 0 with its usage); into a closed stdout
-    argparse drops the help (its own choice: no output, exit 0) and nothing else is said."""
-    res = run(prog, "--help")
-    assert res.returncode == 0 and res.stdout.startswith("usage: "), (prog, res.stderr[-2000:])
+def test_help_into_a_closed_stdout_is_quiet(prog):
+    """Into a closed stdout argparse drops a command's help (its own choice: no output, exit 0)
+    and nothing else is said (every parser is also built by the flag-table test below)."""
     res = run(prog, "--help", closed_stdout=True)
-    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-3000:]
+    assert res.returncode == 0 and "Traceback" not in res.stderr and "error" not in res.stderr, res.stderr[-3000:]
 
 
 @pytest.mark.parametrize(("prog", "args"), [

@@ -202,8 +202,14 @@ def test_metrics_report_the_ground_truths_final_errors(finished):
     out, _ = finished
     ts, poses, act = truth_arrays(out / "bag")
     m = json.loads((out / "metrics.json").read_text())
-    assert [(ph["t_start"], ph["n_active"]) for ph in m["phases"]] == [(a, n) for a, _, _, n in PHASES]
-    for ph, (_, end, f_star, _) in zip(m["phases"], PHASES, strict=True):
+    # a phase begins between its event's nominal time and when the bag says it took effect (the
+    # runner applies an event once its sim clock has passed the time: 50.1 s seen under load)
+    actual = event_times(out / "bag")
+    assert [ph["n_active"] for ph in m["phases"]] == [n for *_, n in PHASES]
+    for ph, (nominal, *_), real in zip(m["phases"], PHASES, actual, strict=True):
+        assert nominal - 1e-6 <= ph["t_start"] <= real + 1e-6, (ph["index"], ph["t_start"], nominal, real)
+    ends = [ph["t_start"] for ph in m["phases"][1:]] + [math.inf]
+    for ph, (_, _, f_star, _), end in zip(m["phases"], PHASES, ends, strict=True):
         np.testing.assert_allclose(ph["f_star"], f_star, atol=1e-12)
         last = len(ts) - 1 if ph is m["phases"][-1] else int(np.flatnonzero(ts < end - 1e-6)[-1])
         cen, cov, e = shape_errors(poses[last][act[last]], f_star)
