@@ -227,6 +227,9 @@ def test_cli_with_events_file_and_no_contacts(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "phase 2 [20.0, 30.0] s (robot 3 off)" in printed and printed.strip().endswith("metrics.json")
     assert "centroid 0 mm off, covariance 1.07 % off" in printed  # phase 2's, from the test above
+    assert printed.count("(in SI, metres)") == 3  # e depends on its unit: every phase line says which
+    rc = an.main([str(tmp_path / "bag"), "--out", str(tmp_path / "mm"), "--no-plots", "--length-scale", "0.001"])
+    assert rc == 0 and "(in units of 0.001 m)" in capsys.readouterr().out
     res = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert res["run"]["contacts"] is None and all(p["contacts"] is None for p in res["phases"])
     assert res["plots"] == [] and len(res["phases"]) == 3
