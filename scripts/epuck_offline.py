@@ -189,7 +189,8 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
                 exchange=args.exchange, weight_scheme="equal", neighbor_timeout=timeout, edge_hold=0.0,
                 controller=controller, estimator="central" if args.estimate == "central" else "PI",
                 robot_model="epuck", ref_offset=OFFSET)
-    tuning = Tuning(avoidance=True, safe_dist=float(ag["safe_dist"]), alpha_wt=float(ag["alpha_wt"]))
+    tuning = Tuning(avoidance=True, safe_dist=float(ag["safe_dist"]), alpha_wt=float(ag["alpha_wt"]),
+                    avoid_radius=float(ag["avoid_radius"]))
     agents = [Agent(AgentConfig(robot_id=i, **acfg), tuning) for i in range(n)]  # type: ignore[arg-type]
     for i, a in enumerate(agents):
         a.broadcast_phase = int(offset_cycle[i])

@@ -104,6 +104,10 @@ class AgentNode(Node):
         d("avoidance", True, ParameterDescriptor(description="obstacle avoidance (5.42-5.43)"))
         d("safe_dist", 0.2, float_param("avoidance SAFEDIST between reference points (m)", *RANGES["agent.safe_dist"]))
         d("alpha_wt", 0.5, float_param("avoidance turning exponent alpha_wt", *RANGES["agent.alpha_wt"]))
+        d("avoid_radius", 0.07, float_param(
+            "avoidance: radius (m) of the disc around a neighbour's reference point its body may be in; the "
+            "thesis's 0.07 (Fig. 5.11) lets passing bodies graze, 0.105 leaves about 35 mm",
+            *RANGES["agent.avoid_radius"]))
         d("max_wheel_steps", 1000.0, float_param("wheel speed limit (steps/s)", 1.0, 5000.0, True))
         d("tasks", ["formation"], ParameterDescriptor(
             description="the agent's tasks, in packet order: formation (needs /swarm/goal), connectivity "
@@ -275,6 +279,7 @@ class AgentNode(Node):
         t = self.agent.tuning
         t.avoidance, t.safe_dist, t.alpha_wt = bool(g("avoidance").value), float(g("safe_dist").value), \
             float(g("alpha_wt").value)
+        t.avoid_radius = float(g("avoid_radius").value)
         t.lambda_diag = np.array(g("lambda_diag").value, dtype=float)
         res = self.agent.step(now)
         if res is None:

@@ -168,3 +168,29 @@ def test_rounds_use_the_packets_sent_before_the_cycle_whatever_came_first() -> N
     assert np.array_equal(run(rounds=True, early=True), reference)
     assert np.array_equal(run(rounds=True, early=False), reference)
     assert not np.allclose(run(rounds=False, early=True), reference, atol=1e-9)
+
+
+@pytest.mark.parametrize("radius", [0.07, 0.105])
+def test_avoidance_turns_to_the_tangent_of_the_neighbours_disc(radius: float) -> None:
+    """A neighbour's reference point 0.12 m straight ahead (the collision distance: full turn): the
+    command keeps the formation law's speed and turns to the right-hand tangent of the disc of
+    ``tuning.avoid_radius`` around it, ``beta - asin(radius / 0.12)`` (5.43, Fig. 5.11)."""
+    cfg = AgentConfig(rate_hz=10.0, robot_model="point", gamma=0.6, a0=1.0, b0=0.5)
+    goal = Goal(f_star=np.array([0.0, 0.0, 0.5, 0.0, 0.5]), gamma_diag=np.array([1.0, 1.0, 0, 0, 0]),
+                lambda_diag=np.zeros(5))
+    free = Agent(cfg)
+    a = Agent(cfg)
+    a.tuning.avoid_radius = radius
+    est = ConsensusEstimator("PI", 0.6, 5)
+    for agent in (free, a):
+        agent.fix([1.0, 0.0, 0.0], COV, 0.0)
+        agent.set_goal(goal)
+    a.receive(packet(1, est, np.zeros(10), ref=(0.88, 0.0)), 0.05)
+    free.receive(packet(1, est, np.zeros(10), ref=(5.0, 5.0)), 0.05)  # far away: no avoidance
+    res, ref_res = a.step(0.1), free.step(0.1)
+    assert res is not None and ref_res is not None
+    v_free = ref_res.command
+    assert v_free[0] < 0 and abs(v_free[1]) < 1e-9 * abs(v_free[0])  # towards the goal's centroid, along -x
+    th0 = math.pi - math.asin(radius / 0.12)
+    np.testing.assert_allclose(res.command, np.linalg.norm(v_free) * np.array([math.cos(th0), math.sin(th0)]),
+                               rtol=1e-9, atol=1e-12)

@@ -78,6 +78,11 @@ agent:
   avoidance: true
   safe_dist: 0.2
   alpha_wt: 0.5
+  # the disc a neighbour's body may be in around its reference point: the thesis's 0.07 (Fig. 5.11)
+  # lets two passing e-pucks graze (70.0 mm between centres and 4-7 contacts in seeds 1 and 3);
+  # 0.105 leaves about 35 mm: seeds 1-5 closest 86.7, 141.8, 97.4, 99.0, 101.2 mm, no contact
+  # (docs/experiments.md, "Contacts")
+  avoid_radius: 0.105
 goal:
   f_star: [100, 300, 130000, 60000, 120000]
   gamma_diag: [0.15, 0.15, 1.5e-6, 3.0e-6, 1.5e-6]

@@ -292,6 +292,7 @@ class Tuning:
     avoidance: bool = True
     safe_dist: float = 0.2
     alpha_wt: float = 0.5
+    avoid_radius: float = 0.07  # the disc a neighbour's body may be in around its reference point (Fig. 5.11)
     lambda_diag: FloatArray = field(default_factory=lambda: np.full(5, 1e-3))
 
 
@@ -855,7 +856,8 @@ class Agent:
         command = np.zeros(2)
         if vel is not None:
             if self.tuning.avoidance and held:
-                cfg = avoidance.AvoidanceConfig(safe_dist=self.tuning.safe_dist, alpha_wt=self.tuning.alpha_wt)
+                cfg = avoidance.AvoidanceConfig(safe_dist=self.tuning.safe_dist, alpha_wt=self.tuning.alpha_wt,
+                                                neighbour_radius=self.tuning.avoid_radius)
                 vel, _ = avoidance.avoid(ref, vel, np.array([p.ref for p in held]), config=cfg)
             if self.point:
                 command = np.array([float(vel[0]), float(vel[1])])

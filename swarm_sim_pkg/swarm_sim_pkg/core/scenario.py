@@ -119,6 +119,7 @@ SCHEMA: dict[str, Any] = {
         "avoidance": True,
         "safe_dist": 0.2,
         "alpha_wt": 0.5,
+        "avoid_radius": 0.07,
         "ref_offset": 0.035,
         "damping": 0.0,
         "zeta_gain": 0.0,
