@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm_sim_pkg.tools import runner
+from swarm_sim_pkg.tools import launch, runner
 
 
 def test_seeds_summary_takes_the_worst_case_per_phase_and_keeps_every_seed():
@@ -43,7 +43,7 @@ class _FakeRun(runner.Run):
 def test_agents_are_grouped_into_processes(monkeypatch, per, names):
     from swarm_sim_pkg.core.scenario import parse_scenario
 
-    monkeypatch.setattr(runner, "executable", lambda pkg, exe: f"/bin/{exe}")
+    monkeypatch.setattr(launch, "executable", lambda pkg, exe: f"/bin/{exe}")  # where Run looks it up
     sc = parse_scenario({"name": "t", "duration": 10.0, "robots": {"count": 5},
                          "goal": {"f_star": [0, 0, 1, 0, 1], "gamma_diag": [1, 1, 1, 1, 1]}})
     run = _FakeRun(sc=sc, out=Path("/nonexistent"), speed=1.0, seed=1, estimator="central", domain=1,
@@ -129,7 +129,7 @@ def test_target_sensor_params_per_robot_and_the_sensor_offset():
 
 
 def test_agents_with_different_sensors_never_share_a_process(monkeypatch):
-    monkeypatch.setattr(runner, "executable", lambda pkg, exe: f"/bin/{exe}")
+    monkeypatch.setattr(launch, "executable", lambda pkg, exe: f"/bin/{exe}")  # where Run looks it up
     a, b = {"a0": 0.01, "a1": 0.3, "a2": 0.05}, {"kind": "range_only", "a0": 0.02, "a1": 0.4, "a2": 0.1}
     sc = _loc(robots={"count": 5}, loc={"sensors": [a, b, a, a, b]})
     run = _FakeRun(sc=sc, out=Path("/nonexistent"), speed=1.0, seed=1, estimator=None, domain=1, agents_per_process=0)
@@ -146,7 +146,7 @@ def test_agents_with_different_sensors_never_share_a_process(monkeypatch):
 
 
 def test_launch_starts_one_target_sensor_when_the_scenario_has_targets(monkeypatch, tmp_path):
-    monkeypatch.setattr(runner, "executable", lambda pkg, exe: f"/bin/{exe}")
+    monkeypatch.setattr(launch, "executable", lambda pkg, exe: f"/bin/{exe}")  # where Run looks it up
     for sc, want in ((_loc(), 1), (_loc(tasks=["connectivity"], connectivity={"radius": 1.0}, targets=[],
                                         localization={}), 0)):
         run = _FakeRun(sc=sc, out=tmp_path, speed=1.0, seed=3, estimator=None, domain=1)

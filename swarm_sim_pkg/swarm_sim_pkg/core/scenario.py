@@ -25,22 +25,53 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
-from swarm_agent_pkg.core import connectivity, localization
+from swarm_agent_pkg.core import connectivity
 from swarm_agent_pkg.core.agent import ESTIMATORS, EXCHANGES, TASKS
 from swarm_agent_pkg.core.control import CONTROLLERS
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES
 from swarm_common import strict_yaml
 from swarm_common.limits import RANGES
+from swarm_sim_pkg.core.scenario_events import EVENT_KEYS, FAULT_KINDS, ROBOT_ID_MAX, Event, _events
+from swarm_sim_pkg.core.scenario_localization import (
+    LOCALIZATION_UNITS,
+    SENSOR_DEFAULTS,
+    Localization,
+    Team,
+    parse_localization,
+    parse_targets,
+)
+from swarm_sim_pkg.core.scenario_values import (
+    DEGREES,
+    ScenarioError,
+    _bool,
+    _finite,
+    _int,
+    _merge,
+    _num,
+    _ranged,
+    _vec5,
+    interval,
+    scale_gains,
+    scale_moments,
+)
 from swarm_sim_pkg.core.targets import Target
 
-__all__ = [
+__all__ = [  # the scenario's parts live in scenario_values, scenario_events, scenario_localization
+    "DEGREES",
+    "EVENT_KEYS",
+    "FAULT_KINDS",
+    "LOCALIZATION_UNITS",
+    "ROBOT_ID_MAX",
     "SCHEMA",
+    "SENSOR_DEFAULTS",
     "Event",
     "Localization",
     "Scenario",
     "ScenarioError",
+    "Team",
     "initial_poses",
     "installed_dirs",
+    "interval",
     "load_scenario",
     "parse_localization",
     "parse_scenario",
@@ -51,14 +82,6 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-#: degree of each moment of phi = [x, y, x^2, xy, y^2]
-DEGREES = np.array([1, 1, 2, 2, 2])
-
-
-class ScenarioError(ValueError):
-    """A scenario file that cannot be used; the message names the file and the key."""
-
-
 SEED_MAX = 2**31 - 1 - 3
 """The largest seed: the radio, the camera and the target sensor take seed + 1, + 2, + 3, and the
 nodes' ROS integer seed parameters stop at 2^31 - 1."""
@@ -66,20 +89,6 @@ nodes' ROS integer seed parameters stop at 2^31 - 1."""
 #: the agents' settings that name one of a list, with the list their consumer accepts
 AGENT_CHOICES: dict[str, tuple[str, ...]] = {"estimator": ESTIMATORS, "exchange": EXCHANGES,
                                              "weight_scheme": tuple(EDGE_SCHEMES), "controller": CONTROLLERS}
-
-
-def scale_moments(f: object, length_scale: float) -> FloatArray:
-    """Moments from scenario length units to metres: degree ``q`` scales by ``s^q``."""
-    return np.asarray(f, dtype=np.float64) * length_scale ** DEGREES.astype(np.float64)
-
-
-def scale_gains(g: object, length_scale: float) -> FloatArray:
-    """Diagonal gains (Gamma, Lambda) so that ``p_m(t) = s p_unit(t)``: scales by ``s^(2 - 2q)``.
-
-    For ``s = 1e-3`` this is ``swarm_agent_pkg.core.formation.gains_mm_to_m`` (the e-puck
-    Gamma diag(8, 8, 0.01, 0.01, 0.01) in mm becomes diag(8, 8, 1e4, 1e4, 1e4) in m).
-    """
-    return np.asarray(g, dtype=np.float64) * length_scale ** (2.0 - 2.0 * DEGREES.astype(np.float64))
 
 
 # ------------------------------------------------------------------ schema and defaults
@@ -162,99 +171,9 @@ SCHEMA: dict[str, Any] = {
     # 1 = one process per agent, the ``ros2 run`` shape)
     "runtime": {"agents_per_process": 0},
 }
-EVENT_KEYS = {"t", "goal", "robots_off", "robots_on", "radio", "add_robot", "fault", "label"}
-FAULT_KINDS = ("drop", "delay", "corrupt")
-"""Serial-link faults of the ``fault`` event (``--backend emulated`` only): the device gone for
-``duration`` s; replies held ``delay`` s; ``bytes`` garbage bytes glued in front of every reply
-(for ``duration`` s, 0 or absent: until the end)."""
 ROBOT_MODELS = ("epuck", "point")
 GAIN_KEYS = connectivity.GAIN_NAMES
 GAIN_SET_NAMES = tuple(connectivity.GAIN_SETS)
-LOCALIZATION_UNITS = ("si", "thesis")
-SENSOR_DEFAULTS: dict[str, Any] = {"kind": "range_bearing", "a0": None, "a1": None, "a2": None, "alpha": 5.0,
-                                   "range_max": _INF}
-"""A sensor mapping's keys: a0, a1, a2 are required; alpha (the bearing variance factor) is the thesis's 5."""
-
-
-@dataclass(frozen=True)
-class Event:
-    """One time-line entry (sim time ``t``, seconds); exactly one action is set."""
-
-    t: float
-    kind: str  # goal | robots_off | robots_on | radio | add_robot | fault
-    value: Any
-    label: str = ""
-
-
-@dataclass(frozen=True)
-class Team:
-    """Robots that track the same targets with one gain (``localization.teams``; SI)."""
-
-    robots: tuple[int, ...]
-    targets: tuple[int, ...]
-    gain: float
-
-
-@dataclass(frozen=True)
-class Localization:
-    """The ``localization`` section in SI units (``parse_localization``).
-
-    Attributes:
-        sensors: the sensor models (SI): one for every robot (``uniform``) or one per robot ``0..n-1``.
-        uniform: whether one model serves every robot (robots added during the run included).
-        rate_hz: the sensor rate (sim time); ``sample_dt`` is its period.
-        scheme, cost, gain: the fusion scheme, the cost of the gradient law (6.10) and its gain (SI).
-        consensus: ``(gamma, kp, ki)`` (1/s) of the PI consensus (6.21-6.22).
-        linearize: the range-only linearisation point (m), or None (each agent's own estimate).
-        blend: one weight per target (6.49), summing to 1, or None (equal).
-        transient, tolerance: the metrics leave the first ``transient`` s out and count ``P_i``
-            within ``tolerance`` (relative) of the centralized ``P``.
-        teams: None (one team: every robot tracks every target with ``gain``) or teams that
-            split the robots: each tracks its ``targets`` with its own ``gain`` (SI) and fuses
-            over its own members (``n`` = its size); e.g. static against mobile sensors in one run.
-        max_speed: the limit of the task's velocity term (m/s; inf: none).
-    """
-
-    sensors: tuple[localization.SensorModel, ...]
-    uniform: bool
-    rate_hz: float
-    scheme: str
-    cost: str
-    gain: float
-    consensus: tuple[float, float, float]
-    linearize: tuple[float, float] | None
-    blend: tuple[float, ...] | None
-    transient: float = 10.0
-    tolerance: float = 0.05
-    teams: tuple[Team, ...] | None = None
-    max_speed: float = math.inf
-
-    def team_of(self, k: int, n: int, targets: Sequence[int]) -> Team:
-        """Robot ``k``'s team (the whole swarm of ``n`` robots without ``teams``)."""
-        if self.teams is None:
-            return Team(robots=tuple(range(n)), targets=tuple(targets), gain=self.gain)
-        for team in self.teams:
-            if k in team.robots:
-                return team
-        raise ScenarioError(f"'localization.teams': robot {k} is in no team")
-
-    @property
-    def sample_dt(self) -> float:
-        return 1.0 / self.rate_hz
-
-    def sensor(self, k: int) -> localization.SensorModel:
-        """Robot ``k``'s sensor model.
-
-        Raises:
-            ScenarioError: a per-robot list without robot ``k``.
-        """
-        if self.uniform:
-            return self.sensors[0]
-        if not 0 <= k < len(self.sensors):
-            raise ScenarioError(f"'localization.sensors': no sensor for robot {k} (the list has {len(self.sensors)})")
-        return self.sensors[k]
-
-
 @dataclass
 class Scenario:
     """A validated scenario in SI units. ``raw`` keeps the merged mapping (for the record)."""
@@ -303,63 +222,6 @@ class Scenario:
         if not isinstance(value, dict):
             raise ScenarioError(f"{self.path}: '{key}' is not a mapping")
         return value
-
-
-def _merge(defaults: Any, given: Any, where: str, path: str) -> Any:
-    if isinstance(defaults, dict):
-        if given is None:
-            given = {}
-        if not isinstance(given, dict):
-            raise ScenarioError(f"{path}: '{where}' must be a mapping, got {given!r}")
-        unknown = sorted(set(given) - set(defaults))
-        if unknown == ["base"] and not where:
-            raise ScenarioError(f"{path}: 'base' is only understood in a scenario file (load_scenario)")
-        if unknown:
-            known = ", ".join(sorted(defaults))
-            raise ScenarioError(
-                f"{path}: unknown key '{_join(where, unknown[0])}' (known keys here: {known})"
-            )
-        return {k: _merge(v, given.get(k), _join(where, k), path) for k, v in defaults.items()}
-    return copy.deepcopy(defaults) if given is None else given
-
-
-def _join(where: str, key: str) -> str:
-    return f"{where}.{key}" if where else key
-
-
-def _num(
-    path: str, where: str, value: Any, *, lo: float = -_INF, hi: float = _INF, inclusive: bool = True
-) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{path}: '{where}' must be a number, got {value!r}")
-    v = float(value)
-    ok = (lo <= v <= hi) if inclusive else (lo < v < hi)
-    if math.isnan(v) or not ok:
-        raise ScenarioError(f"{path}: '{where}' must be a number in {interval(lo, hi, inclusive)}, got {value!r}")
-    return v
-
-
-def interval(lo: float, hi: float, inclusive: bool = True) -> str:
-    """``[lo, hi]`` (``inclusive``) or ``(lo, hi)``: the form of every range in the messages."""
-    return f"{'[' if inclusive else '('}{lo:g}, {hi:g}{']' if inclusive else ')'}"
-
-
-def _ranged(path: str, key: str, value: Any) -> float:
-    """A value its node declares with the range ``limits.RANGES[key]`` (both ends allowed)."""
-    lo, hi = RANGES[key]
-    return _num(path, key, value, lo=lo, hi=hi)
-
-
-def _int(path: str, where: str, value: Any, lo: int, hi: int, what: str = "") -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ScenarioError(f"{path}: '{where}' must be an integer in [{lo}, {hi}]{what}, got {value!r}")
-    return value
-
-
-def _vec5(path: str, where: str, value: Any) -> FloatArray:
-    if not isinstance(value, (list, tuple)) or len(value) != 5:
-        raise ScenarioError(f"{path}: '{where}' must be a list of 5 numbers, got {value!r}")
-    return np.array([_num(path, f"{where}[{i}]", v) for i, v in enumerate(value)])
 
 
 def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
@@ -473,12 +335,6 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
                     localization=loc, notes=tuple(notes))
 
 
-def _bool(path: str, where: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise ScenarioError(f"{path}: '{where}' must be true or false, got {value!r}")
-    return value
-
-
 def _tasks(path: str, value: Any) -> tuple[str, ...]:
     if not isinstance(value, list) or not value or len(set(map(str, value))) != len(value):
         raise ScenarioError(f"{path}: 'tasks' must be a non-empty list of distinct tasks ({', '.join(TASKS)}), "
@@ -526,328 +382,6 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
     for i, k in enumerate(leaders):
         if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < n:
             raise ScenarioError(f"{path}: 'connectivity.leaders[{i}]' must be a robot id in 0..{n - 1}, got {k!r}")
-
-
-def _finite(path: str, where: str, value: Any, *, lo: float = -_INF, positive: bool = False) -> float:
-    v = _num(path, where, value, lo=lo)
-    if not math.isfinite(v) or (positive and not v > 0.0):
-        raise ScenarioError(f"{path}: '{where}' must be a finite number {'> 0' if positive else f'>= {lo}'}, "
-                            f"got {value!r}")
-    return v
-
-
-def _pair(path: str, where: str, value: Any, what: str = "[x, y]") -> tuple[float, float]:
-    if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ScenarioError(f"{path}: '{where}' must be {what}, got {value!r}")
-    return _finite(path, f"{where}[0]", value[0]), _finite(path, f"{where}[1]", value[1])
-
-
-def _process_noise(path: str, where: str, value: Any) -> tuple[tuple[float, float], tuple[float, float]]:
-    """``[qxx, qyy]`` (diagonal) or ``[[qxx, qxy], [qxy, qyy]]`` (symmetric, positive semi-definite)."""
-    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(r, (list, tuple)) for r in value):
-        rows = [_pair(path, f"{where}[{i}]", r, "a row [a, b] of a 2 x 2 matrix") for i, r in enumerate(value)]
-        q = np.array(rows)
-        if abs(q[0, 1] - q[1, 0]) > 1e-12 * (1.0 + float(np.abs(q).max())):
-            raise ScenarioError(f"{path}: '{where}' must be symmetric, got {value!r}")
-        if q[0, 0] < 0 or q[1, 1] < 0 or float(np.linalg.eigvalsh(0.5 * (q + q.T)).min()) < -1e-12 * (
-                1.0 + float(np.abs(q).max())):
-            raise ScenarioError(f"{path}: '{where}' must be positive semi-definite, got {value!r}")
-        return (rows[0][0], 0.5 * (rows[0][1] + rows[1][0])), (0.5 * (rows[0][1] + rows[1][0]), rows[1][1])
-    if isinstance(value, (list, tuple)) and len(value) == 2:
-        qxx, qyy = (_finite(path, f"{where}[{i}]", v, lo=0.0) for i, v in enumerate(value))
-        return (qxx, 0.0), (0.0, qyy)
-    raise ScenarioError(f"{path}: '{where}' must be [qxx, qyy] or [[qxx, qxy], [qxy, qyy]] (m^2/s), got {value!r}")
-
-
-def parse_targets(path: str, items: Any) -> tuple[Target, ...]:
-    """The ``targets`` list (SI): each ``{id, start, velocity, q}``; ids default to the index and are distinct.
-
-    Raises:
-        ScenarioError: naming the key (``targets[i].start`` ...).
-    """
-    if not isinstance(items, list):
-        raise ScenarioError(f"{path}: 'targets' must be a list of {{id, start, velocity, q}}, got {items!r}")
-    out: list[Target] = []
-    seen: dict[int, int] = {}
-    for i, item in enumerate(items):
-        where = f"targets[{i}]"
-        t = _merge({"id": None, "start": None, "velocity": [0.0, 0.0], "q": [0.0, 0.0]}, item, where, path)
-        tid = i if t["id"] is None else t["id"]
-        if isinstance(tid, bool) or not isinstance(tid, int) or not 0 <= tid < 2**32:
-            raise ScenarioError(f"{path}: '{where}.id' must be an integer in [0, 2^32), got {tid!r}")
-        if tid in seen:
-            raise ScenarioError(f"{path}: '{where}.id' {tid} is already the id of targets[{seen[tid]}]")
-        seen[tid] = i
-        if t["start"] is None:
-            raise ScenarioError(f"{path}: missing key '{where}.start'")
-        out.append(Target(id=tid, start=_pair(path, f"{where}.start", t["start"]),
-                          velocity=_pair(path, f"{where}.velocity", t["velocity"], "[vx, vy] (m/s)"),
-                          q=_process_noise(path, f"{where}.q", t["q"])))
-    return tuple(out)
-
-
-def _sensor(path: str, where: str, item: Any, scale: float | None) -> localization.SensorModel:
-    m = _merge(SENSOR_DEFAULTS, item, where, path)
-    if m["kind"] not in localization.MODEL_KINDS:
-        raise ScenarioError(f"{path}: '{where}.kind' must be one of {', '.join(localization.MODEL_KINDS)}, "
-                            f"got {m['kind']!r}")
-    for k in ("a0", "a1", "a2"):
-        if m[k] is None:
-            raise ScenarioError(f"{path}: missing key '{where}.{k}' (f_r(r) = a2 (r - a1)^2 + a0)")
-    a0 = _finite(path, f"{where}.a0", m["a0"], positive=True)
-    a1 = _finite(path, f"{where}.a1", m["a1"], lo=0.0)
-    a2 = _finite(path, f"{where}.a2", m["a2"], lo=0.0)
-    alpha = _finite(path, f"{where}.alpha", m["alpha"], positive=True)
-    rmax = _INF if m["range_max"] is None else _num(path, f"{where}.range_max", m["range_max"], lo=0.0)
-    if not rmax > 0.0:
-        raise ScenarioError(f"{path}: '{where}.range_max' must be > 0 (m; .inf or null: unlimited), "
-                            f"got {m['range_max']!r}")
-    model = localization.SensorModel(m["kind"], a0, a1, a2, alpha, rmax)
-    return model if scale is None else model.scaled(scale)
-
-
-def parse_localization(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...],
-                       targets: tuple[Target, ...], events: list[Event]) -> Localization | None:
-    """The ``localization`` section (SI), or None for a scenario without targets.
-
-    It is needed (and ``localization.sensors`` required) when the scenario has ``targets`` (the
-    sensor stand-in measures them) and when ``tasks`` has ``localization`` (which needs targets).
-    ``sensors`` is one mapping for every robot (robots added by events too) or a list of one per
-    robot ``0 .. n-1`` (then no ``add_robot`` events). With ``units: thesis`` the sensors' lengths
-    (``a0`` in length^2, ``a1``, ``range_max``) and ``gain`` are in ``units.length_scale``: the
-    models are ``SensorModel.scaled(s)`` and the gain scales by ``s^-2`` for ``cost: det`` (``J = det P``
-    is a length^4, its gradient a length^3) and stays for ``trace`` (a length^2), so that the
-    trajectories are the thesis's scaled by ``s``. Targets, ``linearize`` and ``Q`` stay in metres.
-    ``rate_hz`` must divide ``sim.ground_truth_rate``: readings are taken at ground-truth instants.
-
-    Raises:
-        ScenarioError: naming the key.
-    """
-    c = raw["localization"]
-    if "localization" in tasks and not targets:
-        raise ScenarioError(f"{path}: 'tasks' has localization but 'targets' lists none")
-    if not targets:
-        if c["sensors"] is not None:
-            raise ScenarioError(f"{path}: 'localization.sensors' is given but 'targets' lists none")
-        return None
-    if c["units"] not in LOCALIZATION_UNITS:
-        raise ScenarioError(f"{path}: 'localization.units' must be one of {', '.join(LOCALIZATION_UNITS)}, "
-                            f"got {c['units']!r}")
-    s = float(raw["units"]["length_scale"])
-    scale = s if c["units"] == "thesis" else None
-    sensors = c["sensors"]
-    if sensors is None:
-        raise ScenarioError(f"{path}: missing key 'localization.sensors' (the scenario has targets)")
-    if isinstance(sensors, list):
-        if len(sensors) != n:
-            raise ScenarioError(f"{path}: 'localization.sensors' lists {len(sensors)} sensors for {n} robots "
-                                f"(one per robot, or one mapping for all)")
-        added = [e for e in events if e.kind == "add_robot"]
-        if added:
-            raise ScenarioError(f"{path}: 'localization.sensors' is a list (one per robot) but the events add "
-                                f"robot {added[0].value['id']}: give one mapping for all robots")
-        models = tuple(_sensor(path, f"localization.sensors[{i}]", v, scale) for i, v in enumerate(sensors))
-        uniform = False
-    elif isinstance(sensors, dict):
-        models, uniform = (_sensor(path, "localization.sensors", sensors, scale),), True
-    else:
-        raise ScenarioError(f"{path}: 'localization.sensors' must be a mapping {{kind, a0, a1, a2, alpha, "
-                            f"range_max}} or a list of them (one per robot), got {sensors!r}")
-    rate = _ranged(path, "localization.rate_hz", c["rate_hz"])
-    gt_rate = _num(path, "sim.ground_truth_rate", raw["sim"]["ground_truth_rate"], lo=0.0, inclusive=False)
-    ratio = gt_rate / rate
-    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-        raise ScenarioError(f"{path}: 'localization.rate_hz' ({rate:g}) must divide 'sim.ground_truth_rate' "
-                            f"({gt_rate:g}): the sensors read the ground truth at its instants")
-    if c["scheme"] not in localization.SCHEMES:
-        raise ScenarioError(f"{path}: 'localization.scheme' must be one of {', '.join(localization.SCHEMES)}, "
-                            f"got {c['scheme']!r}")
-    if c["cost"] not in localization.COSTS:
-        raise ScenarioError(f"{path}: 'localization.cost' must be one of {', '.join(localization.COSTS)}, "
-                            f"got {c['cost']!r}")
-    if c["gain"] is None and "localization" in tasks and c["teams"] is None:
-        raise ScenarioError(f"{path}: missing key 'localization.gain' (Gamma of the gradient law; 0: static sensors)")
-    gain = 0.0 if c["gain"] is None else _finite(path, "localization.gain", c["gain"], lo=0.0)
-    if scale is not None and c["cost"] == "det":
-        gain /= scale * scale
-    cons = c["consensus"]
-    if not isinstance(cons, list) or len(cons) != 3:
-        raise ScenarioError(f"{path}: 'localization.consensus' must be [gamma, kp, ki] (1/s), got {cons!r}")
-    gamma = _finite(path, "localization.consensus[0]", cons[0], lo=0.0)
-    kp = _finite(path, "localization.consensus[1]", cons[1], positive=True)
-    ki = _finite(path, "localization.consensus[2]", cons[2], positive=True)
-    lin = None if c["linearize"] is None else _pair(path, "localization.linearize", c["linearize"], "[x, y] (m)")
-    blend = c["blend"]
-    weights: tuple[float, ...] | None = None
-    if blend is not None:
-        if not isinstance(blend, list) or len(blend) != len(targets):
-            raise ScenarioError(f"{path}: 'localization.blend' must list one weight per target ({len(targets)}), "
-                                f"got {blend!r}")
-        w = [_finite(path, f"localization.blend[{i}]", v, positive=True) for i, v in enumerate(blend)]
-        if abs(sum(w) - 1.0) > 1e-6:
-            raise ScenarioError(f"{path}: 'localization.blend' must sum to 1, got {blend!r} (sum {sum(w):g})")
-        weights = tuple(v / sum(w) for v in w)
-    transient = _num(path, "localization.transient", c["transient"], lo=0.0)
-    tolerance = _num(path, "localization.tolerance", c["tolerance"], lo=0.0, hi=1.0, inclusive=False)
-    teams = _teams(path, c["teams"], n, [t.id for t in targets], events,
-                   1.0 / (scale * scale) if scale is not None and c["cost"] == "det" else 1.0)
-    if teams is not None and weights is not None:
-        raise ScenarioError(f"{path}: 'localization.blend' and 'localization.teams' do not go together "
-                            f"(blend weighs every target of one team)")
-    vmax = math.inf if c["max_speed"] is None else _num(path, "localization.max_speed", c["max_speed"], lo=0.0,
-                                                          inclusive=False) * (scale if scale is not None else 1.0)
-    return Localization(sensors=models, uniform=uniform, rate_hz=rate, scheme=str(c["scheme"]), cost=str(c["cost"]),
-                        gain=gain, consensus=(gamma, kp, ki), linearize=lin, blend=weights, transient=transient,
-                        tolerance=tolerance, teams=teams, max_speed=vmax)
-
-
-def _teams(path: str, value: Any, n: int, target_ids: list[int], events: list[Event],
-           gain_scale: float) -> tuple[Team, ...] | None:
-    """``localization.teams``: every robot ``0 .. n-1`` in exactly one team, known targets, gains >= 0."""
-    if value is None:
-        return None
-    if not isinstance(value, list) or not value:
-        raise ScenarioError(f"{path}: 'localization.teams' must be a list of {{robots, targets, gain}}, got {value!r}")
-    added = [e for e in events if e.kind == "add_robot"]
-    if added:
-        raise ScenarioError(f"{path}: 'localization.teams' splits robots 0..{n - 1} but the events add robot "
-                            f"{added[0].value['id']}")
-    seen: dict[int, int] = {}
-    out = []
-    for i, team in enumerate(value):
-        where = f"localization.teams[{i}]"
-        if not isinstance(team, dict) or set(team) != {"robots", "targets", "gain"}:
-            raise ScenarioError(f"{path}: '{where}' must be a mapping with exactly robots, targets, gain, got {team!r}")
-        ids = []
-        for key, known in (("robots", list(range(n))), ("targets", target_ids)):
-            v = team[key]
-            if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, int) for x in v):
-                raise ScenarioError(f"{path}: '{where}.{key}' must be a non-empty list of ids, got {v!r}")
-            bad = [x for x in v if x not in known]
-            if bad or len(set(v)) != len(v):
-                raise ScenarioError(f"{path}: '{where}.{key}': {bad[0] if bad else 'a repeated id'} is not one of "
-                                    f"{known}" if bad else f"{path}: '{where}.{key}' repeats an id: {v!r}")
-            ids.append(tuple(int(x) for x in v))
-        for k in ids[0]:
-            if k in seen:
-                raise ScenarioError(f"{path}: '{where}.robots': robot {k} is already in teams[{seen[k]}]")
-            seen[k] = i
-        gain = _finite(path, f"{where}.gain", team["gain"], lo=0.0) * gain_scale
-        out.append(Team(robots=ids[0], targets=ids[1], gain=gain))
-    missing = [k for k in range(n) if k not in seen]
-    if missing:
-        raise ScenarioError(f"{path}: 'localization.teams': robot {missing[0]} is in no team")
-    return tuple(out)
-
-
-ROBOT_ID_MAX = 9999
-"""The largest robot id (the bridge node's range; namespaces /epuck_0 .. /epuck_9999)."""
-
-
-def _events(items: Any, path: str, s: float, n: int, duration: float, notes: list[str]) -> list[Event]:
-    """The time-line, sorted by ``t``; events after ``duration`` are dropped with a note (a
-    shortened copy of a scenario keeps its events), robot ids are checked against the robots
-    that exist at the event (``0 .. n-1`` and those added before)."""
-    if not isinstance(items, list):
-        raise ScenarioError(f"{path}: 'events' must be a list, got {items!r}")
-    out: list[Event] = []
-    where_of: dict[int, str] = {}
-    for i, ev in enumerate(items):
-        where = f"events[{i}]"
-        if not isinstance(ev, dict):
-            raise ScenarioError(f"{path}: '{where}' must be a mapping, got {ev!r}")
-        unknown = sorted(set(ev) - EVENT_KEYS)
-        if unknown:
-            known = ", ".join(sorted(EVENT_KEYS))
-            raise ScenarioError(f"{path}: unknown key '{where}.{unknown[0]}' (known keys here: {known})")
-        if "t" not in ev:
-            raise ScenarioError(f"{path}: missing key '{where}.t'")
-        t = _num(path, f"{where}.t", ev["t"], lo=0.0)
-        if t > duration:
-            notes.append(f"{where} (t = {t:g} s) is after the end of the run ({duration:g} s): dropped")
-            continue
-        actions = [k for k in ev if k not in ("t", "label")]
-        if len(actions) != 1:
-            raise ScenarioError(f"{path}: '{where}' needs exactly one action, got {actions}")
-        kind = actions[0]
-        value = ev[kind]
-        if kind == "goal":
-            merged = _merge(
-                {"f_star": None, "gamma_diag": None, "lambda_diag": None}, value, f"{where}.goal", path
-            )
-            if merged["f_star"] is None:
-                raise ScenarioError(f"{path}: missing key '{where}.goal.f_star'")
-            value = {"f_star": scale_moments(_vec5(path, f"{where}.goal.f_star", merged["f_star"]), s)}
-            for k in ("gamma_diag", "lambda_diag"):
-                if merged[k] is not None:
-                    value[k] = scale_gains(_vec5(path, f"{where}.goal.{k}", merged[k]), s)
-                    if np.any(value[k] < 0):
-                        raise ScenarioError(f"{path}: '{where}.goal.{k}' must be >= 0, got {merged[k]!r}")
-        elif kind in ("robots_off", "robots_on"):
-            if not isinstance(value, list) or not value or not all(
-                    isinstance(k, int) and not isinstance(k, bool) for k in value):
-                raise ScenarioError(f"{path}: '{where}.{kind}' must be a non-empty list of robot ids, got {value!r}")
-        elif kind == "radio":
-            value = _merge({"range": None, "loss": None, "latency": None, "jitter": None}, value,
-                           f"{where}.radio", path)
-            for k in ("range", "loss", "latency", "jitter"):
-                if value[k] is not None:
-                    value[k] = _num(path, f"{where}.radio.{k}", value[k], lo=RANGES[f"radio.{k}"][0],
-                                    hi=RANGES[f"radio.{k}"][1])
-            if all(v is None for v in value.values()):
-                raise ScenarioError(f"{path}: '{where}.radio' must set at least one of range, loss, latency, jitter")
-        elif kind == "add_robot":
-            value = _merge({"id": None, "pose": None}, value, f"{where}.add_robot", path)
-            pose = value["pose"]
-            _int(path, f"{where}.add_robot.id", value["id"], 0, ROBOT_ID_MAX)
-            if not isinstance(pose, list) or len(pose) != 3:
-                raise ScenarioError(f"{path}: '{where}.add_robot.pose' must be [x, y, theta], got {pose!r}")
-            value["pose"] = [_finite(path, f"{where}.add_robot.pose[{i}]", v) for i, v in enumerate(pose)]
-        elif kind == "fault":
-            value = _merge({"robot": None, "kind": None, "duration": None, "delay": None, "bytes": None}, value,
-                           f"{where}.fault", path)
-            _int(path, f"{where}.fault.robot", value["robot"], 0, ROBOT_ID_MAX)
-            if value["kind"] not in FAULT_KINDS:
-                raise ScenarioError(f"{path}: '{where}.fault.kind' must be one of {', '.join(FAULT_KINDS)}, "
-                                    f"got {value['kind']!r}")
-            need = {"drop": "duration", "delay": "delay", "corrupt": "bytes"}[value["kind"]]
-            if value[need] is None:
-                raise ScenarioError(f"{path}: missing key '{where}.fault.{need}' (needed by kind {value['kind']})")
-            for k in ("duration", "delay"):
-                if value[k] is not None:
-                    _finite(path, f"{where}.fault.{k}", value[k], lo=0.0)
-            if value["bytes"] is not None:
-                _int(path, f"{where}.fault.bytes", value["bytes"], 0, 10**6)
-        where_of[len(out)] = where
-        out.append(Event(t=t, kind=kind, value=value, label=str(ev.get("label", ""))))
-    order = sorted(range(len(out)), key=lambda i: out[i].t)  # stable: same-t events keep the file's order
-    robots = set(range(n))
-    for i in order:  # robot ids against the robots that exist then
-        ev, where = out[i], where_of[i]
-        if ev.kind == "add_robot":
-            new = int(ev.value["id"])
-            if new in robots:
-                raise ScenarioError(f"{path}: '{where}.add_robot.id' {new} is already a robot at t = {ev.t:g} s "
-                                    f"(robots {_ids(robots)})")
-            robots.add(new)
-        ids = ev.value if ev.kind in ("robots_off", "robots_on") else [ev.value["robot"]] if ev.kind == "fault" else []
-        key = f"{where}.{ev.kind}" + (".robot" if ev.kind == "fault" else "")
-        for k in ids:
-            if k not in robots:
-                raise ScenarioError(f"{path}: '{key}' names robot {k}, which does not exist at t = {ev.t:g} s "
-                                    f"(robots {_ids(robots)})")
-    return [out[i] for i in order]
-
-
-def _ids(ids: set[int]) -> str:
-    """Robot ids as ranges: ``0-7, 12``."""
-    out: list[str] = []
-    for k in sorted(ids):
-        if out and out[-1].split("-")[-1] == str(k - 1):
-            out[-1] = f"{out[-1].split('-')[0]}-{k}"
-        else:
-            out.append(str(k))
-    return ", ".join(out)
 
 
 def load_scenario(path: str | Path, search: Sequence[Path] | None = None) -> Scenario:

@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import signal
-import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,444 +27,38 @@ import numpy as np
 
 from swarm_common import cli
 from swarm_sim_pkg.core import metrics as metrics_core
-from swarm_sim_pkg.core.scenario import GAIN_KEYS, SEED_MAX, Event, Scenario, ScenarioError, load_scenario
+from swarm_sim_pkg.core.scenario import Event, Scenario, ScenarioError, load_scenario
+from swarm_sim_pkg.tools.launch import (
+    BACKENDS,
+    Child,
+    Run,
+    executable,
+    launch,
+    localization_params,
+    robot_ids,
+    ros_args,
+    scenario_path,
+    sensor_offset,
+    target_sensor_params,
+)
+from swarm_sim_pkg.tools.outcomes import (
+    PHASE_KEYS,
+    ProcessDiedError,
+    check_out,
+    check_robots,
+    check_seed,
+    death,
+    failures,
+    fmt_scaled,
+    preflight,
+    seeds_summary,
+    summarize,
+)
 
-PKG = "swarm_sim_pkg"
-
-
-# ---------------------------------------------------------------- parameters from the scenario
-def sensor_offset(sc: Scenario) -> float:
-    """Where a robot's reference point (and target sensor) sits ahead of its centre (m): the agents'
-    ``ref_offset`` on e-pucks, 0 on point robots."""
-    return float(sc.section("agent")["ref_offset"]) if sc.robot_model == "epuck" else 0.0
-
-
-def robot_ids(sc: Scenario) -> list[int]:
-    """Every robot of the run: ``0 .. n-1`` and, in time order, those the events add."""
-    ids = list(range(sc.n_robots))
-    ids += [int(e.value["id"]) for e in sc.events if e.kind == "add_robot" and int(e.value["id"]) not in ids]
-    return ids
-
-
-def localization_params(sc: Scenario, k: int) -> dict[str, Any]:
-    """Robot ``k``'s agent parameters of the localization task (``loc_*``, SI); empty without the task.
-
-    ``loc_model`` is ``[a0, a1, a2, alpha, range_max]`` (an unlimited range passes as inf, which ROS
-    double parameters carry); ``loc_q`` is ``[qxx, qxy, qyy]`` and ``loc_target_velocity`` ``[vx, vy]``
-    per target, in ``loc_targets``' order; ``loc_linearize`` and ``loc_blend`` are ``[]`` when unset
-    (an empty array on the command line leaves a ROS parameter unset)."""
-    loc = sc.localization
-    if "localization" not in sc.tasks or loc is None:
-        return {}
-    m = loc.sensor(k)
-    team = loc.team_of(k, int(sc.n_robots), [int(t.id) for t in sc.targets])
-    tracked = [t for tid in team.targets for t in sc.targets if int(t.id) == tid]
-    return {
-        "loc_scheme": loc.scheme, "loc_cost": loc.cost, "loc_gain": float(team.gain),
-        "loc_consensus": [float(v) for v in loc.consensus], "loc_n": len(team.robots),
-        "loc_targets": [int(t.id) for t in tracked], "loc_model_kind": str(m.kind),
-        "loc_model": [float(m.a0), float(m.a1), float(m.a2), float(m.alpha), float(m.range_max)],
-        "loc_q": [float(v) for t in tracked for v in t.q_upper],
-        "loc_target_velocity": [float(v) for t in tracked for v in t.velocity],
-        "loc_linearize": [float(v) for v in loc.linearize] if loc.linearize is not None else [],
-        "loc_sample_dt": float(loc.sample_dt), "loc_max_speed": float(loc.max_speed),
-        "loc_blend": [float(v) for v in loc.blend] if loc.blend is not None else [],
-    }
-
-
-def target_sensor_params(sc: Scenario, seed: int, *, sim_time: bool = True) -> dict[str, Any] | None:
-    """``target_sensor_node``'s parameters (one model per robot of ``robot_ids``), None without targets."""
-    loc = sc.localization
-    if not sc.targets or loc is None:
-        return None
-    ids = robot_ids(sc) if loc.uniform else list(range(sc.n_robots))
-    models = [loc.sensor(k) for k in ids]
-    return {"use_sim_time": sim_time, "rate_hz": float(loc.rate_hz), "robot_ids": ids,
-            "kinds": [str(m.kind) for m in models], "a0": [float(m.a0) for m in models],
-            "a1": [float(m.a1) for m in models], "a2": [float(m.a2) for m in models],
-            "alpha": [float(m.alpha) for m in models], "range_max": [float(m.range_max) for m in models],
-            "sensor_offset": sensor_offset(sc), "seed": int(seed)}
-
-
-# ---------------------------------------------------------------- locating things
-def scenario_path(arg: str) -> Path:
-    """A YAML path as given, or the name of a scenario installed with swarm_sim_pkg."""
-    p = Path(arg)
-    if p.suffix in (".yaml", ".yml") or p.exists():
-        if not p.exists():
-            raise ScenarioError(f"{p}: no such scenario file")
-        return p
-    share = installed_scenarios_dir()
-    cand = share / f"{arg}.yaml"
-    if cand.exists():
-        return cand
-    names = ", ".join(sorted(q.stem for q in share.glob("*.yaml")))
-    raise ScenarioError(f"{arg}: not a file and not an installed scenario (installed: {names})")
-
-
-def installed_scenarios_dir() -> Path:
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory(PKG)) / "scenarios"
-
-
-def executable(pkg: str, exe: str) -> str:
-    from ament_index_python.packages import get_package_prefix
-
-    path = Path(get_package_prefix(pkg)) / "lib" / pkg / exe
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: executable not installed; run ./scripts/swarm setup")
-    return str(path)
-
-
-# ---------------------------------------------------------------- processes
-@dataclass
-class Child:
-    name: str
-    cmd: list[str]
-    proc: subprocess.Popen[bytes]
-    log: Any
-    essential: bool
-    reported: bool = False
-    robots: list[int] = field(default_factory=list)  # the robots whose agents this process hosts
-
-
-@dataclass
-class Run:
-    sc: Scenario
-    out: Path
-    speed: float
-    seed: int
-    estimator: str | None
-    domain: int
-    agents_per_process: int = 0
-    record_lockstep: bool = False
-    record_exclude: str | None = None
-    backend: str = "sim"
-    ports: dict[int, str] = field(default_factory=dict)  # epuck backend: robot id -> serial device
-    children: list[Child] = field(default_factory=list)
-
-    @property
-    def sim_time(self) -> bool:
-        """Every node on /clock (the simulator or the emulator owns it); real robots run on wall time."""
-        return self.backend != "epuck"
-
-    def env(self) -> dict[str, str]:
-        env = dict(os.environ)
-        env["ROS_DOMAIN_ID"] = str(self.domain)
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-        env["PYTHONUNBUFFERED"] = "1"
-        return env
-
-    def start(self, name: str, cmd: list[str], *, essential: bool, robots: list[int] | None = None) -> None:
-        logs = self.out / "logs"
-        logs.mkdir(parents=True, exist_ok=True)
-        log = open(logs / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env(),
-                                start_new_session=True)
-        self.children.append(Child(name, cmd, proc, log, essential, robots=list(robots or [])))
-
-    def agent_params(self, k: int | None = None) -> dict[str, Any]:
-        """The agent parameters of this run (``robot_id`` too when ``k`` is given)."""
-        sc = self.sc
-        params: dict[str, Any] = {"use_sim_time": self.sim_time}
-        if k is not None:
-            params["robot_id"] = k
-        params.update({"robot_model": sc.robot_model, "lambda_diag": [float(v) for v in sc.lambda_diag]})
-        params.update(sc.section("agent"))
-        if self.estimator:
-            params["estimator"] = self.estimator
-        params["tasks"] = list(sc.tasks)
-        if "connectivity" in sc.tasks:
-            c = sc.section("connectivity")
-            gains = c["gains"]
-            if isinstance(gains, dict):
-                params["conn_gain_values"] = [float(gains[k]) for k in GAIN_KEYS]
-                params["conn_cap"] = bool(gains.get("cap", True))
-            else:
-                params["conn_gains"] = str(gains)
-            params.update({"conn_radius": sc.connectivity_radius, "conn_epsilon": float(c["epsilon"]),
-                           "conn_control_gain": float(c["control_gain"]), "conn_seed": int(sc.seed),
-                           "conn_lambda_target": float(c["lambda_target"])})
-            if c["leaders"]:
-                params["leaders"] = [int(v) for v in c["leaders"]]
-                params["leader_velocity"] = [float(v) for v in c["leader_velocity"]]
-        if k is not None:  # a group's shared parameters are its first robot's (start_agents groups alike ones)
-            params.update(localization_params(sc, k))
-        return params
-
-    def _groups(self, ids: list[int], per: int) -> list[list[int]]:
-        """``ids`` in processes of at most ``per``; robots whose own parameters differ (heterogeneous
-        sensors of the localization task) never share one, since a group's parameters are shared."""
-        kinds: dict[str, list[int]] = {}
-        for k in ids:
-            kinds.setdefault(repr(localization_params(self.sc, k)), []).append(k)
-        return [g[i:i + per] for g in kinds.values() for i in range(0, len(g), per)]
-
-    def start_agents(self, ids: list[int]) -> None:
-        """Agents of robots ``ids``, ``agents_per_process`` to a process (0: all in one).
-
-        One per process is ``agent_node`` under ``/epuck_<k>`` (the ``ros2 run`` shape); a group
-        is ``agent_group --ids ...`` (composition: one node per agent, one executor)."""
-        per = self.agents_per_process or max(len(ids), 1)
-        for group in self._groups(ids, per):
-            if per == 1:
-                k = group[0]
-                self.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
-                                          *ros_args(self.agent_params(k), ns=f"/epuck_{k}")],
-                           essential=False, robots=group)
-            else:
-                name = f"agents_{group[0]}" + (f"-{group[-1]}" if len(group) > 1 else "")
-                self.start(name, [executable("swarm_agent_pkg", "agent_group"), "--ids", *map(str, group),
-                                  *ros_args(self.agent_params(group[0]), drop=("robot_id",))], essential=False,
-                           robots=group)
-
-    def start_bridges(self, ids: list[int]) -> None:
-        """One ``bridge_node`` per robot (``ros2 run epuck_bridge_pkg bridge_node`` shape): to the
-        emulator's pseudo-terminals (``emulated``) or the robots file's devices (``epuck``)."""
-        for k in ids:
-            port = self.ports.get(k) or str(self.out / "ptys" / f"epuck_{k}")
-            self.start(f"bridge_{k}", [executable("epuck_bridge_pkg", "bridge_node"), *ros_args(
-                {"port": port, "robot_id": k, "use_sim_time": self.sim_time}, ns=f"/epuck_{k}")],
-                essential=False, robots=[k])
-
-    def resources(self) -> dict[str, dict[str, float]]:
-        """CPU seconds and resident memory (MB) of every live child, from /proc (Linux)."""
-        out: dict[str, dict[str, float]] = {}
-        tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
-        for c in self.children:
-            try:
-                stat = Path(f"/proc/{c.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-                rss_kb = next(int(line.split()[1]) for line in Path(f"/proc/{c.proc.pid}/status").read_text()
-                              .splitlines() if line.startswith("VmRSS:"))
-            except (OSError, StopIteration, IndexError, ValueError):
-                continue
-            out[c.name] = {"cpu_s": (int(stat[11]) + int(stat[12])) / tick, "rss_mb": rss_kb / 1024.0}
-        return out
-
-    def stop(self, timeout: float = 15.0) -> dict[str, int | None]:
-        # agents first, the recorder last, so the bag holds the end of the run
-        order = sorted(self.children, key=lambda c: (c.name == "recorder", not c.robots))
-        for c in order:
-            if c.proc.poll() is None:
-                c.proc.send_signal(signal.SIGINT)
-            if c.name == "recorder":
-                break
-        deadline = time.monotonic() + timeout
-        for c in order:
-            while c.proc.poll() is None and time.monotonic() < deadline:
-                time.sleep(0.05)
-            if c.proc.poll() is None:
-                c.proc.kill()
-                c.proc.wait()
-        for c in self.children:
-            c.log.close()
-        return {c.name: c.proc.returncode for c in self.children}
-
-
-def ros_args(params: dict[str, Any], ns: str | None = None, drop: tuple[str, ...] = ()) -> list[str]:
-    out = ["--ros-args"]
-    if ns:
-        out += ["-r", f"__ns:={ns}"]
-    for k, v in params.items():
-        if k not in drop:
-            out += ["-p", f"{k}:={_param_text(v)}"]
-    return out
-
-
-def _param_text(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float) and math.isinf(v):
-        return ".inf" if v > 0 else "-.inf"
-    if isinstance(v, (list, tuple)) and v and all(isinstance(x, str) for x in v):
-        return "[" + ",".join(v) + "]"
-    if isinstance(v, (list, tuple, np.ndarray)):
-        ints = all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in v) and len(v) > 0
-        return "[" + ",".join(str(int(x)) if ints else _param_text(float(x)) for x in v) + "]"
-    return str(v)
-
-
-def launch(run: Run, scenario_file: Path) -> None:
-    """Start the run's processes for its backend (see ``BACKENDS``)."""
-    sc = run.sc
-    bag = run.out / "bag"
-    from swarm_sim_pkg.recorder_node import DEFAULT_EXCLUDE
-
-    rec: dict[str, Any] = {"output": str(bag), "use_sim_time": run.sim_time, "record_lockstep": run.record_lockstep}
-    if run.record_exclude:
-        rec["exclude"] = f"{DEFAULT_EXCLUDE}|{run.record_exclude}"
-    run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(rec)], essential=True)
-    ids = list(range(sc.n_robots))
-    if run.backend != "epuck":
-        sim = sc.section("sim")
-        params = {"scenario": str(scenario_file), "seed": run.seed, "speed": float(run.speed), "start_paused": True,
-                  "lockstep": bool(sim["lockstep"]), "clock_every": sc.clock_every,
-                  "lockstep_period": 1.0 / float(sc.section("agent")["rate_hz"])}
-        # the sensors and the radio in lock step too: a step waits for the camera's and the target
-        # sensor's reports of their sample instants and for every packet relayed (simulator_node)
-        params["camera_lockstep_period"] = 1.0 / float(sc.section("camera")["rate"])
-        params["radio_lockstep"] = True
-        if sc.targets and sc.localization is not None:
-            params["sensor_lockstep_period"] = float(sc.localization.sample_dt)
-        if run.backend == "sim":
-            run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(params)], essential=True)
-        else:
-            params["pty_dir"] = str(run.out / "ptys")
-            run.start("emulator", [executable("epuck_bridge_pkg", "epuck_emulator"), *ros_args(params)],
-                      essential=True)
-    radio = sc.section("radio")
-    rparams: dict[str, Any] = {
-        "use_sim_time": run.sim_time, "range": float(radio["range"]), "loss": float(radio["loss"]),
-        "latency": float(radio["latency"]), "jitter": float(radio["jitter"]), "seed": run.seed + 1}
-    if run.backend == "epuck":  # no ground truth: the radio gates on the external localizer's poses
-        rparams.update({"pose_source": "camera", "robot_ids": ids})
-    run.start("radio", [executable(PKG, "radio_node"), *ros_args(rparams)], essential=True)
-    if run.backend != "epuck":  # real robots: camera_pose comes from the lab's own localizer
-        cam = sc.section("camera")
-        run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(
-            {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
-             "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
-             "seed": run.seed + 2})], essential=True)
-        tparams = target_sensor_params(sc, run.seed + 3)
-        if tparams is not None:  # the sensors read the ground truth: not on real robots
-            run.start("target_sensor", [executable(PKG, "target_sensor_node"), *ros_args(tparams)], essential=True)
-    if run.backend != "sim":
-        run.start_bridges(ids)
-    run.start_agents(ids)
-
-
-BACKENDS = ("sim", "emulated", "epuck")
-"""``sim``: the simulator; ``emulated``: the e-puck emulator (the simulator's physics behind the
-serial protocol, one pseudo-terminal per robot) and one ``bridge_node`` per robot; ``epuck``:
-real robots from a robots file, one ``bridge_node`` each, no simulator and no localizer (the
-lab's localizer publishes ``/epuck_<k>/camera_pose``), everything on wall time."""
-
-
-def param_origin(name: str, estimator: str | None) -> str:
-    """The scenario key (or flag) an agent parameter comes from, for messages."""
-    if name == "estimator" and estimator:
-        return "--estimator"
-    for prefix, section in (("conn_", "connectivity"), ("loc_", "localization")):
-        if name.startswith(prefix):
-            return f"{section}.{name[len(prefix):]}"
-    named = {"robot_model": "robot_model", "lambda_diag": "goal.lambda_diag", "tasks": "tasks",
-             "leaders": "connectivity.leaders", "leader_velocity": "connectivity.leader_velocity"}
-    return named.get(name, f"agent.{name}")
-
-
-def preflight(run: Run, seed: int) -> None:
-    """Build, ROS-free, what the processes would build from this run's values, with the consumers'
-    own checks: every agent (``Agent(AgentConfig.from_params(...))`` on the parameters its node
-    will be given, as the node does) and the simulator's initial placement (the same seed).
-    Raises ``ScenarioError`` naming the scenario key, before any process starts."""
-    from swarm_agent_pkg.core.agent import Agent, AgentConfig
-    from swarm_common.validate import CoreValueError
-    from swarm_sim_pkg.core.scenario import initial_poses
-
-    sc = run.sc
-    for k in robot_ids(sc):
-        try:
-            Agent(AgentConfig.from_params(run.agent_params(k)))
-        except CoreValueError as exc:
-            name = str(exc).split(":", 1)[0]
-            raise ScenarioError(f"{sc.path}: '{param_origin(name, run.estimator)}': robot {k}'s agent would refuse "
-                                f"it: {exc}") from exc
-    if run.backend != "epuck":
-        initial_poses(sc, np.random.default_rng(seed))  # ScenarioError: the robots do not fit in robots.area
-
-
-def check_robots(path: Path, sc: Scenario, say: Any) -> dict[int, str]:
-    """The robots file's ports, every one of which answered ``V`` (else ``ScenarioError``)."""
-    from epuck_bridge_pkg.robots import RobotsFileError, check_ports, load_robots_file
-
-    try:
-        ports = load_robots_file(path, range(sc.n_robots))
-    except RobotsFileError as exc:
-        raise ScenarioError(str(exc)) from exc
-    say(f"asking {len(ports)} robots for their firmware version (V)")
-    answers = check_ports(ports)
-    bad = {k: v for k, v in answers.items() if not isinstance(v, str)}
-    for k, v in answers.items():
-        say(f"  robot {k} on {ports[k]}: {v if isinstance(v, str) else f'NO ANSWER: {v}'}")
-    if bad:
-        raise ScenarioError(f"{path}: robot(s) {', '.join(map(str, bad))} did not answer V: "
-                            + "; ".join(str(v) for v in bad.values()))
-    return ports
-
-
-# ---------------------------------------------------------------- outcomes
-class ProcessDiedError(RuntimeError):
-    """A process of the run ended before the run's end in a way that fails it (``death``)."""
-
-
-def check_seed(seed: object, where: str = "--seed") -> int:
-    """``seed`` as an int in ``[0, SEED_MAX]`` (else ``ScenarioError`` naming ``where``)."""
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
-        raise ScenarioError(f"'{where}' must be an integer in [0, {SEED_MAX}] (the radio, camera and target sensor "
-                            f"use seed + 1 .. + 3), got {seed!r}")
-    return seed
-
-
-LOST_SIGNALS = (signal.SIGKILL, signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT)
-"""An agent or bridge process ended by one of these from outside the run is a robot lost (the
-swarm goes on without it: the killed-agent behaviour); ending by itself with a nonzero code, or by
-a crash signal (SIGSEGV, SIGABRT ...), is a failure of the run (exit code 3). Essential processes
-(recorder, simulator or emulator, radio, localizer, target sensor) fail the run however they end."""
-
-
-def death(c: Child, code: int) -> str | None:
-    """Why process ``c``'s end (``code``) fails the run, or None for a robot lost (``LOST_SIGNALS``)."""
-    if not c.essential and code < 0 and -code in [int(s) for s in LOST_SIGNALS]:
-        return None
-    how = f"was killed by {signal.Signals(-code).name}" if code < 0 and -code in signal.valid_signals() \
-        else f"exited with code {code}"
-    return f"{c.name} {how} before the run's end; see {c.log.name}"
-
-
-def check_out(out: Path, *, force: bool) -> None:
-    """Refuse an output path that exists and is not an empty directory (``force``: replace a previous
-    run's output whole); a run never writes into, nor analyses, another run's files."""
-    import shutil
-
-    if not out.exists() and not out.is_symlink():
-        return
-    if not out.is_dir():
-        raise ScenarioError(f"--out {out}: exists and is not a directory")
-    entries = sorted(q.name for q in out.iterdir())
-    if not entries:
-        return
-    if not force:
-        raise ScenarioError(f"--out {out}: already exists and holds {', '.join(entries[:4])}"
-                            f"{' ...' if len(entries) > 4 else ''}; choose another directory, or add --force to "
-                            f"replace it")
-    marks = {"run.json", "bag", "scenario.yaml", "seeds.json", "metrics.json"}
-    if not marks & set(entries) and not any(e.startswith("seed-") for e in entries):
-        raise ScenarioError(f"--out {out}: --force replaces only a previous run's output (run.json, bag/ ...), "
-                            f"and this directory holds none; not removing it")
-    shutil.rmtree(out)
-
-
-def failures(metrics: dict[str, Any], sc: Scenario) -> list[str]:
-    """What missed the scenario's thresholds: a phase whose final e is above ``metrics.pass_threshold``
-    (or was never measured), a connectivity run that fell below ``connectivity.floor`` or apart."""
-    out = []
-    if sc.has_formation:
-        limit = float(sc.section("metrics")["pass_threshold"])
-        for ph in metrics.get("phases", []):
-            fe = ph.get("final_error")
-            if fe is None or not fe <= limit:
-                out.append(f"phase {ph.get('index')}: final e "
-                           f"{'not measured' if fe is None else f'{100 * fe:.2f} %'} > {100 * limit:g} %")
-    conn = metrics.get("connectivity")
-    if conn and "lambda2_min" in conn:
-        floor = float(conn.get("floor") or 0.0)
-        if conn.get("ever_disconnected"):
-            out.append(f"connectivity: disconnected at {conn.get('first_disconnected_t')} s")
-        elif floor > 0 and not float(conn["lambda2_min"]) >= floor:
-            out.append(f"connectivity: true lambda_2 fell to {conn['lambda2_min']:.4g} < floor {floor:g}")
-    return out
+# the run's pieces, for the scripts and tests that drive parts of a run (launch.py, outcomes.py)
+__all__ = ["BACKENDS", "Child", "Run", "check_out", "death", "executable", "failures", "launch",
+           "localization_config", "localization_params", "main", "robot_ids", "ros_args", "run_experiment",
+           "run_seeds", "scenario_path", "seeds_summary", "sensor_offset", "summarize", "target_sensor_params"]
 
 
 # ---------------------------------------------------------------- the run
@@ -844,94 +435,6 @@ def _connectivity_config(sc: Scenario) -> dict[str, float] | None:
             "tolerance": float(c["tolerance"])}
 
 
-def summarize(metrics: dict[str, Any], sc: Scenario, say: Any) -> None:
-    from swarm_sim_pkg.core.epuck import EpuckModel
-    from swarm_sim_pkg.tools.analyze import unit_text
-
-    limit = float(sc.section("metrics")["pass_threshold"])
-    scale = float(sc.section("units")["length_scale"])
-    unit = unit_text(scale) + (" (the scenario's units.length_scale)" if scale != 1.0 else "")
-    for ph in metrics.get("phases", []):
-        fe = ph.get("final_error")
-        st = ph.get("time_to_settle")
-        ok = fe is not None and fe <= limit
-        si, cen, cov = ph.get("final_error_si"), ph.get("final_centroid_error"), ph.get("final_covariance_error")
-        say(f"phase {ph.get('index')} [{ph.get('t_start', 0):.0f}, {ph.get('t_end', 0):.0f}] s: "
-            f"final e = {100 * fe if fe is not None else float('nan'):.2f} % {unit} "
-            f"({'<=' if ok else '>'} {100 * limit:g} %), settled "
-            f"{f'{st:.0f} s after the phase began' if st is not None else 'never'}; "
-            f"centroid off by {1000 * cen if cen is not None else float('nan'):.1f} mm, covariance off by "
-            f"{100 * cov if cov is not None else float('nan'):.2f} %; in SI e = "
-            f"{100 * si if si is not None else float('nan'):.2f} %")
-    run = metrics.get("run", {})
-    sep = run.get("min_separation")
-    if isinstance(sep, dict) and sep.get("distance") is not None:
-        contacts = run.get("contacts")
-        say(f"closest approach: {1000 * sep['distance']:.1f} mm between the centres of robots "
-            f"{' and '.join(map(str, sep.get('ids', [])))} at t = {sep.get('t', float('nan')):.1f} s"
-            + (f" (touching at {1000 * 2 * EpuckModel().body_radius:.0f} mm)" if sc.robot_model == "epuck" else "")
-            + f"; contacts: {'n/a' if contacts is None else f'{contacts:.0f}'}")
-    conn = metrics.get("connectivity")
-    if conn and "lambda2_min" in conn:
-        worst = conn.get("worst", {})
-
-        def num(v: Any, fmt: str) -> str:
-            return format(v, fmt) if isinstance(v, (int, float)) else "n/a"
-
-        cut = (f"DISCONNECTED at {num(conn.get('first_disconnected_t'), '.1f')} s" if conn.get("ever_disconnected")
-               else "never disconnected")
-        above = num(100 * (conn.get("fraction_above_floor") or 0), ".1f")
-        worst_e = num(100 * (worst.get("final_rel_error") or 0), ".2f")
-        say(f"connectivity: true lambda_2 min {num(conn.get('lambda2_min'), '.4g')} (floor "
-            f"{num(conn.get('floor'), 'g')}, above it {above} % of the run), final "
-            f"{num(conn.get('lambda2_final'), '.4g')}; {cut}; every estimate within "
-            f"{100 * float(conn.get('tolerance') or 0):g} % after {num(worst.get('within_t'), '.1f')} s, "
-            f"worst final error {worst_e} %")
-    for tgt in (metrics.get("localization") or {}).get("targets", []):
-        agents = tgt.get("agents", [])
-        fr = [a.get("P_within_tolerance_fraction") for a in agents if a.get("P_within_tolerance_fraction") is not None]
-        gaps = ", ".join(f"{g:.0f}" for g in tgt.get("gaps_deg", []))
-        say(f"target {tgt['id']}: sensors {tgt.get('group')}, bearing gaps {gaps} deg, spread "
-            f"{tgt.get('spread', float('nan')):.3f}, ranges off a1 by up to "
-            f"{100 * max(tgt.get('range_rel_error') or [float('nan')]):.1f} %; estimate error <= "
-            f"{1000 * (tgt.get('error_bound_m') or float('nan')):.1f} mm after the transient; P_i within "
-            f"{100 * float(metrics['localization'].get('tolerance', 0)):g} % of the centralized P "
-            f"{100 * min(fr) if fr else float('nan'):.1f} % of the time (worst agent)")
-    rtf = metrics.get("run", {}).get("achieved_rtf")
-    say(f"real-time factor achieved: {rtf if rtf is not None else float('nan'):.2f}")
-
-
-PHASE_KEYS = (("final_error", "e", 100.0, "%"), ("final_centroid_error", "centroid", 1000.0, "mm"),
-              ("final_covariance_error", "covariance", 100.0, "%"))
-"""Per-phase results the multi-seed summary takes the worst case of: key, label, factor, unit."""
-
-
-def seeds_summary(results: dict[int, dict[str, Any]]) -> dict[str, Any]:
-    """The per-phase worst case over runs of one scenario with different seeds.
-
-    ``results`` maps seed -> that run's metrics.json. A missing value (a run stopped early,
-    a phase never reached) counts as the worst and is reported as None.
-    """
-    n_phases = max((len(m.get("phases", [])) for m in results.values()), default=0)
-    phases: list[dict[str, Any]] = []
-    for i in range(n_phases):
-        row: dict[str, Any] = {"index": i, "per_seed": {}}  # 0-based, as in metrics.json
-        for key, _, _, _ in PHASE_KEYS:
-            vals: list[float | None] = []
-            for seed, m in results.items():
-                ph = m.get("phases", [])
-                v = ph[i].get(key) if i < len(ph) else None
-                row["per_seed"].setdefault(str(seed), {})[key] = v
-                vals.append(v)
-            row[f"worst_{key}"] = None if any(v is None for v in vals) else max(float(v) for v in vals if v is not None)
-        phases.append(row)
-    return {"seeds": sorted(results), "phases": phases}
-
-
-def _fmt(v: Any, factor: float) -> str:
-    return "n/a" if v is None else f"{factor * float(v):.2f}"
-
-
 def run_seeds(path: Path, out: Path, seeds: list[int], say: Any, **kwargs: Any) -> int:
     """Run the scenario once per seed (one after another) into ``out/seed-<s>``; write
     ``out/seeds.json`` with the per-phase worst case and print it as a table."""
@@ -953,8 +456,8 @@ def run_seeds(path: Path, out: Path, seeds: list[int], say: Any, **kwargs: Any) 
     for ph in summary["phases"]:
         cells = []
         for key, _, factor, _ in PHASE_KEYS:
-            per = " ".join(_fmt(ph["per_seed"][str(s)][key], factor) for s in summary["seeds"])
-            cells.append(f"{per} / {_fmt(ph[f'worst_{key}'], factor)}")
+            per = " ".join(fmt_scaled(ph["per_seed"][str(s)][key], factor) for s in summary["seeds"])
+            cells.append(f"{per} / {fmt_scaled(ph[f'worst_{key}'], factor)}")
         say(f"{ph['index']:>5}  " + "  ".join(cells))
     return rc
 
