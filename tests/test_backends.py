@@ -19,7 +19,7 @@ pytest.importorskip("rclpy")
 from ground_truth import shape_errors, truth_arrays
 
 from swarm_agent_pkg.core import formation, motion
-from swarm_sim_pkg import bagio
+from swarm_sim_pkg import bagio, rundata
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -186,7 +186,7 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) 
     m = json.loads((out / "metrics.json").read_text())
     assert m["run"]["truth_source"] == "camera_pose"
     # the formation closes in on its goal, judged from the camera poses in the bag
-    run = bagio.load_run(out / "bag")
+    run = rundata.load_run(out / "bag")
     assert run.truth is not None and run.goals is not None
     tr = run.truth
     full = np.flatnonzero(tr.active.all(axis=1))

@@ -20,7 +20,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from swarm_sim_pkg import bagio
+from swarm_sim_pkg import bagio, rundata
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "tests" / "data" / "e2e_connectivity.yaml"
@@ -66,7 +66,7 @@ def test_radio_state_in_the_bag_says_which_graph_the_robots_had(run: Path) -> No
 
 
 def test_every_agent_estimates_lambda2_of_its_radio_graph(run: Path) -> None:
-    data = bagio.load_run(run / "bag")
+    data = rundata.load_run(run / "bag")
     truth = data.truth
     assert truth is not None
     p0 = np.array([truth.x[-1], truth.y[-1]]).T  # static robots: any sample; h ahead is a common shift

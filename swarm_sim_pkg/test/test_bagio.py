@@ -28,7 +28,7 @@ from swarm_msgs.msg import (  # noqa: E402
     SwarmState,
     TargetMeasurements,
 )
-from swarm_sim_pkg import bagio  # noqa: E402
+from swarm_sim_pkg import bagio, rundata  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -315,31 +315,31 @@ def _run_bag(path, base_ns, truth_stamp, goal_stamp, recv_lag=0.3):
 def test_load_run_times_messages_by_their_header_stamps(tmp_path, store):
     # a sim-time bag whose receive times lag the stamps by 0.3 s, an initial goal stamped 0
     _run_bag(tmp_path / "sim", 0, truth_stamp=float, goal_stamp=0.0)
-    run = bagio.load_run(tmp_path / "sim", typestore=store)
+    run = rundata.load_run(tmp_path / "sim", typestore=store)
     assert run.t0_ns == 0 and run.stamps == "header"
     np.testing.assert_allclose(run.truth.t, [0.0, 1.0, 2.0, 3.0])
     assert run.goals.t.tolist() == [0.0]  # one message stamped 0: sim time 0, before the clock ran
     np.testing.assert_allclose(run.estimates.t, [0.3, 1.3, 2.3, 3.3], atol=1e-6)  # never stamped: received
     np.testing.assert_allclose(run.contacts.t, [0.3, 1.3, 2.3, 3.3], atol=1e-5)  # no header: received
-    recv = bagio.load_run(tmp_path / "sim", stamps="receive", typestore=store)
+    recv = rundata.load_run(tmp_path / "sim", stamps="receive", typestore=store)
     np.testing.assert_allclose(recv.truth.t, [0.3, 1.3, 2.3, 3.3])
     assert recv.goals.t.tolist() == [5.0]
     np.testing.assert_allclose(run.truth.x[:, 0], [0.0, 0.1, 0.2, 0.3])
     with pytest.raises(bagio.BagError, match="stamps"):
-        bagio.load_run(tmp_path / "sim", stamps="guess", typestore=store)
+        rundata.load_run(tmp_path / "sim", stamps="guess", typestore=store)
 
 
 def test_load_run_on_a_wall_clock_bag(tmp_path, store):
     base = 1_700_000_000 * 10**9
     # truth stamped on sim time while the recorder ran on the wall clock: receive times are used
     _run_bag(tmp_path / "wall", base, truth_stamp=float, goal_stamp=0.0)
-    run = bagio.load_run(tmp_path / "wall", typestore=store)
+    run = rundata.load_run(tmp_path / "wall", typestore=store)
     assert run.t0_ns == base + 300_000_000  # the first message
     np.testing.assert_allclose(run.truth.t, [0.0, 1.0, 2.0, 3.0], atol=1e-6)
     assert run.goals.t.tolist() == [pytest.approx(4.7)]  # zero stamp on a wall-clock bag: unset
     # stamped on the recorder's clock: the stamps win
     _run_bag(tmp_path / "wall2", base, truth_stamp=lambda k: base / 1e9 + k + 0.1, goal_stamp=base / 1e9 + 2.0)
-    run2 = bagio.load_run(tmp_path / "wall2", t0_ns=base, typestore=store)
+    run2 = rundata.load_run(tmp_path / "wall2", t0_ns=base, typestore=store)
     np.testing.assert_allclose(run2.truth.t, [0.1, 1.1, 2.1, 3.1], atol=1e-6)
     assert run2.goals.t.tolist() == [pytest.approx(2.0, abs=1e-6)]
 
@@ -384,7 +384,7 @@ def test_radio_states_and_estimate_blocks(tmp_path, store):
         w.write("/epuck_1/estimate", round(7.0 * 1e9), serialize_message(_stamped(bad, 7.0)))
         wrong = _estimate(0, [], [("lambda2", [1.0, 2.0]), ("conn_x", [0.3])])  # lambda2 of 2 values: left out
         w.write("/epuck_0/estimate", round(8.0 * 1e9), serialize_message(_stamped(wrong, 8.0)))
-    run = bagio.load_run(bag, typestore=store)
+    run = rundata.load_run(bag, typestore=store)
     rs = run.radio_states
     np.testing.assert_array_equal(rs.t, [0.0, 12.5, 20.0])
     np.testing.assert_array_equal(rs.range_m, [math.inf, 0.8, math.inf])
@@ -394,10 +394,10 @@ def test_radio_states_and_estimate_blocks(tmp_path, store):
     np.testing.assert_array_equal(rs.range_at([-1.0, 3.0, 12.4999, 12.5, 19.9, 25.0]),
                                   [math.inf, math.inf, math.inf, 0.8, 0.8, math.inf])
     # the helper: the same series; by receive times on request
-    alone = bagio.radio_states(bag, typestore=store)
+    alone = rundata.radio_states(bag, typestore=store)
     np.testing.assert_array_equal(alone.t, rs.t)
     np.testing.assert_array_equal(alone.range_m, rs.range_m)
-    np.testing.assert_allclose(bagio.radio_states(bag, stamps="receive", typestore=store).t, [2.0, 12.6, 20.1])
+    np.testing.assert_allclose(rundata.radio_states(bag, stamps="receive", typestore=store).t, [2.0, 12.6, 20.1])
     assert rs.as_records()[1] == {"t": 12.5, "range_m": 0.8, "loss_prob": 0.2, "latency_s": 0.0, "jitter_s": 0.01}
     # blocks of every estimate, whatever its f_hat; f_hat only from the 5-value ones
     b = run.blocks
@@ -417,9 +417,9 @@ def test_radio_states_and_estimate_blocks(tmp_path, store):
     assert run.estimates.ids.tolist() == [1] * 5 and run.skipped_estimates == 1  # empty f_hat is not skipped
     # a bag without /radio/state
     _run_bag(tmp_path / "plain", 0, truth_stamp=float, goal_stamp=0.0)
-    plain = bagio.load_run(tmp_path / "plain", typestore=store)
+    plain = rundata.load_run(tmp_path / "plain", typestore=store)
     assert plain.radio_states is None and plain.blocks == {} and plain.skipped_blocks == 0
-    assert bagio.radio_states(tmp_path / "plain", typestore=store) is None
+    assert rundata.radio_states(tmp_path / "plain", typestore=store) is None
 
 
 def test_ensure_type_registers_installed_definitions(tmp_path):
@@ -598,7 +598,7 @@ def _camera_bag(path, times=CAM_TIMES, with_truth=False):
 
 def test_load_run_without_ground_truth_uses_camera_poses(tmp_path, store):
     _camera_bag(tmp_path / "cam")
-    run = bagio.load_run(tmp_path / "cam", typestore=store)
+    run = rundata.load_run(tmp_path / "cam", typestore=store)
     assert run.truth_source == "camera_pose"
     tr = run.truth
     assert tr.ids.tolist() == [0, 2, 5]
@@ -631,19 +631,19 @@ def test_load_run_without_ground_truth_uses_camera_poses(tmp_path, store):
     assert tr.active.sum(axis=1).tolist() == [1, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 2, 2, 2]
     assert run.end_s == pytest.approx(9.0 + CAM_LAG) and run.t0_ns == 0
     # each camera topic follows the stamp rules: with receive times the grid moves by the lag
-    recv = bagio.load_run(tmp_path / "cam", stamps="receive", typestore=store)
+    recv = rundata.load_run(tmp_path / "cam", stamps="receive", typestore=store)
     np.testing.assert_allclose(recv.truth.t, [t + CAM_LAG for t in want_t], atol=1e-9)
     assert recv.truth_source == "camera_pose"
     # a shorter staleness limit: robot 5 is off from 6 s (2.5 s old) on
-    short = bagio.load_run(tmp_path / "cam", camera_stale_s=2.0, typestore=store)
+    short = rundata.load_run(tmp_path / "cam", camera_stale_s=2.0, typestore=store)
     assert not short.truth.active[row[6.0], 2] and short.truth.active[row[4.0], 2]
     with pytest.raises(bagio.BagError, match="camera_stale_s"):
-        bagio.load_run(tmp_path / "cam", camera_stale_s=0.0, typestore=store)
+        rundata.load_run(tmp_path / "cam", camera_stale_s=0.0, typestore=store)
 
 
 def test_ground_truth_wins_over_camera_poses(tmp_path, store):
     _camera_bag(tmp_path / "both", with_truth=True)
-    run = bagio.load_run(tmp_path / "both", typestore=store)
+    run = rundata.load_run(tmp_path / "both", typestore=store)
     assert run.truth_source == "ground_truth"
     assert run.truth.ids.tolist() == [7]
     np.testing.assert_allclose(run.truth.t, [0.1, 1.1, 2.1])
@@ -653,7 +653,7 @@ def test_ground_truth_wins_over_camera_poses(tmp_path, store):
 
 def test_no_truth_at_all(tmp_path, store):
     _camera_bag(tmp_path / "none", times={})  # only the topic that is not a robot's camera pose
-    run = bagio.load_run(tmp_path / "none", typestore=store)
+    run = rundata.load_run(tmp_path / "none", typestore=store)
     assert run.truth is None and run.truth_source == "none"
     assert list(bagio.read_bag(tmp_path / "none", [], typestore=store)) == []  # no topics: no messages
 
@@ -665,7 +665,7 @@ def test_camera_yaw_round_trips_through_the_quaternion(tmp_path, store, yaw, sca
     with bagio.BagWriter(tmp_path / "bag", typestore=store) as w:
         w.add_topic("/epuck_3/camera_pose", "geometry_msgs/msg/PoseWithCovarianceStamped")
         w.write("/epuck_3/camera_pose", 2_000_000_000, serialize_message(_cam(2.0, 0.4, -0.3, yaw, scale)))
-    tr = bagio.load_run(tmp_path / "bag", typestore=store).truth
+    tr = rundata.load_run(tmp_path / "bag", typestore=store).truth
     assert tr.ids.tolist() == [3] and tr.t.tolist() == [2.0] and tr.active.tolist() == [[True]]
     assert (tr.x[0, 0], tr.y[0, 0]) == (0.4, -0.3)
     assert tr.theta[0, 0] == pytest.approx(yaw, abs=1e-12)
@@ -709,7 +709,7 @@ def test_targets_and_target_measurements_round_trip(tmp_path, store):
                 _readings_msg(t, 12, "range_only", [9], [1.5 + i], [nan])))
         w.write("/epuck_1/target_measurements_old", 10, serialize_message(_readings_msg(0.0, 1, "range_only", [], [],
                                                                                         [])))
-    tg = bagio.targets(bag, typestore=store)
+    tg = rundata.targets(bag, typestore=store)
     assert tg.ids == (0, 9)
     np.testing.assert_allclose(tg.t, [0.0, 0.5, 1.0, 1.5])
     np.testing.assert_allclose(tg.xy[:, 0], [[1.0, 2.0], [1.1, 2.0], [1.2, 2.0], [1.3, 2.0]])
@@ -721,9 +721,9 @@ def test_targets_and_target_measurements_round_trip(tmp_path, store):
         tg.track(5)
     truth = tg.truth()  # what the localization metrics take
     assert truth.ids == (0, 9) and truth.column(9) == 1 and truth.xy.shape == (4, 2, 2)
-    recv = bagio.targets(bag, stamps="receive", typestore=store)
+    recv = rundata.targets(bag, stamps="receive", typestore=store)
     np.testing.assert_allclose(recv.t, [0.05, 0.55, 1.05, 1.55])
-    rd = bagio.target_measurements(bag, typestore=store)
+    rd = rundata.target_measurements(bag, typestore=store)
     assert sorted(rd) == [3, 12]  # robot 0's topic has no messages
     r3, r12 = rd[3], rd[12]
     assert r3.robot == 3 and r3.kind == "range_bearing"
@@ -736,8 +736,8 @@ def test_targets_and_target_measurements_round_trip(tmp_path, store):
     # a bag without them
     with bagio.BagWriter(tmp_path / "empty", typestore=store) as w:
         w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
-    assert bagio.targets(tmp_path / "empty", typestore=store) is None
-    assert bagio.target_measurements(tmp_path / "empty", typestore=store) == {}
+    assert rundata.targets(tmp_path / "empty", typestore=store) is None
+    assert rundata.target_measurements(tmp_path / "empty", typestore=store) == {}
 
 
 def test_a_repeated_instant_of_the_truth_and_the_targets_is_one_sample(tmp_path, store):
@@ -750,9 +750,9 @@ def test_a_repeated_instant_of_the_truth_and_the_targets_is_one_sample(tmp_path,
         for recv, t in enumerate((0.0, 0.0, 0.0, 0.1, 0.2, 0.2, 0.3)):
             for topic in ("/sim/ground_truth", "/sim/targets"):
                 w.write(topic, 1_000 + recv, serialize_message(_targets_msg(t, [4], [(t, -t)])))
-    run = bagio.load_run(bag, typestore=store)
+    run = rundata.load_run(bag, typestore=store)
     np.testing.assert_allclose(run.truth.t, [0.0, 0.1, 0.2, 0.3])
     np.testing.assert_allclose(run.truth.x[:, 0], [0.0, 0.1, 0.2, 0.3])
-    tg = bagio.targets(bag, typestore=store)
+    tg = rundata.targets(bag, typestore=store)
     np.testing.assert_allclose(tg.t, [0.0, 0.1, 0.2, 0.3])
     np.testing.assert_allclose(tg.xy[:, 0, 1], [0.0, -0.1, -0.2, -0.3])

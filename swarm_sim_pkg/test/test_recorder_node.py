@@ -22,7 +22,7 @@ from std_msgs.msg import Header, UInt32  # noqa: E402
 
 from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioConfig, SwarmState  # noqa: E402
-from swarm_sim_pkg import bagio  # noqa: E402
+from swarm_sim_pkg import bagio, rundata  # noqa: E402
 from swarm_sim_pkg.recorder_node import (  # noqa: E402
     DEFAULT_EXCLUDE,
     is_lockstep_topic,
@@ -365,7 +365,7 @@ def test_radio_state_published_before_the_recorder_started_is_recorded(tmp_path,
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, _, m in rows]
     assert stamps[0] < start_ns <= change_ns <= stamps[1]  # the start state was stamped before the recorder ran
     assert rows[0][1] >= start_ns  # ... and received after it started: latched
-    states = bagio.radio_states(out, t0_ns=start_ns)  # the time series of the model in effect
+    states = rundata.radio_states(out, t0_ns=start_ns)  # the time series of the model in effect
     np.testing.assert_array_equal(states.range_m, [0.8, 0.5])
     np.testing.assert_array_equal(states.jitter_s, [0.0, 0.02])
     assert states.t[0] < 0.0 < states.t[1]

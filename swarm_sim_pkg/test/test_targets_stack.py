@@ -18,7 +18,7 @@ rclpy = pytest.importorskip("rclpy")
 from swarm_agent_pkg.core.localization import measurement_covariance  # noqa: E402
 from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SimCommand  # noqa: E402
-from swarm_sim_pkg import bagio  # noqa: E402
+from swarm_sim_pkg import bagio, rundata  # noqa: E402
 from swarm_sim_pkg.core.scenario import load_scenario  # noqa: E402
 from swarm_sim_pkg.core.targets import implied_position, sensor_position  # noqa: E402
 from swarm_sim_pkg.tools import runner  # noqa: E402
@@ -92,11 +92,11 @@ def test_simulator_sensor_and_recorder_make_a_bag_bagio_reads(tmp_path):
 
     counts = bagio.topic_counts(bag)
     assert counts["/epuck_1/target_measurements"][0] == "swarm_msgs/msg/TargetMeasurements"
-    tg = bagio.targets(bag)
+    tg = rundata.targets(bag)
     assert tg.ids == (3, 8) and len(tg.t) >= 5
     t3, xy3 = tg.track(3)
     np.testing.assert_allclose(xy3, np.array([0.3, 0.3]) + np.outer(t3, [0.02, -0.01]), atol=1e-9)
-    rd = bagio.target_measurements(bag)
+    rd = rundata.target_measurements(bag)
     assert sorted(rd) == [0, 1, 2]
     poses = np.array(SCENARIO["robots"]["poses"])
     for k, r in rd.items():

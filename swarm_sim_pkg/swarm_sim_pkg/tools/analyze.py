@@ -10,7 +10,7 @@ the spread of the agents' estimates, the closest approach, contacts, radio count
 
 Without ``/sim/ground_truth`` (real e-pucks: no simulator) the true poses are the overhead
 camera's ``/epuck_<k>/camera_pose`` topics, sampled and held on a common time grid
-(``bagio.camera_truth``); ``run.truth_source`` in the JSON says which (``"ground_truth"`` or
+(``rundata.camera_truth``); ``run.truth_source`` in the JSON says which (``"ground_truth"`` or
 ``"camera_pose"``).
 
 Times in the metrics are seconds on the bag's clock: sim time from 0 when the recorder ran on
@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm_common import cli
-from swarm_sim_pkg import bagio, plots
+from swarm_sim_pkg import bagio, plots, rundata
 from swarm_sim_pkg.core import connectivity_metrics as cm
 from swarm_sim_pkg.core import localization_metrics as lm
 from swarm_sim_pkg.core import metrics
@@ -167,9 +167,9 @@ def analyze(
             starts with ``fig5``.
         run_info: the runner's record of the run; stored under ``run_info``, and its keys the
             metrics do not have are copied into ``run`` (e.g. ``achieved_rtf``).
-        t0_ns: time origin (default: see ``bagio.load_run``).
+        t0_ns: time origin (default: see ``rundata.load_run``).
         stamps: ``"header"`` (messages timed by their header stamps, default) or ``"receive"``
-            (by the recorder's receive times); see ``bagio.load_run``.
+            (by the recorder's receive times); see ``rundata.load_run``.
         make_plots: write the PNGs.
         length_scale: unit (m) of the goal error ``e`` (the scenario's ``units.length_scale``;
             see ``core.metrics``); SI errors are reported as well.
@@ -193,12 +193,12 @@ def analyze(
     out = Path(out_dir)
     evs = load_events(events)
     try:
-        run = bagio.load_run(bag_path, t0_ns=t0_ns, stamps=stamps)
+        run = rundata.load_run(bag_path, t0_ns=t0_ns, stamps=stamps)
     except bagio.BagError as exc:
         raise AnalyzeError(str(exc)) from exc
     if run.truth is None or run.truth.t.size == 0:
-        raise AnalyzeError(f"{bag_path}: expected {bagio.TOPIC_GROUND_TRUTH} or {bagio.TOPIC_CAMERA_POSE} "
-                           f"({bagio.TYPE_CAMERA_POSE}) messages for the true poses, found neither")
+        raise AnalyzeError(f"{bag_path}: expected {rundata.TOPIC_GROUND_TRUTH} or {rundata.TOPIC_CAMERA_POSE} "
+                           f"({rundata.TYPE_CAMERA_POSE}) messages for the true poses, found neither")
     summaries = _summaries(run, evs, h, settle_threshold, merge_window, length_scale)
     result: dict[str, Any] = metrics.metrics_dict(
         run.truth, run.goals, estimates=run.estimates, radio=run.radio, contacts=run.contacts,
@@ -223,7 +223,7 @@ def analyze(
             result["connectivity"] = {"config_source": conn_source, **section}
     loc_data: tuple[lm.TargetTruth, dict[int, BlockSeries], dict[int, BlockSeries]] | None = None
     if localization is not None:
-        series = bagio.targets(bag_path, t0_ns=run.t0_ns, stamps=stamps)
+        series = rundata.targets(bag_path, t0_ns=run.t0_ns, stamps=stamps)
         if series is None or series.t.size == 0:
             result["localization"] = {"error": f"{bag_path}: no /sim/targets in the bag"}
         else:
@@ -274,7 +274,7 @@ def analyze(
     return result
 
 
-def _summaries(run: bagio.RunData, evs: list[Event], h: float, tol: float, window: float,
+def _summaries(run: rundata.RunData, evs: list[Event], h: float, tol: float, window: float,
                length_scale: float) -> list[PhaseSummary]:
     goals: Goals | None = run.goals
     if goals is None or goals.t.size == 0 or run.truth is None:
@@ -327,7 +327,7 @@ def _main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tol", type=float, default=metrics.DEFAULT_TOL, help="settle threshold (default 0.02)")
     ap.add_argument("--merge-window", type=float, default=1.0, help="merge phase boundaries this close (s)")
     ap.add_argument("--fig5", action="store_true", help="also plot M10 / M02 like thesis Figs. 5.2-5.4")
-    ap.add_argument("--stamps", choices=bagio.STAMPS, default="header",
+    ap.add_argument("--stamps", choices=rundata.STAMPS, default="header",
                     help="time messages by their header stamps (default) or by the recorder's receive times")
     ap.add_argument("--no-plots", action="store_true", help="only metrics.json")
     ap.add_argument("--length-scale", type=float, default=1.0,
