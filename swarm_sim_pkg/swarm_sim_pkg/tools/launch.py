@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_sim_pkg.core.scenario import GAIN_KEYS, Scenario, ScenarioError
+from swarm_sim_pkg.core.scenario import GAIN_KEYS, Scenario, ScenarioError, installed_dirs
 
 PKG = "swarm_sim_pkg"
 
@@ -85,18 +85,12 @@ def scenario_path(arg: str) -> Path:
         if not p.exists():
             raise ScenarioError(f"{p}: no such scenario file")
         return p
-    share = installed_scenarios_dir()
-    cand = share / f"{arg}.yaml"
-    if cand.exists():
-        return cand
-    names = ", ".join(sorted(q.stem for q in share.glob("*.yaml")))
+    dirs = installed_dirs()
+    for share in dirs:
+        if (share / f"{arg}.yaml").exists():
+            return share / f"{arg}.yaml"
+    names = ", ".join(sorted(q.stem for share in dirs for q in share.glob("*.yaml"))) or "none found"
     raise ScenarioError(f"{arg}: not a file and not an installed scenario (installed: {names})")
-
-
-def installed_scenarios_dir() -> Path:
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory(PKG)) / "scenarios"
 
 
 def executable(pkg: str, exe: str) -> str:

@@ -228,6 +228,15 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     start_wall = [time.monotonic()]  # wall time of the start (the epuck backend's time origin)
     start_epoch_ns = [time.time_ns()]  # the same as ROS (system) time: the epuck bag's time origin
 
+    def ended(c: Child, code: int) -> None:
+        """A process that ended: the run fails (``death``), or goes on without its robots."""
+        c.reported = True
+        why = death(c, code)
+        if why is not None:
+            raise ProcessDiedError(why)
+        say(f"{c.name} was killed ({signal.Signals(-code).name}); the run goes on without robot(s) "
+            f"{', '.join(map(str, c.robots))}")
+
     def wait_for_graph(timeout: float = 120.0) -> None:
         """Block until every process is connected (counted subscriptions), then start sim time."""
         ids = list(range(sc.n_robots))
@@ -252,12 +261,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
             for c in run.children:
                 if c.proc.poll() is None or c.reported:
                     continue
-                why = death(c, c.proc.returncode)
-                if why is not None:
-                    raise ProcessDiedError(why)
-                c.reported = True  # an agent killed before the start is not waited for
-                say(f"{c.name} was killed ({signal.Signals(-c.proc.returncode).name}); the run goes on without "
-                    f"robot(s) {', '.join(map(str, c.robots))}")
+                ended(c, c.proc.returncode)  # an agent killed before the start is not waited for
                 for rid in c.robots:
                     need = {t: n for t, n in need.items() if not t.startswith(f"/epuck_{rid}/")}
                     need["/swarm/goal"] -= 1
@@ -307,12 +311,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
             for c in run.children:
                 code = c.proc.poll()
                 if code is not None and not c.reported:
-                    c.reported = True
-                    why = death(c, code)
-                    if why is not None:
-                        raise ProcessDiedError(why)
-                    say(f"{c.name} was killed ({signal.Signals(-code).name}); the run goes on without robot(s) "
-                        f"{', '.join(map(str, c.robots))}")
+                    ended(c, code)
             if time.monotonic() - last_print > 2.0 and not quiet:
                 last_print = time.monotonic()
                 e = lam2 = float("nan")
