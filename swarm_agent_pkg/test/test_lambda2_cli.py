@@ -57,7 +57,8 @@ def test_thesis_gains_converge_at_200hz(thesis200: tuple[Result, Path]) -> None:
     assert d is not None
     lam = d["lambda2"]
     assert d["rate_hz"] == 200.0 and d["duration_s"] == 60.0 and d["gains_name"] == "thesis"
-    assert d["gains"] == {"gamma": 25.0, "kp": 50.0, "ki": 10.0, "k1": 6.0, "k2": 1.0, "k3": 20.0, "cap": True}
+    assert d["gains"] == {"gamma": 25.0, "kp": 50.0, "ki": 10.0, "k1": 6.0, "k2": 1.0, "k3": 20.0, "cap": True,
+                         "deflate": False}
     assert len(d["estimates"]) == 5
     for est in d["estimates"] + d["estimates_ratio"]:
         assert est == pytest.approx(lam, rel=0.01)

@@ -49,6 +49,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -97,17 +98,21 @@ class ConnectivityGains:
     k2: float
     k3: float
     cap: bool = True  # the consensus's edge-gain cap (estimators module docstring, 3)
+    #: the radial term acts on ``x_i - z1_i`` instead of ``x_i`` (``connectivity_auto``; the same
+    #: fixed points, ``z1 = 0`` there): the network mean no longer grows through it, so ``k3`` is not
+    #: held below the consensus rate ``gamma``
+    deflate: bool = False
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
-            if name == "cap":
+            if name in ("cap", "deflate"):
                 continue
             if isinstance(value, bool) or not (isinstance(value, (int, float, np.integer, np.floating))
                                                and math.isfinite(value) and value > 0):
                 raise CoreValueError(f"{name}: expected a finite gain > 0, got {value!r}")
 
     def as_dict(self) -> dict[str, float]:
-        return {k: (bool(v) if k == "cap" else float(v)) for k, v in asdict(self).items()}
+        return {k: (bool(v) if k in ("cap", "deflate") else float(v)) for k, v in asdict(self).items()}
 
 
 def fast_gains(rate_hz: float, modes: object, lambda2: float, lambda_max: float | None = None,
@@ -335,6 +340,8 @@ class PowerIteration:
         arg = min(-mu * step, 700.0)  # a diverging run (gains unstable at this rate) ends in inf, not an exception
         decay = math.exp(arg)
         h = step if abs(mu * step) < 1e-12 else -math.expm1(arg) / mu
+        if g.deflate:  # x' = -mu (x - z1) + u with z1 held: the radial term on the deflated component
+            return PowerState(x=decay * (x - z1) + h * u + z1, est=est)
         return PowerState(x=decay * x + h * u, est=est)
 
 
@@ -372,9 +379,35 @@ class ConnectivityRun:
         return float(self.t[bad[-1] + 1])
 
 
+class _FixedAgent:
+    """One agent of :func:`simulate_connectivity` with fixed gains (the interface
+    ``connectivity_auto.AutoPowerIteration`` shares: ``state``, ``message``, ``step``,
+    ``reconcile``, ``lambda2``, ``message_size``)."""
+
+    message_size = 5
+
+    def __init__(self, gains: ConnectivityGains, x0: float) -> None:
+        self.pi = PowerIteration(gains)
+        self.state = self.pi.init(x0)
+
+    def message(self) -> FloatArray:
+        return self.pi.message(self.state)
+
+    def lambda2(self) -> float:
+        return self.pi.lambda2(self.state)
+
+    def reconcile(self, sender: int, entry: object) -> None:
+        self.state = PowerState(self.state.x, self.pi.consensus.reconcile(self.state.est, sender, entry))
+
+    def step(self, messages: FloatArray, weights: FloatArray, dt: float, *, degree: int,
+             neighbor_degrees: FloatArray, neighbor_ids: Sequence[int] | None = None) -> None:
+        self.state = self.pi.step(self.state, messages, weights, dt, degree=degree, neighbor_degrees=neighbor_degrees,
+                                  neighbor_ids=neighbor_ids)
+
+
 def simulate_connectivity(
     weights: object | Callable[[float], object],
-    gains: ConnectivityGains,
+    gains: ConnectivityGains | object,
     *,
     dt: float,
     t_end: float,
@@ -383,8 +416,10 @@ def simulate_connectivity(
     x0: object | None = None,
     ledger: bool | None = None,
 ) -> ConnectivityRun:
-    """Run one :class:`PowerIteration` per node in synchronous rounds over the graph ``weights``.
+    """Run one power iteration per node in synchronous rounds over the graph ``weights``.
 
+    ``gains`` is a :class:`ConnectivityGains` (every agent a :class:`PowerIteration` with them) or
+    a design with ``agent(x0)`` (``connectivity_auto.AutoDesign``: every agent makes its own).
     Every round each agent broadcasts its message; each directed copy is lost with probability
     ``loss`` (the receiver keeps the sender's last message it got, as the neighbour table does).
     Then every agent steps from what it holds. With ``ledger`` (default: when ``loss > 0``) the
@@ -409,13 +444,19 @@ def simulate_connectivity(
     rng = np.random.default_rng(seed)
     x_init = np.asarray(rng.uniform(-1.0, 1.0, n) if x0 is None else as_array("x0", x0, shape=(n,)), dtype=np.float64)
     use_ledger = loss > 0.0 if ledger is None else ledger
-    pi = PowerIteration(gains)
-    states = [pi.init(float(v)) for v in x_init.tolist()]
+    if isinstance(gains, ConnectivityGains):
+        agents: list[Any] = [_FixedAgent(gains, float(v)) for v in x_init.tolist()]
+    elif callable(getattr(gains, "agent", None)):
+        agents = [gains.agent(float(v)) for v in x_init.tolist()]  # type: ignore[attr-defined]
+    else:
+        raise CoreValueError(f"gains: expected ConnectivityGains or a design with agent(x0), got {gains!r}")
+    size = agents[0].message_size
     held: list[dict[int, FloatArray]] = [{} for _ in range(n)]  # receiver -> sender -> message
     steps = round(check_positive("t_end", t_end) / check_positive("dt", dt))
     t: FloatArray = np.arange(steps + 1, dtype=np.float64) * dt
     xs = np.zeros((steps + 1, n))
     zs = np.zeros((steps + 1, n, 2))
+    est = np.full((steps + 1, n), np.nan)
     lam = np.zeros(steps + 1)
     ratio = np.full((steps + 1, n), np.nan)
     sent = got = 0
@@ -437,13 +478,15 @@ def simulate_connectivity(
 
     for s in range(steps + 1):
         a, lap = graph_at(s)
-        xs[s] = [st.x for st in states]
-        zs[s] = [st.est.v for st in states]
+        xs[s] = [ag.state.x for ag in agents]
+        zs[s] = [ag.state.est.v for ag in agents]
+        est[s] = [ag.lambda2() for ag in agents]
         if not (np.all(np.isfinite(xs[s])) and np.all(np.isfinite(zs[s]))
                 and np.max(np.abs(xs[s])) < 1e6 and np.max(np.abs(zs[s])) < 1e12):
             diverged = float(t[s])
             xs[s:] = np.nan
             zs[s:] = np.nan
+            est[s:] = np.nan
             for rest in range(s + 1, steps + 1):  # the truth goes on
                 graph_at(rest)
             break
@@ -451,8 +494,8 @@ def simulate_connectivity(
         ratio[s] = np.where(xs[s] != 0.0, lx / np.where(xs[s] != 0.0, xs[s], 1.0), np.nan)
         if s == steps:
             break
-        msgs = [pi.message(st) for st in states]
-        entries = [dict(st.est.ledger) for st in states]  # what each sender's packet carries this round
+        msgs = [ag.message() for ag in agents]
+        entries = [dict(ag.state.est.ledger) for ag in agents]  # what each sender's packet carries this round
         for i in range(n):
             for j in (int(v) for v in np.flatnonzero(a[i] > 0.0)):
                 sent += 1
@@ -460,18 +503,16 @@ def simulate_connectivity(
                     got += 1
                     held[i][j] = msgs[j]
                     if use_ledger and i in entries[j]:
-                        states[i] = PowerState(states[i].x, pi.consensus.reconcile(states[i].est, j, entries[j][i]))
+                        agents[i].reconcile(j, entries[j][i])
             for gone in [j for j in held[i] if a[i, j] <= 0.0]:  # neighbours that left the graph
                 del held[i][gone]
         deg = (a > 0.0).sum(axis=1).astype(np.float64)
-        new = []
         for i in range(n):
             ids = sorted(held[i])
-            m = np.array([held[i][j] for j in ids]).reshape(len(ids), 5)
-            new.append(pi.step(states[i], m, a[i, ids], dt, degree=int(deg[i]), neighbor_degrees=deg[ids],
-                               neighbor_ids=ids if use_ledger else None))
-        states = new
-    return ConnectivityRun(t=t, x=xs, z=zs, estimates=readout(gains, zs[..., 1]), ratio=ratio, lambda2=lam,
+            m = np.array([held[i][j] for j in ids]).reshape(len(ids), size)
+            agents[i].step(m, a[i, ids], dt, degree=int(deg[i]), neighbor_degrees=deg[ids],
+                           neighbor_ids=ids if use_ledger else None)
+    return ConnectivityRun(t=t, x=xs, z=zs, estimates=est, ratio=ratio, lambda2=lam,
                            delivered=got / sent if sent else 1.0, diverged=diverged)
 
 

@@ -15,6 +15,9 @@ Models:
 * :func:`triangular_degree_histogram` + :func:`degree_sequence_graph`: random simple graphs
   with a prescribed degree histogram, Fig 3.5. The thesis's generator ([80]) is not given; see
   :func:`degree_sequence_graph` for what is used instead.
+* :func:`line_graph`, :func:`star_graph`, :func:`complete_graph`, :func:`ring_with_chords`,
+  :func:`random_geometric_graph` and the seeded collection :func:`lambda2_graphs` on which the
+  lambda_2 estimator's default design is checked (Ch. 4, ``connectivity_auto``).
 """
 
 from __future__ import annotations
@@ -31,12 +34,18 @@ __all__ = [
     "DegreeHistogram",
     "RingGraph",
     "angular_distance",
+    "complete_graph",
     "degree_sequence_graph",
     "havel_hakimi",
     "is_graphical",
+    "lambda2_graphs",
+    "line_graph",
+    "random_geometric_graph",
     "random_ring_radius_graph",
     "ring_distances",
     "ring_lattice",
+    "ring_with_chords",
+    "star_graph",
     "triangular_degree_graph",
     "triangular_degree_histogram",
     "watts_strogatz",
@@ -513,3 +522,77 @@ def triangular_degree_graph(n: int, mean: int, peak: float, rng: np.random.Gener
     gen = _check_rng(rng)
     seq = triangular_degree_histogram(n, mean, peak).sequence()
     return degree_sequence_graph(gen.permutation(seq), gen)
+
+
+# ------------------------------------------------------------------ lambda_2 check graphs
+def line_graph(n: int) -> FloatArray:
+    """The path ``0 - 1 - ... - n-1``."""
+    n = _check_int("n", n, minimum=2)
+    i = np.arange(n - 1)
+    return _edges_to_adjacency(n, i, i + 1)
+
+
+def star_graph(n: int) -> FloatArray:
+    """Node 0 linked to each of the ``n - 1`` others."""
+    n = _check_int("n", n, minimum=2)
+    return _edges_to_adjacency(n, np.zeros(n - 1, dtype=np.int64), np.arange(1, n))
+
+
+def complete_graph(n: int) -> FloatArray:
+    """Every pair linked."""
+    n = _check_int("n", n, minimum=2)
+    return np.ones((n, n)) - np.eye(n)
+
+
+def ring_with_chords(n: int, chords: int, rng: np.random.Generator) -> FloatArray:
+    """The ring of ``n`` plus ``chords`` distinct random chords (pairs not already linked)."""
+    n = _check_int("n", n, minimum=4)
+    gen = _check_rng(rng)
+    a = ring_lattice(n, 2)
+    free = [(i, j) for i in range(n) for j in range(i + 2, n) if a[i, j] == 0.0]
+    chords = _check_int("chords", chords, minimum=0)
+    if chords > len(free):
+        raise CoreValueError(f"chords: at most {len(free)} for n = {n}, got {chords}")
+    for k in gen.choice(len(free), size=chords, replace=False).tolist():
+        i, j = free[k]
+        a[i, j] = a[j, i] = 1.0
+    return a
+
+
+def random_geometric_graph(n: int, rng: np.random.Generator, radius: float | None = None,
+                           tries: int = 1000) -> FloatArray:
+    """``n`` points uniform in the unit square, linked within ``radius`` (default
+    ``1.4 sqrt(ln(n) / n)``, a little above the connectivity threshold), redrawn until connected."""
+    from swarm_agent_pkg.core.graph import is_connected, radius_graph
+
+    n = _check_int("n", n, minimum=2)
+    gen = _check_rng(rng)
+    r = 1.4 * math.sqrt(math.log(max(n, 3)) / n) if radius is None else float(radius)
+    for _ in range(tries):
+        a = radius_graph(gen.uniform(0.0, 1.0, (n, 2)), r)
+        if is_connected(a):
+            return a
+    raise CoreValueError(f"radius {r:g}: no connected graph of {n} nodes in {tries} draws")
+
+
+def lambda2_graphs(random_count: int = 100, seed: int = 0, n_max: int = 32) -> dict[str, FloatArray]:
+    """The graphs the lambda_2 default design is checked on: lines, rings, stars and complete
+    graphs of 3, 8 and ``n_max`` nodes (rings from 4), rings with ``n / 4`` chords, the thesis's
+    Fig 4.1 graph, and ``random_count`` random geometric graphs of 3 to ``n_max`` nodes from ``seed``."""
+    gen = np.random.default_rng(seed)
+    out: dict[str, FloatArray] = {}
+    fig41 = np.zeros((5, 5))
+    for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 4)):
+        fig41[i, j] = fig41[j, i] = 1.0
+    out["fig4_1"] = fig41
+    for n in (3, 8, n_max):
+        out[f"line_{n}"] = line_graph(n)
+        out[f"star_{n}"] = star_graph(n)
+        out[f"complete_{n}"] = complete_graph(n)
+        if n >= 4:
+            out[f"ring_{n}"] = ring_lattice(n, 2)
+            out[f"ring_chords_{n}"] = ring_with_chords(n, max(1, n // 4), gen)
+    for k in range(random_count):
+        n = int(gen.integers(3, n_max + 1))
+        out[f"rgg_{k}_n{n}"] = random_geometric_graph(n, gen)
+    return out

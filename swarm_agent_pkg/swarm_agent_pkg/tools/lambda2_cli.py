@@ -8,7 +8,8 @@ stdout::
     {"n": 5, "edges": 6, "lambda2": 0.8299, "spectrum": [0, 0.83, 2.69, 4.0, 4.48],
      "estimates": [...], "estimates_ratio": [...], "max_rel_error": ...,
      "time_to_1pct": 44.9, "time_to_5pct": ..., "rate_hz": 200.0, "duration_s": 60.0,
-     "loss": 0.0, "seed": 0, "delivered": 1.0, "gains_name": "thesis", "gains": {...},
+     "loss": 0.0, "seed": 0, "delivered": 1.0, "gains_name": "auto", "gains": {...},
+     "design": {"n_max": 5, "ratio": 15.0, "bounds": {...}, "settled_after_s": 0.4},
      "theorem4": {"ok": true, "message": null}, "spectral_radius": 0.9994, "stable": true,
      "asymptotic_time_constant_s": 8.0, "stable_rate_hz": null,
      "diverged": false, "diverged_at_s": null}
@@ -19,6 +20,11 @@ stdout::
 * ``time_to_1pct`` / ``time_to_5pct``: seconds after which every agent's (4.12) estimate stays
   within 1 % / 5 % of the truth until the end of the run, or null.
 * ``delivered``: the fraction of the broadcast copies that arrived (``--loss``).
+* ``gains``: the gains used; with ``--gains auto`` (the default) every agent designs its own
+  from its flooded bounds (:mod:`~swarm_agent_pkg.core.connectivity_auto`), and ``gains`` are
+  those every agent holds once the flood has settled (``design.settled_after_s``, ``n_max - 1``
+  exchanges, the estimators hold until then); ``design.bounds`` are the bounds they came from.
+  Theorem 4, the spectral radius and the stable rate are those of these gains.
 * ``theorem4``: whether the gains satisfy Theorem 4 on this graph, ``k1 > k2 lambda_2`` (4.7)
   and ``k3 > k2 lambda_2`` (4.8); if not, the message names the condition with the numbers.
 * ``spectral_radius``: of the linearised synchronous map at its fixed point at this rate
@@ -73,6 +79,7 @@ from swarm_agent_pkg.core.connectivity import (
     simulate_connectivity,
     spectral_radius,
 )
+from swarm_agent_pkg.core.connectivity_auto import RATIO_RANGE, AutoDesign, graph_bounds
 from swarm_agent_pkg.tools.cli_util import InputError, Progress, finite_or_none, nonnegative_int, ranged
 from swarm_agent_pkg.tools.weights_cli import read_weighted_edges
 from swarm_common import cli
@@ -206,11 +213,10 @@ def _nums(xs: object) -> list[float | None]:
     return [finite_or_none(v) for v in np.asarray(xs, dtype=np.float64).reshape(-1)]
 
 
-def report(graph: Graph, gains_name: str, run: ConnectivityRun, *, rate: float, duration: float,
-           loss: float, seed: int, radius: float | None, stable_at: float | None,
-           theorem4: str | None) -> dict[str, Any]:
+def report(graph: Graph, gains_name: str, gains: ConnectivityGains, run: ConnectivityRun, *, rate: float,
+           duration: float, loss: float, seed: int, radius: float | None, stable_at: float | None,
+           theorem4: str | None, design: dict[str, Any] | None = None) -> dict[str, Any]:
     """The command's JSON object (module docstring) from a finished run."""
-    gains = GAIN_SETS[gains_name]
     sp = graph.spectrum()
     lam = float(sp[1])
     final = run.estimates[-1]
@@ -237,6 +243,7 @@ def report(graph: Graph, gains_name: str, run: ConnectivityRun, *, rate: float, 
         "delivered": run.delivered,
         "gains_name": gains_name,
         "gains": gains.as_dict(),
+        "design": design,
         "theorem4": {"ok": theorem4 is None, "message": theorem4},
         "spectral_radius": None if radius is None else finite_or_none(radius),
         "stable": None if radius is None else bool(radius < 1.0),
@@ -326,8 +333,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="edge list: one 'i j' (or 'i j w', w the weight) of 0-based node numbers per line")
     p.add_argument("--weights", type=Path, default=None, metavar="FILE",
                    help="per-edge weights 'i j w' replacing those of EDGES for the edges listed")
-    p.add_argument("--gains", choices=sorted(GAIN_SETS), default="fast",
-                   help="gain set of core.connectivity.GAIN_SETS (default: fast)")
+    p.add_argument("--gains", choices=["auto", *sorted(GAIN_SETS)], default="auto",
+                   help="auto: every agent designs its own gains (core.connectivity_auto); or a named set of "
+                        "core.connectivity.GAIN_SETS (default: auto)")
+    p.add_argument("--n-max", type=nonnegative_int, default=None,
+                   metavar="N", help="auto: the largest swarm size the agents assume (default: the graph's nodes)")
+    p.add_argument("--ratio", type=ranged("a ratio", RATIO_RANGE[0], RATIO_RANGE[1], "", lo_open=False),
+                   default=15.0, metavar="R",
+                   help="auto: the consensus is fast on graphs with lambda_max / lambda_2 <= R (default: 15)")
     p.add_argument("--rate", type=ranged("a rate", 0.0, MAX_RATE_HZ, " Hz"), default=10.0, metavar="HZ",
                    help="updates per second of every agent (default: 10)")
     p.add_argument("--duration", type=ranged("a duration", 0.0, MAX_DURATION_S, " s"), default=60.0,
@@ -364,7 +377,21 @@ def _main(argv: Sequence[str] | None = None) -> int:
         except OSError as exc:
             print(f"{PROG}: error: --out: cannot create {args.out}: {exc.strerror or exc}", file=sys.stderr)
             return 2
-    gains = GAIN_SETS[args.gains]
+    design: AutoDesign | None = None
+    design_info = None
+    if args.gains == "auto":
+        n_max = graph.n if args.n_max is None else int(args.n_max)
+        if graph.n > n_max:
+            parser.error(f"--n-max: the graph has {graph.n} nodes, more than the {n_max} the agents assume")
+        if n_max < 2:
+            parser.error(f"--n-max: expected at least 2 agents, got {n_max}")
+        design = AutoDesign(rate, n_max, float(args.ratio))
+        bounds = graph_bounds(graph.weights)
+        gains = design.gains(bounds.rounded())
+        design_info = {"n_max": n_max, "ratio": float(args.ratio), "bounds": dataclasses.asdict(bounds),
+                       "settled_after_s": design.hops / rate}
+    else:
+        gains = GAIN_SETS[args.gains]
     lam = float(graph.spectrum()[1])
     theorem4 = None
     try:
@@ -386,7 +413,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         _warn(f"spectral radius not computed for n = {graph.n} > {SPECTRAL_MAX_N} nodes (cost ~ n^3)")
     progress = Progress("lambda2", duration)
     with np.errstate(all="ignore"):
-        run = simulate_connectivity(_Weights(graph.weights, progress), gains, dt=1.0 / rate, t_end=duration,
+        run = simulate_connectivity(_Weights(graph.weights, progress), design or gains, dt=1.0 / rate, t_end=duration,
                                     loss=float(args.loss), seed=args.seed)
     progress.done()
     if run.diverged is not None:
@@ -395,8 +422,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
         lam_t[run.t >= run.diverged] = lam
         run = dataclasses.replace(run, lambda2=lam_t)
         _warn(f"the estimator diverged at t = {run.diverged:g} s; its estimates are null")
-    out = report(graph, args.gains, run, rate=rate, duration=duration, loss=float(args.loss), seed=args.seed,
-                 radius=radius, stable_at=stable_at, theorem4=theorem4)
+    out = report(graph, args.gains, gains, run, rate=rate, duration=duration, loss=float(args.loss),
+                 seed=args.seed, radius=radius, stable_at=stable_at, theorem4=theorem4, design=design_info)
     if args.out is not None:
         files = {"png": args.out / "lambda2.png", "csv": args.out / "lambda2.csv", "json": args.out / "lambda2.json"}
         out["files"] = {k: str(v) for k, v in files.items()}
