@@ -39,6 +39,7 @@ SOURCES = {
     "swarm bench-swarm": "scripts/bench_swarm.py",
     "swarm profile": "scripts/profile_run.py",
     "swarm bench-bridge": "scripts/bench_bridge.py",
+    "swarm bench-lambda2": "scripts/bench_lambda2.py",
     "swarm compare-backends": "scripts/compare_backends.py",
     "probe": "epuck_bridge_pkg.tools.probe",
     "analyze": "swarm_sim_pkg.tools.analyze",

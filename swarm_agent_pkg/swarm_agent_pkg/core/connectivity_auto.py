@@ -193,6 +193,8 @@ class AutoDesign:
 #: the flood's block: own degree and weighted degree, then four (value, hops) pairs
 FLOOD_SIZE = 10
 _MAX, _MIN = 1.0, -1.0
+#: the hop count of a slot nothing has been flooded into yet (finite: packets carry finite values)
+NOT_YET = 1e9
 #: the flooded quantities: (slot, direction) for lambda_hi, lambda_w, min weighted degree, max degree
 _SLOTS = ((2, _MAX), (4, _MAX), (6, _MIN), (8, _MAX))
 
@@ -210,6 +212,7 @@ class Flood:
     def __init__(self, hops: int) -> None:
         self.hops = int(hops)
         self.block = np.zeros(FLOOD_SIZE)
+        self.block[3::2] = NOT_YET  # nothing flooded yet: no neighbour takes these values
         self.rounds = 0
 
     def update(self, degree: int, weights: object, neighbor_blocks: object) -> None:
