@@ -3,7 +3,6 @@ eigenvalues, the closed-form consensus modes and the full nonlinear network."""
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -22,7 +21,6 @@ from swarm_agent_pkg.core.connectivity_auto import (
     graph_bounds,
 )
 from swarm_agent_pkg.core.estimators import consensus_radius
-from swarm_agent_pkg.core.graph import laplacian
 from swarm_agent_pkg.core.graph_models import lambda2_graphs
 from swarm_common.validate import CoreValueError
 
