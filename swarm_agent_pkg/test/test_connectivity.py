@@ -15,6 +15,7 @@ set from the independent linearisation (:func:`slowest_rate`).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import asdict, replace
@@ -101,7 +102,7 @@ def continuous_rhs(g: ConnectivityGains, a: FloatArray) -> Callable[[float, Floa
 
     def rhs(_t: float, s: FloatArray) -> FloatArray:
         x, z1, z2, w1, w2 = s.reshape(5, n)
-        dx = -g.k1 * z1 - g.k2 * (lw @ x) - g.k3 * (z2 - 1.0) * x
+        dx = -g.k1 * z1 - g.k2 * (lw @ x) - g.k3 * (z2 - 1.0) * ((x - z1) if g.deflate else x)
         dz1 = g.gamma * (x - z1) - g.kp * (lu @ z1) + g.ki * (lu @ w1)
         dz2 = g.gamma * (x * x - z2) - g.kp * (lu @ z2) + g.ki * (lu @ w2)
         out: FloatArray = np.concatenate([dx, dz1, dz2, -g.ki * (lu @ z1), -g.ki * (lu @ z2)])
@@ -453,13 +454,15 @@ def weighted_fig41() -> FloatArray:
     return adjacency(5, FIG41_EDGES, [0.9, 0.35, 0.6, 1.0, 0.2, 0.75])
 
 
-def test_discrete_trajectory_converges_to_the_continuous_one_linearly_in_dt() -> None:
+@pytest.mark.parametrize("deflate", [False, True])
+def test_discrete_trajectory_converges_to_the_continuous_one_linearly_in_dt(deflate: bool) -> None:
     """Thesis gains without the cap (the continuous K_P, K_I on every edge) on a weighted Fig 4.1
-    for 0.3 s from one start, against solve_ivp of (4.3) + (4.9-4.10) written out here. The error
-    (largest in the first milliseconds, the consensus's fast modes) halves with dt."""
+    for 0.3 s from one start, against solve_ivp of (4.3) + (4.9-4.10) written out here (with
+    ``deflate`` the radial term on ``x - z1``). The error (largest in the first milliseconds, the
+    consensus's fast modes) halves with dt."""
     a = weighted_fig41()
     n = a.shape[0]
-    g = replace(THESIS, cap=False)
+    g = replace(THESIS, cap=False, deflate=deflate)
     x0 = np.array([0.8, -0.3, 0.5, -0.9, 0.1])
     s0 = np.concatenate([x0, x0, x0**2, np.zeros(n), np.zeros(n)])  # PowerIteration.init: v = [x, x^2], w = 0
     t_end = 0.3
@@ -487,8 +490,8 @@ def test_discrete_map_has_theorem4_point_as_exact_fixed_point_at_coarse_dt() -> 
     n = a.shape[0]
     lam2, v2 = fiedler(a)
     dt = 0.1
-    for cap in (False, True):
-        g = replace(THESIS, cap=cap)
+    for cap, deflate in itertools.product((False, True), (False, True)):
+        g = replace(THESIS, cap=cap, deflate=deflate)
         s = discrete_fixed_point(g, a, dt)
         f = network_map(g, a, dt)
         assert np.abs(f(s) - s).max() <= 1e-12
