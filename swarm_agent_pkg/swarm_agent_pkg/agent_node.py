@@ -113,9 +113,16 @@ class AgentNode(Node):
             description="the agent's tasks, in packet order: formation (needs /swarm/goal), connectivity "
                         "(decentralized lambda_2, thesis Ch. 4), localization (targets from "
                         "target_measurements, thesis Ch. 6)", read_only=True))
-        d("conn_gains", "fast", ParameterDescriptor(
-            description="connectivity gain set: " + " | ".join(connectivity.GAIN_SETS)
+        d("conn_gains", "auto", ParameterDescriptor(
+            description="connectivity gains: auto (the agent designs its own, core/connectivity_auto.py) | "
+                        + " | ".join(connectivity.GAIN_SETS)
                         + " (core/connectivity.py); overridden by conn_gain_values", read_only=True))
+        d("conn_n_max", 0, ParameterDescriptor(
+            description="with conn_gains auto: the largest swarm size the agents assume (>= 2; the runner "
+                        "sets the scenario's robot count)", read_only=True))
+        d("conn_ratio", 15.0, float_param(
+            "with conn_gains auto: the consensus is fast on graphs with lambda_max / lambda_2 up to this",
+            *RANGES["connectivity.ratio"], True))
         d("conn_gain_values", Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
             description="connectivity gains gamma, kp, ki, k1, k2, k3 (1/s) instead of a set", read_only=True))
         d("conn_cap", True, ParameterDescriptor(

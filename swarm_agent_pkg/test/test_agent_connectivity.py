@@ -13,6 +13,7 @@ import pytest
 
 from swarm_agent_pkg.core import connectivity
 from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
+from swarm_agent_pkg.core.connectivity_auto import AutoDesign, graph_bounds
 from swarm_agent_pkg.core.graph import gaussian_weights, laplacian
 from swarm_agent_pkg.core.packets import PacketError
 
@@ -53,13 +54,13 @@ def step_all(agents: list[Agent], p: np.ndarray, t: float, radius: float, rng: n
     return res
 
 
-@pytest.mark.parametrize("loss", [0.0, 0.2])
-def test_agents_estimate_lambda2_of_their_radio_graph(loss: float) -> None:
-    agents = network(FIG41, conn_gains="fast", conn_seed=3)
+@pytest.mark.parametrize(("gains", "loss"), [("fast", 0.0), ("fast", 0.2), ("auto", 0.0), ("auto", 0.2)])
+def test_agents_estimate_lambda2_of_their_radio_graph(gains: str, loss: float) -> None:
+    agents = network(FIG41, conn_gains=gains, conn_seed=3, conn_n_max=5)
     rng = np.random.default_rng(5)
     truth = true_lambda2(FIG41, 1.0, 0.9999)
     assert truth == pytest.approx(0.8299, abs=2e-4)  # the thesis's Fig 4.1 spectrum
-    for s in range(400):
+    for s in range(400 if gains == "fast" else 600):
         res = step_all(agents, FIG41, 0.1 * s, 1.0, rng, loss)
     est = np.array([dict(r.blocks)["lambda2"][0] for r in res])
     assert np.all(np.abs(est / truth - 1) < 0.01), est
@@ -68,19 +69,25 @@ def test_agents_estimate_lambda2_of_their_radio_graph(loss: float) -> None:
     x = np.array([dict(r.blocks)["conn_x"][0] for r in res])  # Theorem 4's fixed point, numpy's Fiedler vector
     ev, vec = np.linalg.eigh(laplacian(gaussian_weights(FIG41, 1.0, 0.9999)))
     assert abs(np.dot(x, vec[:, 1])) / np.linalg.norm(x) > 0.999
-    g = connectivity.GAIN_SETS["fast"]
+    g = connectivity.GAIN_SETS["fast"] if gains == "fast" else AutoDesign(10.0, 5).gains(
+        graph_bounds(gaussian_weights(FIG41, 1.0, 0.9999)).rounded())  # the design from numpy's graph
     assert np.dot(x, x) == pytest.approx(5 * (g.k3 - g.k2 * ev[1]) / g.k3, rel=1e-3)
+    # a static graph: lossless the flood settles before the first design; a start-up packet lost
+    # can make a neighbour count low for a while, and the gains are remade once or twice
+    switches = [dict(r.blocks)["conn_gain_switches"][0] for r in res]
+    assert all(v == 0.0 for v in switches) if loss == 0.0 or gains == "fast" else max(switches) <= 3, switches
 
 
 def test_packets_carry_every_task_under_its_prefix_and_bad_ones_are_counted() -> None:
     cfg = AgentConfig(robot_id=0, rate_hz=10.0, robot_model="point", tasks=("formation", "connectivity"),
-                      conn_radius=1.0)
+                      conn_radius=1.0, conn_n_max=2)
     a, b = Agent(cfg), Agent(AgentConfig(**{**cfg.__dict__, "robot_id": 1}))
     for ag in (a, b):
         ag.locate([0.0, 0.0, 0.0])
         ag.set_goal(Goal(f_star=np.array([0, 0, 0.1, 0, 0.1]), gamma_diag=np.ones(5), lambda_diag=np.zeros(5)))
     pk = a.step(0.0).packet
-    assert pk.names == ["v", "w", "peers", "ledger", "conn.x", "conn.v", "conn.w", "conn.peers", "conn.ledger"]
+    assert pk.names == ["v", "w", "peers", "ledger", "conn.x", "conn.v", "conn.w", "conn.net", "conn.peers",
+                        "conn.ledger"]
     good = InPacket(sender=0, ref=(0.5, 0.0), degree=0, names=pk.names, sizes=pk.sizes, data=pk.data)
     assert b.receive(good, 0.0)
     cut = len(pk.data) - sum(pk.sizes[4:])
@@ -111,7 +118,7 @@ def test_maintenance_law_raises_lambda2_and_leaders_follow_their_field() -> None
     assert np.allclose(v, 0.02 * u, rtol=5e-3, atol=1e-3 * np.abs(0.02 * u).max())
 
     lead = Agent(AgentConfig(robot_id=2, rate_hz=10.0, robot_model="point", tasks=("connectivity",),
-                             conn_radius=1.0, leader_velocity=(-0.01, 0.025, 20.0)))
+                             conn_radius=1.0, conn_n_max=4, leader_velocity=(-0.01, 0.025, 20.0)))
     lead.tuning.avoidance = False
     lead.locate([0.3, 0.0, 0.0])
     cmd = lead.step(0.0).command
@@ -123,6 +130,10 @@ def test_bad_connectivity_settings_are_named() -> None:
         AgentConfig(tasks=("connectivity",))
     with pytest.raises(ValueError, match="conn_gains"):
         AgentConfig(tasks=("connectivity",), conn_radius=1.0, conn_gains="quick")
+    with pytest.raises(ValueError, match="conn_n_max"):
+        AgentConfig(tasks=("connectivity",), conn_radius=1.0)  # auto, without the swarm's size
+    with pytest.raises(ValueError, match="conn_ratio"):
+        AgentConfig(tasks=("connectivity",), conn_radius=1.0, conn_n_max=4, conn_ratio=1.0)
     with pytest.raises(ValueError, match="tasks"):
         AgentConfig(tasks=("formation", "formation"))
     with pytest.raises(ValueError, match="leader_velocity"):

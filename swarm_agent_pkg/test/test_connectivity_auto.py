@@ -174,9 +174,11 @@ def test_the_estimator_holds_until_the_flood_settles_and_counts_its_switches() -
     w = GRAPHS["fig4_1"]
     d = AutoDesign(10.0, 8)
     run = simulate_connectivity(w, d, dt=0.1, t_end=2.0, seed=0)
-    held = run.x[: d.hops]  # no estimator step before n_max - 1 exchanges
-    assert np.all(held == run.x[0]) and np.all(np.isnan(run.estimates[: d.hops]))
-    assert not np.all(run.x[d.hops + 1] == run.x[0])
+    k = d.settle_rounds
+    held = run.x[:k]  # no estimator step before the flood has settled
+    assert np.all(held == run.x[0]) and np.all(np.isnan(run.estimates[:k]))
+    assert not np.all(run.x[k + 1] == run.x[0])
+    assert np.all(np.isfinite(run.estimates[k:]))
     # a graph that grows: the agents remake their gains (more conservative) and count it
     star = GRAPHS["star_8"]
     grown = np.ones((8, 8)) - np.eye(8)

@@ -34,6 +34,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "connectivity.epsilon": (1e-12, 0.999999),
     "connectivity.control_gain": (0.0, 1e9),
     "connectivity.lambda_target": (0.0, 1e9),
+    "connectivity.ratio": (1.5, 1000.0),  # swarm_agent_pkg/core/connectivity_auto.py: the consensus design's
     # radio_node
     "radio.range": (0.0, math.inf),
     "radio.loss": (0.0, 1.0),

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core import avoidance, connectivity, formation, localization, motion
+from swarm_agent_pkg.core import avoidance, connectivity, connectivity_auto, formation, localization, motion
 from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
 from swarm_agent_pkg.core.graph import gaussian_sigma, gaussian_weight
@@ -110,10 +110,14 @@ class AgentConfig:
     ref_offset: float = 0.035
     max_wheel_steps: float = 1000.0
     tasks: tuple[str, ...] = ("formation",)
-    # the connectivity task (core/connectivity.py): a gain set name or six gains
-    # (gamma, kp, ki, k1, k2, k3); the Gaussian weights' radius (m) and the weight at it;
-    # the weight of the law (4.23) in the command (m^2/s; 0: estimate only); the seed of x_i(0)
-    conn_gains: str | tuple[float, ...] = "fast"
+    # the connectivity task (core/connectivity.py): "auto" (the agent designs its own gains,
+    # core/connectivity_auto.py, for swarms of at most conn_n_max, fast where lambda_max / lambda_2
+    # <= conn_ratio), a gain set name or six gains (gamma, kp, ki, k1, k2, k3); the Gaussian
+    # weights' radius (m) and the weight at it; the weight of the law (4.23) in the command
+    # (m^2/s; 0: estimate only); the seed of x_i(0)
+    conn_gains: str | tuple[float, ...] = "auto"
+    conn_n_max: int = 0
+    conn_ratio: float = 15.0
     conn_cap: bool = True  # with six gains: the consensus's edge-gain cap (a named set has its own)
     conn_radius: float = 0.0
     conn_epsilon: float = 0.01
@@ -167,7 +171,7 @@ class AgentConfig:
                 raise CoreValueError(f"conn_epsilon: expected 0 < epsilon < 1, got {self.conn_epsilon!r}")
             if not self.conn_control_gain >= 0:
                 raise CoreValueError(f"conn_control_gain: expected >= 0, got {self.conn_control_gain!r}")
-            self.connectivity_gains()  # raises on a bad set name or gains
+            self.connectivity_iteration(0.0)  # raises on a bad set name, gains or design
         if "localization" in self.tasks:
             self.localization_fusion()  # raises on bad settings, naming the parameter
         if self.leader_velocity and len(self.leader_velocity) != 3:
@@ -206,20 +210,38 @@ class AgentConfig:
             elif f.type in ("str", str):
                 kw[name] = str(value)
         gains = list(params.get("conn_gain_values") or [])
-        kw["conn_gains"] = tuple(float(v) for v in gains) if gains else str(params.get("conn_gains", "fast"))
+        kw["conn_gains"] = tuple(float(v) for v in gains) if gains else str(params.get("conn_gains", "auto"))
         leaders = [int(v) for v in params.get("leaders") or []]
         kw["leader_velocity"] = tuple(float(v) for v in params.get("leader_velocity") or []) \
             if int(params.get("robot_id", 0)) in leaders else ()
         kw["rounds"] = bool(params.get("use_sim_time", False))  # one clock for every agent: synchronous rounds
         return cls(**kw)
 
+    def connectivity_iteration(
+        self, x0: float
+    ) -> connectivity.FixedPowerIteration | connectivity_auto.AutoPowerIteration:
+        """The connectivity task's power iteration from ``x0``: with ``conn_gains`` "auto" one that
+        designs its own gains at the exchange rate (``broadcast_hz`` when it is lower than
+        ``rate_hz``), else one with the fixed gains of :meth:`connectivity_gains`."""
+        if self.conn_gains == "auto":
+            if isinstance(self.conn_n_max, bool) or not self.conn_n_max >= 2:
+                raise CoreValueError(f"conn_n_max: expected the largest swarm size the agents assume (>= 2) for "
+                                     f"conn_gains 'auto', got {self.conn_n_max!r}")
+            if not connectivity_auto.RATIO_RANGE[0] <= self.conn_ratio <= connectivity_auto.RATIO_RANGE[1]:
+                lo, hi = connectivity_auto.RATIO_RANGE
+                raise CoreValueError(f"conn_ratio: expected lambda_max / lambda_2 in [{lo:g}, {hi:g}], "
+                                     f"got {self.conn_ratio!r}")
+            rate = self.rate_hz if self.broadcast_hz <= 0 else min(self.rate_hz, self.broadcast_hz)
+            return connectivity_auto.AutoDesign(rate, int(self.conn_n_max), float(self.conn_ratio)).agent(x0)
+        return connectivity.FixedPowerIteration(self.connectivity_gains(), x0)
+
     def connectivity_gains(self) -> connectivity.ConnectivityGains:
-        """The connectivity task's gains: a set of ``connectivity.GAIN_SETS`` or six values."""
+        """The connectivity task's fixed gains: a set of ``connectivity.GAIN_SETS`` or six values."""
         g = self.conn_gains
         if isinstance(g, str):
             if g not in connectivity.GAIN_SETS:
-                raise CoreValueError(f"conn_gains: expected one of {', '.join(connectivity.GAIN_SETS)} or six gains "
-                                     f"(gamma, kp, ki, k1, k2, k3), got {g!r}")
+                raise CoreValueError(f"conn_gains: expected auto, one of {', '.join(connectivity.GAIN_SETS)} or six "
+                                     f"gains (gamma, kp, ki, k1, k2, k3), got {g!r}")
             return connectivity.GAIN_SETS[g]
         if len(g) != 6:
             raise CoreValueError(f"conn_gains: expected six gains (gamma, kp, ki, k1, k2, k3), got {list(g)!r}")
@@ -454,7 +476,8 @@ class ConnectivityTask:
     ``[x_i, x_i^2]`` step over the neighbours heard (Gaussian weights of their reference
     points within ``conn_radius``, the consensus unweighted as in (4.9)); its estimate blocks are
     ``lambda2`` ((4.12)), ``lambda2_ratio`` ((4.11), NaN at ``x_i = 0``), ``conn_x`` and
-    ``conn_resets`` (restarts of an estimator that blew up, gains unstable on the graph of the
+    ``conn_gain_switches`` (how often an ``auto`` design remade its gains), ``conn_resets``
+    (restarts of an estimator that blew up, gains unstable on the graph of the
     moment: the state starts afresh and the robot is not moved by it that cycle); with
     ``conn_control_gain > 0`` its control term is that gain times (4.23), and with
     ``conn_lambda_target > 0`` times ``max(0, 1 - lambda2^i / target)`` besides: a guard that lets
@@ -467,22 +490,20 @@ class ConnectivityTask:
 
     def __init__(self, cfg: AgentConfig) -> None:
         self.cfg = cfg
-        self.gains = cfg.connectivity_gains()
-        self.pi = connectivity.PowerIteration(self.gains)
         self.ledger = cfg.exchange == "ledger"
         self.sigma = gaussian_sigma(cfg.conn_radius, cfg.conn_epsilon)
         self.rng = np.random.default_rng([cfg.conn_seed, cfg.robot_id])
-        self.state = self.pi.init(float(self.rng.uniform(-1.0, 1.0)))
+        self.it = cfg.connectivity_iteration(float(self.rng.uniform(-1.0, 1.0)))
         self.ratio = math.nan
         self.resets = 0  # estimator restarts after it blew up (gains unstable on the graph of the moment)
 
     @property
     def layout(self) -> list[tuple[str, int]]:
-        return self.pi.layout
+        return self.it.layout
 
     @property
     def ledger_size(self) -> int:
-        return self.pi.consensus.message_size if self.ledger else 0
+        return self.it.consensus.message_size if self.ledger else 0
 
     @property
     def spec(self) -> list[tuple[str, int] | LedgerSpec]:
@@ -490,49 +511,50 @@ class ConnectivityTask:
 
     def receive(self, sender: int, blocks: dict[str, FloatArray], entry: FloatArray | None) -> None:
         if entry is not None:
-            est = self.pi.consensus.reconcile(self.state.est, sender, entry)
-            self.state = connectivity.PowerState(self.state.x, est)
+            self.it.reconcile(sender, entry)
 
     def step(self, ctx: Cycle) -> FloatArray | None:
         nbrs = ctx.coupled
         k = len(nbrs)
-        msgs = np.array([p.messages[self.name] for p in nbrs]).reshape(k, self.pi.message_size)
+        msgs = np.array([p.messages[self.name] for p in nbrs]).reshape(k, self.it.message_size)
         refs = np.array([p.ref for p in nbrs]).reshape(k, 2)
         a = gaussian_weight(np.hypot(*(refs - ctx.ref).T), self.cfg.conn_radius, self.cfg.conn_epsilon)
-        x = self.state.x
+        x = self.it.state.x
         self.ratio = connectivity.readout_ratio(x, msgs[:, 0], a)
         nd = np.array([max(p.degree, 1) for p in nbrs], dtype=float)
-        new = self.pi.step(self.state, msgs, a, ctx.dt, degree=k, neighbor_degrees=nd,
-                           neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
+        self.it.step(msgs, a, ctx.dt, degree=k, neighbor_degrees=nd,
+                     neighbor_ids=[p.sender for p in nbrs] if self.ledger else None)
+        new = self.it.state
         if not (abs(new.x) < 1e3 and np.all(np.abs(new.est.v) < 1e6) and np.all(np.abs(new.est.w) < 1e6)):
             # diverging (|x|^2 / n should be below 1): start afresh, move by nothing this cycle
             self.resets += 1
-            self.state = self.pi.init(float(self.rng.uniform(-1.0, 1.0)))
+            self.it = self.cfg.connectivity_iteration(float(self.rng.uniform(-1.0, 1.0)))
             return None
-        self.state = new
         if self.cfg.conn_control_gain <= 0 or k == 0:
             return None
         weight = self.cfg.conn_control_gain
         if self.cfg.conn_lambda_target > 0:  # a guard: push only while the own estimate is below the target
-            lam = self.pi.lambda2(self.state)
+            lam = self.it.lambda2()
             # a Laplacian's lambda_2 is >= 0: a negative read-out is an estimator in transient, not a cue
-            weight *= 0.0 if lam < 0 else min(1.0, max(0.0, 1.0 - lam / self.cfg.conn_lambda_target))
+            # (nor is none yet: NaN before the auto design's flood has settled)
+            weight *= 0.0 if not lam >= 0 else min(1.0, max(0.0, 1.0 - lam / self.cfg.conn_lambda_target))
         return weight * connectivity.control(ctx.ref, x, refs, msgs[:, 0], a, self.sigma)
 
     def blocks(self, ctx: Cycle) -> list[tuple[str, object]]:
         sizes = [size for _, size in self.layout]
-        parts = np.split(self.pi.message(self.state), np.cumsum(sizes)[:-1])
+        parts = np.split(self.it.message(), np.cumsum(sizes)[:-1])
         out: list[tuple[str, object]] = [(self.prefix + name, v)
                                          for (name, _), v in zip(self.layout, parts, strict=True)]
         if self.ledger:
             peers = [p.sender for p in ctx.held]
-            led = pack_ledger(peers, self.pi.consensus.ledger_entries(self.state.est, peers))
+            led = pack_ledger(peers, self.it.consensus.ledger_entries(self.it.state.est, peers))
             out += [(self.prefix + n, v) for n, v in led]
         return out
 
     def estimate(self) -> list[tuple[str, list[float]]]:
-        return [("lambda2", [self.pi.lambda2(self.state)]), ("lambda2_ratio", [self.ratio]),
-                ("conn_x", [self.state.x]), ("conn_resets", [float(self.resets)])]
+        return [("lambda2", [self.it.lambda2()]), ("lambda2_ratio", [self.ratio]),
+                ("conn_x", [self.it.state.x]), ("conn_resets", [float(self.resets)]),
+                ("conn_gain_switches", [float(self.it.switches)])]
 
 
 class LocalizationTask:

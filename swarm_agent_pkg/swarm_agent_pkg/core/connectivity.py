@@ -63,6 +63,7 @@ __all__ = [
     "GAIN_SETS",
     "ConnectivityGains",
     "ConnectivityRun",
+    "FixedPowerIteration",
     "GainError",
     "PowerIteration",
     "PowerState",
@@ -379,16 +380,30 @@ class ConnectivityRun:
         return float(self.t[bad[-1] + 1])
 
 
-class _FixedAgent:
-    """One agent of :func:`simulate_connectivity` with fixed gains (the interface
-    ``connectivity_auto.AutoPowerIteration`` shares: ``state``, ``message``, ``step``,
-    ``reconcile``, ``lambda2``, ``message_size``)."""
+class FixedPowerIteration:
+    """One agent's power iteration with fixed gains, holding its state: the interface it shares
+    with ``connectivity_auto.AutoPowerIteration`` (``state``, ``layout``, ``message_size``,
+    ``consensus``, ``gains``, ``switches``, ``message``, ``step``, ``reconcile``, ``lambda2``),
+    which the agent's connectivity task and :func:`simulate_connectivity` drive."""
 
     message_size = 5
+    switches = 0
 
     def __init__(self, gains: ConnectivityGains, x0: float) -> None:
         self.pi = PowerIteration(gains)
         self.state = self.pi.init(x0)
+
+    @property
+    def layout(self) -> list[tuple[str, int]]:
+        return self.pi.layout
+
+    @property
+    def consensus(self) -> ConsensusEstimator:
+        return self.pi.consensus
+
+    @property
+    def gains(self) -> ConnectivityGains:
+        return self.pi.gains
 
     def message(self) -> FloatArray:
         return self.pi.message(self.state)
@@ -399,8 +414,8 @@ class _FixedAgent:
     def reconcile(self, sender: int, entry: object) -> None:
         self.state = PowerState(self.state.x, self.pi.consensus.reconcile(self.state.est, sender, entry))
 
-    def step(self, messages: FloatArray, weights: FloatArray, dt: float, *, degree: int,
-             neighbor_degrees: FloatArray, neighbor_ids: Sequence[int] | None = None) -> None:
+    def step(self, messages: object, weights: object, dt: float, *, degree: int | None = None,
+             neighbor_degrees: object | None = None, neighbor_ids: Sequence[int] | None = None) -> None:
         self.state = self.pi.step(self.state, messages, weights, dt, degree=degree, neighbor_degrees=neighbor_degrees,
                                   neighbor_ids=neighbor_ids)
 
@@ -445,7 +460,7 @@ def simulate_connectivity(
     x_init = np.asarray(rng.uniform(-1.0, 1.0, n) if x0 is None else as_array("x0", x0, shape=(n,)), dtype=np.float64)
     use_ledger = loss > 0.0 if ledger is None else ledger
     if isinstance(gains, ConnectivityGains):
-        agents: list[Any] = [_FixedAgent(gains, float(v)) for v in x_init.tolist()]
+        agents: list[Any] = [FixedPowerIteration(gains, float(v)) for v in x_init.tolist()]
     elif callable(getattr(gains, "agent", None)):
         agents = [gains.agent(float(v)) for v in x_init.tolist()]  # type: ignore[attr-defined]
     else:

@@ -5,7 +5,7 @@ continuous time (the thesis's); on another graph at 10 Hz they may diverge. Here
 designs its own gains from quantities it can compute: its degree and weights, its neighbours'
 (their packets carry them), the rate, and a stated bound ``n_max`` on the swarm's size. The
 network-wide extremes it needs travel by a hop-limited max / min flood (:class:`Flood`, a few
-floats per packet, settled after ``n_max - 1`` exchanges); until then the agent's estimator
+floats per packet, settled after ``n_max + 1`` exchanges); until then the agent's estimator
 holds its state.
 
 **Bounds** (all local; ``d_i`` neighbour counts, ``s_i = sum_j a_ij`` weighted degrees):
@@ -64,7 +64,8 @@ import numpy as np
 import numpy.typing as npt
 
 from swarm_agent_pkg.core.connectivity import ConnectivityGains, PowerIteration, PowerState
-from swarm_agent_pkg.core.estimators import consensus_radius
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, consensus_radius
+from swarm_common.limits import RANGES
 from swarm_common.validate import CoreValueError, as_array, check_positive
 
 __all__ = [
@@ -89,8 +90,8 @@ KI_HAT = 1.8714
 M3, M1, M2, LAP = 1.0, 1.2, 1.7, 0.5
 #: the bounds are rounded up to powers of this before the gains are made (few switches)
 QUANTUM = 1.05
-#: ``ratio`` may be chosen in this range
-RATIO_RANGE = (1.5, 1000.0)
+#: ``ratio`` may be chosen in this range (the agent parameter conn_ratio's, the scenario's connectivity.ratio)
+RATIO_RANGE = RANGES["connectivity.ratio"]
 
 
 def _speed_modes(ratio: float) -> FloatArray:
@@ -172,6 +173,11 @@ class AutoDesign:
         """The flood's hop limit: a swarm of ``n_max`` agents has a diameter of at most ``n_max - 1``."""
         return int(self.n_max) - 1
 
+    @property
+    def settle_rounds(self) -> int:
+        """The exchanges the estimator holds for (:attr:`Flood.settled`)."""
+        return self.hops + 2
+
     def agent(self, x0: float) -> AutoPowerIteration:
         """One agent of this design starting at the component ``x0``."""
         return AutoPowerIteration(self, x0)
@@ -232,11 +238,13 @@ class Flood:
         own[6] = s
         own[8] = float(degree)
         for slot, sign in _SLOTS:
-            best, hops = own[slot], 0.0
+            # an agent that hears nobody offers nothing (its zero degree is a start-up transient,
+            # which as a minimum would circulate for ``hops`` exchanges)
+            best, hops = own[slot], (0.0 if k else NOT_YET)
             for v, h in zip(nb[:, slot].tolist(), nb[:, slot + 1].tolist(), strict=True):
                 if h + 1.0 > self.hops or not math.isfinite(v):
                     continue
-                if sign * v > sign * best or (v == best and h + 1.0 < hops):
+                if hops >= NOT_YET or sign * v > sign * best or (v == best and h + 1.0 < hops):
                     best, hops = v, h + 1.0
             own[slot], own[slot + 1] = best, hops
         self.block = own
@@ -244,8 +252,9 @@ class Flood:
 
     @property
     def settled(self) -> bool:
-        """Whether ``hops`` exchanges have passed (every agent within reach has been heard)."""
-        return self.rounds >= self.hops
+        """Whether ``hops + 2`` exchanges have passed: one to hear the neighbours' degrees, one to
+        make and send the local terms, then ``hops`` for them to reach every agent."""
+        return self.rounds >= self.hops + 2
 
     def bounds(self) -> Bounds:
         """The bounds from what the flood holds (module docstring)."""
@@ -286,7 +295,7 @@ class AutoPowerIteration:
         self.pi: PowerIteration | None = None
         self.switches = 0
         # the consensus's init does not depend on the gains (v = the input, w = 0)
-        self.state = PowerIteration(_PLACEHOLDER).init(x0)
+        self.state = _PLACEHOLDER_PI.init(x0)
 
     @property
     def layout(self) -> list[tuple[str, int]]:
@@ -300,6 +309,12 @@ class AutoPowerIteration:
     def gains(self) -> ConnectivityGains | None:
         return None if self.pi is None else self.pi.gains
 
+    @property
+    def consensus(self) -> ConsensusEstimator:
+        """The consensus of the current gains (before the first design: one whose ledger and
+        layout are the same; those do not depend on the gains)."""
+        return (self.pi or _PLACEHOLDER_PI).consensus
+
     def message(self) -> FloatArray:
         x, est = self.state.x, self.state.est
         return np.concatenate([[x], est.v, est.w, self.flood.block])
@@ -309,8 +324,7 @@ class AutoPowerIteration:
         return math.nan if self.pi is None else self.pi.lambda2(self.state)
 
     def reconcile(self, sender: int, entry: object) -> None:
-        if self.pi is not None:
-            self.state = PowerState(self.state.x, self.pi.consensus.reconcile(self.state.est, sender, entry))
+        self.state = PowerState(self.state.x, self.consensus.reconcile(self.state.est, sender, entry))
 
     def step(self, messages: object, weights: object, dt: float, *, degree: int | None = None,
              neighbor_degrees: object | None = None, neighbor_ids: Sequence[int] | None = None) -> None:
@@ -343,4 +357,4 @@ class AutoPowerIteration:
                                   neighbor_ids=neighbor_ids)
 
 
-_PLACEHOLDER = ConnectivityGains(gamma=1.0, kp=1.0, ki=1.0, k1=1.0, k2=1.0, k3=1.0)
+_PLACEHOLDER_PI = PowerIteration(ConnectivityGains(gamma=1.0, kp=1.0, ki=1.0, k1=1.0, k2=1.0, k3=1.0))

@@ -22,7 +22,7 @@ stdout::
 * ``delivered``: the fraction of the broadcast copies that arrived (``--loss``).
 * ``gains``: the gains used; with ``--gains auto`` (the default) every agent designs its own
   from its flooded bounds (:mod:`~swarm_agent_pkg.core.connectivity_auto`), and ``gains`` are
-  those every agent holds once the flood has settled (``design.settled_after_s``, ``n_max - 1``
+  those every agent holds once the flood has settled (``design.settled_after_s``, ``n_max + 1``
   exchanges, the estimators hold until then); ``design.bounds`` are the bounds they came from.
   Theorem 4, the spectral radius and the stable rate are those of these gains.
 * ``theorem4``: whether the gains satisfy Theorem 4 on this graph, ``k1 > k2 lambda_2`` (4.7)
@@ -389,7 +389,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         bounds = graph_bounds(graph.weights)
         gains = design.gains(bounds.rounded())
         design_info = {"n_max": n_max, "ratio": float(args.ratio), "bounds": dataclasses.asdict(bounds),
-                       "settled_after_s": design.hops / rate}
+                       "settled_after_s": design.settle_rounds / rate}
     else:
         gains = GAIN_SETS[args.gains]
     lam = float(graph.spectrum()[1])

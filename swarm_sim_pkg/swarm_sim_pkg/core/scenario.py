@@ -136,15 +136,18 @@ SCHEMA: dict[str, Any] = {
     # the agents' tasks: formation (needs a goal), connectivity (thesis Ch. 4), or both
     "tasks": ["formation"],
     "goal": {"f_star": None, "gamma_diag": None, "lambda_diag": [0.0, 0.0, 0.0, 0.0, 0.0]},
-    # the connectivity task (swarm_agent_pkg/core/connectivity.py), SI units: gains a set name
-    # (fast | thesis | thesis_leaders) or a mapping {gamma, kp, ki, k1, k2, k3[, cap]}; radius (m) of the
+    # the connectivity task (swarm_agent_pkg/core/connectivity.py), SI units: gains auto (every agent
+    # designs its own, core/connectivity_auto.py, for swarms of at most n_max (null: the robot count),
+    # fast where lambda_max / lambda_2 <= ratio), a set name (fast | thesis | thesis_leaders) or a
+    # mapping {gamma, kp, ki, k1, k2, k3[, cap]}; radius (m) of the
     # Gaussian weights (null: radio.range); epsilon the weight at the radius; control_gain (m^2/s)
     # the weight of the maintenance law (4.23) in the command (0: estimate only); leaders: robot ids
     # that move by leader_velocity [vx (m/s), ay (m/s), kx (1/m)]: x' = vx, y' = ay cos(kx x),
     # instead of by the tasks' laws; floor: the true lambda_2 the run must stay above (metrics);
     # tolerance: relative error for "within" in the metrics (time to come within it)
     # lambda_target > 0 makes (4.23)'s weight control_gain x max(0, 1 - lambda2^i / lambda_target)
-    "connectivity": {"gains": "fast", "radius": None, "epsilon": 0.01, "control_gain": 0.0, "lambda_target": 0.0,
+    "connectivity": {"gains": "auto", "n_max": None, "ratio": 15.0, "radius": None, "epsilon": 0.01,
+                     "control_gain": 0.0, "lambda_target": 0.0,
                      "leaders": [],
                      "leader_velocity": [0.0, 0.0, 0.0], "floor": 0.0, "tolerance": 0.05},
     # moving point targets (thesis Ch. 6; the simulator moves them, /sim/targets), SI: a list of
@@ -359,9 +362,16 @@ def _connectivity(path: str, raw: dict[str, Any], n: int, tasks: tuple[str, ...]
             _num(path, f"connectivity.gains.{k}", g[k], lo=0.0, inclusive=False)
         if not isinstance(g.get("cap", True), bool):
             raise ScenarioError(f"{path}: 'connectivity.gains.cap' must be true or false, got {g['cap']!r}")
-    elif g not in GAIN_SET_NAMES:
-        raise ScenarioError(f"{path}: 'connectivity.gains' must be one of {', '.join(GAIN_SET_NAMES)} or a mapping "
-                            f"{{{', '.join(GAIN_KEYS)}}}, got {g!r}")
+    elif g != "auto" and g not in GAIN_SET_NAMES:
+        raise ScenarioError(f"{path}: 'connectivity.gains' must be auto, one of {', '.join(GAIN_SET_NAMES)} or a "
+                            f"mapping {{{', '.join(GAIN_KEYS)}}}, got {g!r}")
+    if c["n_max"] is not None:
+        if isinstance(c["n_max"], bool) or not isinstance(c["n_max"], int) or c["n_max"] < 2:
+            raise ScenarioError(f"{path}: 'connectivity.n_max' must be a whole number of robots >= 2, "
+                                f"got {c['n_max']!r}")
+        if c["n_max"] < n:
+            raise ScenarioError(f"{path}: 'connectivity.n_max' is {c['n_max']}, below the scenario's {n} robots")
+    _ranged(path, "connectivity.ratio", c["ratio"])
     if c["radius"] is not None:
         _num(path, "connectivity.radius", c["radius"], lo=0.0, inclusive=False)
     elif "connectivity" in tasks and not math.isfinite(float(raw["radio"]["range"])):

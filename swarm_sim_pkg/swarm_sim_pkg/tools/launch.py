@@ -169,6 +169,8 @@ class Run:
                 params["conn_cap"] = bool(gains.get("cap", True))
             else:
                 params["conn_gains"] = str(gains)
+            params["conn_n_max"] = int(c["n_max"]) if c["n_max"] is not None else int(sc.n_robots)
+            params["conn_ratio"] = float(c["ratio"])
             params.update({"conn_radius": sc.connectivity_radius, "conn_epsilon": float(c["epsilon"]),
                            "conn_control_gain": float(c["control_gain"]), "conn_seed": int(sc.seed),
                            "conn_lambda_target": float(c["lambda_target"])})
