@@ -106,6 +106,23 @@ def mode_radius(g: np.ndarray, kp: np.ndarray, ki: np.ndarray, lam: np.ndarray) 
     return np.maximum(ev.max(axis=-1), d[..., 0])
 
 
+def test_the_flood_holds_still_while_noise_moves_the_weights_a_little() -> None:
+    """Camera noise changes every weight a hair each exchange; the flooded bounds stay put (an
+    old copy of the minimum, a hair smaller, used to circulate until it expired: the bound jumped
+    and the gains switched twice a second in the stack)."""
+    rng = np.random.default_rng(4)
+    w0 = GRAPHS["fig4_1"] * 0.9999
+    n = w0.shape[0]
+    floods = [Flood(n - 1) for _ in range(n)]
+    seen = set()
+    for r in range(60):
+        jitter = np.triu(w0 * (1.0 + 1e-4 * rng.standard_normal(w0.shape)), 1)
+        flood_rounds(jitter + jitter.T, floods, 1)
+        if r >= n + 1:
+            seen.add(floods[0].bounds().rounded())
+    assert seen == {graph_bounds(w0).rounded()}
+
+
 @pytest.mark.parametrize("ratio", [1.5, 3.0, 5.4, 15.0, 40.0, 200.0])
 def test_the_consensus_design_is_stable_on_every_mode_and_near_the_three_gain_optimum(ratio: float) -> None:
     g = gamma_hat(ratio)

@@ -201,6 +201,11 @@ FLOOD_SIZE = 10
 _MAX, _MIN = 1.0, -1.0
 #: the hop count of a slot nothing has been flooded into yet (finite: packets carry finite values)
 NOT_YET = 1e9
+#: values this close (relative) count as the same in the flood, the fewer hops winning: a source's
+#: own fresh value displaces an old copy of nearly the same value (camera noise moves the weights
+#: a little every fix); otherwise the old copy, a hair better, circulated until it expired and the
+#: bound jumped (count-to-infinity). Below the bounds' quantum, so the gains do not notice.
+SAME = 0.02
 #: the flooded quantities: (slot, direction) for lambda_hi, lambda_w, min weighted degree, max degree
 _SLOTS = ((2, _MAX), (4, _MAX), (6, _MIN), (8, _MAX))
 
@@ -210,9 +215,10 @@ class Flood:
 
     Each exchange the agent takes, per quantity, the best of its own value (0 hops) and its
     neighbours' flooded values (their hops + 1, only while within ``hops``), the fewest hops
-    among equals. A value whose source stopped holding it dies out within ``hops`` exchanges
-    (its hop count grows as it circulates), so the flood follows a changing graph; on a static
-    one every agent holds the network's extremes after ``diameter`` exchanges.
+    among values within ``SAME`` of each other. A value whose source stopped holding it dies out
+    within ``hops`` exchanges (its hop count grows as it circulates), so the flood follows a
+    changing graph; on a static one every agent holds the network's extremes after ``diameter``
+    exchanges.
     """
 
     def __init__(self, hops: int) -> None:
@@ -244,7 +250,8 @@ class Flood:
             for v, h in zip(nb[:, slot].tolist(), nb[:, slot + 1].tolist(), strict=True):
                 if h + 1.0 > self.hops or not math.isfinite(v):
                     continue
-                if hops >= NOT_YET or sign * v > sign * best or (v == best and h + 1.0 < hops):
+                near = abs(v - best) <= SAME * abs(best)
+                if hops >= NOT_YET or (not near and sign * v > sign * best) or (near and h + 1.0 < hops):
                     best, hops = v, h + 1.0
             own[slot], own[slot + 1] = best, hops
         self.block = own
