@@ -11,10 +11,11 @@
 # Gains and time. The thesis's Example 2 gains (gamma = 100, K_P = 50, K_I = 200, k1 = 18,
 # k2 = 3, k3 = 60) are continuous-time; sampled they need several hundred Hz (the linearised
 # map's spectral radius on this graph is 2.1 at 100 Hz, 0.9997 at 200 Hz, where the capped
-# consensus is slow). Instead the agents run at 10 Hz with the fast design for this graph,
-# connectivity.fast_gains(10, [4, 6, 6, 6, 6], 0.375) (the unweighted spectrum of the radio
-# graph at the start and its weighted lambda_2): gamma 8.68, K_P 3.557, K_I 2.244, k1 4.166,
-# k2 2.808, k3 3.472 (1/s). To keep the thesis's time-scale separation (estimator well ahead of
+# consensus is slow). Instead the agents run at 10 Hz and design their own gains (gains: auto,
+# swarm_agent_pkg/core/connectivity_auto.py: from their flooded degree bounds, for at most the
+# six robots; until issue 20 it was connectivity.fast_gains on this graph's start spectrum,
+# gamma 8.68, K_P 3.557, K_I 2.244, k1 4.166, k2 2.808, k3 3.472 1/s, which no robot knows).
+# To keep the thesis's time-scale separation (estimator well ahead of
 # the motion) one thesis second is 20 s here: the leaders' field and (4.23) are divided by
 # T = 20 and 47 thesis seconds take 940 s:
 #   p_x' = -0.2 -> vx = -0.2 x 0.05 / 20 = -5e-4 m/s; p_y' = 0.5 cos(p_x) -> ay = 1.25e-3 m/s,
@@ -46,7 +47,7 @@ agent:
   neighbor_timeout: 1.0
   avoidance: false
 connectivity:
-  gains: {gamma: 8.68, kp: 3.557, ki: 2.244, k1: 4.166, k2: 2.808, k3: 3.472, cap: false}
+  gains: auto
   epsilon: 0.01
   control_gain: 6.25e-4
   leaders: [0, 1, 2]

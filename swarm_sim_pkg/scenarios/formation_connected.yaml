@@ -13,14 +13,10 @@
 # by 2-5x and the graph broke or came within 0.006 of breaking).
 #
 # Connectivity: Gaussian weights with radius 0.8 m (the radio's) and epsilon 0.01 (sigma
-# 0.26 m); gains connectivity.fast_gains(10, [1, 3, 4, 6], 0.113, lambda_max=2,
-# lambda2_max=0.5): the consensus designed on both the hexagon's graph (spectrum 4, 4, 4, 6, 6)
-# and the ring's the goal drives towards (1, 1, 3, 3, 4; lambda_2 0.113 with the weights),
-# Theorem 4 kept up to lambda_2 = 0.5 (the hexagon has 0.27): gamma 1.905, K_P 3.991, K_I 2.518,
-# k1 0.9145, k2 1.172, k3 0.7621 (1/s). Offline on hexagons of radius 0.4-0.55 m every estimate
-# is within 5 % after 2-22 s. (Designed for the ring alone, the Laplacian step was unstable on
-# the start graph, k2 dt lambda_max = 1.7, and the estimators blew up in 4 s; with the robots
-# starting clumped lambda_2 reached 5, beyond (4.8), and the estimates went wild.)
+# 0.26 m); the agents design their own gains (gains: auto, swarm_agent_pkg/core/
+# connectivity_auto.py). Until issue 20 they were connectivity.fast_gains(10, [1, 3, 4, 6], 0.113,
+# lambda_max=2, lambda2_max=0.5), designed on the hexagon's and the goal ring's spectra (gamma
+# 1.905, K_P 3.991, K_I 2.518, k1 0.9145, k2 1.172, k3 0.7621 1/s), which no robot knows.
 # The command is the formation law's velocity plus the connectivity term: control_gain x (4.23)
 # x max(0, 1 - lambda2^i / lambda_target), a guard that leaves the formation alone while an
 # agent's estimate is above 0.15 and pushes with up to 1 m^2/s as it falls.
@@ -60,7 +56,7 @@ goal:
   gamma_diag: [0.15, 0.15, 0.025, 0.05, 0.025]
   lambda_diag: [0, 0, 0, 0, 0]
 connectivity:
-  gains: {gamma: 1.905, kp: 3.991, ki: 2.518, k1: 0.9145, k2: 1.172, k3: 0.7621, cap: false}
+  gains: auto
   epsilon: 0.01
   control_gain: 1.0
   lambda_target: 0.15
