@@ -383,8 +383,6 @@ def _main(argv: Sequence[str] | None = None) -> int:
         n_max = graph.n if args.n_max is None else int(args.n_max)
         if graph.n > n_max:
             parser.error(f"--n-max: the graph has {graph.n} nodes, more than the {n_max} the agents assume")
-        if n_max < 2:
-            parser.error(f"--n-max: expected at least 2 agents, got {n_max}")
         design = AutoDesign(rate, n_max, float(args.ratio))
         bounds = graph_bounds(graph.weights)
         gains = design.gains(bounds.rounded())
