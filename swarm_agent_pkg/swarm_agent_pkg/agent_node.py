@@ -65,6 +65,9 @@ class AgentNode(Node):
         d("broadcast_hz", 0.0, float_param(
             "radio broadcast rate (Hz); 0 = rate_hz; rounded to every k-th control cycle",
                 *RANGES["agent.broadcast_hz"], True))
+        d("delay_aware", True, ParameterDescriptor(
+            description="scale the formation consensus's edge gains down for the measured packet delay and loss "
+                        "(core/estimators.py delay_scale); false: a0 and b0 as given", read_only=True))
         d("broadcast_stagger", True, ParameterDescriptor(
             description="broadcast on the cycles robot_id mod k (k = control cycles per broadcast), so that "
                         "the robots do not all transmit in the same cycle (real radios are not synchronised; "
@@ -242,7 +245,7 @@ class AgentNode(Node):
 
     def _on_packet(self, msg: RadioPacket) -> None:
         pkt = InPacket(sender=int(msg.sender), ref=(msg.x, msg.y), degree=int(msg.degree), names=msg.layout_names,
-                       sizes=msg.layout_sizes, data=msg.data, stamp=_seconds(msg.header.stamp))
+                       sizes=msg.layout_sizes, data=msg.data, stamp=_seconds(msg.header.stamp), seq=int(msg.seq))
         try:
             self.agent.receive(pkt, self._now())
         except PacketError as exc:

@@ -194,3 +194,37 @@ def test_avoidance_turns_to_the_tangent_of_the_neighbours_disc(radius: float) ->
     th0 = math.pi - math.asin(radius / 0.12)
     np.testing.assert_allclose(res.command, np.linalg.norm(v_free) * np.array([math.cos(th0), math.sin(th0)]),
                                rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("delay_aware", [True, False])
+def test_the_agent_measures_packet_age_and_loss_and_scales_its_consensus_for_them(delay_aware: bool) -> None:
+    """Packets 0.3 s old with every other one missing: the estimate says so, and the formation
+    consensus's edge gains are scaled by estimators.delay_scale for the delay worked out here."""
+    cfg = AgentConfig(robot_id=0, rate_hz=10.0, broadcast_hz=2.5, a0=1.0, b0=0.5, neighbor_timeout=5.0,
+                      delay_aware=delay_aware)
+    a = Agent(cfg)
+    est = a.formation.est
+    a.fix([0.0, 0.0, 0.0], COV, 0.0)
+    rng = np.random.default_rng(1)
+    ages = []
+    for k in range(40):  # two neighbours (degree 1 each), seq 0, 2, 4, ...: half lost
+        t = 0.4 * k
+        for s in (1, 2):
+            age = 0.3 + 0.05 * rng.random()
+            ages.append(age)
+            base = packet(s, est, np.full(10, 0.01 * s))
+            a.receive(InPacket(sender=s, ref=base.ref, degree=1, names=base.names, sizes=base.sizes, data=base.data,
+                               stamp=t - age, seq=2 * k), t)
+    res = a.step(16.0)
+    assert res is not None
+    blocks = dict(res.blocks)
+    p50, p95 = np.percentile(ages, [50, 95])
+    assert blocks["rx_age_p50_p95"] == pytest.approx([p50, p95])
+    loss = 39 * 2 / (39 * 2 + 80)  # every packet after a sender's first follows one lost
+    assert blocks["rx_loss"] == pytest.approx([loss])
+    delay = p95 + 0.4 * loss / (1 - loss)  # the hold a lost packet adds, one broadcast period each
+    lam_hi = 2 + 1  # own degree 2 + a neighbour's 1
+    want = min(1.0, math.pi / (2 * 1.0 * lam_hi * delay))
+    want = 1.25 ** math.floor(math.log(want) / math.log(1.25)) if want < 1 else 1.0
+    assert blocks["gain_scale"] == pytest.approx([want if delay_aware else 1.0])
+    assert (want < 1.0) and (blocks["gain_scale"][0] < 1.0) == delay_aware

@@ -54,7 +54,10 @@ def run_case(name: str) -> dict[str, np.ndarray]:
     opts = CASES[name]
     params = [Parameter("robot_id", value=2), Parameter("rate_hz", value=10.0), Parameter("broadcast_hz", value=5.0),
               Parameter("gamma", value=0.6), Parameter("a0", value=1.0), Parameter("b0", value=0.5),
-              Parameter("neighbor_timeout", value=0.35), Parameter("edge_hold", value=0.25)]
+              Parameter("neighbor_timeout", value=0.35), Parameter("edge_hold", value=0.25),
+              # the trace predates the delay-aware gains; its scripted packets are old enough to
+              # trigger them (the scale itself: test_estimators.py, test_agent_core.py)
+              Parameter("delay_aware", value=False)]
     params += [Parameter(k, value=v) for k, v in opts.items()]
     node = AgentNode(parameter_overrides=params)
     cmd, tx, est = Capture(), Capture(), Capture()

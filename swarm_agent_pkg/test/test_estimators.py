@@ -6,13 +6,15 @@ matrix form (2.10, 2.21), closed-form steady states, and the Theorem 1 bound.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from swarm_agent_pkg.core.estimators import ConsensusEstimator, exact_factors, simulate_network
+from swarm_agent_pkg.core.estimators import ConsensusEstimator, delay_scale, exact_factors, simulate_network
 from swarm_common.validate import CoreValueError
 
 # the thesis's two PI gain sets: simulation (Ch. 5.5, six neighbours) and e-puck (Ch. 5.7, seven)
@@ -432,3 +434,39 @@ def test_discrete_update_is_stable_for_any_gains_and_rate(graph, kind, gamma, ra
     ev = np.abs(np.linalg.eigvals(m))
     # the conserved modes (mean of w, consensus of P with gamma = 0) sit at exactly 1
     assert ev.max() <= 1.0 + 1e-9
+
+
+# ------------------------------------------------------------------ delay
+def delayed_consensus_growth(a: float, lap: np.ndarray, tau: float, t_end: float = 40.0) -> float:
+    """|disagreement| at t_end over at t = tau for x' = -a L x(t - tau), integrated here with
+    Euler steps of tau / 200 and a history buffer (an independent check of Theorem 10)."""
+    h = tau / 200.0
+    lag = 200
+    n = lap.shape[0]
+    x0 = np.linspace(-1.0, 1.0, n)
+    hist = [x0.copy() for _ in range(lag + 1)]
+    for _ in range(round(t_end / h)):
+        x = hist[-1] - h * a * (lap @ hist[-1 - lag])
+        hist.append(x)
+        del hist[0]
+    dis = hist[-1] - hist[-1].mean()
+    return float(np.linalg.norm(dis) / np.linalg.norm(x0 - x0.mean()))
+
+
+def test_delay_scale_keeps_delayed_consensus_inside_its_stability_region() -> None:
+    k8 = np.ones((8, 8)) - np.eye(8)
+    lap = np.diag(k8.sum(1)) - k8  # lambda_max = 8
+    tau = 0.3
+    # Theorem 10's boundary, seen in the integration: a lambda_max tau just below pi / 2 decays,
+    # just above grows
+    assert delayed_consensus_growth(0.9 * math.pi / (2 * 8 * tau), lap, tau) < 0.5
+    assert delayed_consensus_growth(1.1 * math.pi / (2 * 8 * tau), lap, tau) > 2.0
+    # the demo's a0 = 1 at 300 ms is outside; the scale with the pair bound 14 (>= 8) brings it in
+    assert delayed_consensus_growth(1.0, lap, tau) > 2.0
+    s = delay_scale(1.0, 14.0, tau)
+    assert s * 14.0 * tau <= math.pi / 2 and s > (math.pi / (2 * 14.0 * tau)) / 1.25
+    assert delayed_consensus_growth(s, lap, tau) < 0.5
+    # no delay, or a short one, leaves the gains alone; the factor is a power of 1 / 1.25
+    assert delay_scale(1.0, 14.0, 0.0) == 1.0 and delay_scale(1.0, 14.0, 0.005) == 1.0
+    assert math.log(delay_scale(1.0, 14.0, 0.7)) / math.log(1.25) == pytest.approx(
+        round(math.log(delay_scale(1.0, 14.0, 0.7)) / math.log(1.25)))

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core import avoidance, connectivity, connectivity_auto, formation, localization, motion
+from swarm_agent_pkg.core import avoidance, connectivity, connectivity_auto, estimators, formation, localization, motion
 from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
 from swarm_agent_pkg.core.graph import gaussian_sigma, gaussian_weight
@@ -153,6 +153,10 @@ class AgentConfig:
     # gives the same result. Needs every stamp on one clock (sim time: the agent node turns it
     # on there)
     rounds: bool = False
+    # the formation consensus's edge gains scaled down for the radio's measured delay
+    # (estimators.delay_scale: the p95 packet age plus the hold that losses add, the pair bound
+    # max_j (d_i + d_j) on lambda_max); false: a0, b0 as given whatever the radio does
+    delay_aware: bool = True
 
     def __post_init__(self) -> None:
         for name, allowed in (("estimator", ESTIMATORS), ("exchange", EXCHANGES), ("weight_scheme", EDGE_SCHEMES),
@@ -339,6 +343,7 @@ class InPacket:
     sizes: Sequence[int]
     data: Sequence[float]
     stamp: float | None = None  # when the sender sent it (s, its clock)
+    seq: int | None = None  # the sender's sequence number (losses show as gaps)
 
 
 @dataclass(frozen=True)
@@ -428,6 +433,7 @@ class FormationTask:
         dist = np.hypot(*(np.array([p.ref for p in nbrs]).reshape(k, 2) - ctx.ref).T) \
             if self.cfg.weight_scheme in DISTANCE_SCHEMES else None
         base = edge_weights(self.cfg.weight_scheme, max(k, 1), nd, dist)
+        base = base * ctx.gain_scale
         self.state = self.est.step(self.state, r, msgs, self.cfg.a0 * base, ctx.dt,
                                    b=self.cfg.b0 * base if self.est.kind == "PI" else None,
                                    degree=k, neighbor_degrees=nd,
@@ -686,6 +692,7 @@ class Cycle:
     goal: Goal | None
     tuning: Tuning
     r: FloatArray | None = None
+    gain_scale: float = 1.0  # on the formation consensus's edge gains (AgentConfig.delay_aware)
 
 
 class Agent:
@@ -719,6 +726,9 @@ class Agent:
         self.last_tick: float | None = None
         self.latency: list[float] = []  # recent radio latencies (s): sender stamp to receipt
         self.latency_pct: list[float] | None = None
+        self.last_seq: dict[int, int] = {}  # sender -> the last sequence number heard
+        self.missed: list[int] = []  # per recent packet: how many of the sender's went missing before it
+        self.radio_stats: list[float] | None = None  # [p50 age, p95 age, loss rate, gain scale], once a second
         self.exact_pose: FloatArray | None = None  # set by locate(): perfect localization
         self.unplaced: list[tuple[int, float, float, float]] = []  # (target, range, bearing, t), see measure
         self.unfused: list[tuple[FloatArray, FloatArray, float]] = []  # rounds: fixes (pose, cov, t) to come
@@ -831,7 +841,27 @@ class Agent:
         if pkt.stamp is not None:
             self.latency.append(now - pkt.stamp)
             del self.latency[:-500]
+        if pkt.seq is not None:
+            last = self.last_seq.get(sender)
+            if last is None or pkt.seq > last:  # a late duplicate or a reordered copy counts as nothing
+                self.missed.append(0 if last is None else pkt.seq - last - 1)
+                del self.missed[:-500]
+                self.last_seq[sender] = int(pkt.seq)
         return True
+
+    def _radio_stats(self, coupled: list[Received]) -> list[float]:
+        """``[p50 age, p95 age, loss rate, gain scale]`` of the recent packets (module docstring of
+        ``estimators.delay_scale`` for the scale): the delay the consensus sees is the p95 age at
+        receipt plus the mean extra hold of a lost packet, ``period p / (1 - p)``."""
+        p50, p95 = (float(v) for v in np.percentile(self.latency, [50, 95])) if self.latency else (0.0, 0.0)
+        lost = float(sum(self.missed))
+        loss = lost / (lost + len(self.missed)) if self.missed else 0.0
+        period = 1.0 / (self.cfg.broadcast_hz if self.cfg.broadcast_hz > 0 else self.cfg.rate_hz)
+        delay = p95 + period * loss / max(1.0 - loss, 1e-3)
+        k = len(coupled)
+        lam_hi = max((k + max(p.degree, 1) for p in coupled), default=0)
+        scale = estimators.delay_scale(self.cfg.a0, float(lam_hi), delay) if self.cfg.delay_aware else 1.0
+        return [p50, p95, loss, scale]
 
     # -- the cycle ------------------------------------------------------------------------
     def step(self, now: float) -> CycleResult | None:
@@ -865,8 +895,11 @@ class Agent:
                     t.receive(p.sender, p.blocks, entry)
         # couple only over edges heard from recently: integrating a flux against a packet held
         # until the timeout, after the link broke, is flux the other end never computes
-        ctx = Cycle(now=now, dt=dt, pose=pose, ref=ref, held=held,
-                     coupled=[p for p in held if now - p.t <= self.edge_hold], goal=self.goal, tuning=self.tuning)
+        coupled = [p for p in held if now - p.t <= self.edge_hold]
+        if self.radio_stats is None or self.cycle % max(1, round(self.cfg.rate_hz)) == 0:  # once a second
+            self.radio_stats = self._radio_stats(coupled)
+        ctx = Cycle(now=now, dt=dt, pose=pose, ref=ref, held=held, coupled=coupled, goal=self.goal,
+                    tuning=self.tuning, gain_scale=self.radio_stats[3])
         vel: FloatArray | None = None
         for task in self.tasks:  # every task steps its estimators; their control terms add up
             term = task.step(ctx)
@@ -899,6 +932,8 @@ class Agent:
             if self.latency_pct is None or self.cycle % 10 == 0:  # a 500-sample percentile: once a second
                 self.latency_pct = [float(v) for v in np.percentile(self.latency, [50, 99])]
             extra.append(("rx_latency_p50_p99", self.latency_pct))
+        extra += [("rx_age_p50_p95", self.radio_stats[:2]), ("rx_loss", self.radio_stats[2:3]),
+                  ("gain_scale", self.radio_stats[3:4])]
         f_hat = self.formation.f_hat if self.formation is not None else np.zeros(0)
         return CycleResult(command=command, packet=packet, f_hat=f_hat, pose=pose, ref=ref,
                            neighbors=len(held), rejected=self.rejected, blocks=extra)

@@ -99,6 +99,7 @@ __all__ = [
     "NetworkRun",
     "consensus_eigenvalues",
     "consensus_radius",
+    "delay_scale",
     "exact_factors",
     "simulate_network",
     "stability_cap",
@@ -139,6 +140,25 @@ def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: objec
     :func:`consensus_eigenvalues` and of the network mean's relaxation ``exp(-gamma dt)``."""
     ev = consensus_eigenvalues(gamma, kp, ki, dt, modes)
     return max(math.exp(-gamma * dt), float(np.max(np.abs(ev))) if ev.size else 0.0)
+
+
+def delay_scale(a: float, lambda_hi: float, delay: float, quantum: float = 1.25) -> float:
+    """The factor (<= 1) on a consensus's edge gains ``a`` for messages ``delay`` seconds old.
+
+    Delayed consensus ``x' = -a L x(t - tau)`` is stable if and only if
+    ``tau < pi / (2 a lambda_max(L))`` (Olfati-Saber and Murray 2004, Theorem 10; the thesis's
+    Ch. 3 quotes it). With ``lambda_hi >= lambda_max`` (e.g. ``max_(i~j)(d_i + d_j)``, a bound each
+    agent has from its neighbours' degrees) the factor ``min(1, pi / (2 a lambda_hi tau))`` keeps
+    the delayed loop inside that region; it is rounded down to a power of ``1 / quantum`` so
+    that agents whose measured delays differ a little still use the same gains (the edge fluxes
+    stay symmetric). ``delay`` <= 0 or ``a lambda_hi`` = 0 give 1.
+    """
+    if not (delay > 0.0 and a * lambda_hi > 0.0):
+        return 1.0
+    raw = math.pi / (2.0 * a * lambda_hi * delay)
+    if raw >= 1.0:
+        return 1.0
+    return float(quantum ** math.floor(math.log(raw) / math.log(quantum)))
 
 
 def stability_cap(degree: int, neighbor_degrees: FloatArray, decay: float) -> FloatArray:

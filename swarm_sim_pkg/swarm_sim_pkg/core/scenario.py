@@ -116,6 +116,7 @@ SCHEMA: dict[str, Any] = {
         "rate_hz": 2.5,
         "broadcast_hz": 0.0,
         "broadcast_stagger": True,
+        "delay_aware": True,
         "estimator": "PI",
         "gamma": 0.02,
         "a0": 0.23,
@@ -295,7 +296,7 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     for k, allowed in AGENT_CHOICES.items():
         if agent[k] not in allowed:
             raise ScenarioError(f"{path}: 'agent.{k}' must be one of {', '.join(allowed)}, got {agent[k]!r}")
-    for k in ("broadcast_stagger", "avoidance"):
+    for k in ("broadcast_stagger", "avoidance", "delay_aware"):
         _bool(path, f"agent.{k}", agent[k])
     sim = raw["sim"]
     sim["step"] = _ranged(path, "sim.step", sim["step"])
