@@ -222,7 +222,9 @@ def test_the_agent_measures_packet_age_and_loss_and_scales_its_consensus_for_the
     assert blocks["rx_age_p50_p95"] == pytest.approx([p50, p95])
     loss = 39 * 2 / (39 * 2 + 80)  # every packet after a sender's first follows one lost
     assert blocks["rx_loss"] == pytest.approx([loss])
-    delay = p95 + 0.4 * loss / (1 - loss)  # the hold a lost packet adds, one broadcast period each
+    # the age beyond the one control period the sampled consensus has anyway, and the hold a
+    # lost packet adds (one broadcast period each)
+    delay = (p95 - 0.1) + 0.4 * loss / (1 - loss)
     lam_hi = 2 + 1  # own degree 2 + a neighbour's 1
     want = min(1.0, math.pi / (2 * 1.0 * lam_hi * delay))
     want = 1.25 ** math.floor(math.log(want) / math.log(1.25)) if want < 1 else 1.0

@@ -851,13 +851,15 @@ class Agent:
 
     def _radio_stats(self, coupled: list[Received]) -> list[float]:
         """``[p50 age, p95 age, loss rate, gain scale]`` of the recent packets (module docstring of
-        ``estimators.delay_scale`` for the scale): the delay the consensus sees is the p95 age at
-        receipt plus the mean extra hold of a lost packet, ``period p / (1 - p)``."""
+        ``estimators.delay_scale`` for the scale). The delay beyond what the sampled consensus
+        already has (it steps on the neighbours' packets of the cycle before, and a packet waits
+        up to a cycle to be used) is the p95 age at receipt less one control period, plus the mean
+        extra hold of a lost packet, ``period p / (1 - p)``."""
         p50, p95 = (float(v) for v in np.percentile(self.latency, [50, 95])) if self.latency else (0.0, 0.0)
         lost = float(sum(self.missed))
         loss = lost / (lost + len(self.missed)) if self.missed else 0.0
         period = 1.0 / (self.cfg.broadcast_hz if self.cfg.broadcast_hz > 0 else self.cfg.rate_hz)
-        delay = p95 + period * loss / max(1.0 - loss, 1e-3)
+        delay = max(0.0, p95 - 1.0 / self.cfg.rate_hz) + period * loss / max(1.0 - loss, 1e-3)
         k = len(coupled)
         lam_hi = max((k + max(p.degree, 1) for p in coupled), default=0)
         scale = estimators.delay_scale(self.cfg.a0, float(lam_hi), delay) if self.cfg.delay_aware else 1.0
