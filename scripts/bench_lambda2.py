@@ -8,7 +8,8 @@ agent stays within 1 % of numpy's lambda_2, whether it diverged, the final worst
 the number of gain switches. Writes ``DIR/bench_lambda2.json`` and ``DIR/bench_lambda2.png``
 (time to 1 % against lambda_max / lambda_2).
 
-    ./scripts/swarm bench-lambda2 [--random 100] [--loss 0.2] [--duration 60] [--jobs 2] [--out DIR]
+    ./scripts/swarm bench-lambda2 [--random 100] [--loss 0.2] [--duration 60] [--ratio 15] [--readout rayleigh]
+                                  [--jobs 2] [--out DIR]
 """
 
 from __future__ import annotations
@@ -23,20 +24,21 @@ from typing import Any
 
 import numpy as np
 
-from swarm_agent_pkg.core.connectivity import simulate_connectivity
+from swarm_agent_pkg.core.connectivity import READOUTS, simulate_connectivity
 from swarm_agent_pkg.core.connectivity_auto import AutoDesign
 from swarm_agent_pkg.core.graph import laplacian
 from swarm_agent_pkg.core.graph_models import lambda2_graphs
 from swarm_common import cli
 
 
-def one(args: tuple[str, list[list[float]], float, float, float, int]) -> dict[str, Any]:
-    name, weights, rate, duration, loss, seed = args
+def one(args: tuple[str, list[list[float]], float, float, float, int, float, str]) -> dict[str, Any]:
+    name, weights, rate, duration, loss, seed, ratio, readout = args
     a = np.asarray(weights)
     ev = np.linalg.eigvalsh(laplacian(a))
     n = a.shape[0]
     t0 = time.perf_counter()
-    run = simulate_connectivity(a, AutoDesign(rate, n), dt=1.0 / rate, t_end=duration, loss=loss, seed=seed)
+    design = AutoDesign(rate, n, ratio, readout)
+    run = simulate_connectivity(a, design, dt=1.0 / rate, t_end=duration, loss=loss, seed=seed)
     final = run.estimates[-1]
     err = np.abs(final - ev[1]) / ev[1]
     return {"graph": name, "n": n, "loss": loss, "lambda2": float(ev[1]), "lambda_max": float(ev[-1]),
@@ -45,7 +47,7 @@ def one(args: tuple[str, list[list[float]], float, float, float, int]) -> dict[s
             "wall_s": time.perf_counter() - t0}
 
 
-def plot(path: Path, rows: list[dict[str, Any]], duration: float) -> None:
+def plot(path: Path, rows: list[dict[str, Any]], duration: float, design: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -67,7 +69,7 @@ def plot(path: Path, rows: list[dict[str, Any]], duration: float) -> None:
     ax.set_xscale("log")
     ax.set_xlabel("lambda_max / lambda_2 of the graph (numpy)")
     ax.set_ylabel("time until every agent stays within 1 % (s)")
-    ax.set_title("lambda_2 estimation, default design (connectivity_auto) at 10 Hz", fontsize=10)
+    ax.set_title(f"lambda_2 estimation, the agents' own design (connectivity_auto, {design}) at 10 Hz", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -81,12 +83,15 @@ def _main(argv: list[str] | None = None) -> int:
     p.add_argument("--loss", type=float, default=0.2, help="the lossy case's loss probability (default: 0.2)")
     p.add_argument("--rate", type=float, default=10.0, help="updates per second (default: 10)")
     p.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default: 60)")
+    p.add_argument("--ratio", type=float, default=15.0, help="the design's ratio R (default: 15, AutoDesign's)")
+    p.add_argument("--readout", choices=READOUTS, default="rayleigh",
+                   help="the read-out (default: rayleigh, AutoDesign's)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
     p.add_argument("--out", type=Path, default=Path("bench-lambda2"), help="output folder")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     graphs = lambda2_graphs(args.random)
-    jobs = [(name, a.tolist(), args.rate, args.duration, loss, k)
+    jobs = [(name, a.tolist(), args.rate, args.duration, loss, k, args.ratio, args.readout)
             for k, (name, a) in enumerate(graphs.items()) for loss in (0.0, args.loss)]
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
@@ -99,6 +104,7 @@ def _main(argv: list[str] | None = None) -> int:
     within = [r for r in rows if r["ratio"] <= 15.0]
     summary = {
         "runs": len(rows), "graphs": len(graphs), "rate_hz": args.rate, "duration_s": args.duration,
+        "ratio": args.ratio, "readout": args.readout,
         "diverged": sum(r["diverged"] is not None for r in rows),
         "ratio_le_15": {"runs": len(within), "within_1pct": sum(r["time_to_1pct"] is not None for r in within),
                         "time_to_1pct_max": max((r["time_to_1pct"] for r in within if r["time_to_1pct"] is not None),
@@ -108,7 +114,7 @@ def _main(argv: list[str] | None = None) -> int:
     }
     out = {"summary": summary, "rows": rows}
     (args.out / "bench_lambda2.json").write_text(json.dumps(out, indent=1) + "\n")
-    plot(args.out / "bench_lambda2.png", rows, args.duration)
+    plot(args.out / "bench_lambda2.png", rows, args.duration, f"R = {args.ratio:g}, {args.readout} read-out")
     print(json.dumps(summary, indent=2))
     return 0
 

@@ -40,6 +40,7 @@ SOURCES = {
     "swarm profile": "scripts/profile_run.py",
     "swarm bench-bridge": "scripts/bench_bridge.py",
     "swarm bench-lambda2": "scripts/bench_lambda2.py",
+    "swarm bench-formation-radio": "scripts/bench_formation_radio.py",
     "swarm compare-backends": "scripts/compare_backends.py",
     "probe": "epuck_bridge_pkg.tools.probe",
     "analyze": "swarm_sim_pkg.tools.analyze",

@@ -190,7 +190,8 @@ def run(args: argparse.Namespace, seed: int) -> dict[str, object]:
                 controller=controller, estimator="central" if args.estimate == "central" else "PI",
                 robot_model="epuck", ref_offset=OFFSET)
     tuning = Tuning(avoidance=True, safe_dist=float(ag["safe_dist"]), alpha_wt=float(ag["alpha_wt"]),
-                    avoid_radius=float(ag["avoid_radius"]))
+                    avoid_radius=float(ag["avoid_radius"]), avoid_predict=bool(ag["avoid_predict"]),
+                    avoid_hold=float(ag["avoid_hold"]))
     agents = [Agent(AgentConfig(robot_id=i, **acfg), tuning) for i in range(n)]  # type: ignore[arg-type]
     for i, a in enumerate(agents):
         a.broadcast_phase = int(offset_cycle[i])

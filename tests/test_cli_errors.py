@@ -32,6 +32,7 @@ COMMANDS = {
     "swarm bench-swarm": [str(ROOT / "scripts" / "bench_swarm.py")],
     "swarm bench-bridge": [str(ROOT / "scripts" / "bench_bridge.py")],
     "swarm bench-lambda2": [str(ROOT / "scripts" / "bench_lambda2.py")],
+    "swarm bench-formation-radio": [str(ROOT / "scripts" / "bench_formation_radio.py")],
     "swarm compare-backends": [str(ROOT / "scripts" / "compare_backends.py")],
     "swarm profile": [str(ROOT / "scripts" / "profile_run.py")],
     "epuck_offline": [str(ROOT / "scripts" / "epuck_offline.py")],

@@ -111,6 +111,12 @@ class AgentNode(Node):
             "avoidance: radius (m) of the disc around a neighbour's reference point its body may be in; the "
             "thesis's 0.07 (Fig. 5.11) lets passing bodies graze, 0.105 leaves about 35 mm",
             *RANGES["agent.avoid_radius"]))
+        d("avoid_predict", True, ParameterDescriptor(
+            description="avoidance: steer around where a neighbour is now (its packet's point moved on by the "
+                        "velocity it sent, over the packet's age), not where it was"))
+        d("avoid_hold", 0.15, float_param(
+            "avoidance: no approach at all to a neighbour's reference point nearer than this (m; 0: off); "
+            "bodies of points 0.14 m apart may touch", *RANGES["agent.avoid_hold"]))
         d("max_wheel_steps", 1000.0, float_param("wheel speed limit (steps/s)", 1.0, 5000.0, True))
         d("tasks", ["formation"], ParameterDescriptor(
             description="the agent's tasks, in packet order: formation (needs /swarm/goal), connectivity "
@@ -290,6 +296,7 @@ class AgentNode(Node):
         t.avoidance, t.safe_dist, t.alpha_wt = bool(g("avoidance").value), float(g("safe_dist").value), \
             float(g("alpha_wt").value)
         t.avoid_radius = float(g("avoid_radius").value)
+        t.avoid_predict, t.avoid_hold = bool(g("avoid_predict").value), float(g("avoid_hold").value)
         t.lambda_diag = np.array(g("lambda_diag").value, dtype=float)
         res = self.agent.step(now)
         if res is None:

@@ -86,13 +86,13 @@ def test_packets_carry_every_task_under_its_prefix_and_bad_ones_are_counted() ->
         ag.locate([0.0, 0.0, 0.0])
         ag.set_goal(Goal(f_star=np.array([0, 0, 0.1, 0, 0.1]), gamma_diag=np.ones(5), lambda_diag=np.zeros(5)))
     pk = a.step(0.0).packet
-    assert pk.names == ["v", "w", "peers", "ledger", "conn.x", "conn.v", "conn.w", "conn.net", "conn.peers",
+    assert pk.names == ["motion.v", "v", "w", "peers", "ledger", "conn.x", "conn.v", "conn.w", "conn.net", "conn.peers",
                         "conn.ledger"]
     good = InPacket(sender=0, ref=(0.5, 0.0), degree=0, names=pk.names, sizes=pk.sizes, data=pk.data)
     assert b.receive(good, 0.0)
-    cut = len(pk.data) - sum(pk.sizes[4:])
+    cut = len(pk.data) - sum(pk.sizes[5:])
     with pytest.raises(PacketError, match="layout"):  # the connectivity blocks missing
-        b.receive(InPacket(sender=0, ref=(0.5, 0.0), degree=0, names=pk.names[:4], sizes=pk.sizes[:4],
+        b.receive(InPacket(sender=0, ref=(0.5, 0.0), degree=0, names=pk.names[:5], sizes=pk.sizes[:5],
                            data=pk.data[:cut]), 0.1)
     assert b.rejected == 1
 

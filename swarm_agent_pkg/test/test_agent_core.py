@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core import formation, motion
-from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
+from swarm_agent_pkg.core import estimators, formation, motion
+from swarm_agent_pkg.core.agent import PREDICT_CAP, Agent, AgentConfig, Goal, InPacket
 from swarm_agent_pkg.core.estimators import ConsensusEstimator
 from swarm_agent_pkg.core.packets import PacketError, pack_blocks, pack_ledger
 from swarm_common.validate import CoreValueError
@@ -18,9 +18,9 @@ COV = np.diag([1e-4, 1e-4, 4e-4])
 
 
 def packet(sender: int, est: ConsensusEstimator, states: np.ndarray, ref=(0.5, 0.0), peers=(), entries=None,
-           ledger: bool = True) -> InPacket:
-    blocks: list[tuple[str, object]] = list(
-        zip([n for n, _ in est.layout], np.split(states, len(est.layout)), strict=True))
+           ledger: bool = True, velocity=(0.0, 0.0)) -> InPacket:
+    blocks: list[tuple[str, object]] = [("motion.v", velocity), *
+        zip([n for n, _ in est.layout], np.split(states, len(est.layout)), strict=True)]
     if ledger:
         blocks += pack_ledger(list(peers), np.zeros((len(peers), est.message_size)) if entries is None else entries)
     names, sizes, data = pack_blocks(blocks)
@@ -42,7 +42,7 @@ def test_no_fix_no_cycle_output() -> None:
     a.fix([0.0, 0.0, 0.0], COV, 0.1)
     res = a.step(0.2)
     assert res is not None and np.all(res.command == 0.0)  # no goal yet: stand still
-    assert res.packet is not None and res.packet.names == ["v", "w", "peers", "ledger"]
+    assert res.packet is not None and res.packet.names == ["motion.v", "v", "w", "peers", "ledger"]
 
 
 def test_first_cycle_command_is_the_formation_law_through_the_unicycle_transform() -> None:
@@ -181,6 +181,7 @@ def test_avoidance_turns_to_the_tangent_of_the_neighbours_disc(radius: float) ->
     free = Agent(cfg)
     a = Agent(cfg)
     a.tuning.avoid_radius = radius
+    a.tuning.avoid_hold = 0.0  # the thesis's rule alone (the hold: test_avoidance.py)
     est = ConsensusEstimator("PI", 0.6, 5)
     for agent in (free, a):
         agent.fix([1.0, 0.0, 0.0], COV, 0.0)
@@ -226,7 +227,69 @@ def test_the_agent_measures_packet_age_and_loss_and_scales_its_consensus_for_the
     # lost packet adds (one broadcast period each)
     delay = (p95 - 0.1) + 0.4 * loss / (1 - loss)
     lam_hi = 2 + 1  # own degree 2 + a neighbour's 1
-    want = min(1.0, math.pi / (2 * 1.0 * lam_hi * delay))
+    want = min(1.0, (math.pi / 4) / (1.0 * lam_hi * delay))  # 45 degrees of phase margin
     want = 1.25 ** math.floor(math.log(want) / math.log(1.25)) if want < 1 else 1.0
     assert blocks["gain_scale"] == pytest.approx([want if delay_aware else 1.0])
     assert (want < 1.0) and (blocks["gain_scale"][0] < 1.0) == delay_aware
+
+
+def test_the_delay_scale_counts_the_neighbours_shared_on_a_complete_graph() -> None:
+    """Four agents all-to-all, each neighbour's ledger listing the other three: the local bound on
+    lambda_max is Das's d_i + d_j - |N_i & N_j| = 3 + 3 - 2 = 4 (the true 4), not 2 (n - 1) = 6."""
+    a = Agent(AgentConfig(robot_id=0, rate_hz=10.0, broadcast_hz=2.5, a0=1.0, b0=0.5, neighbor_timeout=5.0))
+    est = a.formation.est
+    a.fix([0.0, 0.0, 0.0], COV, 0.0)
+    for k in range(10):
+        for s in (1, 2, 3):
+            base = packet(s, est, np.zeros(10), peers=[p for p in (0, 1, 2, 3) if p != s])
+            a.receive(InPacket(sender=s, ref=base.ref, degree=3, names=base.names, sizes=base.sizes, data=base.data,
+                               stamp=0.4 * k - 0.5, seq=k), 0.4 * k)
+    res = a.step(4.0)
+    assert res is not None
+    delay = max(0.0, dict(res.blocks)["rx_age_p50_p95"][1] - 0.1)
+    assert dict(res.blocks)["gain_scale"] == pytest.approx([estimators.delay_scale(1.0, 4.0, delay)])
+    assert estimators.delay_scale(1.0, 4.0, delay) > estimators.delay_scale(1.0, 6.0, delay)
+
+
+def _agent_with(predict: bool, packets: list[tuple[float, tuple[float, float], tuple[float, float]]],
+                now: float) -> tuple[Agent, np.ndarray]:
+    """A point agent at the origin driving +x, after neighbour 1's packets ``(stamp, ref, velocity)``
+    (each received at its stamp), stepped every 0.1 s up to ``now``: the agent and its last command."""
+    cfg = AgentConfig(rate_hz=10.0, robot_model="point", gamma=0.6, a0=1.0, b0=0.5, neighbor_timeout=1.0)
+    a = Agent(cfg)
+    a.tuning.avoid_predict, a.tuning.avoid_hold = predict, 0.0
+    a.fix([0.0, 0.0, 0.0], COV, 0.0)
+    a.set_goal(Goal(f_star=np.array([1.0, 0.0, 1.0, 0.0, 0.0]), gamma_diag=np.array([1.0, 1.0, 0, 0, 0]),
+                    lambda_diag=np.zeros(5)))
+    est = ConsensusEstimator("PI", 0.6, 5)
+    for stamp, ref, vel in packets:
+        base = packet(1, est, np.zeros(10), ref=ref, velocity=vel)
+        a.receive(InPacket(sender=1, ref=ref, degree=1, names=base.names, sizes=base.sizes, data=base.data,
+                           stamp=stamp), stamp)
+    res = None
+    for t in np.arange(0.1, now + 1e-9, 0.1):
+        res = a.step(float(t))
+    assert res is not None
+    return a, res.command
+
+
+def test_avoidance_steers_around_where_a_neighbour_is_now_and_where_a_silent_one_stopped() -> None:
+    """A neighbour whose 0.6 s old packet puts it 0.5 m ahead, coming at 0.6 m/s: it is now 0.14 m
+    ahead, and the agent turns as it would for the same packet sent from there at rest; without the
+    prediction the packet's point is beyond safe_dist and nothing turns. A neighbour that falls
+    silent stays an obstacle where it stopped (its point moved on by PREDICT_CAP of its velocity)."""
+    stale = [(0.0, (0.5, 0.0), (-0.6, 0.0))]
+    moved = _agent_with(True, stale, 0.6)[1]
+    np.testing.assert_allclose(moved, _agent_with(True, [(0.0, (0.5 - 0.6 * 0.6, 0.0), (0.0, 0.0))], 0.6)[1],
+                               atol=1e-12)
+    assert moved[0] > 0.0 and moved[1] < -0.1 * moved[0]  # turned right
+    assert _agent_with(False, stale, 0.6)[1][1] == 0.0
+    np.testing.assert_allclose(_agent_with(True, [(0.0, (0.5, 0.0), (-0.1, 0.0))], 3.0)[0].neighbour_points([], 3.0),
+                               [[0.5 - 0.1 * PREDICT_CAP, 0.0]])  # the prediction stops at the cap
+    # silent: its last packet at t = 0 says 0.2 m ahead, coming at 0.05 m/s; timed out after 1 s
+    a, cmd = _agent_with(True, [(0.0, (0.2, 0.0), (-0.05, 0.0))], 2.0)
+    assert len(a.neighbors) == 0
+    np.testing.assert_allclose(a.neighbour_points([], 2.0), [[0.2 - 0.05 * PREDICT_CAP, 0.0]])
+    assert cmd[1] < 0.0  # still steered around
+    b, cmd = _agent_with(False, [(0.0, (0.2, 0.0), (-0.05, 0.0))], 2.0)
+    assert b.neighbour_points([], 2.0).shape == (0, 2) and cmd[1] == 0.0  # the thesis's agent forgot it

@@ -57,7 +57,9 @@ def run_case(name: str) -> dict[str, np.ndarray]:
               Parameter("neighbor_timeout", value=0.35), Parameter("edge_hold", value=0.25),
               # the trace predates the delay-aware gains; its scripted packets are old enough to
               # trigger them (the scale itself: test_estimators.py, test_agent_core.py)
-              Parameter("delay_aware", value=False)]
+              Parameter("delay_aware", value=False),
+              # and the avoidance of stale and silent neighbours (test_agent_core.py)
+              Parameter("avoid_predict", value=False), Parameter("avoid_hold", value=0.0)]
     params += [Parameter(k, value=v) for k, v in opts.items()]
     node = AgentNode(parameter_overrides=params)
     cmd, tx, est = Capture(), Capture(), Capture()
@@ -105,8 +107,8 @@ def run_case(name: str) -> dict[str, np.ndarray]:
                 ref = pose[:2] + rng.normal(0, 0.15, 2)
                 pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), int(rng.integers(1, 4))
                 states = rng.normal(0, 0.05, estimator.message_size)
-                blocks: list[tuple[str, object]] = list(
-                    zip([n for n, _ in estimator.layout], np.split(states, len(estimator.layout)), strict=True))
+                blocks: list[tuple[str, object]] = [("motion.v", (0.0, 0.0)), *zip(  # a neighbour at rest
+                    [n for n, _ in estimator.layout], np.split(states, len(estimator.layout)), strict=True)]
                 if opts["exchange"] == "ledger":
                     peers = [2, 3] if sender != 1 else [4]
                     blocks += pack_ledger(peers, rng.normal(0, 0.01, (len(peers), estimator.message_size)))
@@ -116,6 +118,9 @@ def run_case(name: str) -> dict[str, np.ndarray]:
             node._cycle(t)
     finally:
         node.destroy_node()
+    for m in tx.msgs:  # the trace predates the motion block (test_agent_core.py checks it): compare the rest
+        assert m.layout_names[0] == "motion.v" and m.layout_sizes[0] == 2
+        m.layout_names, m.layout_sizes, m.data = m.layout_names[1:], m.layout_sizes[1:], m.data[2:]
     out = {
         "cmd": np.array([[m.linear.x, m.linear.y, m.angular.z] for m in cmd.msgs]),
         "tx": np.array([[m.x, m.y, m.degree, m.seq, len(m.data)] for m in tx.msgs]),

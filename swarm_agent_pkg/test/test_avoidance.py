@@ -180,6 +180,38 @@ def test_head_on_encounter_both_pass_on_the_right(radius, offset):
     assert closest >= radius - 0.1 * dt * 0.1
 
 
+@pytest.mark.parametrize("dist", [0.13, 0.1, 0.05])
+@pytest.mark.parametrize("vel", [(0.1, 0.0), (0.08, 0.06), (0.03, -0.1), (-0.1, 0.02)])
+def test_hold_dist_removes_every_approach_and_nothing_else(dist, vel):
+    # a neighbour straight ahead within hold_dist: after the turn nothing of the velocity points
+    # at it, and what the turn left across the bearing is kept; beyond hold_dist, the thesis's turn
+    nb = [[dist, 0.0]]
+    held, _ = avoid([0.0, 0.0], vel, nb, config=AvoidanceConfig(hold_dist=0.15))
+    turned, _ = avoid([0.0, 0.0], vel, nb, config=AvoidanceConfig())
+    assert held[0] <= 1e-12
+    assert held[1] == pytest.approx(turned[1], abs=1e-12)
+    assert held[0] == pytest.approx(min(turned[0], 0.0), abs=1e-12)
+    far, _ = avoid([0.0, 0.0], vel, [[0.16, 0.0]], config=AvoidanceConfig(hold_dist=0.15))
+    np.testing.assert_array_equal(far, avoid([0.0, 0.0], vel, [[0.16, 0.0]])[0])
+
+
+def test_hold_dist_keeps_two_robots_pushed_together_apart():
+    # a goal on the other's point (a formation law that wants them in one place): without the hold
+    # the thesis's turn closes in along the cone's edge; with it the points never come nearer
+    # than hold_dist (up to one step), and they still move (around each other)
+    def closest(cfg):
+        a, b = np.array([-0.3, 0.0]), np.array([0.3, 0.01])
+        dt, near = 0.05, math.inf
+        for _ in range(400):
+            va, _ = avoid(a, 0.1 * (b - a) / np.linalg.norm(b - a), [b], config=cfg)
+            vb, _ = avoid(b, 0.1 * (a - b) / np.linalg.norm(a - b), [a], config=cfg)
+            a, b = a + dt * va, b + dt * vb
+            near = min(near, float(np.linalg.norm(a - b)))
+        return near
+    assert closest(AvoidanceConfig(neighbour_radius=0.105)) < 0.12
+    assert closest(AvoidanceConfig(neighbour_radius=0.105, hold_dist=0.15)) >= 0.15 - 2 * 0.05 * 0.1
+
+
 def test_wrap_angle():
     assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
     assert wrap_angle(-3 * math.pi / 2) == pytest.approx(math.pi / 2)
@@ -195,6 +227,7 @@ def test_wrap_angle():
         (lambda: AvoidanceConfig(safe_dist=0.1), "safe_dist: expected a finite value > collision_dist"),
         (lambda: AvoidanceConfig(collision_dist=-0.1), "collision_dist: expected a finite value > 0"),
         (lambda: AvoidanceConfig(neighbour_radius=0.0), "neighbour_radius"),
+        (lambda: AvoidanceConfig(hold_dist=-0.1), "hold_dist"),
         (lambda: avoidance_weight(-0.1), "dist: expected a distance >= 0"),
         (lambda: avoid([0.0, 0.0], [0.1, 0.0], [[0.1, 0.0, 0.0]]), r"neighbours: expected shape \(k, 2\)"),
         (lambda: avoid([0.0, 0.0, 0.0], [0.1, 0.0], [[0.1, 0.0]]), "ref: expected shape"),

@@ -43,6 +43,7 @@ from swarm_agent_pkg.core.connectivity import (
     fixed_point,
     laplacian_step_ok,
     network_map,
+    rayleigh_readout,
     readout,
     readout_ratio,
     simulate_connectivity,
@@ -700,6 +701,54 @@ def test_readout_ratio_411_by_hand() -> None:
     for i in range(5):
         nb = np.flatnonzero(a[i])
         assert readout_ratio(float(v2[i]), v2[nb], a[i, nb]) == pytest.approx(lam2, rel=1e-9)
+
+
+def test_rayleigh_readout_is_the_quotient_of_the_mean_free_x() -> None:
+    # of the exact averages of any x: x^T L x / |x - mean|^2 (numpy); of the Fiedler vector plus
+    # any multiple of 1: lambda_2; of an eigenvector of lambda_k: lambda_k
+    a = weighted_fig41()
+    lap = np.diag(a.sum(1)) - a
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        x = rng.normal(size=5)
+        z = [x.mean(), (x * x).mean(), (x * (lap @ x)).mean()]
+        assert rayleigh_readout(z) == pytest.approx(x @ lap @ x / np.sum((x - x.mean()) ** 2), rel=1e-12)
+    ev, vec = np.linalg.eigh(lap)
+    for k in range(1, 5):
+        x = vec[:, k] * 0.7 + 0.3
+        assert rayleigh_readout([x.mean(), (x * x).mean(), (x * (lap @ x)).mean()]) == pytest.approx(ev[k], rel=1e-9)
+    assert math.isnan(rayleigh_readout([1.0, 1.0, 0.5]))  # z2 - z1^2 = 0: no spread to read
+
+
+def test_the_rayleigh_readout_reaches_numpys_lambda2_before_412_and_changes_nothing_else() -> None:
+    """Fig 4.1 at 10 Hz with the fast set (designed on it): the three-channel consensus leaves x and the
+    (4.12) channels as they were (the third channel feeds nothing back); every agent's Rayleigh
+    estimate ends at numpy's lambda_2 and comes within 1 % sooner than (4.12)."""
+    a = fig41()
+    lam2 = lambda2_of(a)
+    fast = GAIN_SETS["fast"]
+    pis = {r: PowerIteration(fast, r) for r in ("4.12", "rayleigh")}
+    assert pis["rayleigh"].layout == [("x", 1), ("v", 3), ("w", 3)] and pis["rayleigh"].message_size == 7
+    x0 = np.random.default_rng(2).uniform(-1, 1, 5)
+    states = {r: [pi.init(float(v)) for v in x0] for r, pi in pis.items()}
+    first: dict[str, float | None] = {"4.12": None, "rayleigh": None}
+    for step in range(600):
+        for r, pi in pis.items():
+            msgs = np.array([pi.message(s) for s in states[r]])
+            states[r] = [pi.step(states[r][i], msgs[np.flatnonzero(a[i])], a[i, a[i] > 0], 0.1)
+                         for i in range(5)]
+            err = max(abs(pi.lambda2(s) - lam2) / lam2 for s in states[r])
+            if err > 0.01:
+                first[r] = None
+            elif first[r] is None:
+                first[r] = 0.1 * (step + 1)
+        for s_old, s_new in zip(states["4.12"], states["rayleigh"], strict=True):
+            assert s_new.x == pytest.approx(s_old.x, rel=1e-9, abs=1e-12)
+            assert s_new.est.v[:2] == pytest.approx(s_old.est.v, rel=1e-9, abs=1e-12)
+    assert all(pis["rayleigh"].lambda2(s) == pytest.approx(lam2, rel=1e-6) for s in states["rayleigh"])
+    assert first["rayleigh"] is not None and first["4.12"] is not None and first["rayleigh"] < first["4.12"]
+    with pytest.raises(CoreValueError, match=r"readout: expected one of 4\.12, rayleigh"):
+        PowerIteration(fast, "rq")
 
 
 # ------------------------------------------------------------------ 7. bad input

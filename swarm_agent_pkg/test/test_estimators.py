@@ -461,11 +461,19 @@ def test_delay_scale_keeps_delayed_consensus_inside_its_stability_region() -> No
     # just above grows
     assert delayed_consensus_growth(0.9 * math.pi / (2 * 8 * tau), lap, tau) < 0.5
     assert delayed_consensus_growth(1.1 * math.pi / (2 * 8 * tau), lap, tau) > 2.0
-    # the demo's a0 = 1 at 300 ms is outside; the scale with the pair bound 14 (>= 8) brings it in
+    # the demo's a0 = 1 at 300 ms is outside; the scale brings it in, with the pair bound 14 and
+    # with the exact 8 (Das's bound on a complete graph); at no margin up to the boundary, at the
+    # default 45 degrees to half of it (the disagreement then decays faster still)
     assert delayed_consensus_growth(1.0, lap, tau) > 2.0
-    s = delay_scale(1.0, 14.0, tau)
-    assert s * 14.0 * tau <= math.pi / 2 and s > (math.pi / (2 * 14.0 * tau)) / 1.25
-    assert delayed_consensus_growth(s, lap, tau) < 0.5
+    for bound in (14.0, 8.0):
+        s = delay_scale(1.0, bound, tau, phase_margin=0.0)
+        assert s * bound * tau <= math.pi / 2 and s > (math.pi / (2 * bound * tau)) / 1.25
+        assert delayed_consensus_growth(s, lap, tau) < 0.5
+        half = delay_scale(1.0, bound, tau)
+        assert half * bound * tau <= math.pi / 4 and half > (math.pi / (4 * bound * tau)) / 1.25
+        assert delayed_consensus_growth(half, lap, tau) < delayed_consensus_growth(s, lap, tau)
+    with pytest.raises(CoreValueError, match="phase_margin"):
+        delay_scale(1.0, 8.0, tau, phase_margin=math.pi / 2)
     # no delay, or a short one, leaves the gains alone; the factor is a power of 1 / 1.25
     assert delay_scale(1.0, 14.0, 0.0) == 1.0 and delay_scale(1.0, 14.0, 0.005) == 1.0
     assert math.log(delay_scale(1.0, 14.0, 0.7)) / math.log(1.25) == pytest.approx(

@@ -13,6 +13,7 @@ from swarm_agent_pkg.core.graph import (
     gaussian_weights,
     is_connected,
     laplacian,
+    local_lambda_max_bound,
     radius_graph,
     spectrum,
 )
@@ -70,6 +71,29 @@ def test_connectedness_agrees_with_lambda2_on_random_graphs():
         a = np.triu((rng.random((n, n)) < 0.3).astype(float), 1)
         a = a + a.T
         assert is_connected(a) == (np.sort(np.linalg.eigvalsh(np.diag(a.sum(1)) - a))[1] > 1e-9)
+
+
+def test_local_lambda_max_bounds_hold_on_random_graphs_and_are_exact_on_complete_ones():
+    """Das's bound from each agent's view (its degree, its neighbours' degrees and the neighbours
+    it shares with each) against numpy's largest Laplacian eigenvalue."""
+    rng = np.random.default_rng(11)
+    slack = []
+    for _ in range(300):
+        n = int(rng.integers(2, 25))
+        a = np.triu((rng.random((n, n)) < rng.uniform(0.1, 1.0)).astype(float), 1)
+        a = a + a.T
+        d = a.sum(1).astype(int)
+        common = (a @ a).astype(int)
+        local = [local_lambda_max_bound(int(d[i]), d[a[i] > 0], common[i][a[i] > 0]) for i in range(n)]
+        lam = float(np.linalg.eigvalsh(np.diag(d) - a)[-1])
+        bound = max(local)
+        assert lam <= bound + 1e-9
+        assert bound <= max((d[i] + d[j] for i, j in zip(*np.nonzero(a), strict=True)), default=0)
+        slack.append(bound - lam)
+    assert min(slack) < 1e-9  # attained (complete graphs among them)
+    for n in (2, 5, 8, 16):
+        assert local_lambda_max_bound(n - 1, [n - 1] * (n - 1), [n - 2] * (n - 1)) == n
+    assert local_lambda_max_bound(0, [], []) == 0.0
 
 
 def test_radius_graph_matches_brute_force():

@@ -29,6 +29,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "agent.safe_dist": (0.121, 5.0),
     "agent.alpha_wt": (0.01, 1.0),
     "agent.avoid_radius": (0.01, 1.0),
+    "agent.avoid_hold": (0.0, 1.0),
     # agent_node: connectivity.<name> is the parameter conn_<name>
     "connectivity.radius": (0.0, 1e6),
     "connectivity.epsilon": (1e-12, 0.999999),

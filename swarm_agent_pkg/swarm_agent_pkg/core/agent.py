@@ -19,6 +19,13 @@ benchmarks drive the same object.
   off-axis transform and the wheel limits, or ``(vx, vy)`` of a point robot. Every
   ``broadcast_every``-th cycle (staggered by robot id) the result carries the packet to send.
 
+Every packet begins with the agent's own block ``motion.v``: the velocity its controlled point
+was commanded this cycle (world frame, m/s, after avoidance and the wheel limits). Avoidance
+(``Tuning.avoid_predict``) steers around where a neighbour is now: its packet's point moved on by
+that velocity over the packet's age (sender stamp to now; at most ``PREDICT_CAP``). Under a slow,
+lossy radio the packets used are up to a second or two old, and a robot crossing at 0.1 m/s is
+then 0.1-0.2 m from where it said it was, as far as the avoidance reaches.
+
 A **task** (``FormationTask``, ``ConnectivityTask``, ``LocalizationTask``) names its packet blocks
 (``spec``: fixed blocks and, with the edge ledger, a ledger segment; every name carries the task's
 prefix, empty for formation, ``conn.`` for connectivity, ``loc.`` for localization, so one packet
@@ -42,7 +49,7 @@ import numpy.typing as npt
 from swarm_agent_pkg.core import avoidance, connectivity, connectivity_auto, estimators, formation, localization, motion
 from swarm_agent_pkg.core.control import CONTROLLERS, commanded_velocity
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, EstimatorState
-from swarm_agent_pkg.core.graph import gaussian_sigma, gaussian_weight
+from swarm_agent_pkg.core.graph import gaussian_sigma, gaussian_weight, local_lambda_max_bound
 from swarm_agent_pkg.core.packets import (
     LedgerSpec,
     NeighborTable,
@@ -78,6 +85,10 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 ESTIMATORS = ("PI", "P", "central")
+#: the agent's own packet block (module docstring): its controlled point's velocity
+MOTION_BLOCK = ("motion.v", 2)
+#: the longest age (s) a neighbour's point is moved on over: beyond it the velocity is a guess
+PREDICT_CAP = 1.0
 DISTANCE_SCHEMES = ("distance", "inverse_distance")
 EXCHANGES = ("ledger", "plain")
 ROBOT_MODELS = ("epuck", "point")
@@ -154,8 +165,9 @@ class AgentConfig:
     # on there)
     rounds: bool = False
     # the formation consensus's edge gains scaled down for the radio's measured delay
-    # (estimators.delay_scale: the p95 packet age plus the hold that losses add, the pair bound
-    # max_j (d_i + d_j) on lambda_max); false: a0, b0 as given whatever the radio does
+    # (estimators.delay_scale: the p95 packet age plus the hold that losses add, Das's bound
+    # max_j (d_i + d_j - shared neighbours) on lambda_max, 45 degrees of phase margin); false: a0,
+    # b0 as given whatever the radio does
     delay_aware: bool = True
 
     def __post_init__(self) -> None:
@@ -319,6 +331,14 @@ class Tuning:
     safe_dist: float = 0.2
     alpha_wt: float = 0.5
     avoid_radius: float = 0.07  # the disc a neighbour's body may be in around its reference point (Fig. 5.11)
+    # avoid where a neighbour is now: its packet's point moved on by the velocity it sent, over the
+    # packet's age (at most PREDICT_CAP), and one that timed out as an obstacle where it stopped;
+    # off, the points as sent, forgotten with the packets (the thesis's)
+    avoid_predict: bool = True
+    # no approach at all nearer than this (m, reference points; 0: off, the thesis's rule): a body lies
+    # within ref_offset + its 35 mm radius of its point, so two points 2 (0.035 + 0.035) = 0.14 m
+    # apart may touch; 0.15 keeps 10 mm
+    avoid_hold: float = 0.15
     lambda_diag: FloatArray = field(default_factory=lambda: np.full(5, 1e-3))
 
 
@@ -707,7 +727,7 @@ class Agent:
         by_name: dict[str, Task | None] = {"formation": self.formation, "connectivity": self.connectivity,
                                            "localization": self.localization}
         self.tasks: list[Task] = [t for n in cfg.tasks if (t := by_name[n]) is not None]
-        self.spec = [item for task in self.tasks for item in task.spec]
+        self.spec = [MOTION_BLOCK, *(item for task in self.tasks for item in task.spec)]
         self.leader = np.array(cfg.leader_velocity, dtype=float) if cfg.leader_velocity else None
         self.pose = PoseFilter()
         self.have_fix = False
@@ -724,6 +744,9 @@ class Agent:
         self.seq = 0
         self.rejected = 0
         self.last_tick: float | None = None
+        self.velocity = np.zeros(2)  # the controlled point's last commanded velocity (MOTION_BLOCK)
+        self.last_point: dict[int, FloatArray] = {}  # per neighbour held, the point its last packet gave
+        self.silent: dict[int, FloatArray] = {}  # per neighbour timed out, that point: an obstacle still
         self.latency: list[float] = []  # recent radio latencies (s): sender stamp to receipt
         self.latency_pct: list[float] | None = None
         self.last_seq: dict[int, int] = {}  # sender -> the last sequence number heard
@@ -836,6 +859,9 @@ class Agent:
         # in rounds a packet's age counts from its stamp: on the shared clock that is when it was
         # sent, while the receive time depends on which of the packet and the clock came first
         heard = pkt.stamp if self.cfg.rounds and pkt.stamp is not None else now
+        self.silent.pop(sender, None)
+        v = blocks[MOTION_BLOCK[0]]  # a robot that stops: about one cap of travel after it last spoke
+        self.last_point[sender] = ref + v * PREDICT_CAP if self.tuning.avoid_predict else ref
         self.neighbors.update(Received(sender=sender, t=heard, ref=ref, degree=int(pkt.degree), blocks=blocks,
                                        messages=messages, stamp=pkt.stamp))
         if pkt.stamp is not None:
@@ -849,6 +875,18 @@ class Agent:
                 self.last_seq[sender] = int(pkt.seq)
         return True
 
+    def neighbour_points(self, held: Sequence[Received], now: float) -> FloatArray:
+        """``(k, 2)`` where the neighbours of ``held`` are at ``now`` as far as avoidance knows:
+        each packet's point, moved on by its ``motion.v`` over its age (``Tuning.avoid_predict``)."""
+        pts = np.array([p.ref for p in held], dtype=float).reshape(len(held), 2)
+        if self.tuning.avoid_predict:
+            for i, p in enumerate(held):
+                sent = p.stamp if p.stamp is not None else p.t
+                pts[i] += p.blocks[MOTION_BLOCK[0]] * min(max(now - sent, 0.0), PREDICT_CAP)
+        if self.silent and self.tuning.avoid_predict:
+            pts = np.vstack([pts, *self.silent.values()])
+        return pts
+
     def _radio_stats(self, coupled: list[Received]) -> list[float]:
         """``[p50 age, p95 age, loss rate, gain scale]`` of the recent packets (module docstring of
         ``estimators.delay_scale`` for the scale). The delay beyond what the sampled consensus
@@ -861,8 +899,12 @@ class Agent:
         period = 1.0 / (self.cfg.broadcast_hz if self.cfg.broadcast_hz > 0 else self.cfg.rate_hz)
         delay = max(0.0, p95 - 1.0 / self.cfg.rate_hz) + period * loss / max(1.0 - loss, 1e-3)
         k = len(coupled)
-        lam_hi = max((k + max(p.degree, 1) for p in coupled), default=0)
-        scale = estimators.delay_scale(self.cfg.a0, float(lam_hi), delay) if self.cfg.delay_aware else 1.0
+        ids = {p.sender for p in coupled}
+        peers = [p.blocks.get("peers") for p in coupled]  # the formation ledger's: who the sender holds
+        lam_hi = local_lambda_max_bound(
+            k, [max(p.degree, 1, 0 if q is None else q.size) for p, q in zip(coupled, peers, strict=True)],
+            [0 if q is None else len(ids.intersection(int(v) for v in q)) for q in peers])
+        scale = estimators.delay_scale(self.cfg.a0, lam_hi, delay) if self.cfg.delay_aware else 1.0
         return [p50, p95, loss, scale]
 
     # -- the cycle ------------------------------------------------------------------------
@@ -874,6 +916,9 @@ class Agent:
         self.last_tick = now
         for gone in self.neighbors.expire(now):
             self.reconciled.pop(gone, None)
+            point = self.last_point.pop(gone, None)
+            if point is not None and self.tuning.avoid_predict:  # most likely stopped about there
+                self.silent[gone] = point
         if self.unfused:  # rounds: the fixes stamped before this cycle, in their order
             due = sorted((f for f in self.unfused if self._due(f[2], now)), key=lambda f: f[2])
             self.unfused = [f for f in self.unfused if not self._due(f[2], now)]
@@ -912,20 +957,23 @@ class Agent:
             vel = np.array([vx, ay * math.cos(kx * float(ref[0]))])
         command = np.zeros(2)
         if vel is not None:
-            if self.tuning.avoidance and held:
+            if self.tuning.avoidance and (held or self.silent):
                 cfg = avoidance.AvoidanceConfig(safe_dist=self.tuning.safe_dist, alpha_wt=self.tuning.alpha_wt,
-                                                neighbour_radius=self.tuning.avoid_radius)
-                vel, _ = avoidance.avoid(ref, vel, np.array([p.ref for p in held]), config=cfg)
+                                                neighbour_radius=self.tuning.avoid_radius,
+                                                hold_dist=self.tuning.avoid_hold)
+                vel, _ = avoidance.avoid(ref, vel, self.neighbour_points(held, now), config=cfg)
             if self.point:
                 command = np.array([float(vel[0]), float(vel[1])])
             else:
                 v, w = motion.reference_velocity_to_unicycle(float(pose[2]), vel, offset=self.h)
                 v, w = motion.saturate_unicycle(v, w, drive=self.drive)
                 command = np.array([float(v), float(w)])
+                vel = motion.unicycle_to_reference_velocity(float(pose[2]), v, w, offset=self.h)
+        self.velocity = np.zeros(2) if vel is None else np.asarray(vel, dtype=float)
         self.cycle += 1
         packet = None
         if (self.cycle - 1 - self.broadcast_phase) % self.broadcast_every == 0:
-            blocks = [b for task in self.tasks for b in task.blocks(ctx)]
+            blocks = [(MOTION_BLOCK[0], self.velocity), *(b for task in self.tasks for b in task.blocks(ctx))]
             names, sizes, data = pack_blocks(blocks)
             packet = OutPacket(seq=self.seq, ref=ref, degree=len(ctx.coupled), names=names, sizes=sizes, data=data)
             self.seq += 1

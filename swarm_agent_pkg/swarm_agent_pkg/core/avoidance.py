@@ -76,16 +76,22 @@ class AvoidanceConfig:
         alpha_wt: turning exponent, ``0 < alpha_wt <= 1``.
         neighbour_radius: radius of the disc around a neighbour's reference point that may
             hold its body (m); thesis Fig. 5.11: 0.07.
+        hold_dist: nearer than this to a neighbour's reference point (m) the velocity loses its
+            component toward it, after the turn (ours; 0, the default, leaves the thesis's rule,
+            which keeps the speed and may close in at the cone's edge). It acts only within
+            ``safe_dist``.
     """
 
     safe_dist: float = 0.2
     collision_dist: float = 0.12
     alpha_wt: float = 1.0
     neighbour_radius: float = 0.07
+    hold_dist: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive("collision_dist", self.collision_dist)
         check_positive("neighbour_radius", self.neighbour_radius)
+        check_nonnegative("hold_dist", self.hold_dist)
         if not (math.isfinite(self.safe_dist) and self.safe_dist > self.collision_dist):
             raise CoreValueError(
                 f"safe_dist: expected a finite value > collision_dist = {self.collision_dist!r}, "
@@ -198,6 +204,16 @@ def avoid(
     bearing = math.atan2(offsets[j, 1], offsets[j, 0])
     th0 = _right_tangent(th, bearing, dist, config)
     if th0 is None:  # the heading already clears the neighbour's disc
-        return Avoidance(vel.copy(), wt)
+        return Avoidance(_hold_off(vel.copy(), offsets, dists, config), wt)
     new = th - wrap_angle(th - th0) * wt**config.alpha_wt
-    return Avoidance(np.array([speed * math.cos(new), speed * math.sin(new)]), wt)
+    return Avoidance(_hold_off(np.array([speed * math.cos(new), speed * math.sin(new)]), offsets, dists, config), wt)
+
+
+def _hold_off(vel: FloatArray, offsets: FloatArray, dists: FloatArray, config: AvoidanceConfig) -> FloatArray:
+    """``vel`` without its component toward each neighbour nearer than ``hold_dist``."""
+    for j in np.flatnonzero((dists < config.hold_dist) & (dists > 0.0)):
+        b = offsets[j] / dists[j]
+        toward = float(vel @ b)
+        if toward > 0.0:
+            vel = vel - toward * b
+    return vel

@@ -11,6 +11,17 @@ where ``z1_i``, ``z2_i`` are agent ``i``'s PI average-consensus estimates (4.9-4
 ``|x|^2 / n = (k3 - k2 lambda_2) / k3``, so every agent reads ``lambda_2^i = (k3 / k2)(1 - z2_i)``
 (4.12, :func:`readout`); (4.11), ``(L x)_i / x_i``, is given for comparison (:func:`readout_ratio`;
 the thesis prints it as ``-sum_j L_ij x^j / x^i``, whose sign is a misprint: ``L v_2 = lambda_2 v_2``).
+
+A third read-out (ours, ``PowerIteration(readout="rayleigh")``, the default design's): the
+consensus also averages ``x_i (L x)_i`` (the agent has ``(L x)_i``: it is the Laplacian term of its
+own update), and ``lambda_2^i = z3_i / (z2_i - z1_i^2)``, the Rayleigh quotient
+``x^T L x / |x - Ave(x)|^2`` of the current ``x`` (``L 1 = 0``, so the mean does not count). At the
+fixed point it is exactly ``lambda_2``. It does not wait for the norm of ``x`` to settle, which
+(4.12) reads and which settles only as fast as the loop through the lagging consensus; an error of
+angle ``theta`` off the Fiedler direction costs at most ``(lambda_n - lambda_2) sin^2 theta``
+(second order), and none where ``x`` mixes eigenvectors of nearly equal eigenvalues. The
+consensus carries three channels instead of two (two more floats per packet); the loop (4.3) is
+unchanged (the third channel feeds nothing back).
 Weights are the Gaussian ``a_ij = exp(-d_ij^2 / (2 sigma^2))`` within the radius
 (``graph.gaussian_weight``), and the maintenance law (4.23), :func:`control`, moves agent ``k`` by
 ``u_k = sum_j -a_kj (x_k - x_j)^2 (p_k - p_j) / sigma^2``.
@@ -61,6 +72,7 @@ from swarm_common.validate import CoreValueError, as_array, as_symmetric, check_
 __all__ = [
     "GAIN_NAMES",
     "GAIN_SETS",
+    "READOUTS",
     "ConnectivityGains",
     "ConnectivityRun",
     "FixedPowerIteration",
@@ -75,6 +87,7 @@ __all__ = [
     "fixed_point_norm",
     "laplacian_step_ok",
     "network_map",
+    "rayleigh_readout",
     "readout",
     "readout_ratio",
     "simulate_connectivity",
@@ -82,6 +95,9 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
+
+#: how an agent reads lambda_2 (module docstring): the thesis's (4.12), or the Rayleigh quotient
+READOUTS = ("4.12", "rayleigh")
 
 
 class GainError(CoreValueError):
@@ -228,6 +244,14 @@ def readout(gains: ConnectivityGains, z2: object) -> FloatArray:
     return np.asarray((gains.k3 / gains.k2) * (1.0 - np.asarray(z2, dtype=np.float64)), dtype=np.float64)
 
 
+def rayleigh_readout(z: object) -> float:
+    """The Rayleigh read-out ``z3 / (z2 - z1^2)`` from ``z = [Ave(x), Ave(x^2), Ave(x L x)]``
+    estimates (module docstring); NaN while ``z2 - z1^2 <= 0``."""
+    v = np.asarray(z, dtype=np.float64).reshape(-1)
+    den = float(v[1] - v[0] * v[0])
+    return float(v[2] / den) if den > 0.0 else math.nan
+
+
 def readout_ratio(x_i: float, x_j: object, a_ij: object) -> float:
     """(4.11) as ``(L x)_i / x_i = sum_j a_ij (x_i - x_j) / x_i``; NaN where ``x_i = 0``."""
     lx = float(np.sum(np.asarray(a_ij, dtype=np.float64) * (x_i - np.asarray(x_j, dtype=np.float64))))
@@ -272,37 +296,53 @@ class PowerState:
 
 @dataclass(frozen=True)
 class PowerIteration:
-    """One agent's decentralized power iteration (module docstring)."""
+    """One agent's decentralized power iteration (module docstring), read out by (4.12) or, with
+    ``readout="rayleigh"``, by the Rayleigh quotient of a third consensus channel."""
 
     gains: ConnectivityGains
+    readout: str = "4.12"
     consensus: ConsensusEstimator = field(init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "consensus", ConsensusEstimator("PI", self.gains.gamma, 2, cap=self.gains.cap))
+        if self.readout not in READOUTS:
+            raise CoreValueError(f"readout: expected one of {', '.join(READOUTS)}, got {self.readout!r}")
+        object.__setattr__(self, "consensus", ConsensusEstimator("PI", self.gains.gamma, self.dim, cap=self.gains.cap))
 
-    #: broadcast blocks: the component x, the consensus states v (= z) and w
-    LAYOUT = (("x", 1), ("v", 2), ("w", 2))
+    @property
+    def dim(self) -> int:
+        """The consensus's channels: ``[x, x^2]``, and ``x (L x)_i`` for the Rayleigh read-out."""
+        return 3 if self.readout == "rayleigh" else 2
 
     @property
     def layout(self) -> list[tuple[str, int]]:
-        return list(self.LAYOUT)
+        """Broadcast blocks: the component x, the consensus states v (= z) and w."""
+        return [("x", 1), ("v", self.dim), ("w", self.dim)]
 
     @property
     def message_size(self) -> int:
-        return 5
+        return 1 + 2 * self.dim
+
+    def _inputs(self, x: float, lx: float) -> list[float]:
+        return [x, x * x, x * lx] if self.dim == 3 else [x, x * x]
 
     def init(self, x0: float) -> PowerState:
         """A fresh state from the component ``x0`` (random, nonzero in the Fiedler direction)."""
         x = float(x0)
         if not math.isfinite(x):
             raise CoreValueError(f"x0: expected a finite value, got {x0!r}")
-        return PowerState(x=x, est=self.consensus.init([x, x * x]))
+        return PowerState(x=x, est=self.consensus.init(self._inputs(x, 0.0)))  # no neighbour heard: (L x)_i unknown
 
     def message(self, state: PowerState) -> FloatArray:
-        return np.concatenate([[state.x], self.consensus.message(state.est, [state.x, state.x**2])])
+        return np.concatenate([[state.x], state.est.v, state.est.w])
 
     def lambda2(self, state: PowerState) -> float:
-        """This agent's estimate of lambda_2 by (4.12)."""
+        """This agent's estimate of lambda_2: (4.12), or the Rayleigh quotient (module docstring),
+        which falls back to (4.12) while its denominator ``z2 - z1^2`` is not positive (the
+        consensus's first exchanges, before its estimates are averages of anything)."""
+        if self.dim == 3:
+            lam = rayleigh_readout(state.est.v)
+            if math.isfinite(lam):
+                return lam
         return float(readout(self.gains, state.est.v[1]))
 
     def step(
@@ -316,14 +356,16 @@ class PowerIteration:
         neighbor_degrees: object | None = None,
         neighbor_ids: Sequence[int] | None = None,
     ) -> PowerState:
-        """Advance by ``dt`` from the ``k`` neighbours' messages ``(k, 5)`` and edge weights ``a_ij`` ``(k,)``."""
+        """Advance by ``dt`` from the ``k`` neighbours' messages ``(k, message_size)`` and edge weights
+        ``a_ij`` ``(k,)``."""
         g = self.gains
+        size = self.message_size
         msgs = as_array("messages", messages)
         if msgs.size == 0:
-            msgs = np.zeros((0, 5))
-        if msgs.ndim != 2 or msgs.shape[1] != 5:
-            raise CoreValueError(f"messages: expected shape (k, 5) ([x, v1, v2, w1, w2] per neighbour), "
-                                 f"got {msgs.shape}")
+            msgs = np.zeros((0, size))
+        if msgs.ndim != 2 or msgs.shape[1] != size:
+            raise CoreValueError(f"messages: expected shape (k, {size}) ([x, v, w] per neighbour, v and w of "
+                                 f"{self.dim}), got {msgs.shape}")
         k = msgs.shape[0]
         a = as_array("weights", weights).reshape(-1)
         if a.size != k:
@@ -332,11 +374,12 @@ class PowerIteration:
         x = state.x
         ones = np.ones(k)
         ids = None if neighbor_ids is None else np.asarray(neighbor_ids, dtype=np.int64)
-        est = self.consensus.step(state.est, [x, x * x], msgs[:, 1:], g.kp * ones, step, b=g.ki * ones,
+        lx = float(np.sum(a * (x - msgs[:, 0])))  # (L x)_i
+        est = self.consensus.step(state.est, self._inputs(x, lx), msgs[:, 1:], g.kp * ones, step, b=g.ki * ones,
                                   degree=degree, neighbor_degrees=neighbor_degrees, neighbor_ids=ids)
         # the eigenvector step uses the averages just updated (one step less delay in the loop)
         z1, z2 = float(est.v[0]), float(est.v[1])
-        u = -g.k1 * z1 - g.k2 * float(np.sum(a * (x - msgs[:, 0])))
+        u = -g.k1 * z1 - g.k2 * lx
         mu = g.k3 * (z2 - 1.0)
         arg = min(-mu * step, 700.0)  # a diverging run (gains unstable at this rate) ends in inf, not an exception
         decay = math.exp(arg)
@@ -386,12 +429,12 @@ class FixedPowerIteration:
     ``consensus``, ``gains``, ``switches``, ``message``, ``step``, ``reconcile``, ``lambda2``),
     which the agent's connectivity task and :func:`simulate_connectivity` drive."""
 
-    message_size = 5
     switches = 0
 
-    def __init__(self, gains: ConnectivityGains, x0: float) -> None:
-        self.pi = PowerIteration(gains)
+    def __init__(self, gains: ConnectivityGains, x0: float, readout: str = "4.12") -> None:
+        self.pi = PowerIteration(gains, readout)
         self.state = self.pi.init(x0)
+        self.message_size = self.pi.message_size
 
     @property
     def layout(self) -> list[tuple[str, int]]:
@@ -494,7 +537,7 @@ def simulate_connectivity(
     for s in range(steps + 1):
         a, lap = graph_at(s)
         xs[s] = [ag.state.x for ag in agents]
-        zs[s] = [ag.state.est.v for ag in agents]
+        zs[s] = [ag.state.est.v[:2] for ag in agents]
         est[s] = [ag.lambda2() for ag in agents]
         if not (np.all(np.isfinite(xs[s])) and np.all(np.isfinite(zs[s]))
                 and np.max(np.abs(xs[s])) < 1e6 and np.max(np.abs(zs[s])) < 1e12):

@@ -63,7 +63,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from swarm_agent_pkg.core.connectivity import ConnectivityGains, PowerIteration, PowerState
+from swarm_agent_pkg.core.connectivity import READOUTS, ConnectivityGains, PowerIteration, PowerState
 from swarm_agent_pkg.core.estimators import ConsensusEstimator, consensus_radius
 from swarm_common.limits import RANGES
 from swarm_common.validate import CoreValueError, as_array, check_positive
@@ -153,12 +153,15 @@ class AutoDesign:
     rate_hz: float
     n_max: int
     ratio: float = 15.0
+    readout: str = "rayleigh"
     g_hat: float = field(init=False)
 
     def __post_init__(self) -> None:
         check_positive("rate_hz", self.rate_hz)
         if isinstance(self.n_max, bool) or not isinstance(self.n_max, (int, np.integer)) or self.n_max < 2:
             raise CoreValueError(f"n_max: expected the largest swarm size, an integer >= 2, got {self.n_max!r}")
+        if self.readout not in READOUTS:
+            raise CoreValueError(f"readout: expected one of {', '.join(READOUTS)}, got {self.readout!r}")
         g = gamma_hat(float(self.ratio))
         if consensus_radius(g, KP_HAT, KI_HAT, 1.0, _stability_modes(float(self.ratio))) >= 1.0:
             raise CoreValueError(f"ratio {self.ratio:g}: the consensus design is not stable on every mode")
@@ -293,24 +296,25 @@ class AutoPowerIteration:
     steps with the gains of its rounded bounds, remade when they change (``switches`` counts it).
     """
 
-    LAYOUT = (*PowerIteration.LAYOUT, ("net", FLOOD_SIZE))
-
     def __init__(self, design: AutoDesign, x0: float) -> None:
         self.design = design
         self.flood = Flood(design.hops)
         self.bounds: Bounds | None = None
         self.pi: PowerIteration | None = None
         self.switches = 0
-        # the consensus's init does not depend on the gains (v = the input, w = 0)
-        self.state = _PLACEHOLDER_PI.init(x0)
+        # before the first design: an iteration whose layout, ledger and init are the same (they
+        # do not depend on the gains: v = the input, w = 0)
+        self._blank = PowerIteration(_PLACEHOLDER_GAINS, design.readout)
+        self.state = self._blank.init(x0)
+        self._base = self._blank.message_size
 
     @property
     def layout(self) -> list[tuple[str, int]]:
-        return list(self.LAYOUT)
+        return [*self._blank.layout, ("net", FLOOD_SIZE)]
 
     @property
     def message_size(self) -> int:
-        return 5 + FLOOD_SIZE
+        return self._base + FLOOD_SIZE
 
     @property
     def gains(self) -> ConnectivityGains | None:
@@ -320,14 +324,14 @@ class AutoPowerIteration:
     def consensus(self) -> ConsensusEstimator:
         """The consensus of the current gains (before the first design: one whose ledger and
         layout are the same; those do not depend on the gains)."""
-        return (self.pi or _PLACEHOLDER_PI).consensus
+        return (self.pi or self._blank).consensus
 
     def message(self) -> FloatArray:
         x, est = self.state.x, self.state.est
         return np.concatenate([[x], est.v, est.w, self.flood.block])
 
     def lambda2(self) -> float:
-        """(4.12) with the current gains; NaN before the first design."""
+        """The design's read-out with the current gains; NaN before the first design."""
         return math.nan if self.pi is None else self.pi.lambda2(self.state)
 
     def reconcile(self, sender: int, entry: object) -> None:
@@ -348,20 +352,20 @@ class AutoPowerIteration:
                                  f"got {msgs.shape}")
         a = as_array("weights", weights).reshape(-1)
         k = msgs.shape[0]
-        self.flood.update(k, a, msgs[:, 5:])
+        self.flood.update(k, a, msgs[:, self._base:])
         if not self.flood.settled:
             return
         b = self.flood.bounds().rounded()
         if b != self.bounds:
             if not (b.lambda_hi > 0.0 and b.lambda_w > 0.0):
                 return  # nobody has a neighbour: nothing to estimate yet
-            self.pi = PowerIteration(self.design.gains(b))
+            self.pi = PowerIteration(self.design.gains(b), self.design.readout)
             self.switches += self.bounds is not None
             self.bounds = b
         assert self.pi is not None
         nd = np.maximum(msgs[:, 5], 1.0)
-        self.state = self.pi.step(self.state, msgs[:, :5], a, dt, degree=k, neighbor_degrees=nd,
+        self.state = self.pi.step(self.state, msgs[:, :self._base], a, dt, degree=k, neighbor_degrees=nd,
                                   neighbor_ids=neighbor_ids)
 
 
-_PLACEHOLDER_PI = PowerIteration(ConnectivityGains(gamma=1.0, kp=1.0, ki=1.0, k1=1.0, k2=1.0, k3=1.0))
+_PLACEHOLDER_GAINS = ConnectivityGains(gamma=1.0, kp=1.0, ki=1.0, k1=1.0, k2=1.0, k3=1.0)

@@ -142,20 +142,27 @@ def consensus_radius(gamma: float, kp: float, ki: float, dt: float, modes: objec
     return max(math.exp(-gamma * dt), float(np.max(np.abs(ev))) if ev.size else 0.0)
 
 
-def delay_scale(a: float, lambda_hi: float, delay: float, quantum: float = 1.25) -> float:
+def delay_scale(a: float, lambda_hi: float, delay: float, phase_margin: float = math.pi / 4,
+                quantum: float = 1.25) -> float:
     """The factor (<= 1) on a consensus's edge gains ``a`` for messages ``delay`` seconds old.
 
     Delayed consensus ``x' = -a L x(t - tau)`` is stable if and only if
     ``tau < pi / (2 a lambda_max(L))`` (Olfati-Saber and Murray 2004, Theorem 10; the thesis's
-    Ch. 3 quotes it). With ``lambda_hi >= lambda_max`` (e.g. ``max_(i~j)(d_i + d_j)``, a bound each
-    agent has from its neighbours' degrees) the factor ``min(1, pi / (2 a lambda_hi tau))`` keeps
-    the delayed loop inside that region; it is rounded down to a power of ``1 / quantum`` so
-    that agents whose measured delays differ a little still use the same gains (the edge fluxes
-    stay symmetric). ``delay`` <= 0 or ``a lambda_hi`` = 0 give 1.
+    Ch. 3 quotes it). Per Laplacian mode its loop ``a lambda exp(-s tau) / s`` crosses over at
+    ``a lambda`` with phase margin ``pi / 2 - a lambda tau``: at the boundary none is left, and
+    the sampled, lossy, PI loop of the agents rings there (the disagreement the formation then
+    acts on). With ``lambda_hi >= lambda_max`` (``graph.local_lambda_max_bound``, from the
+    neighbours' degrees and peers) the factor ``min(1, (pi / 2 - phase_margin) / (a lambda_hi
+    tau))`` keeps ``phase_margin`` on every mode (45 degrees: half the gain the boundary allows).
+    It is rounded down to a power of ``1 / quantum`` so that agents whose measured delays differ a
+    little still use the same gains (the edge fluxes stay symmetric). ``delay`` <= 0 or
+    ``a lambda_hi`` = 0 give 1.
     """
+    if not 0.0 <= phase_margin < math.pi / 2:
+        raise CoreValueError(f"phase_margin: expected a value in [0, pi / 2) rad, got {phase_margin!r}")
     if not (delay > 0.0 and a * lambda_hi > 0.0):
         return 1.0
-    raw = math.pi / (2.0 * a * lambda_hi * delay)
+    raw = (math.pi / 2.0 - phase_margin) / (a * lambda_hi * delay)
     if raw >= 1.0:
         return 1.0
     return float(quantum ** math.floor(math.log(raw) / math.log(quantum)))

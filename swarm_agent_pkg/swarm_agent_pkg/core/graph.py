@@ -25,6 +25,7 @@ __all__ = [
     "gaussian_weights",
     "is_connected",
     "laplacian",
+    "local_lambda_max_bound",
     "radius_graph",
     "spectrum",
 ]
@@ -115,6 +116,20 @@ def degrees(adjacency: object) -> npt.NDArray[np.int64]:
     np.fill_diagonal(a, 0.0)
     counts: npt.NDArray[np.int64] = np.count_nonzero(a, axis=1).astype(np.int64)
     return counts
+
+
+def local_lambda_max_bound(degree: int, neighbor_degrees: Iterable[int], common: Iterable[int]) -> float:
+    """An agent's part of Das's bound on the largest eigenvalue of the unweighted Laplacian.
+
+    ``lambda_max(L) <= max over edges i~j of (d_i + d_j - |N_i & N_j|)`` (K. C. Das, "An improved
+    upper bound for Laplacian graph eigenvalues", Linear Algebra Appl. 368, 2003): this agent's
+    edges give ``max_j (degree + d_j - c_j)`` with ``c_j`` the neighbours it shares with ``j``
+    (known from ``j``'s packet when it lists its peers; 0 when not, which leaves the weaker
+    ``d_i + d_j``). Exact on a complete graph (``n``, where ``d_i + d_j`` gives ``2 n - 2``); the
+    network maximum bounds ``lambda_max``. 0 for an agent without neighbours.
+    """
+    return float(max((degree + int(d) - int(c) for d, c in zip(neighbor_degrees, common, strict=True)),
+                     default=0))
 
 
 def is_connected(adjacency: object) -> bool:

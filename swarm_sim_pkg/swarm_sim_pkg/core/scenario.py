@@ -130,6 +130,8 @@ SCHEMA: dict[str, Any] = {
         "safe_dist": 0.2,
         "alpha_wt": 0.5,
         "avoid_radius": 0.07,
+        "avoid_predict": True,
+        "avoid_hold": 0.15,
         "ref_offset": 0.035,
         "damping": 0.0,
         "zeta_gain": 0.0,
@@ -296,7 +298,7 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     for k, allowed in AGENT_CHOICES.items():
         if agent[k] not in allowed:
             raise ScenarioError(f"{path}: 'agent.{k}' must be one of {', '.join(allowed)}, got {agent[k]!r}")
-    for k in ("broadcast_stagger", "avoidance", "delay_aware"):
+    for k in ("broadcast_stagger", "avoidance", "delay_aware", "avoid_predict"):
         _bool(path, f"agent.{k}", agent[k])
     sim = raw["sim"]
     sim["step"] = _ranged(path, "sim.step", sim["step"])
