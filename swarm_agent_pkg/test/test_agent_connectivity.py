@@ -86,7 +86,7 @@ def test_packets_carry_every_task_under_its_prefix_and_bad_ones_are_counted() ->
         ag.locate([0.0, 0.0, 0.0])
         ag.set_goal(Goal(f_star=np.array([0, 0, 0.1, 0, 0.1]), gamma_diag=np.ones(5), lambda_diag=np.zeros(5)))
     pk = a.step(0.0).packet
-    assert pk.names == ["motion.v", "v", "w", "peers", "ledger", "conn.x", "conn.v", "conn.w", "conn.net", "conn.peers",
+    assert pk.names == ["agent", "v", "w", "peers", "ledger", "conn.x", "conn.v", "conn.w", "conn.net", "conn.peers",
                         "conn.ledger"]
     good = InPacket(sender=0, ref=(0.5, 0.0), degree=0, names=pk.names, sizes=pk.sizes, data=pk.data)
     assert b.receive(good, 0.0)

@@ -18,8 +18,8 @@ COV = np.diag([1e-4, 1e-4, 4e-4])
 
 
 def packet(sender: int, est: ConsensusEstimator, states: np.ndarray, ref=(0.5, 0.0), peers=(), entries=None,
-           ledger: bool = True, velocity=(0.0, 0.0)) -> InPacket:
-    blocks: list[tuple[str, object]] = [("motion.v", velocity), *
+           ledger: bool = True, velocity=(0.0, 0.0), scale: float = 1.0) -> InPacket:
+    blocks: list[tuple[str, object]] = [("agent", (*velocity, scale)), *
         zip([n for n, _ in est.layout], np.split(states, len(est.layout)), strict=True)]
     if ledger:
         blocks += pack_ledger(list(peers), np.zeros((len(peers), est.message_size)) if entries is None else entries)
@@ -42,7 +42,7 @@ def test_no_fix_no_cycle_output() -> None:
     a.fix([0.0, 0.0, 0.0], COV, 0.1)
     res = a.step(0.2)
     assert res is not None and np.all(res.command == 0.0)  # no goal yet: stand still
-    assert res.packet is not None and res.packet.names == ["motion.v", "v", "w", "peers", "ledger"]
+    assert res.packet is not None and res.packet.names == ["agent", "v", "w", "peers", "ledger"]
 
 
 def test_first_cycle_command_is_the_formation_law_through_the_unicycle_transform() -> None:
@@ -249,6 +249,32 @@ def test_the_delay_scale_counts_the_neighbours_shared_on_a_complete_graph() -> N
     delay = max(0.0, dict(res.blocks)["rx_age_p50_p95"][1] - 0.1)
     assert dict(res.blocks)["gain_scale"] == pytest.approx([estimators.delay_scale(1.0, 4.0, delay)])
     assert estimators.delay_scale(1.0, 4.0, delay) > estimators.delay_scale(1.0, 6.0, delay)
+
+
+def test_each_edge_takes_the_smaller_scale_of_its_ends_and_a_bad_scale_is_refused() -> None:
+    """Two agents whose radios measured differently (scales 1 and 0.512) use the same gain on their
+    edge: an agent steps exactly as it does when its own measurement gives the neighbour's scale.
+    A packet whose scale is not in (0, 1] is dropped and counted."""
+    def f_hat_after(own: float, theirs: float) -> np.ndarray:
+        a = Agent(AgentConfig(robot_id=0, rate_hz=10.0, a0=1.0, b0=0.5))
+        a.fix([0.0, 0.0, 0.0], COV, 0.0)
+        a.set_goal(Goal(f_star=np.array([0.0, 0.0, 0.1, 0.0, 0.1]), gamma_diag=np.ones(5), lambda_diag=np.zeros(5)))
+        a.receive(packet(1, a.formation.est, np.full(10, 0.3), scale=theirs), 0.05)
+        a.radio_stats = [0.0, 0.0, 0.0, own]  # what its own radio measurement gave
+        a.cycle = 1  # not a cycle that remeasures (once a second)
+        a.step(0.1)
+        return a.formation.f_hat
+
+    np.testing.assert_array_equal(f_hat_after(1.0, 0.512), f_hat_after(0.512, 1.0))
+    assert not np.allclose(f_hat_after(1.0, 0.512), f_hat_after(1.0, 1.0))
+    from swarm_agent_pkg.core.agent import edge_scales
+    a = Agent(AgentConfig(robot_id=0))
+    a.fix([0.0, 0.0, 0.0], COV, 0.0)
+    for bad in (0.0, -0.5, 1.5):
+        with pytest.raises(PacketError, match=r"agent: expected a gain scale in \(0, 1\]"):
+            a.receive(packet(1, a.formation.est, np.zeros(10), scale=bad), 0.0)
+    assert a.rejected == 3 and len(a.neighbors) == 0
+    assert edge_scales(0.8, []).shape == (0,)
 
 
 def _agent_with(predict: bool, packets: list[tuple[float, tuple[float, float], tuple[float, float]]],

@@ -64,8 +64,8 @@ def test_static_agents_recover_the_centralized_covariance() -> None:
         assert np.linalg.norm(p_i - truth) / np.linalg.norm(truth) < 0.05
         assert np.linalg.norm(np.array(b["target_7"]) - TARGET) < 4 * math.sqrt(np.trace(truth))
         assert b["loc_readings"] == [150.0] and b["loc_resets"] == [0.0]
-    assert res[0].packet.names == ["motion.v", "loc.v", "loc.w", "loc.peers", "loc.ledger"]
-    assert res[0].packet.sizes[:3] == [2, 5, 5]
+    assert res[0].packet.names == ["agent", "loc.v", "loc.w", "loc.peers", "loc.ledger"]
+    assert res[0].packet.sizes[:3] == [3, 5, 5]
 
 
 @pytest.mark.slow

@@ -36,14 +36,14 @@ def spin_until(ex, cond, timeout=20.0):
     return cond()
 
 
-def packet(sender, data, names=("motion.v", "v", "w", "peers", "ledger"), sizes=(2, 5, 5, 1, 10), x=0.5, y=0.5,
+def packet(sender, data, names=("agent", "v", "w", "peers", "ledger"), sizes=(3, 5, 5, 1, 10), x=0.5, y=0.5,
            peers=(3.0,), ledger=(0.0,) * 10):
-    """A packet of the default (ledger) exchange: the sender's velocity (at rest), states, then its
-    entry for agent 3."""
+    """A packet of the default (ledger) exchange: the sender's agent block (at rest, unscaled), states,
+    then its entry for agent 3."""
     p = RadioPacket()
     p.sender, p.x, p.y, p.degree = sender, x, y, 1
     tail = [*peers, *ledger] if "peers" in names else []
-    head = [0.0, 0.0] if "motion.v" in names else []
+    head = [0.0, 0.0, 1.0] if "agent" in names else []
     p.layout_names, p.layout_sizes, p.data = list(names), list(sizes), [float(v) for v in [*head, *data, *tail]]
     return p
 
@@ -88,11 +88,11 @@ def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
         pub_fix.publish(fix)
         assert spin_until(ex, lambda: len(got["tx"]) >= 2 and len(got["cmd"]) >= 2)
         tx = got["tx"][-1]
-        assert tx.sender == 3 and list(tx.layout_names) == ["motion.v", "v", "w", "peers", "ledger"]
-        assert list(tx.layout_sizes) == [2, 5, 5, 0, 0]  # no neighbours yet: an empty ledger
+        assert tx.sender == 3 and list(tx.layout_names) == ["agent", "v", "w", "peers", "ledger"]
+        assert list(tx.layout_sizes) == [3, 5, 5, 0, 0]  # no neighbours yet: an empty ledger
         assert tx.x == pytest.approx(0.035) and tx.y == pytest.approx(0.0)
         # expected command: first-order law at the reference point, facing +x -> pure forward
-        y = np.asarray(tx.data[2:7])  # after the motion block
+        y = np.asarray(tx.data[3:8])  # after the agent block
         vel = formation.first_order_velocity([0.035, 0.0], y, goal.f_star, goal.gamma_diag, [0.0] * 5)
         assert vel[0] > 0
         v, w = motion.saturate_unicycle(*motion.reference_velocity_to_unicycle(0.0, vel))
@@ -106,9 +106,9 @@ def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
         # ledger-less packet -> 1 neighbour, 5 rejected
         pub_rx.publish(packet(5, np.arange(10.0) * 0.01))
         pub_rx.publish(packet(6, [math.nan] + [0.0] * 9))
-        pub_rx.publish(packet(7, [0.0] * 8, sizes=(2, 4, 4, 1, 10)))
+        pub_rx.publish(packet(7, [0.0] * 8, sizes=(3, 4, 4, 1, 10)))
         pub_rx.publish(packet(8, [0.0] * 10, ledger=(math.nan,) + (0.0,) * 9))
-        pub_rx.publish(packet(9, [0.0] * 10, sizes=(2, 5, 5, 2, 20), peers=(3.0, 3.0), ledger=(0.0,) * 20))
+        pub_rx.publish(packet(9, [0.0] * 10, sizes=(3, 5, 5, 2, 20), peers=(3.0, 3.0), ledger=(0.0,) * 20))
         pub_rx.publish(packet(10, [0.0] * 10, names=("v", "w"), sizes=(5, 5)))
         assert spin_until(ex, lambda: agent.agent.rejected == 5 and len(agent.agent.neighbors) == 1)
         n0, t0 = len(got["est"]), len(got["tx"])
@@ -116,8 +116,8 @@ def test_agent_drops_bad_packets_and_drives_toward_the_goal(ctx):
         est = got["est"][-1]
         assert est.neighbor_count == 1 and est.rejected_packets == 5 and len(est.f_hat) == 5
         tx = got["tx"][-1]  # now with its ledger entry for neighbour 5
-        assert list(tx.layout_sizes) == [2, 5, 5, 1, 10] and tx.data[12] == 5.0
-        assert np.all(np.isfinite(tx.data)) and np.any(np.asarray(tx.data[13:]) != 0.0)
+        assert list(tx.layout_sizes) == [3, 5, 5, 1, 10] and tx.data[13] == 5.0
+        assert np.all(np.isfinite(tx.data)) and np.any(np.asarray(tx.data[14:]) != 0.0)
     finally:
         ex.shutdown()
         agent.destroy_node()

@@ -107,7 +107,7 @@ def run_case(name: str) -> dict[str, np.ndarray]:
                 ref = pose[:2] + rng.normal(0, 0.15, 2)
                 pkt.x, pkt.y, pkt.degree = float(ref[0]), float(ref[1]), int(rng.integers(1, 4))
                 states = rng.normal(0, 0.05, estimator.message_size)
-                blocks: list[tuple[str, object]] = [("motion.v", (0.0, 0.0)), *zip(  # a neighbour at rest
+                blocks: list[tuple[str, object]] = [("agent", (0.0, 0.0, 1.0)), *zip(  # at rest, unscaled
                     [n for n, _ in estimator.layout], np.split(states, len(estimator.layout)), strict=True)]
                 if opts["exchange"] == "ledger":
                     peers = [2, 3] if sender != 1 else [4]
@@ -118,9 +118,9 @@ def run_case(name: str) -> dict[str, np.ndarray]:
             node._cycle(t)
     finally:
         node.destroy_node()
-    for m in tx.msgs:  # the trace predates the motion block (test_agent_core.py checks it): compare the rest
-        assert m.layout_names[0] == "motion.v" and m.layout_sizes[0] == 2
-        m.layout_names, m.layout_sizes, m.data = m.layout_names[1:], m.layout_sizes[1:], m.data[2:]
+    for m in tx.msgs:  # the trace predates the agent block (test_agent_core.py checks it): compare the rest
+        assert m.layout_names[0] == "agent" and m.layout_sizes[0] == 3
+        m.layout_names, m.layout_sizes, m.data = m.layout_names[1:], m.layout_sizes[1:], m.data[3:]
     out = {
         "cmd": np.array([[m.linear.x, m.linear.y, m.angular.z] for m in cmd.msgs]),
         "tx": np.array([[m.x, m.y, m.degree, m.seq, len(m.data)] for m in tx.msgs]),

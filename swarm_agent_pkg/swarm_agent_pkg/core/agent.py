@@ -19,8 +19,11 @@ benchmarks drive the same object.
   off-axis transform and the wheel limits, or ``(vx, vy)`` of a point robot. Every
   ``broadcast_every``-th cycle (staggered by robot id) the result carries the packet to send.
 
-Every packet begins with the agent's own block ``motion.v``: the velocity its controlled point
-was commanded this cycle (world frame, m/s, after avoidance and the wheel limits). Avoidance
+Every packet begins with the agent's own block ``agent``: ``[vx, vy, gain_scale]``, the velocity
+its controlled point was commanded this cycle (world frame, m/s, after avoidance and the wheel
+limits) and the factor its radio measurements put on the formation consensus's edge gains
+(``AgentConfig.delay_aware``); each edge takes the smaller of its two ends' factors, so both
+ends of an edge use the same gain whatever each measured (the edge fluxes stay symmetric). Avoidance
 (``Tuning.avoid_predict``) steers around where a neighbour is now: its packet's point moved on by
 that velocity over the packet's age (sender stamp to now; at most ``PREDICT_CAP``). Under a slow,
 lossy radio the packets used are up to a second or two old, and a robot crossing at 0.1 m/s is
@@ -65,6 +68,7 @@ from swarm_agent_pkg.core.weights import EDGE_SCHEMES, edge_weights
 from swarm_common.validate import CoreValueError
 
 __all__ = [
+    "AGENT_BLOCK",
     "DISTANCE_SCHEMES",
     "ESTIMATORS",
     "EXCHANGES",
@@ -75,6 +79,7 @@ __all__ = [
     "ConnectivityTask",
     "Cycle",
     "CycleResult",
+    "edge_scales",
     "FormationTask",
     "Goal",
     "InPacket",
@@ -85,8 +90,8 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 ESTIMATORS = ("PI", "P", "central")
-#: the agent's own packet block (module docstring): its controlled point's velocity
-MOTION_BLOCK = ("motion.v", 2)
+#: the agent's own packet block (module docstring): its controlled point's velocity, its gain scale
+AGENT_BLOCK = ("agent", 3)
 #: the longest age (s) a neighbour's point is moved on over: beyond it the velocity is a guess
 PREDICT_CAP = 1.0
 DISTANCE_SCHEMES = ("distance", "inverse_distance")
@@ -712,7 +717,14 @@ class Cycle:
     goal: Goal | None
     tuning: Tuning
     r: FloatArray | None = None
-    gain_scale: float = 1.0  # on the formation consensus's edge gains (AgentConfig.delay_aware)
+    # on the formation consensus's edge gains, per coupled neighbour (edge_scales; delay_aware)
+    gain_scale: float | FloatArray = 1.0
+
+
+def edge_scales(own: float, coupled: Sequence[Received]) -> FloatArray:
+    """Per coupled neighbour, the factor on its edge's consensus gains: the smaller of this
+    agent's ``own`` and the one the neighbour's packet carries (module docstring)."""
+    return np.minimum(own, np.array([p.blocks[AGENT_BLOCK[0]][2] for p in coupled], dtype=float))
 
 
 class Agent:
@@ -727,7 +739,7 @@ class Agent:
         by_name: dict[str, Task | None] = {"formation": self.formation, "connectivity": self.connectivity,
                                            "localization": self.localization}
         self.tasks: list[Task] = [t for n in cfg.tasks if (t := by_name[n]) is not None]
-        self.spec = [MOTION_BLOCK, *(item for task in self.tasks for item in task.spec)]
+        self.spec = [AGENT_BLOCK, *(item for task in self.tasks for item in task.spec)]
         self.leader = np.array(cfg.leader_velocity, dtype=float) if cfg.leader_velocity else None
         self.pose = PoseFilter()
         self.have_fix = False
@@ -744,7 +756,7 @@ class Agent:
         self.seq = 0
         self.rejected = 0
         self.last_tick: float | None = None
-        self.velocity = np.zeros(2)  # the controlled point's last commanded velocity (MOTION_BLOCK)
+        self.velocity = np.zeros(2)  # the controlled point's last commanded velocity (AGENT_BLOCK)
         self.last_point: dict[int, FloatArray] = {}  # per neighbour held, the point its last packet gave
         self.silent: dict[int, FloatArray] = {}  # per neighbour timed out, that point: an obstacle still
         self.latency: list[float] = []  # recent radio latencies (s): sender stamp to receipt
@@ -851,6 +863,9 @@ class Agent:
             ref = np.array(pkt.ref, dtype=float)
             if not np.all(np.isfinite(ref)):
                 raise PacketError("x/y: expected finite reference-point coordinates")
+            if not 0.0 < blocks[AGENT_BLOCK[0]][2] <= 1.0:
+                raise PacketError(f"agent: expected a gain scale in (0, 1] as its third value, got "
+                                  f"{blocks[AGENT_BLOCK[0]][2]!r}")
         except PacketError:
             self.rejected += 1
             raise
@@ -860,7 +875,7 @@ class Agent:
         # sent, while the receive time depends on which of the packet and the clock came first
         heard = pkt.stamp if self.cfg.rounds and pkt.stamp is not None else now
         self.silent.pop(sender, None)
-        v = blocks[MOTION_BLOCK[0]]  # a robot that stops: about one cap of travel after it last spoke
+        v = blocks[AGENT_BLOCK[0]][:2]  # a robot that stops: about one cap of travel after it last spoke
         self.last_point[sender] = ref + v * PREDICT_CAP if self.tuning.avoid_predict else ref
         self.neighbors.update(Received(sender=sender, t=heard, ref=ref, degree=int(pkt.degree), blocks=blocks,
                                        messages=messages, stamp=pkt.stamp))
@@ -877,12 +892,12 @@ class Agent:
 
     def neighbour_points(self, held: Sequence[Received], now: float) -> FloatArray:
         """``(k, 2)`` where the neighbours of ``held`` are at ``now`` as far as avoidance knows:
-        each packet's point, moved on by its ``motion.v`` over its age (``Tuning.avoid_predict``)."""
+        each packet's point, moved on by its velocity (``agent`` block) over its age (``Tuning.avoid_predict``)."""
         pts = np.array([p.ref for p in held], dtype=float).reshape(len(held), 2)
         if self.tuning.avoid_predict:
             for i, p in enumerate(held):
                 sent = p.stamp if p.stamp is not None else p.t
-                pts[i] += p.blocks[MOTION_BLOCK[0]] * min(max(now - sent, 0.0), PREDICT_CAP)
+                pts[i] += p.blocks[AGENT_BLOCK[0]][:2] * min(max(now - sent, 0.0), PREDICT_CAP)
         if self.silent and self.tuning.avoid_predict:
             pts = np.vstack([pts, *self.silent.values()])
         return pts
@@ -946,7 +961,7 @@ class Agent:
         if self.radio_stats is None or self.cycle % max(1, round(self.cfg.rate_hz)) == 0:  # once a second
             self.radio_stats = self._radio_stats(coupled)
         ctx = Cycle(now=now, dt=dt, pose=pose, ref=ref, held=held, coupled=coupled, goal=self.goal,
-                    tuning=self.tuning, gain_scale=self.radio_stats[3])
+                    tuning=self.tuning, gain_scale=edge_scales(self.radio_stats[3], coupled))
         vel: FloatArray | None = None
         for task in self.tasks:  # every task steps its estimators; their control terms add up
             term = task.step(ctx)
@@ -973,7 +988,7 @@ class Agent:
         self.cycle += 1
         packet = None
         if (self.cycle - 1 - self.broadcast_phase) % self.broadcast_every == 0:
-            blocks = [(MOTION_BLOCK[0], self.velocity), *(b for task in self.tasks for b in task.blocks(ctx))]
+            blocks = [(AGENT_BLOCK[0], [*self.velocity, self.radio_stats[3]]), *(b for task in self.tasks for b in task.blocks(ctx))]
             names, sizes, data = pack_blocks(blocks)
             packet = OutPacket(seq=self.seq, ref=ref, degree=len(ctx.coupled), names=names, sizes=sizes, data=data)
             self.seq += 1
