@@ -79,12 +79,12 @@ __all__ = [
     "ConnectivityTask",
     "Cycle",
     "CycleResult",
-    "edge_scales",
     "FormationTask",
     "Goal",
     "InPacket",
     "LocalizationTask",
     "OutPacket",
+    "edge_scales",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -724,7 +724,8 @@ class Cycle:
 def edge_scales(own: float, coupled: Sequence[Received]) -> FloatArray:
     """Per coupled neighbour, the factor on its edge's consensus gains: the smaller of this
     agent's ``own`` and the one the neighbour's packet carries (module docstring)."""
-    return np.minimum(own, np.array([p.blocks[AGENT_BLOCK[0]][2] for p in coupled], dtype=float))
+    out: FloatArray = np.minimum(own, np.array([p.blocks[AGENT_BLOCK[0]][2] for p in coupled], dtype=float))
+    return out
 
 
 class Agent:
@@ -988,7 +989,8 @@ class Agent:
         self.cycle += 1
         packet = None
         if (self.cycle - 1 - self.broadcast_phase) % self.broadcast_every == 0:
-            blocks = [(AGENT_BLOCK[0], [*self.velocity, self.radio_stats[3]]), *(b for task in self.tasks for b in task.blocks(ctx))]
+            own = (AGENT_BLOCK[0], [*self.velocity, self.radio_stats[3]])
+            blocks = [own, *(b for task in self.tasks for b in task.blocks(ctx))]
             names, sizes, data = pack_blocks(blocks)
             packet = OutPacket(seq=self.seq, ref=ref, degree=len(ctx.coupled), names=names, sizes=sizes, data=data)
             self.seq += 1
