@@ -10,7 +10,7 @@ covariance <= 5 %, e <= 3 %), and per run the contacts and the closest centres. 
 ``DIR/bench_formation_radio.json``, ``DIR/bench_formation_radio.png`` (settle time against latency
 and against loss) and prints the table in Markdown.
 
-    ./scripts/swarm bench-formation-radio [--seeds 1] [--jobs 2] [--out DIR]
+    ./scripts/swarm bench-formation-radio [--seeds 1] [--jobs 2] [--out DIR] [--reuse]
 """
 
 from __future__ import annotations
@@ -47,27 +47,32 @@ def scenario_text(latency: float, loss: float) -> str:
             f"radio: {{latency: {latency}, jitter: {jitter}, loss: {loss}}}\n")
 
 
-def one(job: tuple[Path, float, float, int]) -> dict[str, Any]:
-    out, latency, loss, seed = job
+def one(job: tuple[Path, float, float, int, bool]) -> dict[str, Any]:
+    out, latency, loss, seed, reuse = job
     tag = f"lat{latency:g}_loss{loss:g}_seed{seed}"
     scen = out / "scenarios" / f"{tag}.yaml"
-    scen.write_text(scenario_text(latency, loss))
+    text = scenario_text(latency, loss)
     run_dir = out / "runs" / tag
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(scen), "--seed", str(seed),
-                           "--out", str(run_dir), "--force", "--quiet", "--no-plots"],
-                          capture_output=True, text=True, check=False)
-    row: dict[str, Any] = {"latency": latency, "loss": loss, "seed": seed, "run": str(run_dir),
-                           "wall_s": round(time.perf_counter() - t0, 1), "exit_code": proc.returncode}
     metrics = run_dir / "metrics.json"
-    if not metrics.exists():
-        row["error"] = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
-        return row
+    row: dict[str, Any] = {"latency": latency, "loss": loss, "seed": seed, "run": str(run_dir)}
+    if reuse and metrics.exists() and scen.exists() and scen.read_text() == text:
+        row["reused"] = True
+    else:
+        scen.write_text(text)
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(scen), "--seed", str(seed),
+                               "--out", str(run_dir), "--force", "--quiet", "--no-plots"],
+                              capture_output=True, text=True, check=False)
+        row.update(wall_s=round(time.perf_counter() - t0, 1), exit_code=proc.returncode)
+        if proc.returncode != 0 or not metrics.exists():
+            row["error"] = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
+            if not metrics.exists():
+                return row
     m = json.loads(metrics.read_text())
     phases = []
     for p in m["phases"]:
         c, v, e = p["final_centroid_error"], p["final_covariance_error"], p["final_error"]
-        phases.append({"settle_s": p["settle_time"], "e": e, "centroid_m": c, "covariance": v,
+        phases.append({"settle_s": p["time_to_settle"], "e": e, "centroid_m": c, "covariance": v,
                        "max_e": p["max_error"], "lands": c <= LAND[0] and v <= LAND[1] and e <= LAND[2]})
     sep = m["run"]["min_separation"]
     row.update(phases=phases, lands=all(p["lands"] for p in phases), contacts=m["run"]["contacts"],
@@ -90,15 +95,15 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> None:
             pts = [(r[key], r["phases"][k]["settle_s"]) for r in sel if len(r["phases"]) > k]
             ok = [(x, s) for x, s in pts if s is not None]
             ax.plot(*zip(*sorted(ok), strict=True), "o", color=color, label=f"phase {k}") if ok else None
-            bad = [x for x, s in pts if s is None]
+            bad = [x + (k - 1) * 0.015 * (max(xs) - min(xs)) for x, s in pts if s is None]  # side by side
             if bad:
-                ax.plot(bad, [never] * len(bad), "x", color=color, ms=9)
+                ax.plot(bad, [never] * len(bad), "x", color=color, ms=8)
         ax.axhline(never, color="0.6", lw=0.6, ls=":")
         ax.text(min(xs), never, "  x: never settled", fontsize=8, va="bottom")
         ax.set_xlabel(label)
         ax.set_title(f"{fixed[0]} {fixed[1]:g}", fontsize=9)
         ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel("settle time: e within 2 % for good (s)")
+    axes[0].set_ylabel("settle time: e within 2 % for good (s after the phase began)")
     axes[0].legend(fontsize=8)
     fig.suptitle("the demo's experiment (8 e-pucks) against the radio, from the bags", fontsize=10)
     fig.tight_layout()
@@ -127,11 +132,13 @@ def _main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=1, help="seeds 1..N per radio (default: 1)")
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (default: 2)")
     p.add_argument("--out", type=Path, default=Path("bench-formation-radio"), help="output folder")
+    p.add_argument("--reuse", action="store_true",
+                   help="keep the runs already in --out whose scenario is the same (a stopped benchmark goes on)")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.jobs < 1:
         p.error("--seeds and --jobs: expected integers >= 1")
     (args.out / "scenarios").mkdir(parents=True, exist_ok=True)
-    jobs = [(args.out, lat, loss, s) for lat, loss in radios() for s in range(1, args.seeds + 1)]
+    jobs = [(args.out, lat, loss, s, args.reuse) for lat, loss in radios() for s in range(1, args.seeds + 1)]
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
