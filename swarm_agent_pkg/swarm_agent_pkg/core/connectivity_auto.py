@@ -363,7 +363,7 @@ class AutoPowerIteration:
             self.switches += self.bounds is not None
             self.bounds = b
         assert self.pi is not None
-        nd = np.maximum(msgs[:, 5], 1.0)
+        nd = np.maximum(msgs[:, self._base], 1.0)  # the degree each neighbour's flood block carries
         self.state = self.pi.step(self.state, msgs[:, :self._base], a, dt, degree=k, neighbor_degrees=nd,
                                   neighbor_ids=neighbor_ids)
 
