@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from swarm_agent_pkg.core import estimators, formation, motion
+from swarm_agent_pkg.core import formation, motion
 from swarm_agent_pkg.core.agent import PREDICT_CAP, Agent, AgentConfig, Goal, InPacket
 from swarm_agent_pkg.core.estimators import ConsensusEstimator
 from swarm_agent_pkg.core.packets import PacketError, pack_blocks, pack_ledger
@@ -246,9 +246,15 @@ def test_the_delay_scale_counts_the_neighbours_shared_on_a_complete_graph() -> N
                                stamp=0.4 * k - 0.5, seq=k), 0.4 * k)
     res = a.step(4.0)
     assert res is not None
-    delay = max(0.0, dict(res.blocks)["rx_age_p50_p95"][1] - 0.1)
-    assert dict(res.blocks)["gain_scale"] == pytest.approx([estimators.delay_scale(1.0, 4.0, delay)])
-    assert estimators.delay_scale(1.0, 4.0, delay) > estimators.delay_scale(1.0, 6.0, delay)
+    k4 = np.ones((4, 4)) - np.eye(4)
+    lam_max = float(np.linalg.eigvalsh(np.diag(k4.sum(1)) - k4)[-1])  # numpy: 4
+    # every packet 0.5 s old, none lost: the delay beyond one control period is 0.4 s; 45 degrees
+    # of margin, rounded down to a power of 1 / 1.25
+    want = 1.25 ** math.floor(math.log((math.pi / 4) / (1.0 * lam_max * 0.4)) / math.log(1.25))
+    assert dict(res.blocks)["rx_age_p50_p95"] == pytest.approx([0.5, 0.5])
+    assert dict(res.blocks)["gain_scale"] == pytest.approx([want])
+    pair = 1.25 ** math.floor(math.log((math.pi / 4) / (1.0 * 6.0 * 0.4)) / math.log(1.25))
+    assert want > pair  # what the pair bound d_i + d_j = 6 would have given
 
 
 def test_each_edge_takes_the_smaller_scale_of_its_ends_and_a_bad_scale_is_refused() -> None:

@@ -440,7 +440,6 @@ class Agent:
         self.rejected = 0
         self.last_tick: float | None = None
         self.velocity = np.zeros(2)  # the controlled point's last commanded velocity (AGENT_BLOCK)
-        self.last_point: dict[int, FloatArray] = {}  # per neighbour held, the point its last packet gave
         self.silent: dict[int, FloatArray] = {}  # per neighbour timed out, that point: an obstacle still
         self.latency: list[float] = []  # recent radio latencies (s): sender stamp to receipt
         self.latency_pct: list[float] | None = None
@@ -558,8 +557,6 @@ class Agent:
         # sent, while the receive time depends on which of the packet and the clock came first
         heard = pkt.stamp if self.cfg.rounds and pkt.stamp is not None else now
         self.silent.pop(sender, None)
-        v = blocks[AGENT_BLOCK[0]][:2]  # a robot that stops: about one cap of travel after it last spoke
-        self.last_point[sender] = ref + v * PREDICT_CAP if self.tuning.avoid_predict else ref
         self.neighbors.update(Received(sender=sender, t=heard, ref=ref, degree=int(pkt.degree), blocks=blocks,
                                        messages=messages, stamp=pkt.stamp))
         if pkt.stamp is not None:
@@ -612,11 +609,10 @@ class Agent:
         # and the estimator and the second-order controller must integrate the true interval
         dt = self.cfg.dt if self.last_tick is None else min(max(now - self.last_tick, 1e-6), 5.0 * self.cfg.dt)
         self.last_tick = now
-        for gone in self.neighbors.expire(now):
-            self.reconciled.pop(gone, None)
-            point = self.last_point.pop(gone, None)
-            if point is not None and self.tuning.avoid_predict:  # most likely stopped about there
-                self.silent[gone] = point
+        for last in self.neighbors.expire_packets(now):
+            self.reconciled.pop(last.sender, None)
+            if self.tuning.avoid_predict:  # most likely stopped about one cap of travel after it last spoke
+                self.silent[last.sender] = last.ref + last.blocks[AGENT_BLOCK[0]][:2] * PREDICT_CAP
         if self.unfused:  # rounds: the fixes stamped before this cycle, in their order
             due = sorted((f for f in self.unfused if self._due(f[2], now)), key=lambda f: f[2])
             self.unfused = [f for f in self.unfused if not self._due(f[2], now)]

@@ -189,10 +189,12 @@ class NeighborTable:
 
     def expire(self, t: float) -> list[int]:
         """Drop neighbours silent for longer than the timeout at time ``t``; returns their ids."""
-        gone = [s for s, held in self._last.items() if t - held[-1].t > self.timeout]
-        for s in gone:
-            del self._last[s]
-        return sorted(gone)
+        return [p.sender for p in self.expire_packets(t)]
+
+    def expire_packets(self, t: float) -> list[Received]:
+        """:meth:`expire`, returning each dropped neighbour's last packet (ordered by sender id)."""
+        gone = sorted(s for s, held in self._last.items() if t - held[-1].t > self.timeout)
+        return [self._last.pop(s)[-1] for s in gone]
 
     def current(self, before: float | None = None) -> list[Received]:
         """Per neighbour (ordered by sender id) its latest packet; with ``before``, its latest
