@@ -1,0 +1,1 @@
+"""The overhead camera's ROS-free core: calibration, arena file, marker localisation, rendering."""
