@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "commands.md"
 SCENARIOS = ROOT / "swarm_sim_pkg" / "scenarios"
 
-#: prog -> the module (or script) whose ``_main`` builds its parser
+#: prog -> the module (or script) whose ``_main`` builds its parser (``"module COMMAND"``: called with ``[COMMAND]``)
 SOURCES = {
     "swarm demo": "swarm_sim_pkg.tools.demo",
     "swarm run": "swarm_sim_pkg.tools.runner",
@@ -42,6 +42,10 @@ SOURCES = {
     "swarm bench-lambda2": "scripts/bench_lambda2.py",
     "swarm bench-formation-radio": "scripts/bench_formation_radio.py",
     "swarm compare-backends": "scripts/compare_backends.py",
+    "swarm camera locate": "vision_localizer_pkg.camera_cli locate",
+    "swarm camera calibrate": "vision_localizer_pkg.camera_cli calibrate",
+    "swarm camera markers": "vision_localizer_pkg.camera_cli markers",
+    "swarm camera render": "vision_localizer_pkg.camera_cli render",
     "probe": "epuck_bridge_pkg.tools.probe",
     "analyze": "swarm_sim_pkg.tools.analyze",
     "epuck_offline": "scripts/epuck_offline.py",
@@ -67,6 +71,7 @@ def _load(source: str) -> ModuleType:
 
 def parser_of(source: str) -> argparse.ArgumentParser:
     """The parser ``source``'s ``_main`` builds (stopped at its ``parse_args``)."""
+    source, *argv = source.split()
     mod = _load(source)
     real = argparse.ArgumentParser.parse_args
 
@@ -75,7 +80,7 @@ def parser_of(source: str) -> argparse.ArgumentParser:
 
     argparse.ArgumentParser.parse_args = grab  # type: ignore[method-assign,assignment]
     try:
-        mod._main([])
+        mod._main(argv)
     except _Parser as got:
         return got.parser
     finally:

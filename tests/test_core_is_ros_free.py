@@ -13,6 +13,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 CORES = {
     "swarm_agent_pkg.core": ROOT / "swarm_agent_pkg" / "swarm_agent_pkg" / "core",
     "swarm_sim_pkg.core": ROOT / "swarm_sim_pkg" / "swarm_sim_pkg" / "core",
+    "vision_localizer_pkg.core": ROOT / "vision_localizer_pkg" / "vision_localizer_pkg" / "core",
 }
 #: ROS-free modules outside the cores that the cores import
 SHARED = {"swarm_common.validate": ROOT / "swarm_common" / "swarm_common" / "validate.py"}

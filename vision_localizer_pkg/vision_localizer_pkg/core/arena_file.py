@@ -36,6 +36,7 @@ FloatArray = npt.NDArray[np.float64]
 #: OpenCV's predefined ArUco dictionaries by name (``DICT_4X4_50`` ...; AprilTag ones included)
 DICTIONARIES: dict[str, int] = {name: int(getattr(cv2.aruco, name)) for name in dir(cv2.aruco)
                                 if name.startswith("DICT_") and isinstance(getattr(cv2.aruco, name), int)}
+_EXAMPLES = ["DICT_4X4_50", "DICT_5X5_100", "DICT_6X6_250"]
 #: corner offsets of a unit square in its own (right, up) axes, OpenCV's order TL, TR, BR, BL
 _UNIT = np.array([[-0.5, 0.5], [0.5, 0.5], [0.5, -0.5], [-0.5, -0.5]])
 
@@ -116,7 +117,8 @@ def _number(where: str, key: str, value: object, *, positive: bool = False) -> f
     return float(value)
 
 
-def _entries(where: str, doc: dict[str, Any], key: str, fields: tuple[str, ...], max_id: int) -> dict[int, dict[str, Any]]:
+def _entries(where: str, doc: dict[str, Any], key: str, fields: tuple[str, ...],
+             max_id: int) -> dict[int, dict[str, Any]]:
     section = doc.get(key) or {}
     if not isinstance(section, dict):
         raise CoreValueError(f"{where}: {key}: expected a mapping of marker id to {{{', '.join(fields)}}}")
@@ -152,7 +154,7 @@ def load_arena(path: Path | None = None, *, text: str | None = None) -> MarkerAr
     if name not in DICTIONARIES:
         close = sorted(k for k in DICTIONARIES if isinstance(name, str) and name.upper()[:8] in k)[:4]
         raise CoreValueError(f"{where}: dictionary: unknown ArUco dictionary {name!r}; expected one of OpenCV's "
-                             f"predefined ones, e.g. {', '.join(close or ['DICT_4X4_50', 'DICT_5X5_100', 'DICT_6X6_250'])}")
+                             f"predefined ones, e.g. {', '.join(close or _EXAMPLES)}")
     max_id = int(cv2.aruco.getPredefinedDictionary(DICTIONARIES[name]).bytesList.shape[0])
     floor_raw = _entries(where, doc, "floor_markers", ("x", "y", "size"), max_id)
     robots_raw = _entries(where, doc, "robots", ("robot_id", "size", "height"), max_id)

@@ -99,6 +99,8 @@ class Frame:
     robots: list[RobotFix]
     camera: CameraPose | None
     warnings: list[str] = field(default_factory=list)
+    #: marker id -> the ``4 x 2`` corners (px) of its first detection (for drawing)
+    detections: dict[int, FloatArray] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         return {"robots": [r.as_dict() for r in sorted(self.robots, key=lambda r: r.robot_id)],
@@ -137,6 +139,7 @@ class MarkerLocator:
         self.pose: CameraPose | None = None
         self._k = calibration.k
         self._d = calibration.d
+        self._k_id = np.eye(3)  # undistorted points in normalised coordinates
 
     # -- steps -----------------------------------------------------------------------------
     def detect(self, grey: npt.NDArray[np.uint8]) -> dict[int, list[FloatArray]]:
@@ -169,7 +172,7 @@ class MarkerLocator:
     def to_plane(self, pixels: FloatArray, height: float, pose: CameraPose) -> FloatArray:
         """Pixels ``(k, 2)`` to the world points ``(k, 2)`` where their rays meet the plane z = ``height``."""
         pts = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
-        norm = cv2.undistortPointsIter(pts, self._k, self._d, None, None, _CRIT).reshape(-1, 2)
+        norm = np.asarray(cv2.undistortPointsIter(pts, self._k, self._d, np.eye(3), self._k_id, _CRIT)).reshape(-1, 2)
         dirs = np.column_stack([norm, np.ones(norm.shape[0])]) @ pose.r_cw  # r_cw^T d for row vectors
         c = pose.centre
         s = (height - c[2]) / dirs[:, 2]
@@ -189,7 +192,7 @@ class MarkerLocator:
         misfit = float(np.sqrt(np.mean(np.sum((pts - ideal) ** 2, axis=1))))
         # metres per pixel at the marker, through the same rays
         mid = corners.mean(axis=0)
-        probe = np.array([mid + [0.5, 0.0], mid - [0.5, 0.0], mid + [0.0, 0.5], mid - [0.0, 0.5]])
+        probe = mid + np.array([[0.5, 0.0], [-0.5, 0.0], [0.0, 0.5], [0.0, -0.5]])
         g = self.to_plane(probe, m.height, pose)
         jac = np.column_stack([g[0] - g[1], g[2] - g[3]])
         sp2 = self.sigma_px ** 2
@@ -231,7 +234,7 @@ class MarkerLocator:
         else:
             why = "no floor marker visible" + ("" if self.fixed_camera else " (the camera is not declared fixed)")
             warnings.append(f"{why}: no camera pose, so no robot fixes in this frame")
-            return Frame([], None, warnings)
+            return Frame([], None, warnings, {m: c[0] for m, c in found.items()})
         fixes: list[RobotFix] = []
         for mid in sorted(m for m in found if m in self.arena.robots):
             cands = [self.robot_fix(mid, c, pose) for c in found[mid]]
@@ -244,4 +247,4 @@ class MarkerLocator:
                                 f"by {1000 * best.misfit_m:.1f} mm; dropped")
                 continue
             fixes.append(best)
-        return Frame(fixes, pose, warnings)
+        return Frame(fixes, pose, warnings, {m: c[0] for m, c in found.items()})

@@ -67,7 +67,7 @@ class ImageEffects:
 
 def _marker_cells(arena: MarkerArena, marker_id: int) -> F32:
     """The marker's cells (border included) as grey levels, row 0 at its top edge."""
-    bits = int(math.isqrt(int(arena.aruco_dictionary().bytesList.shape[1]) * 8))  # e.g. 4 for 4x4
+    bits = math.isqrt(int(arena.aruco_dictionary().bytesList.shape[1]) * 8)  # e.g. 4 for 4x4
     cells = bits + 2
     img = cv2.aruco.generateImageMarker(arena.aruco_dictionary(), marker_id, cells, borderBits=1)
     return np.where(img > 127, PAPER, INK).astype(np.float32)
@@ -202,7 +202,8 @@ class OverheadRenderer:
         region[:] = grey.mean(axis=-1)
 
     # -- frames ----------------------------------------------------------------------------
-    def render(self, robots: Iterable[tuple[int, float, float, float]], rng: np.random.Generator) -> npt.NDArray[np.uint8]:
+    def render(self, robots: Iterable[tuple[int, float, float, float]],
+               rng: np.random.Generator) -> npt.NDArray[np.uint8]:
         """A mono8 frame with the robots ``(robot_id, x, y, yaw)`` (m, rad; robots without a marker in
         the arena file are not drawn)."""
         img = self.background().copy()
