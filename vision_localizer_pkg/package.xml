@@ -3,7 +3,7 @@
 <package format="3">
   <name>vision_localizer_pkg</name>
   <version>0.1.0</version>
-  <description>Overhead-camera stand-in: noisy 1 Hz pose fixes from ground truth.</description>
+  <description>The overhead camera: ArUco localization, calibration, a rendered simulated camera, and the stand-in.</description>
   <maintainer email="swarm@example.org">swarm maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,9 @@
   <exec_depend>swarm_common</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>swarm_msgs</exec_depend>

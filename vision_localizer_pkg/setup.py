@@ -17,11 +17,13 @@ setup(
     zip_safe=True,
     maintainer="swarm maintainers",
     maintainer_email="swarm@example.org",
-    description="Overhead-camera stand-in: noisy 1 Hz pose fixes from ground truth.",
+    description="The overhead camera: ArUco localization, calibration, a rendered simulated camera, and the stand-in.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "localizer_node = vision_localizer_pkg.localizer_node:main",
+            "camera_render_node = vision_localizer_pkg.render_node:main",
+            "camera = vision_localizer_pkg.camera_cli:main",
         ]
     },
 )

@@ -46,6 +46,11 @@ RANGES: dict[str, tuple[float, float]] = {
     "camera.noise": (0.0, 10.0),
     "camera.heading_noise": (0.0, math.pi),
     "camera.dropout": (0.0, 1.0),
+    # the rendered overhead camera (camera.pipeline: rendered; vision_localizer_pkg camera_render_node)
+    "camera.height": (0.3, 20.0),
+    "camera.tilt": (0.0, 45.0),
+    "camera.blur": (0.0, 10.0),
+    "camera.image_noise": (0.0, 100.0),
     # target_sensor_node
     "localization.rate_hz": (1e-3, 1000.0),
 }

@@ -10,7 +10,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-__all__ = ["COMMAND", "LATCHED", "LOCKSTEP", "RADIO", "SENSOR"]
+__all__ = ["COMMAND", "IMAGE", "LATCHED", "LOCKSTEP", "RADIO", "SENSOR"]
 
 #: pose and odometry streams: newest value wins
 SENSOR: QoSProfile = qos_profile_sensor_data
@@ -39,4 +39,11 @@ RADIO = QoSProfile(
 #: robot (the radio's, when every agent broadcasts in the same cycle)
 LOCKSTEP = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliability=QoSReliabilityPolicy.RELIABLE
+)
+
+#: camera frames (``camera/image_raw``, ``camera/camera_info``, ``localizer/annotated``): reliable,
+#: since the simulated camera's frames are in lock step (the localizer's tick follows each one),
+#: with a short queue (a frame is 1.2 MB)
+IMAGE = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST, depth=5, reliability=QoSReliabilityPolicy.RELIABLE
 )

@@ -73,7 +73,7 @@ from swarm_sim_pkg.bagio import COMPRESSIONS, DEFAULT_COMPRESSION, BagError, Bag
 __all__ = ["DEFAULT_EXCLUDE", "LOCKSTEP_TOPICS", "RecorderNode", "is_lockstep_topic", "main",
            "subscription_policy", "topic_wanted"]
 
-DEFAULT_EXCLUDE = r"^/rosout$|/parameter_events$"
+DEFAULT_EXCLUDE = r"^/rosout$|/parameter_events$|^/camera/image_raw$|^/localizer/annotated$"
 LOCKSTEP_TOPICS = r"/tick$|^/sim/lockstep(?:/|$)"
 """Lock-step bookkeeping (re.search): every ``.../tick`` (the agents' ``/epuck_<k>/tick``) and
 ``/sim/lockstep`` with the topics under it."""

@@ -170,7 +170,12 @@ SCHEMA: dict[str, Any] = {
                      "gain": None, "consensus": [10.0, 10.0, 10.0], "linearize": None, "blend": None,
                      "transient": 10.0, "tolerance": 0.05, "teams": None, "max_speed": None},
     "radio": {"range": _INF, "loss": 0.0, "latency": 0.0, "jitter": 0.0},
-    "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0},
+    # the camera: pipeline standin (localizer_node adds noise, dropouts to the ground truth: rate, noise,
+    # heading_noise, dropout) or rendered (camera_render_node renders frames of the arena file's markers at
+    # rate from a camera height m up, tilted tilt deg, with blur px and image_noise grey levels, and
+    # localizer_node finds the markers in them: docs/camera.md)
+    "camera": {"rate": 1.0, "noise": 0.02, "heading_noise": 0.05, "dropout": 0.0, "pipeline": "standin",
+               "height": 2.0, "tilt": 4.0, "blur": 0.8, "image_noise": 2.0},
     "events": [],
     "metrics": {"settle_threshold": 0.02, "pass_threshold": 0.03},
     # how the runner hosts the agents: K per process (composition; 0 = all in one process,
@@ -178,6 +183,8 @@ SCHEMA: dict[str, Any] = {
     "runtime": {"agents_per_process": 0},
 }
 ROBOT_MODELS = ("epuck", "point")
+#: camera.pipeline: the stand-in (noise on the ground truth) or rendered frames through the real localizer
+CAMERA_PIPELINES = ("standin", "rendered")
 GAIN_KEYS = connectivity.GAIN_NAMES
 GAIN_SET_NAMES = tuple(connectivity.GAIN_SETS)
 @dataclass
@@ -331,6 +338,9 @@ def parse_scenario(data: Any, *, path: str = "<scenario>") -> Scenario:
     for sec in ("radio", "camera"):
         for k in [k for k in RANGES if k.startswith(f"{sec}.")]:
             raw[sec][k.split(".")[1]] = _ranged(path, k, raw[sec][k.split(".")[1]])
+    if raw["camera"]["pipeline"] not in CAMERA_PIPELINES:
+        raise ScenarioError(f"{path}: 'camera.pipeline' must be one of {', '.join(CAMERA_PIPELINES)}, got "
+                            f"{raw['camera']['pipeline']!r}")
     notes: list[str] = []
     events = _events(raw["events"], path, s, n, duration, notes)
     targets = parse_targets(path, raw["targets"])

@@ -310,10 +310,18 @@ def launch(run: Run, scenario_file: Path) -> None:
     run.start("radio", [executable(PKG, "radio_node"), *ros_args(rparams)], essential=True)
     if run.backend != "epuck":  # real robots: camera_pose comes from the lab's own localizer
         cam = sc.section("camera")
-        run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(
-            {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
-             "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
-             "seed": run.seed + 2})], essential=True)
+        if cam["pipeline"] == "rendered":  # frames rendered from the ground truth, located by the real pipeline
+            run.start("camera", [executable("vision_localizer_pkg", "camera_render_node"), *ros_args(
+                {"use_sim_time": True, "rate": float(cam["rate"]), "height": float(cam["height"]),
+                 "tilt": float(cam["tilt"]), "blur": float(cam["blur"]), "image_noise": float(cam["image_noise"]),
+                 "seed": run.seed + 2})], essential=True)
+            lparams: dict[str, Any] = {"use_sim_time": True, "source": "image"}
+        else:
+            lparams = {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
+                       "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
+                       "seed": run.seed + 2}
+        run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(lparams)],
+                  essential=True)
         tparams = target_sensor_params(sc, run.seed + 3)
         if tparams is not None:  # the sensors read the ground truth: not on real robots
             run.start("target_sensor", [executable(PKG, "target_sensor_node"), *ros_args(tparams)], essential=True)
