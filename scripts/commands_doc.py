@@ -41,6 +41,7 @@ SOURCES = {
     "swarm bench-bridge": "scripts/bench_bridge.py",
     "swarm bench-lambda2": "scripts/bench_lambda2.py",
     "swarm bench-formation-radio": "scripts/bench_formation_radio.py",
+    "swarm bench-camera": "scripts/bench_camera.py",
     "swarm compare-backends": "scripts/compare_backends.py",
     "swarm camera locate": "vision_localizer_pkg.camera_cli locate",
     "swarm camera calibrate": "vision_localizer_pkg.camera_cli calibrate",

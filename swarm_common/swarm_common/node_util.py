@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -132,7 +133,13 @@ def spin_nodes(factories: Sequence[Callable[[], Any]], args: list[str] | None = 
     try:
         executor = make_executor()
         for factory in factories:
-            nodes.append(factory())
+            try:
+                nodes.append(factory())
+            except ValueError as exc:  # a parameter or file the node refuses: one line, exit code 2
+                name = getattr(factory, "__name__", "node")
+                print(f"[{name}] error: {'; '.join(p.strip() for p in str(exc).splitlines() if p.strip())}",
+                      file=sys.stderr, flush=True)
+                raise SystemExit(2) from None
             executor.add_node(nodes[-1])
         while not stop.is_set() and rclpy.ok():  # not executor.spin(): the Jazzy EventsExecutor's
             executor.spin_once(timeout_sec=0.25)  # spin() ignores shutdown and busy-waits on sim time
