@@ -103,6 +103,43 @@ def executable(pkg: str, exe: str) -> str:
 
 
 # ---------------------------------------------------------------- processes
+@dataclass(frozen=True)
+class CameraSource:
+    """``--camera``: the real localizer on real robots (``--backend epuck``): ``source`` a device, a video
+    file or ``image``, with the ``calibration`` and ``arena`` files (None: the shipped arena file)."""
+
+    source: str
+    calibration: Path | None = None
+    arena: Path | None = None
+
+    def check(self) -> None:
+        """Refuse what the localizer would refuse, before anything starts (``ScenarioError``)."""
+        from vision_localizer_pkg.core.arena_file import load_arena
+        from vision_localizer_pkg.core.calibration import load_calibration
+
+        try:
+            if self.calibration is not None:
+                load_calibration(self.calibration)
+            if self.arena is not None:
+                load_arena(self.arena)
+        except ValueError as exc:
+            raise ScenarioError(f"--camera: {exc}") from exc
+        if self.source != "image" and self.calibration is None:
+            raise ScenarioError(f"--camera {self.source}: a device or a video file needs --calibration CAM.yaml "
+                                "(./scripts/swarm camera calibrate makes one)")
+        if not (self.source == "image" or self.source.isdigit() or self.source.startswith("/dev/")
+                or Path(self.source).is_file()):
+            raise ScenarioError(f"--camera {self.source}: no such video file or device")
+
+    def params(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"use_sim_time": False, "source": self.source}
+        if self.calibration is not None:
+            out["calibration"] = str(self.calibration.resolve())
+        if self.arena is not None:
+            out["arena"] = str(self.arena.resolve())
+        return out
+
+
 @dataclass
 class Child:
     name: str
@@ -127,6 +164,7 @@ class Run:
     record_exclude: str | None = None
     backend: str = "sim"
     ports: dict[int, str] = field(default_factory=dict)  # epuck backend: robot id -> serial device
+    camera: CameraSource | None = None  # epuck backend: the real localizer the runner starts (--camera)
     children: list[Child] = field(default_factory=list)
 
     @property
@@ -325,6 +363,9 @@ def launch(run: Run, scenario_file: Path) -> None:
         tparams = target_sensor_params(sc, run.seed + 3)
         if tparams is not None:  # the sensors read the ground truth: not on real robots
             run.start("target_sensor", [executable(PKG, "target_sensor_node"), *ros_args(tparams)], essential=True)
+    if run.backend == "epuck" and run.camera is not None:  # the overhead camera's real localizer, on wall time
+        run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(run.camera.params())],
+                  essential=True)
     if run.backend != "sim":
         run.start_bridges(ids)
     run.start_agents(ids)

@@ -30,6 +30,7 @@ from swarm_sim_pkg.core import metrics as metrics_core
 from swarm_sim_pkg.core.scenario import Event, Scenario, ScenarioError, load_scenario
 from swarm_sim_pkg.tools.launch import (
     BACKENDS,
+    CameraSource,
     Child,
     Run,
     executable,
@@ -66,7 +67,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    estimator: str | None = None, quiet: bool = False,
                    agents_per_process: int | None = None, record_lockstep: bool = False,
                    record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None,
-                   plots: bool = True, check: bool = False) -> int:
+                   plots: bool = True, check: bool = False, camera_source: CameraSource | None = None) -> int:
     """One run into ``out`` (an empty or new directory); returns its exit code (``swarm_common.cli``):
     0, 1 with ``check`` when a threshold is missed (``failures``), 3 when a process died
     (``death``), 130 when interrupted. Bad input raises ``ScenarioError`` before anything starts."""
@@ -109,9 +110,14 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         if robots is None:
             raise ScenarioError("--backend epuck needs --robots FILE (YAML: robot id -> serial device)")
         ports = check_robots(robots, sc, say)
+    if camera_source is not None:
+        if backend != "epuck":
+            raise ScenarioError("--camera: only with --backend epuck (the simulator's camera is the scenario's "
+                                "camera.pipeline)")
+        camera_source.check()
     run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
               agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude,
-              backend=backend, ports=ports)
+              backend=backend, ports=ports, camera=camera_source)
     preflight(run, seed)
     for note in sc.notes:
         say(f"note: {note}")
@@ -494,6 +500,14 @@ def build_parser(prog: str = "swarm run") -> argparse.ArgumentParser:
                          "on /epuck_<k>/camera_pose)")
     ap.add_argument("--robots", type=Path, default=None, metavar="FILE",
                     help="--backend epuck: YAML robot id -> serial device, e.g. '0: /dev/rfcomm0'")
+    ap.add_argument("--camera", default=None, metavar="SOURCE",
+                    help="--backend epuck: run the overhead camera's localizer too, on SOURCE: a V4L2 device (0, "
+                         "/dev/video0), a video file, or 'image' (a ROS camera driver's camera/image_raw); "
+                         "default: the lab runs its own localizer")
+    ap.add_argument("--calibration", type=Path, default=None, metavar="CAM.yaml",
+                    help="--camera: the camera's ROS calibration YAML (needed for a device or a video file)")
+    ap.add_argument("--arena", type=Path, default=None, metavar="ARENA.yaml",
+                    help="--camera: the arena file (default: the shipped config/arena_epuck.yaml)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--no-plots", action="store_true", help="metrics.json only, no PNGs (quicker for many runs)")
     return ap
@@ -521,6 +535,8 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
         ap.error("--backend epuck: give the robots file with --robots FILE (YAML: robot id -> serial device)")
     if args.robots is not None and args.backend != "epuck":
         ap.error("--robots: only with --backend epuck")
+    if args.camera is None and (args.calibration is not None or args.arena is not None):
+        ap.error("--calibration, --arena: only with --camera")
     if args.agents_per_process is not None and args.agents_per_process < 0:
         ap.error(f"--agents-per-process: expected K >= 0 (0: all in one process), got {args.agents_per_process}")
     try:
@@ -537,7 +553,9 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
                               "agents_per_process": args.agents_per_process,
                               "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude,
                               "backend": args.backend, "robots": args.robots, "plots": not args.no_plots,
-                              "check": args.check}
+                              "check": args.check,
+                              "camera_source": (None if args.camera is None
+                                                else CameraSource(args.camera, args.calibration, args.arena))}
     try:
         if args.seeds > 1:
             rc = run_seeds(path, out, [first + i for i in range(args.seeds)],
