@@ -17,6 +17,8 @@ from swarm_common import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG4_1 = ROOT / "swarm_agent_pkg" / "graphs" / "fig4_1.edges"
+CAM = ROOT / "vision_localizer_pkg" / "config" / "camera_overhead.yaml"
+ARENA = ROOT / "vision_localizer_pkg" / "config" / "arena_epuck.yaml"
 
 #: every documented command (docs/commands.md) as it is started, by its prog name
 COMMANDS = {
@@ -34,6 +36,11 @@ COMMANDS = {
     "swarm bench-lambda2": [str(ROOT / "scripts" / "bench_lambda2.py")],
     "swarm bench-formation-radio": [str(ROOT / "scripts" / "bench_formation_radio.py")],
     "swarm compare-backends": [str(ROOT / "scripts" / "compare_backends.py")],
+    "swarm bench-camera": [str(ROOT / "scripts" / "bench_camera.py")],
+    "swarm camera locate": ["-m", "vision_localizer_pkg.camera_cli", "locate"],
+    "swarm camera calibrate": ["-m", "vision_localizer_pkg.camera_cli", "calibrate"],
+    "swarm camera markers": ["-m", "vision_localizer_pkg.camera_cli", "markers"],
+    "swarm camera render": ["-m", "vision_localizer_pkg.camera_cli", "render"],
     "swarm profile": [str(ROOT / "scripts" / "profile_run.py")],
     "epuck_offline": [str(ROOT / "scripts" / "epuck_offline.py")],
     "bench_radio": [str(ROOT / "scripts" / "bench_radio.py")],
@@ -98,6 +105,13 @@ def test_bad_inputs_get_one_line_and_exit_code_2(tmp_path):
     """The inputs that gave tracebacks (issue 19), each with its own line."""
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
+    bad_arena = tmp_path / "arena.yaml"
+    bad_arena.write_text(ARENA.read_text().replace("DICT_4X4_50", "DICT_4X4_5O"))
+    small = tmp_path / "small.png"
+    import cv2
+    import numpy as np
+
+    cv2.imwrite(str(small), np.zeros((48, 64), np.uint8))
     cases = [
         ("swarm run", ["epuck_experiment", "--seed", "-1", "--out", tmp_path / "r1"], "'--seed' must be an integer"),
         ("swarm run", ["epuck_experiment", "--out", a_file], f"--out {a_file}: exists and is not a directory"),
@@ -106,6 +120,18 @@ def test_bad_inputs_get_one_line_and_exit_code_2(tmp_path):
         ("analyze", ["/nonexistent", "--out", tmp_path / "a"],
          "/nonexistent: not a bag directory (no metadata.yaml; no such directory)"),
         ("swarm demo", ["--seed", "-3", "--out", tmp_path / "d"], "'--seed' must be an integer"),
+        ("swarm camera locate", ["--calibration", CAM, "--arena", ARENA, a_file],
+         f"{a_file}: not an image OpenCV can read"),
+        ("swarm camera locate", ["--calibration", CAM, "--arena", bad_arena, a_file],
+         "unknown ArUco dictionary 'DICT_4X4_5O'"),
+        ("swarm camera locate", ["--calibration", CAM, "--arena", ARENA, small],
+         f"{small}: the image is 64x48 px but the calibration (overhead) is for 1280x960"),
+        ("swarm camera calibrate", ["--board", "9x6", "--square", "0.03", "--out", tmp_path / "c.yaml", small, small],
+         "calibration needs at least 10 views showing the whole 9x6 board, got 0 of 2"),
+        ("swarm camera calibrate", ["--board", "9", "--square", "0.03", "--out", tmp_path / "c.yaml", small],
+         "board: expected COLSxROWS"),
+        ("swarm run", ["epuck_experiment", "--camera", "0", "--out", tmp_path / "r2"],
+         "--camera: only with --backend epuck"),
     ]
     for prog, args, needle in cases:
         res = run(prog, *args)

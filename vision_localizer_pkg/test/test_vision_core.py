@@ -245,3 +245,20 @@ def test_calibration_from_rendered_chessboards() -> None:
         assert got == pytest.approx(want, rel=0.01)
     with pytest.raises(CoreValueError, match=f"at least {MIN_VIEWS} views"):
         calibrate_chessboard(views[:3], board, square)
+
+
+def test_marker_sheets_are_true_size(tmp_path: Path) -> None:
+    from vision_localizer_pkg.camera_cli import marker_sheets
+
+    arena = load_arena(text=ARENA_TEXT)
+    files = marker_sheets(arena, tmp_path, dpi=200)
+    assert files[-1].name == "markers.pdf" and files[-1].stat().st_size > 1000
+    sides: list[int] = []
+    for png in files[:-1]:
+        page = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
+        assert page.shape == (round(11.69 * 200), round(8.27 * 200))  # A4 at 200 dpi
+        # every marker's black square (the page's large dark blobs): its side in pixels at 200 dpi
+        _, _, stats, _ = cv2.connectedComponentsWithStats((page < 100).astype(np.uint8))
+        sides += [int(max(w, h)) for w, h in stats[1:, 2:4] if max(w, h) > 100]
+    want = [0.08 / 0.0254 * 200] * 4 + [0.05 / 0.0254 * 200] * 3
+    np.testing.assert_allclose(sorted(sides), sorted(want), atol=3.0)

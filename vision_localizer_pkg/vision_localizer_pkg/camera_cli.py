@@ -111,7 +111,7 @@ def marker_sheets(arena: MarkerArena, out: Path, dpi: int = 300) -> list[Path]:
     items += [(mid, m.size, f"floor ({m.x:g}, {m.y:g}) m", "+y") for mid, m in sorted(arena.floor.items())]
     out.mkdir(parents=True, exist_ok=True)
     dictionary = arena.aruco_dictionary()
-    margin_in, gap_in = 0.5, 0.45
+    margin_in, gap_in = 0.4, 0.25
     pages: list[list[tuple[int, float, str, str, float, float]]] = [[]]
     x, y, row_h = margin_in, margin_in, 0.0
     for mid, size, what, edge in items:
@@ -241,7 +241,9 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 
 def main(argv: Any = None) -> int:
-    return cli.run(PROG, _main, argv)
+    args = list(sys.argv[1:] if argv is None else argv)
+    prog = f"{PROG} {args[0]}" if args and args[0] in COMMANDS else PROG  # errors name the subcommand
+    return cli.run(prog, _main, args)
 
 
 if __name__ == "__main__":
