@@ -95,6 +95,8 @@ def test_rendered_frames_located_in_lock_step(ros_ctx, files) -> None:
     io.create_subscription(Header, "/localizer/tick", ticks.append, qos.LOCKSTEP)
     annotated: list[Image] = []
     io.create_subscription(Image, "/localizer/annotated", annotated.append, qos.IMAGE)
+    rendered: list[Image] = []
+    io.create_subscription(Image, "/camera/image_raw", rendered.append, qos.IMAGE)
     gt = SwarmState()
     gt.ids = list(TRUTH)
     gt.x, gt.y, gt.theta = ([float(v[j]) for v in TRUTH.values()] for j in range(3))
@@ -121,11 +123,17 @@ def test_rendered_frames_located_in_lock_step(ros_ctx, files) -> None:
             check_fix(fixes[k][-1], truth)
             assert fixes[k][-1].header.stamp == ticks[-1].stamp
         assert annotated[-1].encoding == "bgr8" and annotated[-1].width == 640
+        # a second image in the same 1 s period (rate 1 Hz): reported, not located
+        again = rendered[-1]
+        again.header.stamp = Time(sec=1, nanosec=300_000_000)
+        pub_img.publish(again)
+        assert spin_until(ex, lambda: len(ticks) >= 3)
+        assert loc.frames == 2 and ticks[-1].stamp.nanosec == 300_000_000
         # a frame it cannot use: counted and dropped, the instant still reported
         bad = Image(height=2, width=2, encoding="yuv422", step=4, data=bytes(8))
         bad.header.stamp = Time(sec=9)
         pub_img.publish(bad)
-        assert spin_until(ex, lambda: len(ticks) >= 3)
+        assert spin_until(ex, lambda: len(ticks) >= 4)
         assert loc.dropped == 1 and ticks[-1].stamp.sec == 9
     finally:
         ex.shutdown()

@@ -22,9 +22,10 @@ floor markers, each robot's from its marker's plane, a covariance per fix from t
 published on the same topics in the same covariance layout, so the agents do not notice the swap:
 
 * ``image``: frames from any ROS camera driver on ``camera/image_raw`` (sensor_msgs/Image) with
-  ``camera/camera_info`` (or the ``calibration`` file), each located as it comes and its fixes
-  stamped with its capture stamp; then ``/localizer/tick`` with that stamp (the simulated
-  camera, ``camera_render_node``, runs in the simulator's lock step through it);
+  ``camera/camera_info`` (or the ``calibration`` file): the first image of each ``1 / rate``
+  period of its stamps is located as it comes and its fixes stamped with its capture stamp;
+  every image is then reported on ``/localizer/tick`` with its stamp (the simulated camera,
+  ``camera_render_node``, runs in the simulator's lock step through it);
 * a V4L2 device (``0``, ``/dev/video0``) or a video file: read by OpenCV with the ``calibration``
   file; a device is read continuously and its latest frame located every ``1 / rate`` s, stamped
   with the node clock at its capture; a file is read one frame per period.
@@ -113,7 +114,9 @@ class LocalizerNode(Node):
         self.dropped = 0
         self.source = str(g("source").value)
         self.pub_tick = self.create_publisher(Header, "localizer/tick", qos.LOCKSTEP)
+        self.period_ns = max(1, round(_NS / float(g("rate").value)))
         if self.source != "truth":
+            self.last_index = -1  # the frame period of the last image located (the first may be at 0)
             self._init_camera()
             return
         self.camera = CameraModel(position_std=float(g("noise").value),
@@ -126,7 +129,6 @@ class LocalizerNode(Node):
             cov[j] = max(cov[j], floor)
         self.covariance = [float(c) for c in cov]
         self.restamp = bool(g("restamp").value)
-        self.period_ns = max(1, round(_NS / float(g("rate").value)))
         self.last_index = 0  # the frame period (stamp // period) of the last frame; the first is at 1
         self.create_subscription(SwarmState, "sim/ground_truth", self._on_truth, qos.SENSOR)
         self.get_logger().info(
@@ -276,6 +278,10 @@ class LocalizerNode(Node):
 
     def _on_image(self, msg: Image) -> None:
         try:
+            index = stamp_ns(msg.header.stamp) // self.period_ns
+            if index <= self.last_index:
+                return  # a faster camera than rate: one image per period is located
+            self.last_index = index
             self._locate_counted(grey_from_image(msg), msg.header.stamp)
         except ImageError as exc:
             self.dropped += 1

@@ -353,7 +353,7 @@ def launch(run: Run, scenario_file: Path) -> None:
                 {"use_sim_time": True, "rate": float(cam["rate"]), "height": float(cam["height"]),
                  "tilt": float(cam["tilt"]), "blur": float(cam["blur"]), "image_noise": float(cam["image_noise"]),
                  "seed": run.seed + 2})], essential=True)
-            lparams: dict[str, Any] = {"use_sim_time": True, "source": "image"}
+            lparams: dict[str, Any] = {"use_sim_time": True, "source": "image", "rate": float(cam["rate"])}
         else:
             lparams = {"use_sim_time": True, "rate": float(cam["rate"]), "noise": float(cam["noise"]),
                        "heading_noise": float(cam["heading_noise"]), "dropout": float(cam["dropout"]),
