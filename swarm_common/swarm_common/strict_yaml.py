@@ -6,7 +6,7 @@ from typing import Any
 
 import yaml
 
-__all__ = ["DuplicateKeyError", "safe_load"]
+__all__ = ["DuplicateKeyError", "load_mapping", "safe_load"]
 
 
 class DuplicateKeyError(yaml.YAMLError):
@@ -39,3 +39,21 @@ _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _m
 def safe_load(text: str) -> Any:
     """``yaml.safe_load`` that raises ``DuplicateKeyError`` on a key given twice in a mapping."""
     return yaml.load(text, Loader=_StrictLoader)
+
+
+def load_mapping(where: str, what: str, text: str | None = None) -> dict[Any, Any]:
+    """The YAML mapping in the file ``where`` (or in ``text``, reported as ``where``); a
+    ``CoreValueError`` names the file, ``what`` it should be, and why it cannot be read."""
+    from pathlib import Path
+
+    from swarm_common.validate import CoreValueError
+
+    try:
+        doc = safe_load(Path(where).read_text() if text is None else text)
+    except OSError as exc:
+        raise CoreValueError(f"{where}: cannot read the {what} ({exc.strerror})") from exc
+    except yaml.YAMLError as exc:
+        raise CoreValueError(f"{where}: not valid YAML: {exc}") from exc
+    if not isinstance(doc, dict):
+        raise CoreValueError(f"{where}: expected the {what}, a YAML mapping, got {type(doc).__name__}")
+    return doc

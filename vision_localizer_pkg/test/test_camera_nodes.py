@@ -20,6 +20,8 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
+from vision_fixtures import ARENA_TEXT as ARENA  # noqa: E402
+from vision_fixtures import D, K  # noqa: E402
 
 from swarm_common import qos  # noqa: E402
 from swarm_msgs.msg import SwarmState  # noqa: E402
@@ -30,19 +32,6 @@ from vision_localizer_pkg.core.render import OverheadRenderer  # noqa: E402
 from vision_localizer_pkg.localizer_node import LocalizerNode  # noqa: E402
 from vision_localizer_pkg.render_node import RenderNode  # noqa: E402
 
-ARENA = """dictionary: DICT_4X4_50
-floor_markers:
-  40: {x: -0.45, y: -0.3, size: 0.08}
-  41: {x: 0.45, y: -0.3, size: 0.08}
-  42: {x: 0.45, y: 0.3, size: 0.08}
-  43: {x: -0.45, y: 0.3, size: 0.08}
-robots:
-  10: {robot_id: 0, size: 0.05, height: 0.052}
-  11: {robot_id: 1, size: 0.05, height: 0.052}
-  12: {robot_id: 2, size: 0.05, height: 0.052}
-"""
-K = [[520.0, 0.0, 322.0], [0.0, 518.0, 239.0], [0.0, 0.0, 1.0]]
-D = [-0.1, 0.02, 0.0004, -0.0002, 0.0]
 TRUTH = {0: (0.2, -0.1, 0.5), 1: (-0.3, 0.15, -2.0), 2: (0.05, 0.2, 3.0)}
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from vision_fixtures import ARENA_TEXT, D, K
 
 from swarm_common.validate import CoreValueError
 from vision_localizer_pkg.core.arena_file import load_arena
@@ -24,20 +25,8 @@ from vision_localizer_pkg.core.locate import CameraPose, MarkerLocator, covarian
 from vision_localizer_pkg.core.render import ImageEffects, OverheadRenderer
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-ARENA_TEXT = """
-dictionary: DICT_4X4_50
-floor_markers:
-  40: {x: -0.45, y: -0.3, size: 0.08}
-  41: {x: 0.45, y: -0.3, size: 0.08}
-  42: {x: 0.45, y: 0.3, size: 0.08}
-  43: {x: -0.45, y: 0.3, size: 0.08}
-robots:
-  10: {robot_id: 0, size: 0.05, height: 0.052}
-  11: {robot_id: 1, size: 0.05, height: 0.052}
-  12: {robot_id: 2, size: 0.05, height: 0.052}
-"""
-K_SMALL = np.array([[520.0, 0.0, 322.0], [0.0, 518.0, 239.0], [0.0, 0.0, 1.0]])
-D_SMALL = np.array([-0.1, 0.02, 0.0004, -0.0002, 0.0])
+K_SMALL = np.array(K)
+D_SMALL = np.array(D)
 
 
 def small_camera(tilt_deg: float = 4.0, height: float = 1.0) -> PinholeCamera:

@@ -24,7 +24,6 @@ from typing import Any
 import cv2
 import numpy as np
 import numpy.typing as npt
-import yaml
 
 from swarm_common import strict_yaml
 from swarm_common.validate import CoreValueError
@@ -137,15 +136,7 @@ def _entries(where: str, doc: dict[str, Any], key: str, fields: tuple[str, ...],
 def load_arena(path: Path | None = None, *, text: str | None = None) -> MarkerArena:
     """Read an arena file (or its ``text``); ``CoreValueError`` names the file and the offending key."""
     where = str(path) if path is not None else "<arena>"
-    try:
-        raw = text if text is not None else Path(str(path)).read_text()
-        doc = strict_yaml.safe_load(raw)
-    except OSError as exc:
-        raise CoreValueError(f"{where}: cannot read the arena file ({exc.strerror})") from exc
-    except yaml.YAMLError as exc:
-        raise CoreValueError(f"{where}: not valid YAML: {exc}") from exc
-    if not isinstance(doc, dict):
-        raise CoreValueError(f"{where}: expected a mapping with dictionary, floor_markers and robots")
+    doc = strict_yaml.load_mapping(where, "arena file", text)
     unknown = sorted(set(doc) - {"dictionary", "floor_markers", "robots"})
     if unknown:
         raise CoreValueError(f"{where}: unknown key(s) {', '.join(map(str, unknown))} (expected dictionary, "

@@ -117,14 +117,7 @@ def _matrix(doc: dict[str, Any], key: str, rows: int, cols: int, where: str) -> 
 def load_calibration(path: Path) -> CameraCalibration:
     """Read a ROS calibration YAML; ``CoreValueError`` names the file and the offending key."""
     where = str(path)
-    try:
-        doc = strict_yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise CoreValueError(f"{where}: cannot read the calibration file ({exc.strerror})") from exc
-    except yaml.YAMLError as exc:
-        raise CoreValueError(f"{where}: not valid YAML: {exc}") from exc
-    if not isinstance(doc, dict):
-        raise CoreValueError(f"{where}: expected a mapping of the ROS calibration keys ({', '.join(_KEYS)})")
+    doc = strict_yaml.load_mapping(where, "calibration file")
     missing = [k for k in _KEYS if k not in doc]
     if missing:
         raise CoreValueError(f"{where}: missing key(s) {', '.join(missing)} (a ROS camera_calibration file has "
