@@ -176,7 +176,6 @@ class LocalizerNode(Node):
             m.pose.covariance = self.covariance
             self.pub[int(k)].publish(m)
 
-
     # -- the real camera ---------------------------------------------------------------------
     def _init_camera(self) -> None:
         g = self.get_parameter
@@ -227,6 +226,16 @@ class LocalizerNode(Node):
             self.reader.start()
         self.create_timer(1.0 / float(self.get_parameter("rate").value), self._on_period)
         return f"{'video file' if self.is_file else 'device'} {self.source}"
+
+    def destroy_node(self) -> None:
+        capture = getattr(self, "capture", None)
+        if capture is not None:
+            self.ended = True  # the reader thread stops at its next frame
+            reader = getattr(self, "reader", None)
+            if reader is not None:
+                reader.join(timeout=2.0)
+            capture.release()
+        super().destroy_node()
 
     def _read_device(self) -> None:
         while not self.ended:

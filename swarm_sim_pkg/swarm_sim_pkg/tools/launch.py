@@ -132,7 +132,8 @@ class CameraSource:
             raise ScenarioError(f"--camera {self.source}: no such video file or device")
 
     def params(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"use_sim_time": False, "source": self.source}
+        source = str(Path(self.source).resolve()) if Path(self.source).is_file() else self.source
+        out: dict[str, Any] = {"use_sim_time": False, "source": source}
         if self.calibration is not None:
             out["calibration"] = str(self.calibration.resolve())
         if self.arena is not None:
