@@ -48,6 +48,19 @@ past the copy's delivery time).
 (``radio_lockstep``) waits for it before it shows the next ``/clock``, so every agent's next
 cycle finds them (copies with a delay are still timed on the wall clock as above).
 
+Delivery in sim time (``lockstep``: the simulator's lock step; the runner sets it). Then no
+copy is timed on the wall clock: a packet's send time is its stamp (the sim time of the agent's
+cycle), its loss and jitter are drawn from a generator of its own, made from ``(seed, sender,
+stamp, seq)`` (the same draws whatever order packets arrive in, from one host or several), and
+every copy, due at once or later, waits in the channel until the simulator, before it steps
+sim time to ``T``, asks for the copies due by ``T`` (``/sim/lockstep/radio_flush``,
+std_msgs/Header, stamp ``T``): the radio publishes them, ordered by send time and sender, and
+answers on ``/radio/tick`` (``frame_id`` ``flush``, stamp ``T``). After every change of what is in
+flight it also reports there the earliest copy due (``frame_id`` ``due``, stamp its delivery
+time; ``idle``: none), before the packet's own tick, so the simulator only asks when a copy
+falls due. A copy due at ``d`` is so with every agent for its first cycle at or after ``d``,
+on any machine, and a run with latency repeats to the bit.
+
 ``/radio/stats`` (swarm_msgs/RadioStats, 1 Hz on the node clock): cumulative ``sent`` (valid
 packets handed to the channel), ``delivered`` (copies published), ``dropped_loss``,
 ``dropped_range`` (copies to active robots out of range, plus the rare copy whose receiver was
@@ -75,6 +88,7 @@ import math
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockChange, ClockType, JumpThreshold, TimeJump
@@ -156,6 +170,9 @@ class RadioNode(Node):
             read_only=True))
         d("robot_ids", Parameter.Type.INTEGER_ARRAY, ParameterDescriptor(
             description="with pose_source camera (required): the robots' ids", read_only=True))
+        d("lockstep", False, ParameterDescriptor(
+            description="deliver in sim time at the simulator's request (/sim/lockstep/radio_flush), with "
+                        "per-packet draws: runs repeat to the bit (module docstring)", read_only=True))
         d("pose_timeout", 5.0, float_param(
             "with pose_source camera: a robot whose latest camera pose was received more than this long "
             "ago (s, node clock), or never, is inactive; > 0", 0.0, math.inf, True))
@@ -184,7 +201,9 @@ class RadioNode(Node):
         model = RadioModel(range_m=math.inf if rng_m == 0.0 else rng_m, loss_prob=float(g("loss").value),
                            latency_s=float(g("latency").value), jitter_s=float(g("jitter").value),
                            jitter="normal" if jitter_model == "normal" else "uniform")
-        self.channel: RadioChannel[bytes] = RadioChannel(model, np.random.default_rng(int(g("seed").value)))
+        self.seed = int(g("seed").value)
+        self.channel: RadioChannel[bytes] = RadioChannel(model, np.random.default_rng(self.seed))
+        self.lockstep = bool(g("lockstep").value)
 
         self.ids: list[int] = []  # robot ids in channel index order (never reordered)
         self.index: dict[int, int] = {}
@@ -217,6 +236,8 @@ class RadioNode(Node):
         self.pub_stats = self.create_publisher(RadioStats, "radio/stats", qos.COMMAND)
         self.pub_state = self.create_publisher(RadioConfig, "radio/state", qos.LATCHED)
         self.pub_tick = self.create_publisher(Header, "radio/tick", qos.LOCKSTEP)  # for the lock step
+        if self.lockstep:
+            self.create_subscription(Header, "/sim/lockstep/radio_flush", self._on_flush, qos.LOCKSTEP)
         if self._camera:
             for k in robot_ids:
                 self._add_robot(k)
@@ -317,14 +338,40 @@ class RadioNode(Node):
             self.get_logger().warning(f"packet from epuck_{k} dropped: {reason}", throttle_duration_sec=5.0)
             return
         msg.sender = k
+        if self.lockstep:  # sim time: the stamp is the send time; the copies wait for a flush
+            stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            rng = np.random.default_rng([self.seed, k, stamp, int(msg.seq)])
+            self.channel.send(stamp * 1e-9, i, serialize_message(msg), self.positions, active=self.active, rng=rng)
+            self._report_due()
+            return
         now, wall = self._now()
         self.channel.send(now, i, serialize_message(msg), self.positions, active=self.active)
         self._deliver(now)
         self._arm(wall)
 
-    def _deliver(self, now: float) -> None:
+    def _report_due(self) -> None:
+        nxt = self.channel.next_due()
+        if nxt is None:
+            self.pub_tick.publish(Header(frame_id="idle"))
+            return
+        ns = math.ceil(nxt * 1e9 - 1e-3)  # the instant it is due at (ns), not before
+        self.pub_tick.publish(Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id="due"))
+
+    def _on_flush(self, msg: Header) -> None:
+        """The simulator steps to ``msg.stamp``: publish every copy due by then, in a fixed order."""
+        t_ns = int(msg.stamp.sec) * 1_000_000_000 + int(msg.stamp.nanosec)
+        try:
+            self._deliver(t_ns * 1e-9 + 1e-12, ordered=True)
+        finally:
+            self._report_due()
+            self.pub_tick.publish(Header(stamp=msg.stamp, frame_id="flush"))
+
+    def _deliver(self, now: float, ordered: bool = False) -> None:
         active, pubs = self.active, self._pubs
-        for c in self.channel.pop_due(now):
+        due = self.channel.pop_due(now)
+        if ordered:  # independent of the order the packets came in
+            due.sort(key=lambda c: (c.send_time, self.ids[c.sender]))
+        for c in due:
             rcv = c.receivers
             on = rcv[active[rcv]]
             data = c.payload
@@ -334,7 +381,9 @@ class RadioNode(Node):
             self.dropped_off += rcv.size - on.size
 
     def _arm(self, wall: float) -> None:
-        """Set the delivery timer for the earliest copy in flight, or stop it."""
+        """Set the delivery timer for the earliest copy in flight, or stop it (not in lock step)."""
+        if self.lockstep:
+            return
         nxt = self.channel.next_due()
         at = None if nxt is None else self.delivery_clock.wall_time_at(nxt)
         if at is None:  # nothing in flight, or only a later /clock gets there

@@ -75,7 +75,12 @@ The radio in lock step. With ``radio_lockstep`` an agent whose tick says it sent
 (``/radio/tick``: its stamp, ``frame_id`` = the sender's id), so the next cycle of every agent
 finds the copies the radio delivers at once (radio latency 0). A robot is waited for in this
 way from its first reported packet on; a radio silent for ``lockstep_timeout`` is no longer
-waited for, until it reports again.
+waited for, until it reports again. A radio delivering in sim time (its ``lockstep``) reports
+on the same topic when its earliest copy in flight is due (``frame_id`` ``due``, or ``idle``);
+before a step to an instant at or past it, once every other report is in, the simulator asks
+it for the copies due by then (``/sim/lockstep/radio_flush``, stamp = that instant) and waits
+for its answer (``frame_id`` ``flush``), so those copies are out before any agent's cycle at or
+after their delivery time, whatever the latency.
 
 The step that the last missing report unblocks is taken in that report's callback, not at
 the next stepping timer, so a lock-step cycle costs one round trip. While it waits the
@@ -249,6 +254,9 @@ class SimulatorNode(Node):
         self.radio_lock = self.lockstep and bool(g("radio_lockstep").value)
         self.sent_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last cycle that sent a packet
         self.relayed_ns: dict[int, int] = {}  # robot id -> stamp of its last packet the radio relayed
+        self.radio_due_ns: int | None = None  # sim-time radio: its earliest copy in flight is due then
+        self.flushed_ns = -1  # ... it has published every copy due by then
+        self.flush_asked_ns = -1  # ... and was last asked for those due by then
         self.ack_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last reported cycle
         self.unresponsive: set[int] = set()
         self.wait_since: int | None = None  # wall time the current lockstep wait began
@@ -319,6 +327,7 @@ class SimulatorNode(Node):
             self.create_subscription(Header, lock.topic, lambda m, s=lock: self._on_sensor_tick(s, m), qos.LOCKSTEP)
         if self.radio_lock:
             self.create_subscription(Header, "radio/tick", self._on_radio_tick, qos.LOCKSTEP)
+            self.pub_flush = self.create_publisher(Header, "/sim/lockstep/radio_flush", qos.LOCKSTEP)
         self.pub_targets = (self.create_publisher(SwarmState, "sim/targets", qos.SENSOR)
                             if self.target_motion.ids else None)
         self.pub_contacts = self.create_publisher(UInt32, "sim/contacts", qos.COMMAND)
@@ -361,6 +370,14 @@ class SimulatorNode(Node):
         self._step_if_unblocked()
 
     def _on_radio_tick(self, msg: Header) -> None:
+        if msg.frame_id in ("due", "idle", "flush"):  # sim-time delivery (module docstring)
+            t = stamp_ns(msg.stamp)
+            if msg.frame_id == "flush":
+                self.flushed_ns = max(t, self.flushed_ns)
+            else:
+                self.radio_due_ns = t if msg.frame_id == "due" else None
+            self._step_if_unblocked()
+            return
         try:
             k = int(msg.frame_id)
         except ValueError:
@@ -407,6 +424,13 @@ class SimulatorNode(Node):
                 self.active[i] and k in self.relayed_ns and self.sent_ns.get(k, -1) > self.relayed_ns[k]
                 for i, k in enumerate(self.ids)):
             late.append(RADIO)
+        if not late and self.radio_lock and RADIO not in self.unresponsive and self.radio_due_ns is not None:
+            t_next = (self.k + 1) * self.step_ns  # copies due by the next instant go out before it
+            if self.radio_due_ns <= t_next and self.flushed_ns < t_next:
+                if self.flush_asked_ns < t_next:
+                    self.flush_asked_ns = t_next
+                    self.pub_flush.publish(Header(stamp=_stamp(t_next)))
+                late.append(RADIO)
         return late
 
     def _lockstep_ready(self, now: int) -> bool:

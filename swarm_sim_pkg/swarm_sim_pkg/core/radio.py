@@ -239,6 +239,7 @@ class RadioChannel(Generic[P]):
         positions: npt.ArrayLike,
         *,
         active: npt.ArrayLike | None = None,
+        rng: np.random.Generator | None = None,
     ) -> Copies[P]:
         """Broadcast one packet and schedule its surviving copies.
 
@@ -249,6 +250,9 @@ class RadioChannel(Generic[P]):
             positions: ``(N, d)`` true positions at send time (m), one row per robot.
             active: ``(N,)`` bool, robots that can receive (switched-off ones cannot and are not
                 counted as copies). Default: all.
+            rng: this packet's own generator for its loss and jitter draws (default: the
+                channel's, drawn in send order); one made from the packet (sender, stamp) makes
+                the draws independent of the order packets arrive in.
 
         Returns:
             The scheduled copies, in receiver order (they are also queued for ``pop_due``).
@@ -277,11 +281,10 @@ class RadioChannel(Generic[P]):
             d = pos[candidates] - pos[s]
             in_range = candidates[np.sqrt((d * d).sum(axis=1)) <= m.range_m]
         k = in_range.size
-        lost = self._rng.random(k) < m.loss_prob
-        if m.jitter == "uniform":
-            jit = self._rng.uniform(0.0, m.jitter_s, k)
-        else:
-            jit = np.abs(self._rng.normal(0.0, m.jitter_s, k))
+        gen = self._rng if rng is None else rng
+        lost = gen.random(k) < m.loss_prob
+        jit = (gen.uniform(0.0, m.jitter_s, k) if m.jitter == "uniform"
+               else np.abs(gen.normal(0.0, m.jitter_s, k)))
         kept = ~lost
         receivers = in_range[kept]
         due = t_send + (m.latency_s + jit[kept])

@@ -346,6 +346,8 @@ def launch(run: Run, scenario_file: Path) -> None:
         "latency": float(radio["latency"]), "jitter": float(radio["jitter"]), "seed": run.seed + 1}
     if run.backend == "epuck":  # no ground truth: the radio gates on the external localizer's poses
         rparams.update({"pose_source": "camera", "robot_ids": ids})
+    else:  # in the simulator's lock step the radio delivers in sim time: runs repeat to the bit
+        rparams["lockstep"] = bool(sc.section("sim")["lockstep"])
     run.start("radio", [executable(PKG, "radio_node"), *ros_args(rparams)], essential=True)
     if run.backend != "epuck":  # real robots: camera_pose comes from the lab's own localizer
         cam = sc.section("camera")
