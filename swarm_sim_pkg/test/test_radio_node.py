@@ -533,3 +533,64 @@ def test_camera_poses_gate_the_radio_and_expire(ros_ctx, executor):
 def test_bad_pose_parameters_are_refused(ros_ctx, params, match):
     with pytest.raises(ValueError, match=match):
         RadioNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+# -- delivery in sim time (lockstep) -----------------------------------------------------------------
+def flush(rig, t_ns):
+    pub = getattr(rig, "pub_flush", None) or rig.io.create_publisher(Header, "/sim/lockstep/radio_flush",
+                                                                      qos.LOCKSTEP)
+    rig.pub_flush = pub
+    assert rig.spin_without_clock_until(lambda: pub.get_subscription_count() > 0)
+    n = len(rig.ticks)
+    pub.publish(Header(stamp=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)))
+    assert rig.spin_without_clock_until(lambda: any(h.frame_id == "flush" for h in rig.ticks[n:]))
+    return [h for h in rig.ticks[n:]]
+
+
+def test_lockstep_delivers_in_sim_time_when_asked(ros_ctx):
+    """No wall clock: a copy waits for the simulator's flush of its delivery instant; the radio says
+    when the next one is due; a flush publishes in (send time, sender) order."""
+    rig = Rig([0, 1, 2], {"latency": 0.3, "lockstep": True})
+    try:
+        rig.world({0: (0.0, 0.0, True), 1: (0.5, 0.0, True), 2: (1.0, 0.0, True)})
+        n = len(rig.ticks)
+        rig.tx[1].publish(packet(seq=4, stamp=(20, 100_000_000)))
+        assert rig.spin_without_clock_until(lambda: len(rig.ticks) >= n + 2)
+        due, ack = rig.ticks[n], rig.ticks[n + 1]
+        assert (due.frame_id, due.stamp.sec, due.stamp.nanosec) == ("due", 20, 400_000_000)
+        assert ack.frame_id == "1"  # the packet's own tick follows its due report
+        rig.tx[0].publish(packet(seq=7, stamp=(20, 100_000_000)))
+        assert rig.spin_without_clock_until(lambda: rig.radio.channel.pending == 4)
+        rig.spin(0.3)  # however long the wall clock runs: nothing before the flush
+        assert rig.rx[0] == rig.rx[1] == rig.rx[2] == []
+        early = flush(rig, 20_399_999_999)
+        assert [h.frame_id for h in early] == ["due", "flush"] and rig.rx[2] == []
+        ticks = flush(rig, 20_400_000_000)
+        assert [h.frame_id for h in ticks] == ["idle", "flush"]
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[2]) == 2)
+        assert [m.sender for m in rig.rx[2]] == [0, 1]  # sender order, not arrival order
+        assert [m.sender for m in rig.rx[0]] == [1] and [m.sender for m in rig.rx[1]] == [0]
+    finally:
+        rig.close()
+
+
+def test_lockstep_draws_do_not_depend_on_arrival_order(ros_ctx):
+    """Per-packet draws: the same packets sent in the opposite order lose the same copies."""
+    def losses(order):
+        rig = Rig([0, 1, 2, 3], {"loss": 0.5, "lockstep": True, "seed": 5})
+        try:
+            rig.world({k: (0.1 * k, 0.0, True) for k in range(4)})
+            for k in order:
+                for s in range(20):
+                    rig.tx[k].publish(packet(seq=s, stamp=(1 + s, 0)))
+            assert rig.spin_without_clock_until(lambda: rig.radio.channel.counters.sent == 80)
+            flush(rig, 100 * 10**9)
+            assert rig.spin_without_clock_until(
+                lambda: sum(map(len, rig.rx.values())) == rig.radio.channel.counters.sent * 3
+                - rig.radio.channel.counters.dropped_loss)
+            return {k: sorted((m.sender, m.seq) for m in v) for k, v in rig.rx.items()}
+        finally:
+            rig.close()
+
+    a, b = losses([0, 1, 2, 3]), losses([3, 2, 1, 0])
+    assert a == b and 0 < sum(map(len, a.values())) < 240

@@ -493,3 +493,61 @@ def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ros_ctx,
         ex.shutdown()
         sim.destroy_node()
         io.destroy_node()
+
+
+def test_lockstep_asks_a_sim_time_radio_for_its_copies_before_stepping_past_them(ros_ctx, tmp_path):
+    """A radio that reports a copy due at t asks nothing until a step would pass t; then the
+    simulator asks for the copies due by that step's instant and holds until the radio answers."""
+    from builtin_interfaces.msg import Time
+    from std_msgs.msg import Header
+
+    path = tmp_path / "radio.yaml"
+    path.write_text(TARGETS_YAML.replace("localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}\n", ""))
+    sim = SimulatorNode(parameter_overrides=[
+        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
+        Parameter("lockstep_period", value=0.02), Parameter("radio_lockstep", value=True),
+        Parameter("lockstep_timeout", value=30.0)])
+    io = rclpy.create_node("io")
+    clock: list[int] = []
+    io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                           qos.COMMAND)
+    flushes: list[int] = []
+    io.create_subscription(Header, "/sim/lockstep/radio_flush",
+                           lambda m: flushes.append(m.stamp.sec * 10**9 + m.stamp.nanosec), qos.LOCKSTEP)
+    agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.LOCKSTEP)
+    radio_tick = io.create_publisher(Header, "/radio/tick", qos.LOCKSTEP)
+    ex = SingleThreadedExecutor()
+    ex.add_node(sim)
+    ex.add_node(io)
+    reported: list[int] = [-1]
+
+    def spin(seconds: float, until) -> bool:  # type: ignore[no-untyped-def]
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not until():
+            if clock and clock[-1] != reported[0]:  # the agent's cycle at every /clock
+                reported[0] = clock[-1]
+                agent_tick.publish(Header(stamp=Time(sec=clock[-1] // 10**9, nanosec=clock[-1] % 10**9)))
+            ex.spin_once(timeout_sec=0.002)
+        return bool(until())
+
+    def ns(t: int) -> Time:
+        return Time(sec=t // 10**9, nanosec=t % 10**9)
+
+    try:
+        assert spin(30.0, lambda: clock and clock[-1] >= 200_000_000)
+        due = clock[-1] + 104_000_000  # between two steps
+        radio_tick.publish(Header(stamp=ns(due), frame_id="due"))
+        step = round(sim.dt * 1e9)
+        first_after = (due // step + 1) * step  # the first instant at or past it
+        assert spin(30.0, lambda: flushes)
+        assert flushes == [first_after]
+        spin(0.5, lambda: False)
+        assert sim.k * step == first_after - step  # held before the step to that instant
+        radio_tick.publish(Header(stamp=ns(first_after), frame_id="flush"))
+        radio_tick.publish(Header(frame_id="idle"))
+        assert spin(30.0, lambda: clock[-1] >= first_after + 200_000_000)
+        assert flushes == [first_after]  # idle: not asked again
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        io.destroy_node()
