@@ -24,6 +24,7 @@ ARENA = ROOT / "vision_localizer_pkg" / "config" / "arena_epuck.yaml"
 COMMANDS = {
     "swarm run": ["-m", "swarm_sim_pkg.tools.runner"],
     "swarm demo": ["-m", "swarm_sim_pkg.tools.demo"],
+    "swarm join": ["-m", "swarm_sim_pkg.tools.join"],
     "analyze": ["-m", "swarm_sim_pkg.tools.analyze"],
     "swarm weights": ["-m", "swarm_agent_pkg.tools.weights_cli"],
     "swarm weights-study": ["-m", "swarm_agent_pkg.tools.weights_study"],

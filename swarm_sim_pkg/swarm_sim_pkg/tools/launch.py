@@ -166,6 +166,7 @@ class Run:
     backend: str = "sim"
     ports: dict[int, str] = field(default_factory=dict)  # epuck backend: robot id -> serial device
     camera: CameraSource | None = None  # epuck backend: the real localizer the runner starts (--camera)
+    remote_ids: list[int] = field(default_factory=list)  # agents another machine runs (swarm join)
     children: list[Child] = field(default_factory=list)
 
     @property
@@ -176,7 +177,8 @@ class Run:
     def env(self) -> dict[str, str]:
         env = dict(os.environ)
         env["ROS_DOMAIN_ID"] = str(self.domain)
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        if not self.remote_ids:  # one host; with remote agents the runner has set discovery beyond it
+            env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
         env["PYTHONUNBUFFERED"] = "1"
         return env
@@ -220,31 +222,11 @@ class Run:
             params.update(localization_params(sc, k))
         return params
 
-    def _groups(self, ids: list[int], per: int) -> list[list[int]]:
-        """``ids`` in processes of at most ``per``; robots whose own parameters differ (heterogeneous
-        sensors of the localization task) never share one, since a group's parameters are shared."""
-        kinds: dict[str, list[int]] = {}
-        for k in ids:
-            kinds.setdefault(repr(localization_params(self.sc, k)), []).append(k)
-        return [g[i:i + per] for g in kinds.values() for i in range(0, len(g), per)]
-
     def start_agents(self, ids: list[int]) -> None:
-        """Agents of robots ``ids``, ``agents_per_process`` to a process (0: all in one).
-
-        One per process is ``agent_node`` under ``/epuck_<k>`` (the ``ros2 run`` shape); a group
-        is ``agent_group --ids ...`` (composition: one node per agent, one executor)."""
-        per = self.agents_per_process or max(len(ids), 1)
-        for group in self._groups(ids, per):
-            if per == 1:
-                k = group[0]
-                self.start(f"agent_{k}", [executable("swarm_agent_pkg", "agent_node"),
-                                          *ros_args(self.agent_params(k), ns=f"/epuck_{k}")],
-                           essential=False, robots=group)
-            else:
-                name = f"agents_{group[0]}" + (f"-{group[-1]}" if len(group) > 1 else "")
-                self.start(name, [executable("swarm_agent_pkg", "agent_group"), "--ids", *map(str, group),
-                                  *ros_args(self.agent_params(group[0]), drop=("robot_id",))], essential=False,
-                           robots=group)
+        """Agents of robots ``ids``, ``agents_per_process`` to a process (0: all in one): see
+        :func:`agent_commands`."""
+        for name, exe, args, robots in agent_commands({k: self.agent_params(k) for k in ids}, self.agents_per_process):
+            self.start(name, [executable("swarm_agent_pkg", exe), *args], essential=False, robots=robots)
 
     def start_bridges(self, ids: list[int]) -> None:
         """One ``bridge_node`` per robot (``ros2 run epuck_bridge_pkg bridge_node`` shape): to the
@@ -287,6 +269,31 @@ class Run:
         for c in self.children:
             c.log.close()
         return {c.name: c.proc.returncode for c in self.children}
+
+
+def agent_commands(params: dict[int, dict[str, Any]], per: int) -> list[tuple[str, str, list[str], list[int]]]:
+    """How to start the agents of ``params`` (robot id -> its parameters), ``per`` to a process
+    (0: all in one): ``(name, executable of swarm_agent_pkg, arguments, robots)`` each.
+
+    One per process is ``agent_node`` under ``/epuck_<k>`` (the ``ros2 run`` shape); a group is
+    ``agent_group --ids ...`` (composition: one node per agent, one executor), whose parameters
+    are shared, so robots whose own parameters differ (heterogeneous sensors of the localization
+    task) never share one. The base of a run and ``swarm join`` on another machine both use it."""
+    ids = sorted(params)
+    per = per or max(len(ids), 1)
+    kinds: dict[str, list[int]] = {}
+    for k in ids:
+        kinds.setdefault(repr({p: v for p, v in params[k].items() if p != "robot_id"}), []).append(k)
+    out: list[tuple[str, str, list[str], list[int]]] = []
+    for group in (g[i:i + per] for g in kinds.values() for i in range(0, len(g), per)):
+        if per == 1:
+            k = group[0]
+            out.append((f"agent_{k}", "agent_node", ros_args(params[k], ns=f"/epuck_{k}"), group))
+        else:
+            name = f"agents_{group[0]}" + (f"-{group[-1]}" if len(group) > 1 else "")
+            args = ["--ids", *map(str, group), *ros_args(params[group[0]], drop=("robot_id",))]
+            out.append((name, "agent_group", args, group))
+    return out
 
 
 def ros_args(params: dict[str, Any], ns: str | None = None, drop: tuple[str, ...] = ()) -> list[str]:
@@ -371,7 +378,7 @@ def launch(run: Run, scenario_file: Path) -> None:
                   essential=True)
     if run.backend != "sim":
         run.start_bridges(ids)
-    run.start_agents(ids)
+    run.start_agents([k for k in ids if k not in run.remote_ids])
 
 
 BACKENDS = ("sim", "emulated", "epuck")

@@ -14,6 +14,7 @@ On a stock ROS 2 install each process is the equivalent of
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -55,6 +56,16 @@ from swarm_sim_pkg.tools.outcomes import (
     seeds_summary,
     summarize,
 )
+from swarm_sim_pkg.tools.remote import (
+    JOIN_TOPIC,
+    REPLY_TOPIC,
+    RUN_TOPIC,
+    JoinFile,
+    RemoteAgents,
+    discovery_env,
+    parse_ids,
+    parse_peers,
+)
 
 # the run's pieces, for the scripts and tests that drive parts of a run (launch.py, outcomes.py)
 __all__ = ["BACKENDS", "Child", "Run", "check_out", "death", "executable", "failures", "launch",
@@ -67,7 +78,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    estimator: str | None = None, quiet: bool = False,
                    agents_per_process: int | None = None, record_lockstep: bool = False,
                    record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None,
-                   plots: bool = True, check: bool = False, camera_source: CameraSource | None = None) -> int:
+                   plots: bool = True, check: bool = False, camera_source: CameraSource | None = None,
+                   remote: RemoteAgents | None = None) -> int:
     """One run into ``out`` (an empty or new directory); returns its exit code (``swarm_common.cli``):
     0, 1 with ``check`` when a threshold is missed (``failures``), 3 when a process died
     (``death``), 130 when interrupted. Bad input raises ``ScenarioError`` before anything starts."""
@@ -77,7 +89,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
-    from std_msgs.msg import Float64
+    from std_msgs.msg import Float64, String
 
     from swarm_agent_pkg.core import formation, graph, motion
     from swarm_common import qos
@@ -117,13 +129,25 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         camera_source.check()
     run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
               agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude,
-              backend=backend, ports=ports, camera=camera_source)
+              backend=backend, ports=ports, camera=camera_source, remote_ids=remote.ids if remote else [])
     preflight(run, seed)
     for note in sc.notes:
         say(f"note: {note}")
     out.mkdir(parents=True, exist_ok=True)  # only once every input is accepted
     (out / "scenario.yaml").write_text(path.read_text())
     os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    join: JoinFile | None = None
+    if remote is not None:  # some agents on other machines: discovery beyond this host, and their join file
+        os.environ.pop("ROS_STATIC_PEERS", None)
+        os.environ.update(discovery_env(remote.peers))
+        join = JoinFile.write(out / "join.json", scenario=sc.name, seed=seed, domain=domain, remote=remote,
+                              agents={k: run.agent_params(k) for k in remote.ids}, agents_per_process=per,
+                              key_file=out / "radio.key")
+        hint = f" --peers {','.join(join.doc['base']['addresses'])}" if remote.peers else ""
+        say(f"agents {', '.join(map(str, remote.ids))} are remote: on their machine run\n"
+            f"    ./scripts/swarm join {join.path}{hint}\n"
+            f"  (copy {join.path} there: it holds the run's key); sim time starts once they have joined "
+            f"(up to {remote.join_timeout:g} s)")
 
     say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots ({backend} backend), {sc.duration:g} s "
         f"{'sim time' if run.sim_time else 'wall time'} at speed {speed if run.sim_time else 1.0:g}, "
@@ -143,6 +167,33 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     pub_goal = node.create_publisher(FormationGoal, "/swarm/goal", qos.LATCHED)
     pub_cmd = node.create_publisher(SimCommand, "/sim/command", qos.COMMAND)
     pub_radio = node.create_publisher(RadioConfig, "/radio/config", qos.LATCHED)
+    pub_run = node.create_publisher(String, RUN_TOPIC, qos.LATCHED)
+    pub_run.publish(String(data="waiting"))
+    joined: dict[int, str] = {}  # remote robot id -> the host that runs its agent
+    if join is not None:
+        pub_reply = node.create_publisher(String, REPLY_TOPIC, qos.COMMAND)
+
+        def on_join(m: Any) -> None:
+            try:
+                req = json.loads(m.data)
+                token, ids, host = str(req["token"]), [int(k) for k in req["ids"]], str(req.get("host", "?"))
+            except (ValueError, KeyError, TypeError):
+                return  # not a join request: ignored
+            if token != join.token:
+                reply = {"ok": False, "reason": "the join file is of another run (its token differs from this "
+                                                "run's); use the join.json this run wrote"}
+            elif sorted(set(ids) - set(join.remote_ids)):
+                reply = {"ok": False, "reason": f"robot(s) {sorted(set(ids) - set(join.remote_ids))} are not "
+                                                f"remote in this run"}
+            else:
+                reply = {"ok": True}
+                for k in ids:
+                    if joined.get(k) != host:
+                        joined[k] = host
+                        say(f"agent {k} joins from {host}")
+            pub_reply.publish(String(data=json.dumps({"nonce": req.get("nonce"), **reply})))
+
+        node.create_subscription(String, JOIN_TOPIC, on_join, qos.COMMAND)
     latest: dict[str, Any] = {"truth": None, "rtf": float("nan")}
     node.create_subscription(SwarmState, "/sim/ground_truth", lambda m: latest.__setitem__("truth", m), qos.SENSOR)
     node.create_subscription(Float64, "/sim/rtf", lambda m: latest.__setitem__("rtf", m.data), qos.COMMAND)
@@ -286,6 +337,13 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
             elif time.monotonic() - ready_since >= settle:
                 break  # everyone is seen; DDS matching in the other processes has had time too
         else:
+            absent = [k for k in run.remote_ids if any(t.startswith(f"/epuck_{k}/") for t in missing)]
+            if absent:
+                raise ProcessDiedError(
+                    f"remote agent(s) {', '.join(map(str, absent))} did not join within {timeout:.0f} s "
+                    f"(joined: {', '.join(map(str, sorted(joined))) or 'none'}; not yet seen: "
+                    f"{', '.join(sorted(missing)[:4])}); on their machine run "
+                    f"./scripts/swarm join {out / 'join.json'}; if they did, check the network (docs/multi-host.md)")
             raise ProcessDiedError(f"processes did not connect within {timeout:.0f} s: still waiting for "
                                f"{', '.join(sorted(missing)[:6])}; see {out}/logs")
         say(f"all {len(run.children)} processes connected after {time.monotonic() - wall0:.1f} s; starting sim time")
@@ -299,7 +357,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         launch(run, path)
         if run.sim_time and sc.has_formation:
             publish_goal()  # sim time is paused until wait_for_graph starts it: nothing moves yet
-        wait_for_graph()
+        wait_for_graph(remote.join_timeout if remote is not None else 120.0)
+        pub_run.publish(String(data="running"))
         if not run.sim_time and sc.has_formation:
             publish_goal()  # real robots move as soon as their agents have a goal: only once all are up
         last_print = 0.0
@@ -349,6 +408,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         interrupted = True
         say("interrupted: stopping every process and keeping the bag")
     finally:
+        with contextlib.suppress(Exception):  # the context may be gone already (Ctrl-C)
+            pub_run.publish(String(data="ended"))  # the remote parts stop their agents
         resources = run.resources()
         codes = run.stop()
         node.destroy_node()
@@ -508,6 +569,15 @@ def build_parser(prog: str = "swarm run") -> argparse.ArgumentParser:
                     help="--camera: the camera's ROS calibration YAML (needed for a device or a video file)")
     ap.add_argument("--arena", type=Path, default=None, metavar="ARENA.yaml",
                     help="--camera: the arena file (default: the shipped config/arena_epuck.yaml)")
+    ap.add_argument("--remote-agents", default=None, metavar="IDS",
+                    help="run these robots' agents on other machines (4-7 or 4,5,6,7): write DIR/join.json for "
+                         "'swarm join' there, discover beyond this host, start sim time once they have joined "
+                         "(docs/multi-host.md)")
+    ap.add_argument("--peers", default=None, metavar="HOST,...",
+                    help="--remote-agents: also discover these hosts by unicast (ROS_STATIC_PEERS), for networks "
+                         "without multicast")
+    ap.add_argument("--join-timeout", type=float, default=300.0, metavar="S",
+                    help="--remote-agents: how long to wait for them to join (wall s)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--no-plots", action="store_true", help="metrics.json only, no PNGs (quicker for many runs)")
     return ap
@@ -535,6 +605,10 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
         ap.error("--backend epuck: give the robots file with --robots FILE (YAML: robot id -> serial device)")
     if args.robots is not None and args.backend != "epuck":
         ap.error("--robots: only with --backend epuck")
+    if args.remote_agents is None and args.peers is not None:
+        ap.error("--peers: only with --remote-agents")
+    if not args.join_timeout > 0:
+        ap.error(f"--join-timeout: expected seconds > 0, got {args.join_timeout}")
     if args.camera is None and (args.calibration is not None or args.arena is not None):
         ap.error("--calibration, --arena: only with --camera")
     if args.agents_per_process is not None and args.agents_per_process < 0:
@@ -546,6 +620,10 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
         check_seed(first + args.seeds - 1, "--seed + --seeds - 1" if args.seeds > 1 else "--seed")
         out = args.out or Path("out") / time.strftime(f"{_safe(sc.name)}-%Y%m%d-%H%M%S")
         check_out(out, force=args.force)
+        remote = (None if args.remote_agents is None else
+                  RemoteAgents(parse_ids(args.remote_agents, sc.n_robots), parse_peers(args.peers), args.join_timeout))
+        if remote is not None and args.seeds > 1:
+            raise ScenarioError("--remote-agents: one run at a time (not with --seeds)")
     except ScenarioError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return cli.BAD_INPUT
@@ -554,6 +632,7 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
                               "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude,
                               "backend": args.backend, "robots": args.robots, "plots": not args.no_plots,
                               "check": args.check,
+                              "remote": remote,
                               "camera_source": (None if args.camera is None
                                                 else CameraSource(args.camera, args.calibration, args.arena))}
     try:
