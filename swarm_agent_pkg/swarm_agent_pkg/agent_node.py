@@ -35,6 +35,7 @@ from std_msgs.msg import Header
 from swarm_agent_pkg.core import connectivity
 from swarm_agent_pkg.core.agent import Agent, AgentConfig, Goal, InPacket
 from swarm_agent_pkg.core.packets import PacketError, pack_blocks
+from swarm_agent_pkg.core.signing import load_key
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES
 from swarm_common import qos
 from swarm_common.limits import RANGES
@@ -179,6 +180,9 @@ class AgentNode(Node):
         d("loc_hold", 1.0, float_param("use a target's latest reading for this long (s)", 1e-6, 3600.0, True))
         d("loc_max_speed", math.inf, ParameterDescriptor(
             description="limit of the localization term's speed (m/s); inf: none", read_only=True))
+        d("radio_key_file", "", ParameterDescriptor(
+            description="the run's radio key (hex; swarm run --remote-agents writes DIR/radio.key): sign every "
+                        "packet, drop those that do not verify (core/signing.py); empty: unsigned", read_only=True))
         self.add_on_set_parameters_callback(self._check_params)
 
         g = self.get_parameter
@@ -190,7 +194,12 @@ class AgentNode(Node):
         except CoreValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
         self.dt = self.cfg.dt
-        self.agent = Agent(self.cfg)
+        key_file = str(g("radio_key_file").value)
+        try:
+            key = load_key(key_file) if key_file else None
+        except CoreValueError as exc:
+            raise ValueError(f"parameter radio_key_file: {exc}") from exc
+        self.agent = Agent(self.cfg, key=key)
         self.mode = self.cfg.estimator
         self.scheme = self.cfg.weight_scheme
         self.point = self.agent.point
@@ -251,7 +260,8 @@ class AgentNode(Node):
 
     def _on_packet(self, msg: RadioPacket) -> None:
         pkt = InPacket(sender=int(msg.sender), ref=(msg.x, msg.y), degree=int(msg.degree), names=msg.layout_names,
-                       sizes=msg.layout_sizes, data=msg.data, stamp=_seconds(msg.header.stamp), seq=int(msg.seq))
+                       sizes=msg.layout_sizes, data=msg.data, stamp=_seconds(msg.header.stamp), seq=int(msg.seq),
+                       signature=bytes(msg.signature))
         try:
             self.agent.receive(pkt, self._now())
         except PacketError as exc:
@@ -314,6 +324,8 @@ class AgentNode(Node):
             pkt.sender, pkt.seq = self.robot_id, res.packet.seq
             pkt.x, pkt.y, pkt.degree = float(res.packet.ref[0]), float(res.packet.ref[1]), res.packet.degree
             pkt.layout_names, pkt.layout_sizes, pkt.data = res.packet.names, res.packet.sizes, res.packet.data
+            if self.agent.key is not None:
+                pkt.signature = self.agent.signature(res.packet, _seconds(stamp))
             self.pub_tx.publish(pkt)
         est = AgentEstimate()
         est.header.stamp = stamp

@@ -14,3 +14,6 @@ uint32 degree
 string[] layout_names
 uint32[] layout_sizes
 float64[] data
+# HMAC-SHA256 of the packet under the run's key (swarm_agent_pkg/core/signing.py); empty when
+# the run has no key (one host)
+uint8[] signature

@@ -61,6 +61,7 @@ from swarm_agent_pkg.core.packets import (
     unpack_layout,
 )
 from swarm_agent_pkg.core.pose_filter import PoseFilter, check_fix
+from swarm_agent_pkg.core.signing import sign, verify
 from swarm_agent_pkg.core.tasks import DISTANCE_SCHEMES, ConnectivityTask, Cycle, FormationTask, LocalizationTask, Task
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES
 from swarm_common.validate import CoreValueError
@@ -366,6 +367,7 @@ class InPacket:
     data: Sequence[float]
     stamp: float | None = None  # when the sender sent it (s, its clock)
     seq: int | None = None  # the sender's sequence number (losses show as gaps)
+    signature: bytes = b""  # HMAC-SHA256 under the run's key (core/signing.py); empty: unsigned
 
 
 @dataclass(frozen=True)
@@ -413,8 +415,11 @@ def edge_scales(own: float, coupled: Sequence[Received]) -> FloatArray:
 class Agent:
     """One robot's agent: the module docstring. ``tasks`` default to ``[FormationTask]``."""
 
-    def __init__(self, cfg: AgentConfig, tuning: Tuning | None = None) -> None:
+    def __init__(self, cfg: AgentConfig, tuning: Tuning | None = None, key: bytes | None = None) -> None:
         self.cfg = cfg
+        #: the run's radio key: sign every broadcast, drop every packet that does not verify
+        self.key = key
+        self.forged = 0  # packets dropped for their signature
         self.tuning = tuning or Tuning()
         self.formation = FormationTask(cfg) if "formation" in cfg.tasks else None
         self.connectivity = ConnectivityTask(cfg) if "connectivity" in cfg.tasks else None
@@ -536,10 +541,24 @@ class Agent:
         """The e-puck's reference point h ahead of the axle; a point robot's position."""
         return np.asarray(pose)[..., :2].copy() if self.point else motion.reference_point(pose, offset=self.h)
 
+    def signature(self, packet: OutPacket, stamp: float) -> bytes:
+        """The signature of this agent's ``packet`` sent at ``stamp`` (empty without a key)."""
+        if self.key is None:
+            return b""
+        return sign(self.key, self.cfg.robot_id, stamp, packet.seq, packet.ref, packet.degree, packet.names,
+                    packet.sizes, packet.data)
+
     def receive(self, pkt: InPacket, now: float) -> bool:
         """File a neighbour's packet; False for this agent's own. Raises ``PacketError``."""
         if pkt.sender == self.cfg.robot_id:
             return False
+        if self.key is not None and not (
+                pkt.stamp is not None and pkt.seq is not None and len(pkt.signature) == 32
+                and verify(self.key, pkt.signature, pkt.sender, pkt.stamp, pkt.seq, pkt.ref, pkt.degree, pkt.names,
+                           pkt.sizes, pkt.data)):
+            self.rejected += 1
+            self.forged += 1
+            raise PacketError("signature: not this run's (no key, another run's key, or altered)")
         try:
             blocks = unpack_layout(pkt.names, pkt.sizes, pkt.data, self.spec)
             ref = np.array(pkt.ref, dtype=float)
@@ -679,6 +698,8 @@ class Agent:
             extra.append(("rx_latency_p50_p99", self.latency_pct))
         extra += [("rx_age_p50_p95", self.radio_stats[:2]), ("rx_loss", self.radio_stats[2:3]),
                   ("gain_scale", self.radio_stats[3:4])]
+        if self.key is not None:
+            extra.append(("rx_forged", [float(self.forged)]))
         f_hat = self.formation.f_hat if self.formation is not None else np.zeros(0)
         return CycleResult(command=command, packet=packet, f_hat=f_hat, pose=pose, ref=ref,
                            neighbors=len(held), rejected=self.rejected, blocks=extra)

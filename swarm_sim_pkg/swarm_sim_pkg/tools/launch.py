@@ -167,6 +167,7 @@ class Run:
     ports: dict[int, str] = field(default_factory=dict)  # epuck backend: robot id -> serial device
     camera: CameraSource | None = None  # epuck backend: the real localizer the runner starts (--camera)
     remote_ids: list[int] = field(default_factory=list)  # agents another machine runs (swarm join)
+    key_file: Path | None = None  # the run's radio key (with remote agents): every agent signs its packets
     children: list[Child] = field(default_factory=list)
 
     @property
@@ -201,6 +202,8 @@ class Run:
         params.update(sc.section("agent"))
         if self.estimator:
             params["estimator"] = self.estimator
+        if self.key_file is not None:
+            params["radio_key_file"] = str(self.key_file)
         params["tasks"] = list(sc.tasks)
         if "connectivity" in sc.tasks:
             c = sc.section("connectivity")

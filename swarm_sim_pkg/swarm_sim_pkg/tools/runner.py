@@ -140,6 +140,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     if remote is not None:  # some agents on other machines: discovery beyond this host, and their join file
         os.environ.pop("ROS_STATIC_PEERS", None)
         os.environ.update(discovery_env(remote.peers))
+        run.key_file = (out / "radio.key").resolve()
         join = JoinFile.write(out / "join.json", scenario=sc.name, seed=seed, domain=domain, remote=remote,
                               agents={k: run.agent_params(k) for k in remote.ids}, agents_per_process=per,
                               key_file=out / "radio.key")
