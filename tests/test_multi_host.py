@@ -1,0 +1,224 @@
+"""One run over two machines: two network namespaces joined by a veth pair stand in for them
+(made and removed here; the tests skip, saying why, without the rights). The base runs in one,
+``swarm join`` in the other, real processes over the real network stack (issue 22)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from swarm_agent_pkg.core import formation, motion
+from swarm_sim_pkg import bagio, rundata
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "tests" / "data" / "e2e_remote.yaml"
+
+
+@dataclass(frozen=True)
+class Hosts:
+    base_ns: str
+    remote_ns: str
+    base_ip: str
+    remote_ip: str
+    base_if: str
+    remote_if: str
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=20)
+
+
+@pytest.fixture
+def hosts() -> Iterator[Hosts]:
+    """Two namespaces ("machines") on a veth pair, 10.<n>.0.1 and .2, multicast routed over it."""
+    if shutil.which("ip") is None or os.geteuid() != 0:
+        pytest.skip("needs root and iproute2 ('ip') to make network namespaces")
+    tag = f"{os.getpid() % 10000}"
+    h = Hosts(f"swb{tag}", f"swr{tag}", f"10.{200 + os.getpid() % 50}.0.1", f"10.{200 + os.getpid() % 50}.0.2",
+              f"swb{tag}v", f"swr{tag}v")
+    try:
+        _ip("netns", "add", h.base_ns)
+        _ip("netns", "add", h.remote_ns)
+        _ip("link", "add", h.base_if, "type", "veth", "peer", "name", h.remote_if)
+        for ns, itf, addr in ((h.base_ns, h.base_if, h.base_ip), (h.remote_ns, h.remote_if, h.remote_ip)):
+            _ip("link", "set", itf, "netns", ns)
+            _ip("-n", ns, "addr", "add", f"{addr}/24", "dev", itf)
+            _ip("-n", ns, "link", "set", itf, "up")
+            _ip("-n", ns, "link", "set", "lo", "up")
+            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", itf)
+    except (subprocess.CalledProcessError, OSError) as exc:
+        for ns in (h.base_ns, h.remote_ns):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+        pytest.skip(f"cannot make network namespaces here: {getattr(exc, 'stderr', b'') or exc}")
+    try:
+        yield h
+    finally:
+        for ns in (h.base_ns, h.remote_ns):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+def in_ns(ns: str, *cmd: str, log: Path) -> subprocess.Popen[bytes]:
+    """``cmd`` in namespace ``ns``, discovering the LAN as a stock ROS 2 process does (the test session's
+    own processes keep to localhost)."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1", ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
+    return subprocess.Popen(["ip", "netns", "exec", ns, *cmd], stdout=log.open("wb"), stderr=subprocess.STDOUT,
+                            env=env)
+
+
+def base(h: Hosts, out: Path, *extra: str) -> subprocess.Popen[bytes]:
+    return in_ns(h.base_ns, sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--seed", "3",
+                 "--out", str(out), "--no-plots", "--quiet", "--join-timeout", "120", *extra,
+                 log=out.parent / f"{out.name}.log")
+
+
+def join(h: Hosts, join_file: Path, *extra: str, log: Path) -> subprocess.Popen[bytes]:
+    return in_ns(h.remote_ns, sys.executable, "-m", "swarm_sim_pkg.tools.join", str(join_file), *extra, log=log)
+
+
+def wait_file(path: Path, proc: subprocess.Popen[bytes], timeout: float = 120.0) -> None:
+    end = time.monotonic() + timeout
+    while not path.exists():
+        assert proc.poll() is None, f"the base ended early: {proc.returncode}"
+        assert time.monotonic() < end, f"no {path} after {timeout:g} s"
+        time.sleep(0.1)
+
+
+def finish(proc: subprocess.Popen[bytes], timeout: float = 300.0) -> int:
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(30)
+        raise
+
+
+def truth(out: Path) -> dict[int, np.ndarray]:
+    """The bag's ground truth by its stamp (ns): x, y, theta of every robot."""
+    t = rundata.load_run(out / "bag").truth
+    assert t is not None
+    return {round(float(ts) * 1e9): np.stack([t.x[i], t.y[i], t.theta[i]]) for i, ts in enumerate(t.t)}
+
+
+FORGER = """
+import sys, time, rclpy
+from swarm_common import qos
+from swarm_msgs.msg import RadioPacket
+rclpy.init()
+node = rclpy.create_node("stranger")
+pubs = [node.create_publisher(RadioPacket, f"/epuck_{k}/radio/rx", qos.RADIO) for k in range(4)]
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    for k, p in enumerate(pubs):
+        m = RadioPacket(sender=(k + 1) % 4, seq=10**6, x=5.0, y=5.0, degree=3)
+        m.header.stamp = node.get_clock().now().to_msg()
+        m.layout_names, m.layout_sizes, m.data = ["agent"], [3], [9.0, 9.0, 1.0]
+        p.publish(m)
+    rclpy.spin_once(node, timeout_sec=0.05)
+"""
+
+
+@pytest.mark.slow
+def test_remote_agents_over_a_delayed_lossy_link_match_the_single_host_run(hosts: Hosts, tmp_path: Path) -> None:
+    """Agents 2-3 in the other namespace, the link delayed 5 ms with 1 % loss (tc netem, where the
+    kernel has it; without it the link is as it is, and the test says so on stderr): the run
+    completes in lock step and ends where the single-host run of the same seed does (the default
+    radio, latency included). A join file of another run and ids that are not remote
+    are refused; a stranger in the other namespace publishing packets without the key on every
+    agent's radio/rx is dropped and counted by every agent, and changes nothing."""
+    h = hosts
+    netem = subprocess.run(["ip", "netns", "exec", h.base_ns, "tc", "qdisc", "add", "dev", h.base_if, "root",
+                            "netem", "delay", "5ms", "loss", "1%"], capture_output=True, text=True)
+    if netem.returncode != 0:  # this kernel has no sch_netem (seen: "Specified qdisc kind is unknown")
+        print(f"tc netem unavailable, the link is not delayed: {netem.stderr.strip()}", file=sys.stderr)
+    out = tmp_path / "multi"
+    b = base(h, out, "--remote-agents", "2-3")
+    try:
+        wait_file(out / "join.json", b)
+        doc = json.loads((out / "join.json").read_text())
+        assert doc["remote_ids"] == [2, 3] and h.base_ip in doc["base"]["addresses"]
+        wrong = tmp_path / "other_run.json"
+        wrong.write_text(json.dumps({**doc, "token": "0" * 32}))
+        res = join(h, wrong, log=tmp_path / "wrong.log").wait(120)
+        assert res == 2 and "the join file is of another run" in (tmp_path / "wrong.log").read_text()
+        res = join(h, out / "join.json", "--ids", "1", log=tmp_path / "ids.log").wait(120)
+        assert res == 2 and "robot(s) 1 are not remote in this run" in (tmp_path / "ids.log").read_text()
+        forger = in_ns(h.remote_ns, sys.executable, "-c", FORGER, "25", log=tmp_path / "forger.log")
+        remote = join(h, out / "join.json", "--log-dir", str(tmp_path / "remote"), log=tmp_path / "join.log")
+        assert finish(b) == 0, (out.parent / "multi.log").read_text()[-3000:]
+        assert finish(remote, 60) == 0, (tmp_path / "join.log").read_text()
+        forger.wait(60)
+    finally:
+        for p in (b,):
+            if p.poll() is None:
+                p.kill()
+    single = tmp_path / "single"
+    res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--seed", "3", "--out",
+                          str(single), "--no-plots", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    # the same outcome as on one host: at the instants both bags hold (the ground truth is best
+    # effort: a bag may miss one, and the run that ends later holds one more) the formation's error
+    # is the single-host run's. Sample for sample the two are equal when neither meets the lock
+    # step's remaining race (docs/multi-host.md: a single-host run under load can part from its
+    # twin at about 1 s by up to 33 mm), so equality is reported, not asserted.
+    a, s = truth(out), truth(single)
+    both = sorted(set(a) & set(s))
+    assert len(both) >= 0.95 * max(len(a), len(s)) and len(both) > 150, (len(a), len(s), len(both))
+    same = sum(np.array_equal(a[t], s[t]) for t in both)
+    print(f"ground truth: {same} of {len(both)} instants equal to the single-host run's", file=sys.stderr)
+    f_star = rundata.load_run(single / "bag").goals.f_star[-1]  # type: ignore[union-attr]
+    for run in (a, s):
+        pts = motion.reference_point(run[both[-1]].T, offset=0.035)
+        assert formation.relative_error(formation.statistics(pts), f_star) < 0.05
+    e = [formation.relative_error(formation.statistics(motion.reference_point(r[both[-1]].T, offset=0.035)), f_star)
+         for r in (a, s)]
+    assert abs(e[0] - e[1]) < 0.01, e
+    for k in range(4):
+        est = [m for _, _, m in bagio.read_bag(out / "bag", topics=[f"/epuck_{k}/estimate"])][-1]
+        blocks = dict(zip(est.layout_names, np.cumsum([0, *est.layout_sizes])[:-1], strict=True))
+        forged = est.data[blocks["rx_forged"]]
+        assert forged > 0 and est.rejected_packets >= forged, (k, forged, est.rejected_packets)
+
+
+@pytest.mark.slow
+def test_static_peers_without_multicast_and_a_remote_agent_killed(hosts: Hosts, tmp_path: Path) -> None:
+    """Multicast off on the link: --peers on both sides still discovers; a remote agent killed in the
+    middle of the run does not stop it."""
+    h = hosts
+    for ns, itf in ((h.base_ns, h.base_if), (h.remote_ns, h.remote_if)):
+        _ip("-n", ns, "route", "del", "224.0.0.0/4", "dev", itf)
+        _ip("-n", ns, "link", "set", itf, "multicast", "off")
+    out = tmp_path / "peers"
+    b = base(h, out, "--remote-agents", "2,3", "--peers", h.remote_ip)
+    try:
+        wait_file(out / "join.json", b)
+        remote = join(h, out / "join.json", "--peers", h.base_ip, "--agents-per-process", "1", "--log-dir",
+                      str(tmp_path / "remote"), log=tmp_path / "join.log")
+        end = time.monotonic() + 120
+        while "started agent_3" not in (tmp_path / "join.log").read_text():
+            assert time.monotonic() < end and remote.poll() is None, (tmp_path / "join.log").read_text()
+            time.sleep(0.2)
+        time.sleep(4.0)  # the run is under way
+        pid = subprocess.run(["pgrep", "-f", "__ns:=/epuck_3"], capture_output=True, text=True).stdout.split()
+        assert pid, "no agent_3 process"
+        os.kill(int(pid[0]), signal.SIGKILL)
+        assert finish(b) == 0, (out.parent / "peers.log").read_text()[-3000:]
+        assert finish(remote, 60) == 0, (tmp_path / "join.log").read_text()
+    finally:
+        if b.poll() is None:
+            b.kill()
+    assert "ended with code -9; the run goes on without it" in (tmp_path / "join.log").read_text()
+    info = json.loads((out / "run.json").read_text())
+    assert info["sim_time_reached_s"] >= 20.0
