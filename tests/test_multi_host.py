@@ -70,10 +70,10 @@ def hosts() -> Iterator[Hosts]:
             subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
-def in_ns(ns: str, *cmd: str, log: Path) -> subprocess.Popen[bytes]:
+def in_ns(ns: str, *cmd: str, log: Path, **env_extra: str) -> subprocess.Popen[bytes]:
     """``cmd`` in namespace ``ns``, discovering the LAN as a stock ROS 2 process does (the test session's
     own processes keep to localhost)."""
-    env = dict(os.environ, PYTHONUNBUFFERED="1", ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
+    env = dict(os.environ, PYTHONUNBUFFERED="1", ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", **env_extra)
     return subprocess.Popen(["ip", "netns", "exec", ns, *cmd], stdout=log.open("wb"), stderr=subprocess.STDOUT,
                             env=env)
 
@@ -130,95 +130,90 @@ while time.monotonic() < end:
 """
 
 
+WATCH = """
+import sys, rclpy
+from rosgraph_msgs.msg import Clock
+from swarm_common import qos
+rclpy.init()
+node = rclpy.create_node("watch")
+seen = []
+node.create_subscription(Clock, "/clock", lambda m: seen.append(m.clock.sec), qos.COMMAND)
+while not seen or seen[-1] < float(sys.argv[1]):
+    rclpy.spin_once(node, timeout_sec=0.1)
+print("sim time", seen[-1], flush=True)
+"""
+
+
 @pytest.mark.slow
-def test_remote_agents_over_a_delayed_lossy_link_match_the_single_host_run(hosts: Hosts, tmp_path: Path) -> None:
-    """Agents 2-3 in the other namespace, the link delayed 5 ms with 1 % loss (tc netem, where the
-    kernel has it; without it the link is as it is, and the test says so on stderr): the run
-    completes in lock step and ends where the single-host run of the same seed does (the default
-    radio, latency included). A join file of another run and ids that are not remote
-    are refused; a stranger in the other namespace publishing packets without the key on every
-    agent's radio/rx is dropped and counted by every agent, and changes nothing."""
+def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(hosts: Hosts, tmp_path: Path) -> None:
+    """Agents 2-3 in the other namespace, multicast off on the link (and, where the kernel has tc
+    netem, 5 ms delay and 1 % loss on it; without it the test says so on stderr): ``--peers`` on both
+    sides discovers; a join file of another run and ids that are not remote are refused; a stranger
+    publishing keyless packets on every agent's radio/rx is dropped and counted by every agent; up
+    to the moment agent 3 is killed (at 12 s of sim time) the run is the single-host run of the same
+    seed (the default radio, latency included), and the kill does not stop it."""
     h = hosts
+    for ns, itf in ((h.base_ns, h.base_if), (h.remote_ns, h.remote_if)):
+        _ip("-n", ns, "route", "del", "224.0.0.0/4", "dev", itf)
+        _ip("-n", ns, "link", "set", itf, "multicast", "off")
     netem = subprocess.run(["ip", "netns", "exec", h.base_ns, "tc", "qdisc", "add", "dev", h.base_if, "root",
                             "netem", "delay", "5ms", "loss", "1%"], capture_output=True, text=True)
     if netem.returncode != 0:  # this kernel has no sch_netem (seen: "Specified qdisc kind is unknown")
         print(f"tc netem unavailable, the link is not delayed: {netem.stderr.strip()}", file=sys.stderr)
     out = tmp_path / "multi"
-    b = base(h, out, "--remote-agents", "2-3")
+    b = base(h, out, "--remote-agents", "2-3", "--peers", h.remote_ip)
     try:
         wait_file(out / "join.json", b)
         doc = json.loads((out / "join.json").read_text())
         assert doc["remote_ids"] == [2, 3] and h.base_ip in doc["base"]["addresses"]
+        peers = ("--peers", h.base_ip)
         wrong = tmp_path / "other_run.json"
         wrong.write_text(json.dumps({**doc, "token": "0" * 32}))
-        res = join(h, wrong, log=tmp_path / "wrong.log").wait(120)
+        res = join(h, wrong, *peers, log=tmp_path / "wrong.log").wait(120)
         assert res == 2 and "the join file is of another run" in (tmp_path / "wrong.log").read_text()
-        res = join(h, out / "join.json", "--ids", "1", log=tmp_path / "ids.log").wait(120)
+        res = join(h, out / "join.json", "--ids", "1", *peers, log=tmp_path / "ids.log").wait(120)
         assert res == 2 and "robot(s) 1 are not remote in this run" in (tmp_path / "ids.log").read_text()
-        forger = in_ns(h.remote_ns, sys.executable, "-c", FORGER, "25", log=tmp_path / "forger.log")
-        remote = join(h, out / "join.json", "--log-dir", str(tmp_path / "remote"), log=tmp_path / "join.log")
+        forger = in_ns(h.remote_ns, sys.executable, "-c", FORGER, "40", log=tmp_path / "forger.log",
+                       ROS_STATIC_PEERS=h.base_ip)
+        watch = in_ns(h.base_ns, sys.executable, "-c", WATCH, "12", log=tmp_path / "watch.log")
+        remote = join(h, out / "join.json", *peers, "--agents-per-process", "1", "--log-dir",
+                      str(tmp_path / "remote"), log=tmp_path / "join.log")
+        assert watch.wait(120) == 0, (tmp_path / "watch.log").read_text()
+        agent3 = subprocess.run(["pgrep", "-P", str(remote.pid), "-f", "__ns:=/epuck_3"], capture_output=True,
+                                text=True).stdout.split()  # this join's own agent 3, no other test's
+        assert agent3, (tmp_path / "join.log").read_text()
+        os.kill(int(agent3[0]), signal.SIGKILL)
         assert finish(b) == 0, (out.parent / "multi.log").read_text()[-3000:]
         assert finish(remote, 60) == 0, (tmp_path / "join.log").read_text()
-        forger.wait(60)
+        forger.kill()
     finally:
-        for p in (b,):
-            if p.poll() is None:
-                p.kill()
+        if b.poll() is None:
+            b.kill()
+    assert "agent_3 ended with code -9; the run goes on without it" in (tmp_path / "join.log").read_text()
+    info = json.loads((out / "run.json").read_text())
+    assert info["sim_time_reached_s"] >= 20.0
     single = tmp_path / "single"
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--seed", "3", "--out",
                           str(single), "--no-plots", "--quiet"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
-    # the same outcome as on one host: at the instants both bags hold (the ground truth is best
-    # effort: a bag may miss one, and the run that ends later holds one more) the formation's error
-    # is the single-host run's. Sample for sample the two are equal when neither meets the lock
-    # step's remaining race (docs/multi-host.md: a single-host run under load can part from its
-    # twin at about 1 s by up to 33 mm), so equality is reported, not asserted.
+    # the same run as on one host, up to the kill: at the instants both bags hold (the ground truth is
+    # best effort: a bag may miss one) the formation's error is the single-host run's. Sample for
+    # sample the two are equal when neither meets the lock step's remaining race (docs/multi-host.md:
+    # a single-host run under load can part from its twin at about 1 s by up to 33 mm), so equality
+    # is reported, not asserted.
     a, s = truth(out), truth(single)
-    both = sorted(set(a) & set(s))
-    assert len(both) >= 0.95 * max(len(a), len(s)) and len(both) > 150, (len(a), len(s), len(both))
+    both = sorted(t for t in set(a) & set(s) if t <= 11_500_000_000)
+    assert len(both) >= 100, (len(a), len(s), len(both))
     same = sum(np.array_equal(a[t], s[t]) for t in both)
-    print(f"ground truth: {same} of {len(both)} instants equal to the single-host run's", file=sys.stderr)
-    f_star = rundata.load_run(single / "bag").goals.f_star[-1]  # type: ignore[union-attr]
-    for run in (a, s):
-        pts = motion.reference_point(run[both[-1]].T, offset=0.035)
-        assert formation.relative_error(formation.statistics(pts), f_star) < 0.05
-    e = [formation.relative_error(formation.statistics(motion.reference_point(r[both[-1]].T, offset=0.035)), f_star)
-         for r in (a, s)]
+    print(f"ground truth: {same} of {len(both)} instants before the kill equal to the single-host run's",
+          file=sys.stderr)
+    goals = rundata.load_run(single / "bag").goals
+    assert goals is not None
+    e = [formation.relative_error(formation.statistics(motion.reference_point(r[both[-1]].T, offset=0.035)),
+                                  goals.f_star[-1]) for r in (a, s)]
     assert abs(e[0] - e[1]) < 0.01, e
     for k in range(4):
         est = [m for _, _, m in bagio.read_bag(out / "bag", topics=[f"/epuck_{k}/estimate"])][-1]
         blocks = dict(zip(est.layout_names, np.cumsum([0, *est.layout_sizes])[:-1], strict=True))
         forged = est.data[blocks["rx_forged"]]
         assert forged > 0 and est.rejected_packets >= forged, (k, forged, est.rejected_packets)
-
-
-@pytest.mark.slow
-def test_static_peers_without_multicast_and_a_remote_agent_killed(hosts: Hosts, tmp_path: Path) -> None:
-    """Multicast off on the link: --peers on both sides still discovers; a remote agent killed in the
-    middle of the run does not stop it."""
-    h = hosts
-    for ns, itf in ((h.base_ns, h.base_if), (h.remote_ns, h.remote_if)):
-        _ip("-n", ns, "route", "del", "224.0.0.0/4", "dev", itf)
-        _ip("-n", ns, "link", "set", itf, "multicast", "off")
-    out = tmp_path / "peers"
-    b = base(h, out, "--remote-agents", "2,3", "--peers", h.remote_ip)
-    try:
-        wait_file(out / "join.json", b)
-        remote = join(h, out / "join.json", "--peers", h.base_ip, "--agents-per-process", "1", "--log-dir",
-                      str(tmp_path / "remote"), log=tmp_path / "join.log")
-        end = time.monotonic() + 120
-        while "started agent_3" not in (tmp_path / "join.log").read_text():
-            assert time.monotonic() < end and remote.poll() is None, (tmp_path / "join.log").read_text()
-            time.sleep(0.2)
-        time.sleep(4.0)  # the run is under way
-        pid = subprocess.run(["pgrep", "-f", "__ns:=/epuck_3"], capture_output=True, text=True).stdout.split()
-        assert pid, "no agent_3 process"
-        os.kill(int(pid[0]), signal.SIGKILL)
-        assert finish(b) == 0, (out.parent / "peers.log").read_text()[-3000:]
-        assert finish(remote, 60) == 0, (tmp_path / "join.log").read_text()
-    finally:
-        if b.poll() is None:
-            b.kill()
-    assert "ended with code -9; the run goes on without it" in (tmp_path / "join.log").read_text()
-    info = json.loads((out / "run.json").read_text())
-    assert info["sim_time_reached_s"] >= 20.0

@@ -119,14 +119,15 @@ def _run(join: JoinFile, ids: list[int], per: int, logs: Path) -> int:
             procs.append((name, subprocess.Popen([executable("swarm_agent_pkg", exe), *args], stdout=log,
                                                  stderr=subprocess.STDOUT)))
             say(f"started {name} (robots {', '.join(map(str, robots))}); log {log.name}")
+        gone: set[str] = set()
         while not stop:
             rclpy.spin_once(node, timeout_sec=0.2)
             if state and state[-1] == "ended":
                 say("the run has ended")
                 break
             for name, proc in procs:
-                if proc.poll() is not None and proc.returncode is not None and not getattr(proc, "_said", False):
-                    proc._said = True  # type: ignore[attr-defined]
+                if name not in gone and proc.poll() is not None:
+                    gone.add(name)
                     say(f"{name} ended with code {proc.returncode}; the run goes on without it")
             if all(proc.poll() is not None for _, proc in procs):
                 say("every agent here has ended")
