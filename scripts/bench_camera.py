@@ -13,9 +13,14 @@
    rendered frame and its camera_info per second for ``--node-seconds`` s; its CPU time (from
    /proc) over that time, in % of one core.
 
+4. **End to end on (emulated) robots** (``--e2e``, default on): four e-pucks in the emulator behind
+   their serial bridges, a video of them where they stand rendered with the shipped camera, and
+   ``swarm run ... --backend epuck --camera VIDEO --calibration ...``: the run's exit code, and
+   the fixes in its bag against the rendered poses.
+
 Writes ``DIR/bench_camera.json`` and ``DIR/bench_camera.png`` (error distributions).
 
-    ./scripts/swarm bench-camera [--frames 100] [--views 24] [--node-seconds 20] [--out DIR]
+    ./scripts/swarm bench-camera [--frames 100] [--views 24] [--node-seconds 20] [--no-e2e] [--out DIR]
 """
 
 from __future__ import annotations
@@ -182,6 +187,77 @@ def node_cpu(seconds: float) -> dict[str, Any]:
             "cpu_pct_of_core": 100.0 * used / wall}
 
 
+def end_to_end(out: Path) -> dict[str, Any]:
+    """The real localizer on a video, in a run against emulated e-pucks (module docstring, 4)."""
+    import rclpy
+    from ament_index_python.packages import get_package_prefix
+
+    from swarm_common import qos
+    from swarm_msgs.msg import SwarmState
+    from swarm_sim_pkg import bagio
+
+    scen = ROOT / "tests" / "data" / "e2e_robots.yaml"
+    domain = 100 + os.getpid() % 50
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), SWARM_DOMAIN_ID=str(domain),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    ptys = out / "ptys"
+    emu = Path(get_package_prefix("epuck_bridge_pkg")) / "lib" / "epuck_bridge_pkg" / "epuck_emulator"
+    proc = subprocess.Popen([str(emu), "--ros-args", "-p", f"scenario:={scen}", "-p", "lockstep:=false", "-p",
+                             "speed:=1.0", "-p", f"pty_dir:={ptys}"], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    rclpy.init(domain_id=domain)
+    node = rclpy.create_node("bench_camera_e2e")
+    truth: list[Any] = []
+    node.create_subscription(SwarmState, "/sim/ground_truth", truth.append, qos.SENSOR)
+    try:
+        end = time.monotonic() + 60
+        while (not truth or not all((ptys / f"epuck_{k}").exists() for k in range(4))) and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if not truth:
+            raise RuntimeError("the emulator published no ground truth within 60 s")
+        gt = truth[-1]
+        poses = {int(k): (float(x), float(y), float(t)) for k, x, y, t in zip(gt.ids, gt.x, gt.y, gt.theta,
+                                                                               strict=True)}
+        node.destroy_node()
+        rclpy.try_shutdown()
+        cal_path = CONFIG / "camera_overhead.yaml"
+        cal = load_calibration(cal_path)
+        cam = PinholeCamera(cal.k, cal.d, cal.width, cal.height, look_down_rotation(math.radians(4.0), 0.3),
+                            np.array([0.0, 0.0, 2.0]))
+        frame = OverheadRenderer(cam, load_arena(CONFIG / "arena_epuck.yaml")).render(
+            [(k, *p) for k, p in poses.items()], np.random.default_rng(0))
+        video = out / "overhead.avi"
+        writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 1.0, (cal.width, cal.height))
+        for _ in range(20):
+            writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
+        writer.release()
+        robots = out / "robots.yaml"
+        robots.write_text("".join(f"{k}: {ptys}/epuck_{k}\n" for k in range(4)))
+        run_dir = out / "e2e_run"
+        res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(scen), "--out", str(run_dir),
+                              "--force", "--quiet", "--no-plots", "--backend", "epuck", "--robots", str(robots),
+                              "--camera", str(video), "--calibration", str(cal_path)], env=env, capture_output=True,
+                             text=True, timeout=600)
+    finally:
+        proc.send_signal(2)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    errs = []
+    fixes = 0
+    for k, (x, y, _) in poses.items():
+        msgs = [m for _, _, m in bagio.read_bag(run_dir / "bag", topics=[f"/epuck_{k}/camera_pose"])]
+        fixes += len(msgs)
+        if msgs:
+            p = msgs[0].pose.pose.position
+            errs.append(math.hypot(p.x - x, p.y - y))
+    info = json.loads((run_dir / "run.json").read_text())
+    return {"exit_code": res.returncode, "localizer": info["commands"].get("localizer", [])[-6:], "fixes": fixes,
+            "first_fix_error_mm_max": 1000 * max(errs) if errs else None, "robots_fixed": len(errs)}
+
+
 def plot(path: Path, acc: dict[str, Any]) -> None:
     import matplotlib
 
@@ -210,6 +286,7 @@ def _main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=100, help="rendered frames for accuracy and speed")
     p.add_argument("--views", type=int, default=24, help="rendered chessboard views for the calibration")
     p.add_argument("--node-seconds", type=float, default=20.0, help="seconds of the node's CPU measurement (0: skip)")
+    p.add_argument("--no-e2e", action="store_true", help="leave out the run against emulated robots")
     p.add_argument("--seed", type=int, default=1, help="seed of the poses, mountings and noise")
     p.add_argument("--out", type=Path, default=Path("bench-camera"), help="output folder")
     args = p.parse_args(argv)
@@ -217,8 +294,10 @@ def _main(argv: list[str] | None = None) -> int:
     acc = accuracy(args.frames, args.seed)
     calib = calibration(args.views, args.seed)
     node = node_cpu(args.node_seconds) if args.node_seconds > 0 else None
+    e2e = None if args.no_e2e else end_to_end(args.out)
     plot(args.out / "bench_camera.png", acc)
-    out = {"accuracy": {k: v for k, v in acc.items() if not k.startswith("_")}, "calibration": calib, "node": node}
+    out = {"accuracy": {k: v for k, v in acc.items() if not k.startswith("_")}, "calibration": calib, "node": node,
+           "end_to_end": e2e}
     (args.out / "bench_camera.json").write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out, indent=1))
     return 0

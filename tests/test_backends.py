@@ -169,14 +169,6 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) 
                      "--no-plots", domain=domain)
         assert res.returncode == 0, res.stderr[-4000:]
         assert "robot 3 on" in res.stderr and "Version 1.2.2" in res.stderr  # every port answered V
-        # the same robots with the real localizer (--camera) on a video of them where they now stand
-        procs[1].send_signal(2)  # the stand-in localizer stops publishing their poses
-        procs[1].wait(10)
-        video, cal, poses = camera_video(tmp_path, rundata.load_run(out / "bag").truth)
-        out2 = tmp_path / "run_camera"
-        res = runner(scen, out2, "--backend", "epuck", "--robots", str(robots), "--camera", str(video),
-                     "--calibration", str(cal), "--no-plots", domain=domain)
-        assert res.returncode == 0, res.stderr[-4000:]
     finally:
         for p in procs:
             p.send_signal(2)
@@ -209,43 +201,3 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) 
     assert err(full[-1]) < 0.5 * err(full[0]), (err(full[0]), err(full[-1]))
     radio = [msg for _, _, msg in bagio.read_bag(out / "bag", topics=["/radio/stats"])]
     assert radio and radio[-1].delivered > 100, radio[-1:]  # the radio relayed on camera poses
-    # the camera run: the localizer the runner started read the video, and the agents flew on its fixes
-    info2 = json.loads((out2 / "run.json").read_text())
-    assert f"source:={video}" in info2["commands"]["localizer"] and "localizer" in info2["exit_codes"]
-    fixes = {k: [msg for _, _, msg in bagio.read_bag(out2 / "bag", topics=[f"/epuck_{k}/camera_pose"])]
-             for k in range(4)}
-    for k, (x, y, _) in poses.items():
-        assert len(fixes[k]) >= 5, {j: len(v) for j, v in fixes.items()}  # 1 Hz for 12 s
-        p = fixes[k][0].pose.pose.position
-        assert abs(p.x - x) < 0.005 and abs(p.y - y) < 0.005, (k, p, x, y)
-
-
-def camera_video(tmp: Path, truth: object) -> tuple[Path, Path, dict[int, tuple[float, float, float]]]:
-    """An MJPG video of 20 frames of the robots at their last poses in ``truth`` (a bag's), rendered
-    with the shipped calibration and arena file; the video, the calibration and the poses."""
-    import math
-
-    import cv2
-
-    from vision_localizer_pkg.core.arena_file import load_arena
-    from vision_localizer_pkg.core.calibration import load_calibration
-    from vision_localizer_pkg.core.camera_model import PinholeCamera, look_down_rotation
-    from vision_localizer_pkg.core.render import OverheadRenderer
-
-    config = ROOT / "vision_localizer_pkg" / "config"
-    cal_path = config / "camera_overhead.yaml"
-    cal = load_calibration(cal_path)
-    cam = PinholeCamera(cal.k, cal.d, cal.width, cal.height, look_down_rotation(math.radians(4.0), 0.3),
-                        np.array([0.0, 0.0, 2.0]))
-    renderer = OverheadRenderer(cam, load_arena(config / "arena_epuck.yaml"))
-    i = int(np.flatnonzero(truth.active.all(axis=1))[-1])  # type: ignore[attr-defined]
-    poses = {k: (float(truth.x[i, k]), float(truth.y[i, k]), float(truth.theta[i, k]))  # type: ignore[attr-defined]
-             for k in range(4)}
-    video = tmp / "overhead.avi"
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 1.0, (cal.width, cal.height))
-    rng = np.random.default_rng(0)
-    frame = renderer.render([(k, *p) for k, p in poses.items()], rng)
-    for _ in range(20):
-        writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
-    writer.release()
-    return video, cal_path, poses

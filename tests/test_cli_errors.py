@@ -40,8 +40,6 @@ COMMANDS = {
     "swarm bench-camera": [str(ROOT / "scripts" / "bench_camera.py")],
     "swarm camera locate": ["-m", "vision_localizer_pkg.camera_cli", "locate"],
     "swarm camera calibrate": ["-m", "vision_localizer_pkg.camera_cli", "calibrate"],
-    "swarm camera markers": ["-m", "vision_localizer_pkg.camera_cli", "markers"],
-    "swarm camera render": ["-m", "vision_localizer_pkg.camera_cli", "render"],
     "swarm profile": [str(ROOT / "scripts" / "profile_run.py")],
     "epuck_offline": [str(ROOT / "scripts" / "epuck_offline.py")],
     "bench_radio": [str(ROOT / "scripts" / "bench_radio.py")],

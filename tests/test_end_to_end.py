@@ -280,8 +280,18 @@ def test_lockstep_every_agent_broadcast_every_cycle(finished):
         np.testing.assert_allclose(np.diff(stamps), 0.2, atol=1e-6, err_msg=f"epuck_{k}")
     # the recorded lock-step reports agree: one tick per 10 Hz cycle while robot 3 is on
     ticks: dict[str, list[float]] = {}
+    fixes: dict[str, list[float]] = {}
     for topic, _, msg in bagio.read_bag(out / "bag", topics=[f"/epuck_{k}/tick" for k in range(4)]):
-        ticks.setdefault(topic, []).append(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
+        t = msg.stamp.sec + msg.stamp.nanosec * 1e-9
+        if msg.frame_id == "fix":  # the receipt of a camera fix, which the step on from its instant waits for
+            fixes.setdefault(topic, []).append(t)
+        else:
+            ticks.setdefault(topic, []).append(t)
+    # every fix of the 1 Hz camera reached its agent (robot 3: until it is switched off at 90 s), and
+    # the simulator never had to give up waiting for one
+    for topic, v in fixes.items():
+        assert len(v) >= (88 if topic == "/epuck_3/tick" else 118), (topic, len(v))
+    assert "not waiting any more" not in (out / "logs" / "simulator.log").read_text()
     assert len(ticks) == 4
     for topic, v in ticks.items():
         t = np.sort(np.asarray(v))

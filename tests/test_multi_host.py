@@ -114,12 +114,16 @@ def truth(out: Path) -> dict[int, np.ndarray]:
 
 FORGER = """
 import sys, time, rclpy
+from rosgraph_msgs.msg import Clock
 from swarm_common import qos
 from swarm_msgs.msg import RadioPacket
 rclpy.init()
 node = rclpy.create_node("stranger")
 pubs = [node.create_publisher(RadioPacket, f"/epuck_{k}/radio/rx", qos.RADIO) for k in range(4)]
+clock = []
+node.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec), qos.COMMAND)
 end = time.monotonic() + float(sys.argv[1])
+said = False
 while time.monotonic() < end:
     for k, p in enumerate(pubs):
         m = RadioPacket(sender=(k + 1) % 4, seq=10**6, x=5.0, y=5.0, degree=3)
@@ -127,20 +131,9 @@ while time.monotonic() < end:
         m.layout_names, m.layout_sizes, m.data = ["agent"], [3], [9.0, 9.0, 1.0]
         p.publish(m)
     rclpy.spin_once(node, timeout_sec=0.05)
-"""
-
-
-WATCH = """
-import sys, rclpy
-from rosgraph_msgs.msg import Clock
-from swarm_common import qos
-rclpy.init()
-node = rclpy.create_node("watch")
-seen = []
-node.create_subscription(Clock, "/clock", lambda m: seen.append(m.clock.sec), qos.COMMAND)
-while not seen or seen[-1] < float(sys.argv[1]):
-    rclpy.spin_once(node, timeout_sec=0.1)
-print("sim time", seen[-1], flush=True)
+    if clock and clock[-1] >= float(sys.argv[2]) and not said:
+        said = True
+        print("sim time", clock[-1], flush=True)
 """
 
 
@@ -171,14 +164,18 @@ def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(host
         wrong.write_text(json.dumps({**doc, "token": "0" * 32}))
         res = join(h, wrong, *peers, log=tmp_path / "wrong.log").wait(120)
         assert res == 2 and "the join file is of another run" in (tmp_path / "wrong.log").read_text()
-        res = join(h, out / "join.json", "--ids", "1", *peers, log=tmp_path / "ids.log").wait(120)
-        assert res == 2 and "robot(s) 1 are not remote in this run" in (tmp_path / "ids.log").read_text()
-        forger = in_ns(h.remote_ns, sys.executable, "-c", FORGER, "40", log=tmp_path / "forger.log",
+        res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.join", str(out / "join.json"), "--ids", "1"],
+                             capture_output=True, text=True, timeout=120)  # refused before any network
+        assert res.returncode == 2 and "robot(s) 1 are not remote in this run" in res.stderr
+        # the stranger also says when sim time passes 12 s (it hears /clock: nothing keeps it out)
+        forger = in_ns(h.remote_ns, sys.executable, "-c", FORGER, "60", "12", log=tmp_path / "forger.log",
                        ROS_STATIC_PEERS=h.base_ip)
-        watch = in_ns(h.base_ns, sys.executable, "-c", WATCH, "12", log=tmp_path / "watch.log")
         remote = join(h, out / "join.json", *peers, "--agents-per-process", "1", "--log-dir",
                       str(tmp_path / "remote"), log=tmp_path / "join.log")
-        assert watch.wait(120) == 0, (tmp_path / "watch.log").read_text()
+        end = time.monotonic() + 120
+        while "sim time" not in (tmp_path / "forger.log").read_text():
+            assert time.monotonic() < end and forger.poll() is None, (tmp_path / "forger.log").read_text()
+            time.sleep(0.05)
         agent3 = subprocess.run(["pgrep", "-P", str(remote.pid), "-f", "__ns:=/epuck_3"], capture_output=True,
                                 text=True).stdout.split()  # this join's own agent 3, no other test's
         assert agent3, (tmp_path / "join.log").read_text()

@@ -257,6 +257,8 @@ class AgentNode(Node):
             self.agent.fix([p.position.x, p.position.y, yaw_of(p.orientation)], cov, _seconds(msg.header.stamp))
         except ValueError as exc:
             self.get_logger().warning(f"camera fix ignored: {exc}", throttle_duration_sec=5.0)
+        finally:  # the fix is here: the simulator's lock step waits for this before the next cycle
+            self.pub_tick.publish(Header(stamp=msg.header.stamp, frame_id="fix"))
 
     def _on_packet(self, msg: RadioPacket) -> None:
         pkt = InPacket(sender=int(msg.sender), ref=(msg.x, msg.y), degree=int(msg.degree), names=msg.layout_names,

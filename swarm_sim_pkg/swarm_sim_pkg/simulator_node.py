@@ -63,7 +63,10 @@ and ``camera_lockstep_period`` > 0 (the camera stand-in's frame period) the simu
 waits, before it steps on from an instant at which such a sensor samples (the first
 ground-truth instant at or after each multiple of its period, as the sensors themselves
 count), until the sensor has reported that instant (``/target_sensor/tick``,
-``/localizer/tick``: std_msgs/Header, stamp = the instant it read). The sensors read while
+``/localizer/tick``: std_msgs/Header, stamp = the instant it read; the localizer's ``frame_id``
+lists the robots it fixed, and the step also waits until each of their agents has said it has
+the fix, ``epuck_<k>/tick`` with ``frame_id`` ``fix``, so no fix reaches an agent after the cycle
+it is for, whatever the transport's order). The sensors read while
 the agents run the instant's cycle, and every reading and fix is there before the next one;
 the agents on sim time take them at the first cycle after their stamp (synchronous rounds,
 ``AgentConfig.rounds``), whichever came first. A sensor that stays silent for
@@ -254,6 +257,8 @@ class SimulatorNode(Node):
         self.radio_lock = self.lockstep and bool(g("radio_lockstep").value)
         self.sent_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last cycle that sent a packet
         self.relayed_ns: dict[int, int] = {}  # robot id -> stamp of its last packet the radio relayed
+        self.fixed: tuple[int, list[int]] = (-1, [])  # the camera's last frame: its instant, the robots it fixed
+        self.fix_ack_ns: dict[int, int] = {}  # robot id -> the instant of the last fix its agent has received
         self.radio_due_ns: int | None = None  # sim-time radio: its earliest copy in flight is due then
         self.flushed_ns = -1  # ... it has published every copy due by then
         self.flush_asked_ns = -1  # ... and was last asked for those due by then
@@ -363,6 +368,11 @@ class SimulatorNode(Node):
 
     def _on_sensor_tick(self, lock: SensorLock, msg: Header) -> None:
         t = stamp_ns(msg.stamp)
+        if lock.key == CAMERA and t >= lock.ack_ns:  # the robots this frame fixed (frame_id: their ids)
+            try:
+                self.fixed = (t, [int(k) for k in msg.frame_id.split(",") if k])
+            except ValueError:
+                self.fixed = (t, [])
         lock.ack_ns = max(t, lock.ack_ns)
         if lock.key in self.unresponsive and t >= lock.expect_ns:
             self.unresponsive.discard(lock.key)
@@ -390,6 +400,10 @@ class SimulatorNode(Node):
 
     def _on_tick_report(self, k: int, msg: Header) -> None:
         t = stamp_ns(msg.stamp)
+        if msg.frame_id == "fix":  # the agent has its camera fix of instant t (not a cycle)
+            self.fix_ack_ns[k] = max(t, self.fix_ack_ns.get(k, -1))
+            self._step_if_unblocked()
+            return
         self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
         if msg.frame_id == "tx":
             self.sent_ns[k] = max(t, self.sent_ns.get(k, -1))
@@ -413,6 +427,9 @@ class SimulatorNode(Node):
         sampled at; the active robots whose agent has not reported a cycle within one control
         period of the clock; the radio if it has not relayed a packet such a cycle sent."""
         late = self._late_sensors()
+        t_fix, fixed = self.fixed  # every fix of the camera's last frame is with its agent before it cycles
+        late += [k for k in fixed if k in self.index and self.active[self.index[k]] and k not in self.unresponsive
+                 and self.fix_ack_ns.get(k, -1) < t_fix]
         if self.clock_ns < self.lock_ns:
             return late  # no cycle is due before the first period has passed
         due = self.clock_ns - self.lock_ns

@@ -149,14 +149,16 @@ class LocalizerNode(Node):
         if index <= self.last_index:
             return  # no frame due (or the instant repeated)
         self.last_index = index
+        fixed: list[int] = []
         try:
-            self._frame(msg)
-        finally:  # report the instant done (the simulator's lock step waits for it)
-            self.pub_tick.publish(Header(stamp=msg.header.stamp))
+            fixed = self._frame(msg)
+        finally:  # report the instant done, and whom it fixed (the simulator's lock step waits for it)
+            self.pub_tick.publish(Header(stamp=msg.header.stamp, frame_id=",".join(map(str, fixed))))
 
-    def _frame(self, gt: SwarmState) -> None:
+    def _frame(self, gt: SwarmState) -> list[int]:
+        """Publish this instant's fixes; the robots fixed."""
         if not gt.ids:
-            return
+            return []
         poses = np.column_stack([np.asarray(gt.x, dtype=float), np.asarray(gt.y, dtype=float),
                                  np.asarray(gt.theta, dtype=float)])
         ok = np.all(np.isfinite(poses), axis=1)
@@ -164,9 +166,11 @@ class LocalizerNode(Node):
         quat = yaw_to_quaternion(np.nan_to_num(fixes.poses[:, 2]))
         self.frames += 1
         stamp = self.get_clock().now().to_msg() if self.restamp else gt.header.stamp
+        fixed = []
         for i, k in enumerate(gt.ids):
             if not (gt.active[i] and fixes.seen[i] and ok[i]):
                 continue
+            fixed.append(int(k))
             m = PoseWithCovarianceStamped()
             m.header.stamp = stamp
             m.header.frame_id = "world"
@@ -175,6 +179,7 @@ class LocalizerNode(Node):
             p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(q) for q in quat[i])
             m.pose.covariance = self.covariance
             self.pub[int(k)].publish(m)
+        return fixed
 
     # -- the real camera ---------------------------------------------------------------------
     def _init_camera(self) -> None:
@@ -286,6 +291,7 @@ class LocalizerNode(Node):
             self.locator = MarkerLocator(cal, self.arena, fixed_camera=self.fixed, sigma_px=self.sigma_px)
 
     def _on_image(self, msg: Image) -> None:
+        self.fixed_ids: list[int] = []
         try:
             index = stamp_ns(msg.header.stamp) // self.period_ns
             if index <= self.last_index:
@@ -295,8 +301,8 @@ class LocalizerNode(Node):
         except ImageError as exc:
             self.dropped += 1
             self.get_logger().warning(f"frame dropped ({self.dropped} so far): {exc}", throttle_duration_sec=5.0)
-        finally:  # report the instant done (the simulator's lock step waits for it)
-            self.pub_tick.publish(Header(stamp=msg.header.stamp))
+        finally:  # report the instant done, and whom it fixed (the simulator's lock step waits for it)
+            self.pub_tick.publish(Header(stamp=msg.header.stamp, frame_id=",".join(map(str, self.fixed_ids))))
 
     def _locate(self, img: np.ndarray, stamp: Any) -> None:
         if self.locator is None:
@@ -317,10 +323,12 @@ class LocalizerNode(Node):
 
     def _publish_fixes(self, frame: Frame, stamp: Any) -> None:
         floor = self.covariance_floor
+        self.fixed_ids = []
         for f in frame.robots:
             pub = self.pub.get(f.robot_id)
             if pub is None:
                 continue
+            self.fixed_ids.append(f.robot_id)
             m = PoseWithCovarianceStamped()
             m.header.stamp = stamp
             m.header.frame_id = "world"
