@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm_common.limits import RADIO_BARRIER
 from swarm_sim_pkg import bagio
 
 H = 0.035  # the e-puck's reference-point offset (m) in the test scenarios
@@ -49,6 +50,6 @@ def packets(bag: Path, n: int = 4) -> tuple[dict[int, list[tuple[float, int]]], 
         k = int(topic.split("/")[1].removeprefix("epuck_"))
         if topic.endswith("/tx"):
             tx[k].append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, int(msg.seq)))
-        else:
+        elif int(msg.sender) != RADIO_BARRIER:  # not a copy: the end of a sim-time flush
             rx[k].append((int(msg.sender), int(msg.seq)))
     return tx, rx

@@ -285,7 +285,7 @@ def test_lockstep_every_agent_broadcast_every_cycle(finished):
         t = msg.stamp.sec + msg.stamp.nanosec * 1e-9
         if msg.frame_id == "fix":  # the receipt of a camera fix, which the step on from its instant waits for
             fixes.setdefault(topic, []).append(t)
-        else:
+        elif msg.frame_id != "rx":  # not the receipt of a radio flush either: a cycle's report
             ticks.setdefault(topic, []).append(t)
     # every fix of the 1 Hz camera reached its agent (robot 3: until it is switched off at 90 s), and
     # the simulator never had to give up waiting for one

@@ -38,7 +38,7 @@ from swarm_agent_pkg.core.packets import PacketError, pack_blocks
 from swarm_agent_pkg.core.signing import load_key
 from swarm_agent_pkg.core.weights import EDGE_SCHEMES
 from swarm_common import qos
-from swarm_common.limits import RANGES
+from swarm_common.limits import RADIO_BARRIER, RANGES
 from swarm_common.node_util import ClockCycle, float_param, spin_node, spin_nodes, yaw_of
 from swarm_common.validate import CoreValueError
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState, TargetMeasurements
@@ -261,6 +261,9 @@ class AgentNode(Node):
             self.pub_tick.publish(Header(stamp=msg.header.stamp, frame_id="fix"))
 
     def _on_packet(self, msg: RadioPacket) -> None:
+        if msg.sender == RADIO_BARRIER:  # the radio's flush has ended: every copy of it is here
+            self.pub_tick.publish(Header(stamp=msg.header.stamp, frame_id="rx"))
+            return
         pkt = InPacket(sender=int(msg.sender), ref=(msg.x, msg.y), degree=int(msg.degree), names=msg.layout_names,
                        sizes=msg.layout_sizes, data=msg.data, stamp=_seconds(msg.header.stamp), seq=int(msg.seq),
                        signature=bytes(msg.signature))

@@ -10,7 +10,11 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["RANGES"]
+__all__ = ["RADIO_BARRIER", "RANGES"]
+
+#: the ``sender`` of the radio's barrier on a receiver's ``radio/rx`` in lock step: every copy of the
+#: flush it ends is before it (one writer, in order); the agent acknowledges it and uses nothing of it
+RADIO_BARRIER = 2**32 - 1
 
 RANGES: dict[str, tuple[float, float]] = {
     # simulator_node (the scenario's sim.step is its default step)

@@ -55,7 +55,10 @@ stamp, seq)`` (the same draws whatever order packets arrive in, from one host or
 every copy, due at once or later, waits in the channel until the simulator, before it steps
 sim time to ``T``, asks for the copies due by ``T`` (``/sim/lockstep/radio_flush``,
 std_msgs/Header, stamp ``T``): the radio publishes them, ordered by send time and sender, and
-answers on ``/radio/tick`` (``frame_id`` ``flush``, stamp ``T``). After every change of what is in
+answers on ``/radio/tick`` (``frame_id`` ``flush:`` and the receivers that got a copy, stamp
+``T``), after a barrier on each of those receivers' ``radio/rx`` (a packet from sender
+``RADIO_BARRIER``, stamp ``T``: one writer per topic, so every copy is before it); each agent
+acknowledges its barrier, and the simulator waits for that before the next ``/clock``. After every change of what is in
 flight it also reports there the earliest copy due (``frame_id`` ``due``, stamp its delivery
 time; ``idle``: none), before the packet's own tick, so the simulator only asks when a copy
 falls due. A copy due at ``d`` is so with every agent for its first cycle at or after ``d``,
@@ -100,7 +103,7 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
 
 from swarm_common import qos
-from swarm_common.limits import RANGES
+from swarm_common.limits import RADIO_BARRIER, RANGES
 from swarm_common.node_util import float_param, spin_node
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState
 from swarm_sim_pkg.core.radio import DeliveryClock, RadioChannel, RadioModel
@@ -360,25 +363,33 @@ class RadioNode(Node):
     def _on_flush(self, msg: Header) -> None:
         """The simulator steps to ``msg.stamp``: publish every copy due by then, in a fixed order."""
         t_ns = int(msg.stamp.sec) * 1_000_000_000 + int(msg.stamp.nanosec)
+        reached: list[int] = []
         try:
-            self._deliver(t_ns * 1e-9 + 1e-12, ordered=True)
+            reached = self._deliver(t_ns * 1e-9 + 1e-12, ordered=True)
+            for i in reached:  # after its copies, on the same topic (one writer: in order), the flush's end
+                self._pubs[i].publish(RadioPacket(header=Header(stamp=msg.stamp), sender=RADIO_BARRIER))
         finally:
             self._report_due()
-            self.pub_tick.publish(Header(stamp=msg.stamp, frame_id="flush"))
+            ids = ",".join(str(self.ids[i]) for i in reached)
+            self.pub_tick.publish(Header(stamp=msg.stamp, frame_id=f"flush:{ids}"))
 
-    def _deliver(self, now: float, ordered: bool = False) -> None:
+    def _deliver(self, now: float, ordered: bool = False) -> list[int]:
+        """Publish every copy due by ``now``; the receivers (channel indices) that got one, in order."""
         active, pubs = self.active, self._pubs
         due = self.channel.pop_due(now)
         if ordered:  # independent of the order the packets came in
             due.sort(key=lambda c: (c.send_time, self.ids[c.sender]))
+        reached: set[int] = set()
         for c in due:
             rcv = c.receivers
             on = rcv[active[rcv]]
             data = c.payload
             for i in on.tolist():
                 pubs[i].publish(data)
+                reached.add(i)
             self.delivered += on.size
             self.dropped_off += rcv.size - on.size
+        return sorted(reached)
 
     def _arm(self, wall: float) -> None:
         """Set the delivery timer for the earliest copy in flight, or stop it (not in lock step)."""

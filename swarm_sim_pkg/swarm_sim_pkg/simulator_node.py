@@ -259,6 +259,8 @@ class SimulatorNode(Node):
         self.relayed_ns: dict[int, int] = {}  # robot id -> stamp of its last packet the radio relayed
         self.fixed: tuple[int, list[int]] = (-1, [])  # the camera's last frame: its instant, the robots it fixed
         self.fix_ack_ns: dict[int, int] = {}  # robot id -> the instant of the last fix its agent has received
+        self.flush_reached: tuple[int, list[int]] = (-1, [])  # the radio's last flush: its instant, receivers
+        self.rx_ack_ns: dict[int, int] = {}  # robot id -> the last flush whose copies its agent has
         self.radio_due_ns: int | None = None  # sim-time radio: its earliest copy in flight is due then
         self.flushed_ns = -1  # ... it has published every copy due by then
         self.flush_asked_ns = -1  # ... and was last asked for those due by then
@@ -380,10 +382,14 @@ class SimulatorNode(Node):
         self._step_if_unblocked()
 
     def _on_radio_tick(self, msg: Header) -> None:
-        if msg.frame_id in ("due", "idle", "flush"):  # sim-time delivery (module docstring)
+        if msg.frame_id in ("due", "idle") or msg.frame_id.startswith("flush"):  # sim-time delivery
             t = stamp_ns(msg.stamp)
-            if msg.frame_id == "flush":
+            if msg.frame_id.startswith("flush"):
                 self.flushed_ns = max(t, self.flushed_ns)
+                try:  # the receivers whose agents must have the flush's copies before the next cycle
+                    self.flush_reached = (t, [int(k) for k in msg.frame_id.partition(":")[2].split(",") if k])
+                except ValueError:
+                    self.flush_reached = (t, [])
             else:
                 self.radio_due_ns = t if msg.frame_id == "due" else None
             self._step_if_unblocked()
@@ -400,8 +406,9 @@ class SimulatorNode(Node):
 
     def _on_tick_report(self, k: int, msg: Header) -> None:
         t = stamp_ns(msg.stamp)
-        if msg.frame_id == "fix":  # the agent has its camera fix of instant t (not a cycle)
-            self.fix_ack_ns[k] = max(t, self.fix_ack_ns.get(k, -1))
+        if msg.frame_id in ("fix", "rx"):  # the agent has its camera fix / the radio's copies of t (not a cycle)
+            acks = self.fix_ack_ns if msg.frame_id == "fix" else self.rx_ack_ns
+            acks[k] = max(t, acks.get(k, -1))
             self._step_if_unblocked()
             return
         self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
@@ -427,9 +434,11 @@ class SimulatorNode(Node):
         sampled at; the active robots whose agent has not reported a cycle within one control
         period of the clock; the radio if it has not relayed a packet such a cycle sent."""
         late = self._late_sensors()
-        t_fix, fixed = self.fixed  # every fix of the camera's last frame is with its agent before it cycles
-        late += [k for k in fixed if k in self.index and self.active[self.index[k]] and k not in self.unresponsive
-                 and self.fix_ack_ns.get(k, -1) < t_fix]
+        for (t_ack, robots), acks in ((self.fixed, self.fix_ack_ns), (self.flush_reached, self.rx_ack_ns)):
+            # every fix of the camera's last frame and every copy of the radio's last flush is with its
+            # agent before the agent's next cycle
+            late += [k for k in robots if k in self.index and self.active[self.index[k]]
+                     and k not in self.unresponsive and acks.get(k, -1) < t_ack]
         if self.clock_ns < self.lock_ns:
             return late  # no cycle is due before the first period has passed
         due = self.clock_ns - self.lock_ns
@@ -442,8 +451,9 @@ class SimulatorNode(Node):
                 for i, k in enumerate(self.ids)):
             late.append(RADIO)
         if not late and self.radio_lock and RADIO not in self.unresponsive and self.radio_due_ns is not None:
-            t_next = (self.k + 1) * self.step_ns  # copies due by the next instant go out before it
-            if self.radio_due_ns <= t_next and self.flushed_ns < t_next:
+            # copies due by the next /clock go out before it (the agents see nothing in between)
+            t_next = (self.k + 1) * self.step_ns
+            if (self.k + 1) % self.clock_every == 0 and self.radio_due_ns <= t_next and self.flushed_ns < t_next:
                 if self.flush_asked_ns < t_next:
                     self.flush_asked_ns = t_next
                     self.pub_flush.publish(Header(stamp=_stamp(t_next)))

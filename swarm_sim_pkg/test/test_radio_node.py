@@ -24,6 +24,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
 from swarm_common import qos  # noqa: E402
+from swarm_common.limits import RADIO_BARRIER  # noqa: E402
 from swarm_msgs.msg import RadioConfig, RadioPacket, RadioStats, SwarmState  # noqa: E402
 from swarm_sim_pkg.radio_node import RadioNode, check_packet  # noqa: E402
 
@@ -543,7 +544,7 @@ def flush(rig, t_ns):
     assert rig.spin_without_clock_until(lambda: pub.get_subscription_count() > 0)
     n = len(rig.ticks)
     pub.publish(Header(stamp=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)))
-    assert rig.spin_without_clock_until(lambda: any(h.frame_id == "flush" for h in rig.ticks[n:]))
+    assert rig.spin_without_clock_until(lambda: any(h.frame_id.startswith("flush") for h in rig.ticks[n:]))
     return [h for h in rig.ticks[n:]]
 
 
@@ -564,12 +565,15 @@ def test_lockstep_delivers_in_sim_time_when_asked(ros_ctx):
         rig.spin(0.3)  # however long the wall clock runs: nothing before the flush
         assert rig.rx[0] == rig.rx[1] == rig.rx[2] == []
         early = flush(rig, 20_399_999_999)
-        assert [h.frame_id for h in early] == ["due", "flush"] and rig.rx[2] == []
+        assert [h.frame_id for h in early] == ["due", "flush:"] and rig.rx[2] == []
         ticks = flush(rig, 20_400_000_000)
-        assert [h.frame_id for h in ticks] == ["idle", "flush"]
-        assert rig.spin_without_clock_until(lambda: len(rig.rx[2]) == 2)
-        assert [m.sender for m in rig.rx[2]] == [0, 1]  # sender order, not arrival order
-        assert [m.sender for m in rig.rx[0]] == [1] and [m.sender for m in rig.rx[1]] == [0]
+        assert [h.frame_id for h in ticks] == ["idle", "flush:0,1,2"]  # the receivers that got copies
+        assert rig.spin_without_clock_until(lambda: len(rig.rx[2]) == 3)
+        # sender order, not arrival order; then the barrier that ends the flush, stamped with it
+        assert [m.sender for m in rig.rx[2]] == [0, 1, RADIO_BARRIER]
+        assert rig.rx[2][-1].header.stamp == Time(sec=20, nanosec=400_000_000)
+        assert [m.sender for m in rig.rx[0]] == [1, RADIO_BARRIER]
+        assert [m.sender for m in rig.rx[1]] == [0, RADIO_BARRIER]
     finally:
         rig.close()
 
@@ -585,10 +589,9 @@ def test_lockstep_draws_do_not_depend_on_arrival_order(ros_ctx):
                     rig.tx[k].publish(packet(seq=s, stamp=(1 + s, 0)))
             assert rig.spin_without_clock_until(lambda: rig.radio.channel.counters.sent == 80)
             flush(rig, 100 * 10**9)
-            assert rig.spin_without_clock_until(
-                lambda: sum(map(len, rig.rx.values())) == rig.radio.channel.counters.sent * 3
-                - rig.radio.channel.counters.dropped_loss)
-            return {k: sorted((m.sender, m.seq) for m in v) for k, v in rig.rx.items()}
+            copies = rig.radio.channel.counters.sent * 3 - rig.radio.channel.counters.dropped_loss
+            assert rig.spin_without_clock_until(lambda: sum(map(len, rig.rx.values())) == copies + 4)  # + barriers
+            return {k: sorted((m.sender, m.seq) for m in v if m.sender != RADIO_BARRIER) for k, v in rig.rx.items()}
         finally:
             rig.close()
 

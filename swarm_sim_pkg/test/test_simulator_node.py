@@ -496,8 +496,9 @@ def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ros_ctx,
 
 
 def test_lockstep_asks_a_sim_time_radio_for_its_copies_before_stepping_past_them(ros_ctx, tmp_path):
-    """A radio that reports a copy due at t asks nothing until a step would pass t; then the
-    simulator asks for the copies due by that step's instant and holds until the radio answers."""
+    """A radio that reports a copy due at t is asked nothing until the step to the first /clock
+    instant at or past t; then the simulator asks for the copies due by that instant and holds until
+    the radio answers."""
     from builtin_interfaces.msg import Time
     from std_msgs.msg import Header
 
@@ -538,7 +539,8 @@ def test_lockstep_asks_a_sim_time_radio_for_its_copies_before_stepping_past_them
         due = clock[-1] + 104_000_000  # between two steps
         radio_tick.publish(Header(stamp=ns(due), frame_id="due"))
         step = round(sim.dt * 1e9)
-        first_after = (due // step + 1) * step  # the first instant at or past it
+        period = step * sim.clock_every  # copies go out before the /clock they are first seen at
+        first_after = -(-due // period) * period  # the first /clock instant at or past it
         assert spin(30.0, lambda: flushes)
         assert flushes == [first_after]
         spin(0.5, lambda: False)
