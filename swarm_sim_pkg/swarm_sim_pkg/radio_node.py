@@ -61,8 +61,9 @@ answers on ``/radio/tick`` (``frame_id`` ``flush:`` and the receivers that got a
 acknowledges its barrier, and the simulator waits for that before the next ``/clock``. After every change of what is in
 flight it also reports there the earliest copy due (``frame_id`` ``due``, stamp its delivery
 time; ``idle``: none), before the packet's own tick, so the simulator only asks when a copy
-falls due. A copy due at ``d`` is so with every agent for its first cycle at or after ``d``,
-on any machine, and a run with latency repeats to the bit.
+falls due: before each ``/clock`` it asks for those due within the control period that ``/clock``
+begins. A copy is then with every agent from the cycle that starts the period it falls due in, on
+any machine, and a run with latency repeats to the bit.
 
 ``/radio/stats`` (swarm_msgs/RadioStats, 1 Hz on the node clock): cumulative ``sent`` (valid
 packets handed to the channel), ``delivered`` (copies published), ``dropped_loss``,

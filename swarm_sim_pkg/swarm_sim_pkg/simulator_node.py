@@ -80,10 +80,11 @@ finds the copies the radio delivers at once (radio latency 0). A robot is waited
 way from its first reported packet on; a radio silent for ``lockstep_timeout`` is no longer
 waited for, until it reports again. A radio delivering in sim time (its ``lockstep``) reports
 on the same topic when its earliest copy in flight is due (``frame_id`` ``due``, or ``idle``);
-before a step to an instant at or past it, once every other report is in, the simulator asks
-it for the copies due by then (``/sim/lockstep/radio_flush``, stamp = that instant) and waits
-for its answer (``frame_id`` ``flush``), so those copies are out before any agent's cycle at or
-after their delivery time, whatever the latency.
+before the step to a ``/clock`` instant whose control period holds it, once every other report
+is in, the simulator asks it for the copies due by that period's end (``/sim/lockstep/radio_flush``,
+stamp = the period's end) and waits for its answer (``frame_id`` ``flush:`` and the receivers)
+and for every receiver's agent to acknowledge the flush's barrier (``rx``), so those copies are
+with the agents before their cycle at that ``/clock``, whatever the latency and the transport.
 
 The step that the last missing report unblocks is taken in that report's callback, not at
 the next stepping timer, so a lock-step cycle costs one round trip. While it waits the
@@ -451,12 +452,14 @@ class SimulatorNode(Node):
                 for i, k in enumerate(self.ids)):
             late.append(RADIO)
         if not late and self.radio_lock and RADIO not in self.unresponsive and self.radio_due_ns is not None:
-            # copies due by the next /clock go out before it (the agents see nothing in between)
+            # before the next /clock, the copies due within the control period it begins (the one they
+            # fall due in: the radio's lead on the wall clock did the same, undeterministically)
             t_next = (self.k + 1) * self.step_ns
-            if (self.k + 1) % self.clock_every == 0 and self.radio_due_ns <= t_next and self.flushed_ns < t_next:
-                if self.flush_asked_ns < t_next:
-                    self.flush_asked_ns = t_next
-                    self.pub_flush.publish(Header(stamp=_stamp(t_next)))
+            horizon = t_next + self.clock_every * self.step_ns
+            if (self.k + 1) % self.clock_every == 0 and self.radio_due_ns <= horizon and self.flushed_ns < horizon:
+                if self.flush_asked_ns < horizon:
+                    self.flush_asked_ns = horizon
+                    self.pub_flush.publish(Header(stamp=_stamp(horizon)))
                 late.append(RADIO)
         return late
 

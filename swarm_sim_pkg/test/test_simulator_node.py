@@ -539,12 +539,12 @@ def test_lockstep_asks_a_sim_time_radio_for_its_copies_before_stepping_past_them
         due = clock[-1] + 104_000_000  # between two steps
         radio_tick.publish(Header(stamp=ns(due), frame_id="due"))
         step = round(sim.dt * 1e9)
-        period = step * sim.clock_every  # copies go out before the /clock they are first seen at
-        first_after = -(-due // period) * period  # the first /clock instant at or past it
+        period = step * sim.clock_every  # copies go out before the /clock of the period they fall due in
+        first_after = -(-(due - period) // period) * period + period  # that period's end: the horizon
         assert spin(30.0, lambda: flushes)
         assert flushes == [first_after]
         spin(0.5, lambda: False)
-        assert sim.k * step == first_after - step  # held before the step to that instant
+        assert sim.k * step == first_after - period - step  # held before the step to the period's /clock
         radio_tick.publish(Header(stamp=ns(first_after), frame_id="flush"))
         radio_tick.publish(Header(frame_id="idle"))
         assert spin(30.0, lambda: clock[-1] >= first_after + 200_000_000)
