@@ -39,6 +39,7 @@ import cv2
 import numpy as np
 
 from swarm_common import cli
+from swarm_sim_pkg.tools.launch import interrupt
 from vision_localizer_pkg.core.arena_file import load_arena
 from vision_localizer_pkg.core.calibration import calibrate_chessboard, load_calibration
 from vision_localizer_pkg.core.camera_model import PinholeCamera, look_down_rotation
@@ -176,11 +177,7 @@ def node_cpu(seconds: float) -> dict[str, Any]:
         wall = time.monotonic() - t0
         used = cpu_s() - c0
     finally:
-        proc.send_signal(2)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        interrupt([proc])
         node.destroy_node()
         rclpy.try_shutdown()
     return {"seconds": wall, "frames_sent": k, "frames_located": len(ticks), "cpu_s": used,
@@ -240,11 +237,7 @@ def end_to_end(out: Path) -> dict[str, Any]:
                               "--camera", str(video), "--calibration", str(cal_path)], env=env, capture_output=True,
                              text=True, timeout=600)
     finally:
-        proc.send_signal(2)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        interrupt([proc])
     errs = []
     fixes = 0
     for k, (x, y, _) in poses.items():

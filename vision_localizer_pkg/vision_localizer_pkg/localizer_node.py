@@ -318,11 +318,11 @@ class LocalizerNode(Node):
             self.get_logger().warning(w, throttle_duration_sec=10.0)
         self._publish_fixes(frame, stamp)
         if self.pub_annotated is not None:
-            grey = img if img.ndim == 2 else grey_from_bgr(img)
+            grey = self.locator.check_image(img)  # the frame as grey (a device gives BGR)
             self.pub_annotated.publish(image_message(annotate(grey, frame, self.locator), stamp, "overhead_camera"))
 
     def _publish_fixes(self, frame: Frame, stamp: Any) -> None:
-        floor = self.covariance_floor
+        floor = float(self.get_parameter("variance_floor").value)
         self.fixed_ids = []
         for f in frame.robots:
             pub = self.pub.get(f.robot_id)
@@ -341,16 +341,6 @@ class LocalizerNode(Node):
                 cov[j] = max(cov[j], floor)
             m.pose.covariance = cov
             pub.publish(m)
-
-    @property
-    def covariance_floor(self) -> float:
-        return float(self.get_parameter("variance_floor").value)
-
-
-def grey_from_bgr(img: np.ndarray) -> np.ndarray:
-    import cv2
-
-    return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
 
 
 def main(args: list[str] | None = None) -> None:

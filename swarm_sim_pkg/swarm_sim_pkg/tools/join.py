@@ -28,7 +28,7 @@ from typing import Any
 
 from swarm_common import cli
 from swarm_sim_pkg.core.scenario import ScenarioError
-from swarm_sim_pkg.tools.launch import agent_commands, executable
+from swarm_sim_pkg.tools.launch import agent_commands, executable, interrupt
 from swarm_sim_pkg.tools.remote import (
     JOIN_TOPIC,
     REPLY_TOPIC,
@@ -134,14 +134,7 @@ def _run(join: JoinFile, ids: list[int], per: int, logs: Path) -> int:
                 break
         return cli.INTERRUPTED if stop else cli.OK
     finally:
-        for _, proc in procs:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for _, proc in procs:
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        interrupt([proc for _, proc in procs])
         node.destroy_node()
         rclpy.try_shutdown()
         for s, h in previous.items():

@@ -274,6 +274,20 @@ class Run:
         return {c.name: c.proc.returncode for c in self.children}
 
 
+def interrupt(procs: list[subprocess.Popen[Any]], grace: float = 10.0) -> None:
+    """SIGINT every process still running, then wait ``grace`` s for all, killing the ones left."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace
+    for p in procs:
+        try:
+            p.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
 def agent_commands(params: dict[int, dict[str, Any]], per: int) -> list[tuple[str, str, list[str], list[int]]]:
     """How to start the agents of ``params`` (robot id -> its parameters), ``per`` to a process
     (0: all in one): ``(name, executable of swarm_agent_pkg, arguments, robots)`` each.
