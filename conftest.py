@@ -108,11 +108,19 @@ def ros_domain(ros_domains: DomainPool, monkeypatch: pytest.MonkeyPatch) -> int:
 # ---------------------------------------------------------------------------------- scheduling
 
 
+# session-scoped fixtures that are one stack run read by tests of several modules (tests/conftest.py)
+SHARED_RUNS = ("e2e_run",)
+
+
 def _shared_fixture_group(item: pytest.Item) -> str | None:
-    """The module whose module- (or package-) scoped fixture this test uses, if any."""
+    """The shared run this test reads: a session-scoped one of ``SHARED_RUNS``, or the module whose
+    module- (or package-) scoped fixture it uses; None if neither."""
     info = getattr(item, "_fixtureinfo", None)
     if info is None:
         return None
+    for name in SHARED_RUNS:
+        if name in info.names_closure:
+            return f"shared run {name}"
     for name in info.names_closure:
         defs = info.name2fixturedefs.get(name)
         if defs and defs[-1].scope in ("module", "package", "class"):

@@ -34,27 +34,10 @@ from swarm_agent_pkg.core import formation, motion
 from swarm_sim_pkg import bagio
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "tests" / "data" / "e2e_epuck.yaml"
 SHORT = ROOT / "tests" / "data" / "e2e_short.yaml"  # 25 s, no events
 # the scenario's phases: (start, end, goal f*, robots on)
 F1, F2 = np.array([0.0, 0.0, 0.12, 0.0, 0.12]), np.array([0.1, 0.0, 0.1, 0.0, 0.09])
 PHASES = [(0.0, 50.0, F1, 4), (50.0, 90.0, F2, 4), (90.0, 120.0, F2, 3)]
-
-
-def run(out: Path, *extra: str, domain: int, timeout: float = 900.0) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, SWARM_DOMAIN_ID=str(domain))
-    return subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out", str(out),
-                           "--speed", "100", "--quiet", *extra], capture_output=True, text=True, timeout=timeout,
-                          env=env)
-
-
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory, ros_domains):
-    out = tmp_path_factory.mktemp("e2e")
-    # all agents in one process (the default), ticks recorded
-    res = run(out, "--record-lockstep", domain=ros_domains.take())
-    assert res.returncode == 0, res.stderr[-3000:]
-    return out, res
 
 
 class Progress:
@@ -103,17 +86,17 @@ class Progress:
         return self.text()
 
 
-def test_runner_prints_the_output_directory_last(finished):
-    out, res = finished
+def test_runner_prints_the_output_directory_last(e2e_run):
+    out, res = e2e_run
     assert res.stdout.strip().splitlines()[-1] == str(out.resolve())
     for name in ("metrics.json", "run.json", "trajectories.png", "statistics.png", "goal_error.png"):
         assert (out / name).stat().st_size > 0, name
 
 
-def test_the_closest_approach_is_printed_from_the_ground_truth(finished):
+def test_the_closest_approach_is_printed_from_the_ground_truth(e2e_run):
     """The run's last lines give the closest approach of two robot centres and the contacts: the
     distance, the pair and the time recomputed from /sim/ground_truth with numpy."""
-    out, res = finished
+    out, res = e2e_run
     m = re.search(r"closest approach: ([0-9.]+) mm between the centres of robots (\d+) and (\d+) at t = ([0-9.]+) s "
                   r"\(touching at 70 mm\); contacts: (\d+|n/a)", res.stderr)
     assert m, res.stderr[-3000:]
@@ -127,8 +110,8 @@ def test_the_closest_approach_is_printed_from_the_ground_truth(finished):
     assert float(m.group(4)) == pytest.approx(ts[k], abs=0.05)
 
 
-def test_every_process_ran_and_stopped_cleanly(finished):
-    out, _ = finished
+def test_every_process_ran_and_stopped_cleanly(e2e_run):
+    out, _ = e2e_run
     info = json.loads((out / "run.json").read_text())
     # composition (the default): the four agents share one process, each its own node
     assert set(info["exit_codes"]) == {"recorder", "simulator", "radio", "localizer", "agents_0-3"}
@@ -149,12 +132,12 @@ def test_every_process_ran_and_stopped_cleanly(finished):
     assert info["sim_time_reached_s"] >= 120.0
 
 
-def test_every_phase_reaches_its_goal_in_the_ground_truth(finished):
+def test_every_phase_reaches_its_goal_in_the_ground_truth(e2e_run):
     """Each phase starts far from its goal (the first from the start poses, the others after the
     goal change and the switch-off) and holds it over its last 10 s: centroid within 10 mm,
     covariance within 5 %, e within 5 % (the scenario's pass threshold). Measured on this
     scenario: at most 3.1 mm, 2.5 %, 2.8 %; at each phase's start e is 0.2, 0.58 and 0.8."""
-    out, _ = finished
+    out, _ = e2e_run
     ts, poses, act = truth_arrays(out / "bag")
     assert len(ts) > 1000 and poses.shape[1] == 4
     starts = event_times(out / "bag")
@@ -186,8 +169,8 @@ def event_times(bag: Path) -> list[float]:
     return [0.0, goals[1], t_off]
 
 
-def test_switched_off_robot_stays_put(finished):
-    out, _ = finished
+def test_switched_off_robot_stays_put(e2e_run):
+    out, _ = e2e_run
     ts, poses, act = truth_arrays(out / "bag")
     after = ts >= event_times(out / "bag")[2]
     assert after.sum() > 250
@@ -195,11 +178,11 @@ def test_switched_off_robot_stays_put(finished):
     assert np.ptp(poses[after, 3, :2], axis=0).max() < 1e-6
 
 
-def test_metrics_report_the_ground_truths_final_errors(finished):
+def test_metrics_report_the_ground_truths_final_errors(e2e_run):
     """metrics.json's final e, centroid and covariance errors of each phase are those of the
     phase's last ground-truth sample (header stamp before the phase's end; the run's last
     sample closes the last phase), recomputed here with numpy."""
-    out, _ = finished
+    out, _ = e2e_run
     ts, poses, act = truth_arrays(out / "bag")
     m = json.loads((out / "metrics.json").read_text())
     # a phase begins between its event's nominal time and when the bag says it took effect (the
@@ -218,12 +201,12 @@ def test_metrics_report_the_ground_truths_final_errors(finished):
         assert ph["final_covariance_error"] == pytest.approx(cov, rel=1e-6)
 
 
-def test_radio_loss_rate_from_the_packets_in_the_bag(finished):
+def test_radio_loss_rate_from_the_packets_in_the_bag(e2e_run):
     """Every broadcast of the four robots while all are on (range is infinite) has three
     receivers; the 20 % loss leaves about 80 % of those copies on the receivers' ``radio/rx``
     (binomial 4-sigma band). No copy comes back to its sender, none is delivered twice, none
     that was never sent; the radio's own counters say the same."""
-    out, _ = finished
+    out, _ = e2e_run
     tx, rx = packets(out / "bag")
     sent = {(k, seq): stamp for k, rows in tx.items() for stamp, seq in rows}
     assert len(sent) == sum(len(rows) for rows in tx.values())  # (sender, seq) is unique
@@ -251,8 +234,8 @@ def test_radio_loss_rate_from_the_packets_in_the_bag(finished):
     assert 0 <= recorded - stats[-1].delivered <= 0.01 * recorded, (recorded, stats[-1].delivered)
 
 
-def test_agents_estimates_agree_with_truth_at_the_end_of_phase_one(finished):
-    out, _ = finished
+def test_agents_estimates_agree_with_truth_at_the_end_of_phase_one(e2e_run):
+    out, _ = e2e_run
     ts, poses, _ = truth_arrays(out / "bag")
     i = np.searchsorted(ts, 49.5)
     true_f = formation.statistics(motion.reference_point(poses[i], offset=0.035))
@@ -266,12 +249,12 @@ def test_agents_estimates_agree_with_truth_at_the_end_of_phase_one(finished):
         assert np.linalg.norm(y - true_f) <= 0.15 * np.linalg.norm(true_f)
 
 
-def test_lockstep_every_agent_broadcast_every_cycle(finished):
+def test_lockstep_every_agent_broadcast_every_cycle(e2e_run):
     """The simulator waits for the agents, so no agent misses a cycle however slow the machine:
     each agent's broadcasts in the bag (5 Hz, every other 10 Hz cycle) are numbered without a
     gap and stamped exactly 0.2 s apart to the end of the run; robot 3 included (switched off,
     its agent still runs, the radio just stops relaying it)."""
-    out, _ = finished
+    out, _ = e2e_run
     tx, _ = packets(out / "bag")
     for k, rows in tx.items():
         stamps, seqs = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])

@@ -24,6 +24,8 @@ from swarm_agent_pkg.core import formation, motion
 from swarm_sim_pkg import bagio, rundata
 
 ROOT = Path(__file__).resolve().parents[1]
+# e2e_epuck.yaml cut to 20 s with no events: up to its first event (50 s) the shared end-to-end
+# run (tests/conftest.py) is this scenario's single-host run with the same seed
 SCENARIO = ROOT / "tests" / "data" / "e2e_remote.yaml"
 
 
@@ -78,8 +80,8 @@ def in_ns(ns: str, *cmd: str, log: Path, **env_extra: str) -> subprocess.Popen[b
                             env=env)
 
 
-def base(h: Hosts, out: Path, *extra: str) -> subprocess.Popen[bytes]:
-    return in_ns(h.base_ns, sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--seed", "3",
+def base(h: Hosts, out: Path, seed: int, *extra: str) -> subprocess.Popen[bytes]:
+    return in_ns(h.base_ns, sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--seed", str(seed),
                  "--out", str(out), "--no-plots", "--quiet", "--join-timeout", "120", *extra,
                  log=out.parent / f"{out.name}.log")
 
@@ -138,14 +140,16 @@ while time.monotonic() < end:
 
 
 @pytest.mark.slow
-def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(hosts: Hosts, tmp_path: Path) -> None:
+def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(
+        hosts: Hosts, tmp_path: Path, e2e_run: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
     """Agents 2-3 in the other namespace, multicast off on the link (and, where the kernel has tc
     netem, 5 ms delay and 1 % loss on it; without it the test says so on stderr): ``--peers`` on both
     sides discovers; a join file of another run and ids that are not remote are refused; a stranger
     publishing keyless packets on every agent's radio/rx is dropped and counted by every agent; up
     to the moment agent 3 is killed (at 12 s of sim time) the run is the single-host run of the same
-    seed (the default radio, latency included): the same formation error, and sample for sample
-    where no best-effort odometry message was lost on the way; the kill does not stop it."""
+    seed (the default radio, latency included; the shared end-to-end run is it): the same formation
+    error, and sample for sample where no best-effort odometry message was lost on the way; the kill
+    does not stop it."""
     h = hosts
     for ns, itf in ((h.base_ns, h.base_if), (h.remote_ns, h.remote_if)):
         _ip("-n", ns, "route", "del", "224.0.0.0/4", "dev", itf)
@@ -155,7 +159,9 @@ def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(host
     if netem.returncode != 0:  # this kernel has no sch_netem (seen: "Specified qdisc kind is unknown")
         print(f"tc netem unavailable, the link is not delayed: {netem.stderr.strip()}", file=sys.stderr)
     out = tmp_path / "multi"
-    b = base(h, out, "--remote-agents", "2-3", "--peers", h.remote_ip)
+    single, _ = e2e_run
+    seed = json.loads((single / "run.json").read_text())["seed"]
+    b = base(h, out, seed, "--remote-agents", "2-3", "--peers", h.remote_ip)
     try:
         wait_file(out / "join.json", b)
         doc = json.loads((out / "join.json").read_text())
@@ -190,10 +196,6 @@ def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(host
     assert "agent_3 ended with code -9; the run goes on without it" in (tmp_path / "join.log").read_text()
     info = json.loads((out / "run.json").read_text())
     assert info["sim_time_reached_s"] >= 20.0
-    single = tmp_path / "single"
-    res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--seed", "3", "--out",
-                          str(single), "--no-plots", "--quiet"], capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr[-3000:]
     # the same run as on one host, up to the kill: at the instants both bags hold (the ground truth is
     # best effort: a bag may miss one) the formation's error is the single-host run's. Sample for
     # sample the two are equal unless a best-effort odometry message to a remote agent is lost

@@ -22,6 +22,8 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
+_F64 = np.dtype(np.float64)
+_SUM = np.add.reduce  # ndarray.sum without its Python wrapper (as_array runs in every control cycle)
 
 
 class CoreValueError(ValueError):
@@ -48,7 +50,7 @@ def as_array(
     Raises:
         CoreValueError: naming ``name``, the expected and the actual value.
     """
-    if type(value) is np.ndarray and value.dtype == np.float64:
+    if type(value) is np.ndarray and (value.dtype is _F64 or value.dtype == np.float64):
         arr: FloatArray = value  # the common case in the per-cycle code: nothing to convert
     else:
         try:
@@ -57,7 +59,7 @@ def as_array(
             raise CoreValueError(f"{name}: expected an array of numbers, got {value!r}") from exc
     if ndim is not None and arr.ndim != ndim:
         raise CoreValueError(f"{name}: expected {ndim} dimensions, got shape {arr.shape}")
-    if shape is not None:
+    if shape is not None and arr.shape != shape:  # equal tuples: the common case, checked at once
         want = tuple(shape)
         mismatch = arr.ndim != len(want)
         if not mismatch:
@@ -69,7 +71,7 @@ def as_array(
             pretty = "(" + ", ".join("any" if w is None else str(w) for w in want) + ")"
             raise CoreValueError(f"{name}: expected shape {pretty}, got {arr.shape}")
     # a finite sum means finite entries (NaN and inf propagate); only a huge sum needs the full check
-    if finite and not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
+    if finite and not math.isfinite(_SUM(arr, None)) and not np.isfinite(arr).all():
         raise CoreValueError(f"{name}: expected finite values, got NaN or inf in {arr!r}")
     return arr
 

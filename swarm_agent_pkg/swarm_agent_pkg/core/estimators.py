@@ -312,19 +312,22 @@ class ConsensusEstimator:
             )
         step = check_positive("dt", dt)
         ids = None if neighbor_ids is None else self._ids(neighbor_ids, k)
-        decay, h = exact_factors(self.gamma, step)
+        decay, h, dec = self._factors(step)
         out, limited = self._edge_outflows(state, r_arr, msgs, a, b, step, degree, neighbor_degrees, decay, h)
-        dec = self._block_decay(decay)
-        new = dec * self._flat(state)
         if self.kind == "PI":
-            new[:d] += (1.0 - decay) * r_arr
+            new = np.concatenate([state.v * decay + (1.0 - decay) * r_arr, state.w])
+        else:
+            new = state.w * decay
         if k:
             new -= out.sum(axis=0)
         if ids is None:  # the ledger is left as it is (shared: no state's ledger is changed in place)
             return self._from_flat(new, limited, state.ledger)
         ledger = {j: dec * entry for j, entry in state.ledger.items()}  # entries forget like the state
         for row, j in enumerate(ids):
-            ledger[j] = ledger[j] + out[row] if j in ledger else out[row].copy()
+            if j in ledger:
+                ledger[j] += out[row]
+            else:
+                ledger[j] = out[row].copy()
         return self._from_flat(new, limited, ledger)
 
     # -- pairwise-consistent exchange (the edge ledger) ----------------------------------
@@ -384,23 +387,41 @@ class ConsensusEstimator:
             if neighbor_degrees is None
             else as_array("neighbor_degrees", neighbor_degrees, shape=(k,))
         )
-        cap = stability_cap(deg, nd, decay) if self.cap else np.full(k, np.inf)
-        ca = np.minimum(h * a_arr, cap)
-        limited = int(np.count_nonzero(h * a_arr > cap))
+        ha = h * a_arr
+        if self.cap:
+            cap = stability_cap(deg, nd, decay)
+            ca = np.minimum(ha, cap)
+            limited = int(np.count_nonzero(ha > cap))
+        else:
+            cap, ca, limited = None, ha, 0
         if self.kind == "P":
-            x_i = state.w + r_arr
-            return ca[:, None] * (x_i[None, :] - msgs), limited
+            return ca[:, None] * ((state.w + r_arr) - msgs), limited
         if b is None:
             raise CoreValueError("b: the PI estimator needs integral weights b (shape (k,)), got None")
         b_arr = self._weights("b", b, k)
-        cb_h = np.minimum(h * b_arr, 0.5 * cap)
-        cb_dt = np.minimum(step * b_arr, 0.5 * cap)
-        limited += int(np.count_nonzero(step * b_arr > 0.5 * cap))
+        hb, sb = h * b_arr, step * b_arr
+        if cap is not None:
+            half = 0.5 * cap
+            hb = np.minimum(hb, half)
+            limited += int(np.count_nonzero(sb > half))
+            sb = np.minimum(sb, half)
         dv = state.v - msgs[:, :d]
         out = np.empty((k, 2 * d))
-        np.multiply(cb_dt[:, None], dv, out=out[:, d:])
-        out[:, :d] = ca[:, None] * dv - cb_h[:, None] * (state.w - msgs[:, d:])
+        np.multiply(sb[:, None], dv, out=out[:, d:])
+        out[:, :d] = ca[:, None] * dv - hb[:, None] * (state.w - msgs[:, d:])
         return out, limited
+
+    def _factors(self, step: float) -> tuple[float, float, FloatArray]:
+        """``exact_factors(gamma, step)`` and the per-element forgetting of the flat state, kept
+        for the last step length (agents step with one ``dt``)."""
+        cached = self.__dict__.get("_factor_cache")
+        if cached is not None and cached[0] == step:
+            return cached[1]
+        decay, h = exact_factors(self.gamma, step)
+        value = (decay, h, self._block_decay(decay))
+        value[2].setflags(write=False)
+        object.__setattr__(self, "_factor_cache", (step, value))
+        return value
 
     def _block_decay(self, decay: float) -> FloatArray:
         """Per-element forgetting of the state blocks: P ``w`` and PI ``v`` forget, PI ``w`` does not."""
@@ -422,9 +443,9 @@ class ConsensusEstimator:
     @staticmethod
     def _ids(value: object, k: int) -> list[int]:
         arr = np.asarray(value)
-        if arr.shape != (k,) or (k and not np.issubdtype(arr.dtype, np.integer)):
+        if arr.shape != (k,) or (k and arr.dtype.kind not in "iu"):
             raise CoreValueError(f"neighbor_ids: expected {k} integer ids, got {value!r}")
-        ids = [int(j) for j in arr]
+        ids: list[int] = arr.tolist()
         if len(set(ids)) != k:
             raise CoreValueError(f"neighbor_ids: expected distinct ids, got {ids}")
         return ids
@@ -432,7 +453,7 @@ class ConsensusEstimator:
     @staticmethod
     def _weights(name: str, value: object, k: int) -> FloatArray:
         arr = as_array(name, value, shape=(k,)) if k else np.zeros(0)
-        if k and arr.min() < 0.0:
+        if k and np.minimum.reduce(arr) < 0.0:
             raise CoreValueError(f"{name}: expected weights >= 0, got {arr!r}")
         return arr
 

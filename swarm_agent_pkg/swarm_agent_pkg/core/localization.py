@@ -279,12 +279,22 @@ def measurement_covariance(model: SensorModel, p: object, x_t: object) -> FloatA
 
 # ------------------------------------------------------------------ fusion and gradients
 def _inverse(name: str, m: FloatArray) -> FloatArray | None:
-    """``m^-1`` for a symmetric 2 x 2 information matrix, or None while it is (near) singular."""
-    m = 0.5 * (m + m.T)
-    ev = np.linalg.eigvalsh(m)
-    if not (np.all(np.isfinite(ev)) and ev[0] > 1e-12 * max(ev[1], 1e-300) and ev[0] > 0.0):
+    """``m^-1`` for a symmetric 2 x 2 information matrix, or None while it is (near) singular.
+
+    In closed form (this runs per sensor and step): the eigenvalues of the symmetrised
+    ``[[a, b], [b, c]]`` are ``ev1 = (a + c) / 2 + sqrt(((a - c) / 2)^2 + b^2)`` and ``ev0 = det / ev1``
+    (no cancellation), the inverse is the adjugate over the determinant.
+    """
+    a, c = float(m[0, 0]), float(m[1, 1])
+    b = 0.5 * (float(m[0, 1]) + float(m[1, 0]))
+    ev1 = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)
+    det = a * c - b * b
+    if not (math.isfinite(ev1) and math.isfinite(det)) or ev1 <= 0.0:
         return None
-    return np.asarray(np.linalg.inv(m), dtype=np.float64)
+    ev0 = det / ev1
+    if not (ev0 > 1e-12 * max(ev1, 1e-300) and ev0 > 0.0):
+        return None
+    return np.array([[c / det, -b / det], [-b / det, a / det]])
 
 
 def fuse(infos: Sequence[FloatArray], vectors: Sequence[FloatArray]) -> tuple[FloatArray | None, FloatArray | None]:
@@ -313,10 +323,14 @@ def cost(p_global: FloatArray, kind: Cost) -> float:
 
 def cost_gradient(p_global: FloatArray, p_r: FloatArray, p_theta: FloatArray, kind: Cost) -> tuple[float, float]:
     """``(dJ/dr_i, dJ/dtheta_i)``: (6.17-6.18) for ``det``, (6.19-6.20) for ``trace``."""
-    if kind == "det":
-        j = float(np.linalg.det(p_global))
-        inv = np.linalg.inv(p_global)
-        return j * float(np.trace(inv @ p_r)), j * float(np.trace(inv @ p_theta))
+    if kind == "det":  # det P tr(P^-1 dP) = tr(adj(P) dP) (Jacobi's formula), for the 2 x 2 P in closed form
+        (p11, p12), (p21, p22) = p_global.tolist()
+
+        def d_det(dp: FloatArray) -> float:
+            (q11, q12), (q21, q22) = dp.tolist()
+            return p22 * q11 - p12 * q21 - p21 * q12 + p11 * q22
+
+        return d_det(p_r), d_det(p_theta)
     if kind == "trace":
         return float(np.trace(p_r)), float(np.trace(p_theta))
     raise CoreValueError(f"cost: expected one of {', '.join(COSTS)}, got {kind!r}")
