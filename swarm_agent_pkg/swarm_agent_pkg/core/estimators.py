@@ -414,7 +414,7 @@ class ConsensusEstimator:
     def _factors(self, step: float) -> tuple[float, float, FloatArray]:
         """``exact_factors(gamma, step)`` and the per-element forgetting of the flat state, kept
         for the last step length (agents step with one ``dt``)."""
-        cached = self.__dict__.get("_factor_cache")
+        cached: tuple[float, tuple[float, float, FloatArray]] | None = self.__dict__.get("_factor_cache")
         if cached is not None and cached[0] == step:
             return cached[1]
         decay, h = exact_factors(self.gamma, step)

@@ -328,7 +328,7 @@ def cost_gradient(p_global: FloatArray, p_r: FloatArray, p_theta: FloatArray, ki
 
         def d_det(dp: FloatArray) -> float:
             (q11, q12), (q21, q22) = dp.tolist()
-            return p22 * q11 - p12 * q21 - p21 * q12 + p11 * q22
+            return float(p22 * q11 - p12 * q21 - p21 * q12 + p11 * q22)
 
         return d_det(p_r), d_det(p_theta)
     if kind == "trace":
