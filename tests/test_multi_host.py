@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -20,13 +21,16 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from swarm_agent_pkg.core import formation, motion
+from ground_truth import packets
+from tun_link import TunLink
+
 from swarm_sim_pkg import bagio, rundata
 
 ROOT = Path(__file__).resolve().parents[1]
 # e2e_epuck.yaml cut to 20 s with no events: up to its first event (50 s) the shared end-to-end
 # run (tests/conftest.py) is this scenario's single-host run with the same seed
 SCENARIO = ROOT / "tests" / "data" / "e2e_remote.yaml"
+LOSSY = ROOT / "tests" / "data" / "e2e_remote_lossy.yaml"  # the same, 6 s
 
 
 @dataclass(frozen=True)
@@ -142,22 +146,32 @@ while time.monotonic() < end:
 @pytest.mark.slow
 def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(
         hosts: Hosts, tmp_path: Path, e2e_run: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
-    """Agents 2-3 in the other namespace, multicast off on the link (and, where the kernel has tc
-    netem, 5 ms delay and 1 % loss on it; without it the test says so on stderr): ``--peers`` on both
+    """Agents 2-3 in the other namespace, multicast off on the link, 5 ms delay on it (tc netem, or
+    where the kernel has none a link carried in user space, tun_link.py): ``--peers`` on both
     sides discovers; a join file of another run and ids that are not remote are refused; a stranger
     publishing keyless packets on every agent's radio/rx is dropped and counted by every agent; up
     to the moment agent 3 is killed (at 12 s of sim time) the run is the single-host run of the same
-    seed (the default radio, latency included; the shared end-to-end run is it): the same formation
-    error, and sample for sample where no best-effort odometry message was lost on the way; the kill
-    does not stop it."""
-    h = hosts
+    seed (the default radio, latency included; the shared end-to-end run is it), sample for sample;
+    the kill does not stop it. Then, with 1 % of the link's packets lost as well, a short run still
+    completes in lock step."""
+    with contextlib.ExitStack() as stack:
+        _remote_run(hosts, tmp_path, e2e_run, stack)
+
+
+def _remote_run(h: Hosts, tmp_path: Path, e2e_run: tuple[Path, subprocess.CompletedProcess[str]],
+                stack: contextlib.ExitStack) -> None:
     for ns, itf in ((h.base_ns, h.base_if), (h.remote_ns, h.remote_if)):
         _ip("-n", ns, "route", "del", "224.0.0.0/4", "dev", itf)
         _ip("-n", ns, "link", "set", itf, "multicast", "off")
     netem = subprocess.run(["ip", "netns", "exec", h.base_ns, "tc", "qdisc", "add", "dev", h.base_if, "root",
-                            "netem", "delay", "5ms", "loss", "1%"], capture_output=True, text=True)
-    if netem.returncode != 0:  # this kernel has no sch_netem (seen: "Specified qdisc kind is unknown")
-        print(f"tc netem unavailable, the link is not delayed: {netem.stderr.strip()}", file=sys.stderr)
+                            "netem", "delay", "5ms"], capture_output=True, text=True)
+    link = None
+    if netem.returncode != 0:  # this kernel has no sch_netem (seen: "Specified qdisc kind is unknown"):
+        # the same delay (and then loss) on a link carried in user space instead of the veth pair
+        print(f"tc netem unavailable ({netem.stderr.strip()}): a user-space link instead", file=sys.stderr)
+        _ip("-n", h.base_ns, "link", "del", h.base_if)
+        link = stack.enter_context(TunLink(((h.base_ns, h.base_if, h.base_ip), (h.remote_ns, h.remote_if,
+                                                                               h.remote_ip)), delay=0.005, loss=0.0))
     out = tmp_path / "multi"
     single, _ = e2e_run
     seed = json.loads((single / "run.json").read_text())["seed"]
@@ -196,23 +210,43 @@ def test_remote_agents_join_over_static_peers_and_match_the_single_host_run(
     assert "agent_3 ended with code -9; the run goes on without it" in (tmp_path / "join.log").read_text()
     info = json.loads((out / "run.json").read_text())
     assert info["sim_time_reached_s"] >= 20.0
-    # the same run as on one host, up to the kill: at the instants both bags hold (the ground truth is
-    # best effort: a bag may miss one) the formation's error is the single-host run's. Sample for
-    # sample the two are equal unless a best-effort odometry message to a remote agent is lost
-    # (docs/multi-host.md: seen once, parting at 10.4 s), so equality is reported, not asserted.
+    # the same run as on one host, up to the kill, sample for sample at the instants both bags hold
+    # (the ground truth is best effort: a bag may miss one). The agents take odometry reliably and
+    # acknowledge it, and the simulator holds each /clock until they have (docs/multi-host.md):
+    # before that, a lost best-effort odometry message to a remote agent once parted a run at 10.4 s.
     a, s = truth(out), truth(single)
     both = sorted(t for t in set(a) & set(s) if t <= 11_500_000_000)
     assert len(both) >= 100, (len(a), len(s), len(both))
-    same = sum(np.array_equal(a[t], s[t]) for t in both)
-    print(f"ground truth: {same} of {len(both)} instants before the kill equal to the single-host run's",
-          file=sys.stderr)
-    goals = rundata.load_run(single / "bag").goals
-    assert goals is not None
-    e = [formation.relative_error(formation.statistics(motion.reference_point(r[both[-1]].T, offset=0.035)),
-                                  goals.f_star[-1]) for r in (a, s)]
-    assert abs(e[0] - e[1]) < 0.01, e
+    differ = [t / 1e9 for t in both if not np.array_equal(a[t], s[t])]
+    assert not differ, f"{len(differ)} of {len(both)} instants differ from the single-host run, from {differ[0]} s"
     for k in range(4):
         est = [m for _, _, m in bagio.read_bag(out / "bag", topics=[f"/epuck_{k}/estimate"])][-1]
         blocks = dict(zip(est.layout_names, np.cumsum([0, *est.layout_sizes])[:-1], strict=True))
         forged = est.data[blocks["rx_forged"]]
         assert forged > 0 and est.rejected_packets >= forged, (k, forged, est.rejected_packets)
+    # 1 % of the link's packets lost as well: the run still completes in lock step, every agent
+    # broadcasting at every one of its broadcast instants (5 Hz) to the end
+    if link is None:
+        _ip("netns", "exec", h.base_ns, "tc", "qdisc", "change", "dev", h.base_if, "root", "netem", "delay", "5ms",
+            "loss", "1%")
+    else:
+        link.loss, lost_before = 0.01, link.dropped
+    out = tmp_path / "lossy"
+    b = in_ns(h.base_ns, sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(LOSSY), "--seed", str(seed),
+              "--out", str(out), "--no-plots", "--quiet", "--join-timeout", "120", "--remote-agents", "2-3",
+              "--peers", h.remote_ip, log=tmp_path / "lossy.log")
+    try:
+        wait_file(out / "join.json", b)
+        remote = join(h, out / "join.json", *peers, log=tmp_path / "lossy_join.log")
+        assert finish(b) == 0, (tmp_path / "lossy.log").read_text()[-3000:]
+        assert finish(remote, 60) == 0, (tmp_path / "lossy_join.log").read_text()
+    finally:
+        if b.poll() is None:
+            b.kill()
+    if link is not None:
+        print(f"user-space link, lossy run: {link.dropped - lost_before} packets lost", file=sys.stderr)
+        assert link.dropped > lost_before  # it did lose some
+    tx, _ = packets(out / "bag")
+    for k in range(4):
+        stamps = np.array([t for t, _ in tx[k]])
+        assert stamps[-1] >= 5.5 and np.allclose(np.diff(stamps), 0.2, atol=1e-6), (k, stamps)

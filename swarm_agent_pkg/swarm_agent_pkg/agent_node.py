@@ -4,7 +4,9 @@ Runs under the robot's namespace (``/epuck_<k>``). Topics (relative): ``odom`` a
 ``camera_pose`` in, ``radio/rx`` in, ``radio/tx`` out, ``cmd_vel`` out, ``estimate`` out,
 ``tick`` out (std_msgs/Header stamped with the sim time of every finished control cycle, for
 the simulator's lockstep; ``frame_id`` ``tx`` when the cycle sent a packet, which the lock step
-then also waits to see relayed by the radio);
+then also waits to see relayed by the radio, then ``@`` and the number of ``cmd_vel`` messages sent
+so far, which the simulator waits to have received: a command overtaken by its tick on a network
+would be applied a step late);
 ``/swarm/goal`` (latched) in; with ``estimator:=central`` also ``/sim/ground_truth`` in
 (perfect global knowledge, for measuring the cost of decentralization).
 
@@ -183,6 +185,11 @@ class AgentNode(Node):
         d("radio_key_file", "", ParameterDescriptor(
             description="the run's radio key (hex; swarm run --remote-agents writes DIR/radio.key): sign every "
                         "packet, drop those that do not verify (core/signing.py); empty: unsigned", read_only=True))
+        d("reliable_sensors", False, ParameterDescriptor(
+            description="take odometry and camera fixes over reliable QoS and acknowledge each odometry message "
+                        "(tick, frame_id odom): a lock-step run over several hosts, whose simulator holds each "
+                        "/clock until every agent has its odometry (swarm run --remote-agents sets it)",
+            read_only=True))
         self.add_on_set_parameters_callback(self._check_params)
 
         g = self.get_parameter
@@ -208,8 +215,11 @@ class AgentNode(Node):
         self.pub_tx = self.create_publisher(RadioPacket, "radio/tx", qos.RADIO)
         self.pub_est = self.create_publisher(AgentEstimate, "estimate", qos.COMMAND)
         self.pub_tick = self.create_publisher(Header, "tick", qos.LOCKSTEP)
-        self.create_subscription(Odometry, "odom", self._on_odom, qos.SENSOR)
-        self.create_subscription(PoseWithCovarianceStamped, "camera_pose", self._on_fix, qos.SENSOR)
+        self.odom_ack = bool(g("reliable_sensors").value)
+        self.cmds_sent = 0  # cmd_vel messages published (the cycle's tick says how many)
+        sensor_qos = qos.SENSOR_RELIABLE if self.odom_ack else qos.SENSOR
+        self.create_subscription(Odometry, "odom", self._on_odom, sensor_qos)
+        self.create_subscription(PoseWithCovarianceStamped, "camera_pose", self._on_fix, sensor_qos)
         self.create_subscription(RadioPacket, "radio/rx", self._on_packet, qos.RADIO)
         self.create_subscription(FormationGoal, "/swarm/goal", self._on_goal, qos.LATCHED)
         if self.mode == "central":
@@ -249,6 +259,8 @@ class AgentNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose
         self.agent.odometry([p.position.x, p.position.y, yaw_of(p.orientation)], _seconds(msg.header.stamp))
+        if self.odom_ack:  # the simulator holds the instant's /clock until every agent has its odometry
+            self.pub_tick.publish(Header(stamp=msg.header.stamp, frame_id="odom"))
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
         p, c = msg.pose.pose, msg.pose.covariance
@@ -302,7 +314,7 @@ class AgentNode(Node):
         try:
             sent = self._cycle(_seconds(stamp))
         finally:  # report the finished cycle (the simulator's lockstep waits for it)
-            self.pub_tick.publish(Header(stamp=stamp, frame_id="tx" if sent else ""))
+            self.pub_tick.publish(Header(stamp=stamp, frame_id=f"{'tx' if sent else ''}@{self.cmds_sent}"))
 
     def _cycle(self, now: float) -> bool:
         """One control cycle; True if it sent a packet."""
@@ -322,6 +334,7 @@ class AgentNode(Node):
         else:
             twist.linear.x, twist.angular.z = float(res.command[0]), float(res.command[1])
         self.pub_cmd.publish(twist)
+        self.cmds_sent += 1
         stamp = self.get_clock().now().to_msg()
         if res.packet is not None:
             pkt = RadioPacket()

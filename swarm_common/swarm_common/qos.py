@@ -10,10 +10,17 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-__all__ = ["COMMAND", "IMAGE", "LATCHED", "LOCKSTEP", "RADIO", "SENSOR"]
+__all__ = ["COMMAND", "IMAGE", "LATCHED", "LOCKSTEP", "RADIO", "SENSOR", "SENSOR_RELIABLE"]
 
 #: pose and odometry streams: newest value wins
 SENSOR: QoSProfile = qos_profile_sensor_data
+
+#: the simulation stack's odometry and camera fixes: published reliably (a best-effort subscriber,
+#: rviz or the recorder, still matches), so that an agent in a lock-step run over several hosts
+#: can take them reliably (its ``reliable_sensors``): a lost sample is sent again, not missed
+SENSOR_RELIABLE = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST, depth=5, reliability=QoSReliabilityPolicy.RELIABLE
+)
 
 #: commands (cmd_vel) and estimates: reliable, short queue
 COMMAND = QoSProfile(

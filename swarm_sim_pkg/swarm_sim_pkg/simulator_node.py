@@ -51,8 +51,11 @@ time and skip control cycles, and the closed loop degrades (seen: divergence at 
 speed of 8 on a 2-core machine that reached a real-time factor of 1.5). With ``lockstep:
 true`` the simulator also waits, before every step, until each active robot's agent has
 reported (``/epuck_<k>/tick``, std_msgs/Header, stamp = the sim time of its last finished
-control cycle) a cycle within the last ``lockstep_period`` of the published sim time. The
-run then behaves the same on any machine; ``speed`` becomes an upper limit. An agent that
+control cycle) a cycle within the last ``lockstep_period`` of the published sim time, and
+the ``cmd_vel`` messages its ``frame_id`` counts after ``@`` have all come in (a command the
+transport let its tick overtake is not applied a step late). With ``odom_ack`` (agents on other
+hosts) each ``/clock`` also waits until every active agent has acknowledged the odometry published
+before it (``frame_id`` ``odom``). The run then behaves the same on any machine; ``speed`` becomes an upper limit. An agent that
 stays behind for ``lockstep_timeout`` wall seconds (killed, hung) is no longer waited for,
 with a warning, until it reports a current cycle again; robots that are switched off are
 not waited for.
@@ -234,6 +237,11 @@ class SimulatorNode(Node):
         d("radio_lockstep", False, ParameterDescriptor(
             description="with lockstep: an agent's cycle that sent a packet counts once the radio has relayed it "
                         "(radio/tick)", read_only=True))
+        d("odom_ack", False, ParameterDescriptor(
+            description="with lockstep: hold each /clock until every active agent has acknowledged the latest "
+                        "odometry (epuck_<k>/tick, frame_id odom; agents with reliable_sensors), for agents on "
+                        "other hosts, whose best-effort odometry could be lost or overtaken by the /clock",
+            read_only=True))
         d("camera_lockstep_period", 0.0, float_param(
             "with lockstep: also wait for the camera stand-in (localizer/tick) to report its frames at their "
             "instants (sim s; its frame period); 0 = no camera to wait for", 0.0, 3600.0))
@@ -256,6 +264,10 @@ class SimulatorNode(Node):
             if self.lockstep and period > 0]
         self.truth_ns = 0  # the instant of the last ground truth published
         self.radio_lock = self.lockstep and bool(g("radio_lockstep").value)
+        self.odom_ack = self.lockstep and bool(g("odom_ack").value)
+        self.odom_ns = -1  # the instant of the last odometry published
+        self.odom_ack_ns: dict[int, int] = {}  # robot id -> the last odometry instant its agent acknowledged
+        self.clock_pending: int | None = None  # a /clock held until the odometry before it is acknowledged
         self.sent_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last cycle that sent a packet
         self.relayed_ns: dict[int, int] = {}  # robot id -> stamp of its last packet the radio relayed
         self.fixed: tuple[int, list[int]] = (-1, [])  # the camera's last frame: its instant, the robots it fixed
@@ -266,6 +278,8 @@ class SimulatorNode(Node):
         self.flushed_ns = -1  # ... it has published every copy due by then
         self.flush_asked_ns = -1  # ... and was last asked for those due by then
         self.ack_ns: dict[int, int] = {}  # robot id -> sim time of its agent's last reported cycle
+        self.cmd_expected: dict[int, int] = {}  # robot id -> cmd_vel messages its agent's last tick says it sent
+        self.cmd_count: dict[int, int] = {}  # robot id -> cmd_vel messages received
         self.unresponsive: set[int] = set()
         self.wait_since: int | None = None  # wall time the current lockstep wait began
         self.clock_ns = 0  # the last published sim time
@@ -362,7 +376,7 @@ class SimulatorNode(Node):
 
     def _make_robot_io(self, k: int) -> None:
         """Robot ``k``'s command input and odometry output (``cmd_vel``, ``odom``)."""
-        self.pub_odom[k] = self.create_publisher(Odometry, f"epuck_{k}/odom", qos.SENSOR)
+        self.pub_odom[k] = self.create_publisher(Odometry, f"epuck_{k}/odom", qos.SENSOR_RELIABLE)
         m = Odometry()  # one message per robot, refilled each time (publish copies it)
         m.header.frame_id = f"epuck_{k}/odom"
         m.child_frame_id = f"epuck_{k}/base_link"
@@ -407,13 +421,17 @@ class SimulatorNode(Node):
 
     def _on_tick_report(self, k: int, msg: Header) -> None:
         t = stamp_ns(msg.stamp)
-        if msg.frame_id in ("fix", "rx"):  # the agent has its camera fix / the radio's copies of t (not a cycle)
-            acks = self.fix_ack_ns if msg.frame_id == "fix" else self.rx_ack_ns
+        if msg.frame_id in ("fix", "rx", "odom"):  # the agent has its camera fix / the radio's copies of t /
+            # its odometry of t (none of them a cycle)
+            acks = {"fix": self.fix_ack_ns, "rx": self.rx_ack_ns, "odom": self.odom_ack_ns}[msg.frame_id]
             acks[k] = max(t, acks.get(k, -1))
             self._step_if_unblocked()
             return
         self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
-        if msg.frame_id == "tx":
+        kind, at, cmds = msg.frame_id.partition("@")  # "tx" if it sent a packet; @ its cmd_vel count so far
+        if at and cmds.isdigit():
+            self.cmd_expected[k] = max(int(cmds), self.cmd_expected.get(k, 0))
+        if kind == "tx":
             self.sent_ns[k] = max(t, self.sent_ns.get(k, -1))
         if k in self.unresponsive and t > self.clock_ns - self.lock_ns:
             self.unresponsive.discard(k)
@@ -435,6 +453,9 @@ class SimulatorNode(Node):
         sampled at; the active robots whose agent has not reported a cycle within one control
         period of the clock; the radio if it has not relayed a packet such a cycle sent."""
         late = self._late_sensors()
+        if self.clock_pending is not None:  # the held /clock waits for the odometry acknowledgements alone
+            return late + [k for i, k in enumerate(self.ids) if self.active[i] and k not in self.unresponsive
+                           and self.odom_ack_ns.get(k, -1) < self.odom_ns]
         for (t_ack, robots), acks in ((self.fixed, self.fix_ack_ns), (self.flush_reached, self.rx_ack_ns)):
             # every fix of the camera's last frame and every copy of the radio's last flush is with its
             # agent before the agent's next cycle
@@ -444,7 +465,8 @@ class SimulatorNode(Node):
             return late  # no cycle is due before the first period has passed
         due = self.clock_ns - self.lock_ns
         late += [k for i, k in enumerate(self.ids)
-                 if self.active[i] and k not in self.unresponsive and self.ack_ns.get(k, -1) <= due]
+                 if self.active[i] and k not in self.unresponsive and (
+                     self.ack_ns.get(k, -1) <= due or self.cmd_count.get(k, 0) < self.cmd_expected.get(k, 0))]
         # a robot counts from its first relayed packet (the radio subscribes to a robot that joins
         # only once it sees it: its first packets may go unheard, and none would ever be reported)
         if self.radio_lock and RADIO not in self.unresponsive and any(
@@ -468,6 +490,10 @@ class SimulatorNode(Node):
         if not self.lockstep:
             return True
         late = self._lagging()
+        if not late and self.clock_pending is not None:  # every agent has the odometry: the held /clock now
+            self._publish_clock(self.clock_pending)
+            self.clock_pending = None
+            late = self._lagging()
         if not late:
             self.wait_since = None
             return True
@@ -492,6 +518,7 @@ class SimulatorNode(Node):
         return True
 
     def _on_cmd(self, k: int, msg: Twist) -> None:
+        self.cmd_count[k] = self.cmd_count.get(k, 0) + 1  # every message, taken or not (the ticks count them)
         i = self.index[k]
         if not self.active[i]:
             return  # a switched-off robot ignores commands
@@ -501,6 +528,8 @@ class SimulatorNode(Node):
             return
         self.cmd[i] = c
         self.cmd_ns[i] = self.k * self.step_ns
+        if self.lockstep:
+            self._step_if_unblocked()
 
     def _on_command(self, msg: SimCommand) -> None:
         k, action = int(msg.robot_id), str(msg.action)
@@ -623,6 +652,7 @@ class SimulatorNode(Node):
         if idx > self.last_odom:
             self.last_odom = idx
             self._publish_odom(stamp)
+            self.odom_ns = t_ns
         idx = math.floor(t * self.gt_rate + 1e-9)
         if idx > self.last_gt:
             self.last_gt = idx
@@ -635,9 +665,15 @@ class SimulatorNode(Node):
             self.last_contacts = idx
             self.pub_contacts.publish(UInt32(data=min(self.contacts.total_pair_contacts, 2**32 - 1)))
         if k % self.clock_every == 0:
-            self.pub_clock.publish(ClockMsg(clock=stamp))
-            self.last_clock_wall = self.wall.now().nanoseconds
-            self.clock_ns = t_ns
+            if self.odom_ack and k > 0:
+                self.clock_pending = t_ns  # published once every agent has acknowledged the odometry
+            else:
+                self._publish_clock(t_ns)
+
+    def _publish_clock(self, t_ns: int) -> None:
+        self.pub_clock.publish(ClockMsg(clock=_stamp(t_ns)))
+        self.last_clock_wall = self.wall.now().nanoseconds
+        self.clock_ns = t_ns
 
     def _poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """True poses, odometry poses ``(N, 3)`` and child-frame twists ``(N, 3)`` (vx, vy, wz)."""

@@ -144,7 +144,7 @@ class LocalizerNode(Node):
         for k in msg.ids:  # publishers made as soon as a robot appears, so discovery is done by its first fix
             if int(k) not in self.pub:
                 self.pub[int(k)] = self.create_publisher(
-                    PoseWithCovarianceStamped, f"epuck_{int(k)}/camera_pose", qos.SENSOR)
+                    PoseWithCovarianceStamped, f"epuck_{int(k)}/camera_pose", qos.SENSOR_RELIABLE)
         index = stamp_ns(msg.header.stamp) // self.period_ns
         if index <= self.last_index:
             return  # no frame due (or the instant repeated)
@@ -195,7 +195,7 @@ class LocalizerNode(Node):
                               if bool(g("annotate").value) else None)
         for m in self.arena.robots.values():  # every marked robot's topic from the start (discovery)
             self.pub[m.robot_id] = self.create_publisher(PoseWithCovarianceStamped,
-                                                         f"epuck_{m.robot_id}/camera_pose", qos.SENSOR)
+                                                         f"epuck_{m.robot_id}/camera_pose", qos.SENSOR_RELIABLE)
         if self.calibration is not None:
             self.locator = MarkerLocator(self.calibration, self.arena, fixed_camera=self.fixed, sigma_px=self.sigma_px)
         if self.source == "image":

@@ -204,6 +204,8 @@ class Run:
             params["estimator"] = self.estimator
         if self.key_file is not None:
             params["radio_key_file"] = str(self.key_file)
+        if self.remote_ids and self.backend == "sim":  # odometry over a network: reliable, acknowledged
+            params["reliable_sensors"] = True
         params["tasks"] = list(sc.tasks)
         if "connectivity" in sc.tasks:
             c = sc.section("connectivity")
@@ -359,6 +361,8 @@ def launch(run: Run, scenario_file: Path) -> None:
         if sc.targets and sc.localization is not None:
             params["sensor_lockstep_period"] = float(sc.localization.sample_dt)
         if run.backend == "sim":
+            # agents on other hosts: each /clock waits until every agent has the odometry before it
+            params["odom_ack"] = bool(run.remote_ids)
             run.start("simulator", [executable(PKG, "simulator_node"), *ros_args(params)], essential=True)
         else:
             params["pty_dir"] = str(run.out / "ptys")
