@@ -55,10 +55,10 @@ control cycle) a cycle within the last ``lockstep_period`` of the published sim 
 the ``cmd_vel`` messages its ``frame_id`` counts after ``@`` have all come in (a command the
 transport let its tick overtake is not applied a step late). With ``odom_ack`` (agents on other
 hosts) each ``/clock`` also waits until every active agent has acknowledged the odometry published
-before it (``frame_id`` ``odom``). The run then behaves the same on any machine; ``speed`` becomes an upper limit. An agent that
-stays behind for ``lockstep_timeout`` wall seconds (killed, hung) is no longer waited for,
-with a warning, until it reports a current cycle again; robots that are switched off are
-not waited for.
+before it (``frame_id`` ``odom``). The run then behaves the same on any machine; ``speed``
+becomes an upper limit. An agent that stays behind for ``lockstep_timeout`` wall seconds
+(killed, hung) is no longer waited for, with a warning, until it reports a current cycle
+again; robots that are switched off are not waited for.
 
 Sensors in lock step. Each instant's odometry and ground truth (and targets) are published
 before its ``/clock``. With ``sensor_lockstep_period`` > 0 (the target sensor's sample period)
