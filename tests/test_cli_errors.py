@@ -38,6 +38,7 @@ COMMANDS = {
     "swarm bench-formation-radio": [str(ROOT / "scripts" / "bench_formation_radio.py")],
     "swarm compare-backends": [str(ROOT / "scripts" / "compare_backends.py")],
     "swarm bench-camera": [str(ROOT / "scripts" / "bench_camera.py")],
+    "swarm bench-multi-host": [str(ROOT / "scripts" / "bench_multi_host.py")],
     "swarm camera locate": ["-m", "vision_localizer_pkg.camera_cli", "locate"],
     "swarm camera calibrate": ["-m", "vision_localizer_pkg.camera_cli", "calibrate"],
     "swarm profile": [str(ROOT / "scripts" / "profile_run.py")],
