@@ -96,6 +96,8 @@ class _Robot:
 class EmulatorNode(SimulatorNode):
     """The simulator with one sercom pseudo-terminal per robot instead of cmd_vel / odom."""
 
+    counts_cmd_vel = False  # the bridges take the agents' cmd_vel; the serial reads are waited for instead
+
     def __init__(self, **kwargs: Any) -> None:
         self.server: PtyServer | None = None
         self.ports: dict[int, PtyPort] = {}

@@ -195,6 +195,8 @@ def _grow_contacts(c: ContactState, n: int) -> ContactState:
 class SimulatorNode(Node):
     """Steps the robot models and the arena on wall time and publishes sim time."""
 
+    counts_cmd_vel = True  # robots are driven by cmd_vel, whose messages the agents' ticks count
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("simulator", **kwargs)
         d = self.declare_parameter
@@ -429,7 +431,7 @@ class SimulatorNode(Node):
             return
         self.ack_ns[k] = max(t, self.ack_ns.get(k, 0))
         kind, at, cmds = msg.frame_id.partition("@")  # "tx" if it sent a packet; @ its cmd_vel count so far
-        if at and cmds.isdigit():
+        if at and cmds.isdigit() and self.counts_cmd_vel:
             self.cmd_expected[k] = max(int(cmds), self.cmd_expected.get(k, 0))
         if kind == "tx":
             self.sent_ns[k] = max(t, self.sent_ns.get(k, -1))

@@ -553,3 +553,72 @@ def test_lockstep_asks_a_sim_time_radio_for_its_copies_before_stepping_past_them
         ex.shutdown()
         sim.destroy_node()
         io.destroy_node()
+
+
+def test_lockstep_waits_for_the_commands_a_tick_counts_and_with_odom_ack_for_the_odometry(ros_ctx, tmp_path):
+    """A tick ``@N`` says its agent has sent N cmd_vel messages so far: the simulator steps on only
+    once all N are in. With ``odom_ack`` each /clock after the first waits until the agent has
+    acknowledged (tick ``odom``) the odometry published before it."""
+    from builtin_interfaces.msg import Time
+    from std_msgs.msg import Header
+
+    path = tmp_path / "cmds.yaml"
+    path.write_text(TARGETS_YAML.replace("localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}\n", ""))
+    sim = SimulatorNode(parameter_overrides=[
+        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
+        Parameter("lockstep_period", value=0.1), Parameter("odom_ack", value=True),
+        Parameter("lockstep_timeout", value=30.0)])
+    io = rclpy.create_node("io")
+    clock: list[int] = []
+    io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                           qos.COMMAND)
+    odom: list[int] = []
+    io.create_subscription(Odometry, "/epuck_0/odom",
+                           lambda m: odom.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+                           qos.SENSOR_RELIABLE)
+    tick = io.create_publisher(Header, "/epuck_0/tick", qos.LOCKSTEP)
+    cmd = io.create_publisher(Twist, "/epuck_0/cmd_vel", qos.COMMAND)
+    ex = SingleThreadedExecutor()
+    ex.add_node(sim)
+    ex.add_node(io)
+    agent = {"sent": 0, "counted": 0, "ack_odom": True, "cycle": -1, "acked": -1}
+
+    def ns(t: int) -> Time:
+        return Time(sec=t // 10**9, nanosec=t % 10**9)
+
+    def spin(seconds: float, until=None) -> bool:  # type: ignore[no-untyped-def]
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not (until is not None and until()):
+            if agent["ack_odom"] and odom and odom[-1] != agent["acked"]:
+                agent["acked"] = odom[-1]
+                tick.publish(Header(stamp=ns(odom[-1]), frame_id="odom"))
+            if clock and clock[-1] != agent["cycle"]:  # the agent's cycle at every /clock
+                agent["cycle"] = clock[-1]
+                tick.publish(Header(stamp=ns(clock[-1]), frame_id=f"@{agent['counted']}"))
+            ex.spin_once(timeout_sec=0.002)
+        return until is None or bool(until())
+
+    try:
+        assert spin(30.0, lambda: clock and clock[-1] >= 300_000_000)
+        agent["counted"] = 2  # the next tick counts two commands, of which the simulator has none
+        held_at = clock[-1]
+        assert spin(30.0, lambda: clock[-1] > held_at)  # that cycle's own tick was still "@0"
+        held = clock[-1]
+        spin(0.5)
+        assert clock[-1] <= held + 100_000_000  # held: the tick counts commands that did not come
+        cmd.publish(twist(0.05))
+        spin(0.3)
+        assert clock[-1] <= held + 100_000_000  # one of two
+        cmd.publish(twist(0.05))
+        assert spin(30.0, lambda: clock[-1] >= held + 300_000_000)  # both in: on it goes
+        agent["ack_odom"] = False
+        spin(0.5)
+        held = clock[-1]
+        spin(0.5)
+        assert clock[-1] == held and odom[-1] > held  # the odometry after it not acknowledged: held
+        agent["ack_odom"] = True
+        assert spin(30.0, lambda: clock[-1] >= held + 300_000_000)
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        io.destroy_node()
