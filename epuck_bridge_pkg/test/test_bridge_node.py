@@ -178,6 +178,12 @@ def test_commands_become_wheel_speeds_and_odometry_follows_the_counters(rig: Rig
     n0 = len(rig.odom)
     rig.spin_until(lambda: len(rig.odom) >= n0 + 5, what="odometry while standing still")  # published at rest too
     assert rig.frames == {("epuck_4/odom", "epuck_4/base_link")}
+    # the welcome banner follows the open by banner_delay; on a loaded machine it can come after the
+    # connect and spoil one reply, which the bridge rightly rejects: what counts here is the drive
+    rig.spin_until(lambda: not rig.port.pending, what="the banner sent")
+    n1 = len(rig.odom)
+    rig.spin_until(lambda: len(rig.odom) >= n1 + 2, what="odometry after the banner")
+    bad_before = rig.diag["bad_replies"]
     for v, w in ((0.05, 0.0), (0.0, 1.0), (0.05, -0.5), (0.2, 0.0), (0.1, 3.0), (-0.03, 0.2)):
         want = expected_wheels(v, w)
         rig.drive_for(0.3, v, w)
@@ -193,7 +199,7 @@ def test_commands_become_wheel_speeds_and_odometry_follows_the_counters(rig: Rig
     truth = rig.robot.state.odom[0]
     np.testing.assert_allclose([x, y], truth[:2], atol=3e-3)
     assert abs(math.remainder(yaw - truth[2], 2 * math.pi)) < 0.02
-    assert rig.diag["timeouts"] == "0" and rig.diag["bad_replies"] == "0"
+    assert rig.diag["timeouts"] == "0" and rig.diag["bad_replies"] == bad_before
 
 
 def test_watchdog_stops_after_the_last_command_also_after_a_reconnect(rig: Rig) -> None:
