@@ -3,6 +3,7 @@ independent computations of what each cycle must give."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -199,8 +200,9 @@ def test_avoidance_turns_to_the_tangent_of_the_neighbours_disc(radius: float) ->
 
 @pytest.mark.parametrize("delay_aware", [True, False])
 def test_the_agent_measures_packet_age_and_loss_and_scales_its_consensus_for_them(delay_aware: bool) -> None:
-    """Packets 0.3 s old with every other one missing: the estimate says so, and the formation
-    consensus's edge gains are scaled by estimators.delay_scale for the delay worked out here."""
+    """Packets 0.3 s old when the cycle after their receipt uses them, every other one missing:
+    the estimate says so, and the formation consensus's edge gains are scaled by
+    estimators.delay_scale for the delay worked out here."""
     cfg = AgentConfig(robot_id=0, rate_hz=10.0, broadcast_hz=2.5, a0=1.0, b0=0.5, neighbor_timeout=5.0,
                       delay_aware=delay_aware)
     a = Agent(cfg)
@@ -208,15 +210,18 @@ def test_the_agent_measures_packet_age_and_loss_and_scales_its_consensus_for_the
     a.fix([0.0, 0.0, 0.0], COV, 0.0)
     rng = np.random.default_rng(1)
     ages = []
+    res = None
     for k in range(40):  # two neighbours (degree 1 each), seq 0, 2, 4, ...: half lost
         t = 0.4 * k
         for s in (1, 2):
-            age = 0.3 + 0.05 * rng.random()
+            age = 0.3 + 0.05 * rng.random()  # at the cycle that uses it, 0.05 s after its receipt
             ages.append(age)
             base = packet(s, est, np.full(10, 0.01 * s))
             a.receive(InPacket(sender=s, ref=base.ref, degree=1, names=base.names, sizes=base.sizes, data=base.data,
-                               stamp=t - age, seq=2 * k), t)
-    res = a.step(16.0)
+                               stamp=t + 0.05 - age, seq=2 * k), t)
+        for j in range(4):  # the cycles of this broadcast period: the first uses the packets
+            res = a.step(t + 0.05 + 0.1 * j)
+    res = a.step(16.05)  # the 161st cycle: a measurement (once a second) with every packet in
     assert res is not None
     blocks = dict(res.blocks)
     p50, p95 = np.percentile(ages, [50, 95])
@@ -239,12 +244,15 @@ def test_the_delay_scale_counts_the_neighbours_shared_on_a_complete_graph() -> N
     a = Agent(AgentConfig(robot_id=0, rate_hz=10.0, broadcast_hz=2.5, a0=1.0, b0=0.5, neighbor_timeout=5.0))
     est = a.formation.est
     a.fix([0.0, 0.0, 0.0], COV, 0.0)
+    res = None
     for k in range(10):
         for s in (1, 2, 3):
             base = packet(s, est, np.zeros(10), peers=[p for p in (0, 1, 2, 3) if p != s])
             a.receive(InPacket(sender=s, ref=base.ref, degree=3, names=base.names, sizes=base.sizes, data=base.data,
                                stamp=0.4 * k - 0.5, seq=k), 0.4 * k)
-    res = a.step(4.0)
+        for j in range(4):  # used by the cycle at their receipt: 0.5 s old
+            res = a.step(0.4 * k + 0.1 * j)
+    res = a.step(4.0)  # a measurement (once a second)
     assert res is not None
     k4 = np.ones((4, 4)) - np.eye(4)
     lam_max = float(np.linalg.eigvalsh(np.diag(k4.sum(1)) - k4)[-1])  # numpy: 4
@@ -255,6 +263,39 @@ def test_the_delay_scale_counts_the_neighbours_shared_on_a_complete_graph() -> N
     assert dict(res.blocks)["gain_scale"] == pytest.approx([want])
     pair = 1.25 ** math.floor(math.log((math.pi / 4) / (1.0 * 6.0 * 0.4)) / math.log(1.25))
     assert want > pair  # what the pair bound d_i + d_j = 6 would have given
+
+
+def test_the_gain_scale_drops_at_once_and_rises_a_step_at_a_time_after_a_dwell() -> None:
+    """One neighbour's packets, first 1.3 s old at use, then 0.2 s: the scale falls to what the old
+    packets allow at the first measurement after them, and with young packets rises one step
+    (x 1.25) per SCALE_DWELL consecutive measurements (once a second) that allow more, up to what
+    they allow; it never passes it."""
+    from swarm_agent_pkg.core.agent import SCALE_DWELL, SCALE_QUANTUM
+    from swarm_agent_pkg.core.estimators import delay_scale
+
+    a = Agent(AgentConfig(robot_id=0, rate_hz=10.0, broadcast_hz=10.0, a0=1.0, b0=0.5, neighbor_timeout=5.0))
+    a.fix([0.0, 0.0, 0.0], COV, 0.0)
+    scales = []
+    for k in range(1400):
+        t = 0.1 * k
+        age = 1.3 if k < 100 else 0.2
+        base = packet(1, a.formation.est, np.zeros(10))
+        a.receive(InPacket(sender=1, ref=base.ref, degree=1, names=base.names, sizes=base.sizes, data=base.data,
+                           stamp=t - age, seq=k), t)
+        res = a.step(t)
+        assert res is not None
+        scales.append(dict(res.blocks)["gain_scale"][0])
+    lam_hi = 1 + 1  # Das's bound for one neighbour of degree 1: d_i + d_j
+    old, young = delay_scale(1.0, lam_hi, 1.3 - 0.1), delay_scale(1.0, lam_hi, 0.2 - 0.1)
+    assert young == 1.0 and young / old > SCALE_QUANTUM ** 5  # room for several steps
+    assert scales[50:100] == [old] * 50  # held while the packets are old
+    rises = [i for i in range(101, len(scales)) if scales[i] > scales[i - 1]]
+    np.testing.assert_allclose([scales[i] / scales[i - 1] for i in rises], SCALE_QUANTUM)  # a step each
+    assert scales[-1] == young and max(scales) == young  # up to what the young packets allow, no further
+    # the p95 of the last 500 ages stays at 1.3 s until 475 young ones are in (t = 57.5 s)...
+    # ...and rises SCALE_DWELL = 10 measurements (10 s) after the first that allows more (t = 58 s)
+    assert SCALE_DWELL == 10 and rises and rises[0] >= 580 + 90
+    assert all(b - a_ >= 100 for a_, b in itertools.pairwise(rises))  # then a step per 10 s at most
 
 
 def test_each_edge_takes_the_smaller_scale_of_its_ends_and_a_bad_scale_is_refused() -> None:

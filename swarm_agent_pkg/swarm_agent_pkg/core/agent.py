@@ -93,6 +93,10 @@ ESTIMATORS = ("PI", "P", "central")
 AGENT_BLOCK = ("agent", 3)
 #: the longest age (s) a neighbour's point is moved on over: beyond it the velocity is a guess
 PREDICT_CAP = 1.0
+#: the formation consensus's gain scale (``Agent._radio_stats``): steps of this factor, and a rise
+#: only after this many consecutive once-a-second measurements allowed it
+SCALE_QUANTUM = 1.25
+SCALE_DWELL = 10
 EXCHANGES = ("ledger", "plain")
 ROBOT_MODELS = ("epuck", "point")
 TASKS = ("formation", "connectivity", "localization")
@@ -450,7 +454,9 @@ class Agent:
         self.latency_pct: list[float] | None = None
         self.last_seq: dict[int, int] = {}  # sender -> the last sequence number heard
         self.missed: list[int] = []  # per recent packet: how many of the sender's went missing before it
+        self.ages: list[float] = []  # recent packets' ages when a cycle first used them (s): stamp to that cycle
         self.radio_stats: list[float] | None = None  # [p50 age, p95 age, loss rate, gain scale], once a second
+        self.scale_up = 0  # consecutive measurements that allowed a larger gain scale than the one in use
         self.exact_pose: FloatArray | None = None  # set by locate(): perfect localization
         self.unplaced: list[tuple[int, float, float, float]] = []  # (target, range, bearing, t), see measure
         self.unfused: list[tuple[FloatArray, FloatArray, float]] = []  # rounds: fixes (pose, cov, t) to come
@@ -603,11 +609,17 @@ class Agent:
 
     def _radio_stats(self, coupled: list[Received]) -> list[float]:
         """``[p50 age, p95 age, loss rate, gain scale]`` of the recent packets (module docstring of
-        ``estimators.delay_scale`` for the scale). The delay beyond what the sampled consensus
-        already has (it steps on the neighbours' packets of the cycle before, and a packet waits
-        up to a cycle to be used) is the p95 age at receipt less one control period, plus the mean
-        extra hold of a lost packet, ``period p / (1 - p)``."""
-        p50, p95 = (float(v) for v in np.percentile(self.latency, [50, 95])) if self.latency else (0.0, 0.0)
+        ``estimators.delay_scale`` for the scale). A packet's age is taken when a cycle first uses
+        it (its stamp to that cycle: the delay the consensus loop has, not the radio's alone). The
+        delay beyond what the sampled consensus already has (it steps on the neighbours' packets of
+        the cycle before: age one control period with no radio delay) is the p95 age less one
+        control period, plus the mean extra hold of a lost packet, ``period p / (1 - p)``.
+
+        The scale in use drops at once to what a measurement allows, and rises one step (a factor
+        ``SCALE_QUANTUM``) only after ``SCALE_DWELL`` consecutive measurements allowed more: ages
+        quantised by the cycle (in lock step) put the p95 right at a step for some jitters, and a
+        scale that follows every flip keeps disturbing the consensus it is meant to calm."""
+        p50, p95 = (float(v) for v in np.percentile(self.ages, [50, 95])) if self.ages else (0.0, 0.0)
         lost = float(sum(self.missed))
         loss = lost / (lost + len(self.missed)) if self.missed else 0.0
         period = 1.0 / (self.cfg.broadcast_hz if self.cfg.broadcast_hz > 0 else self.cfg.rate_hz)
@@ -618,7 +630,17 @@ class Agent:
         lam_hi = local_lambda_max_bound(
             k, [max(p.degree, 1, 0 if q is None else q.size) for p, q in zip(coupled, peers, strict=True)],
             [0 if q is None else len(ids.intersection(int(v) for v in q)) for q in peers])
-        scale = estimators.delay_scale(self.cfg.a0, lam_hi, delay) if self.cfg.delay_aware else 1.0
+        allowed = estimators.delay_scale(self.cfg.a0, lam_hi, delay, quantum=SCALE_QUANTUM) \
+            if self.cfg.delay_aware else 1.0
+        scale = allowed if self.radio_stats is None else self.radio_stats[3]
+        if allowed < scale:
+            scale, self.scale_up = allowed, 0
+        elif allowed > scale:
+            self.scale_up += 1
+            if self.scale_up >= SCALE_DWELL:
+                scale, self.scale_up = min(allowed, scale * SCALE_QUANTUM), 0
+        else:
+            self.scale_up = 0
         return [p50, p95, loss, scale]
 
     # -- the cycle ------------------------------------------------------------------------
@@ -649,6 +671,9 @@ class Agent:
         for p in held:  # the tasks take a packet's ledger entries once, in the cycle that first uses it
             if self.reconciled.get(p.sender) is not p:
                 self.reconciled[p.sender] = p
+                if p.stamp is not None:
+                    self.ages.append(now - p.stamp)
+                    del self.ages[:-500]
                 for t in self.tasks:
                     entry = ledger_entry(p.blocks, self.cfg.robot_id, t.ledger_size,
                                          names=(t.prefix + "peers", t.prefix + "ledger")) if t.ledger_size else None
