@@ -32,6 +32,7 @@ SOURCES = {
     "swarm demo": "swarm_sim_pkg.tools.demo",
     "swarm run": "swarm_sim_pkg.tools.runner",
     "swarm join": "swarm_sim_pkg.tools.join",
+    "swarm view": "swarm_sim_pkg.tools.view",
     "swarm weights": "swarm_agent_pkg.tools.weights_cli",
     "swarm weights-study": "swarm_agent_pkg.tools.weights_study",
     "swarm lambda2": "swarm_agent_pkg.tools.lambda2_cli",

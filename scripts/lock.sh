@@ -13,6 +13,7 @@ skip="$(cd "$SP" && ls -d ./*.egg-info 2>/dev/null | sed -e 's#^\./##' -e 's/-[0
   "$ROOT/.venv/bin/python" -m pip freeze --exclude-editable | while IFS= read -r line; do
     name="$(printf '%s' "${line%%==*}" | tr '[:upper:]-' '[:lower:]_')"
     case "$name" in swarm_*) continue ;; esac  # this project's own packages (swarm_msgs, built by set-up)
+    case "$name" in uv) continue ;; esac  # the installer itself, pinned in scripts/swarm
     if ! printf '%s\n' "$skip" | grep -qx "$name"; then printf '%s\n' "$line"; fi
   done
 } > "$ROOT/requirements.lock"

@@ -26,6 +26,8 @@ setup(
             "radio_node = swarm_sim_pkg.radio_node:main",
             "recorder_node = swarm_sim_pkg.recorder_node:main",
             "target_sensor_node = swarm_sim_pkg.target_sensor_node:main",
+            "scene_node = swarm_sim_pkg.scene_node:main",
+            "live_node = swarm_sim_pkg.live_node:main",
         ]
     },
 )

@@ -25,6 +25,7 @@ COMMANDS = {
     "swarm run": ["-m", "swarm_sim_pkg.tools.runner"],
     "swarm demo": ["-m", "swarm_sim_pkg.tools.demo"],
     "swarm join": ["-m", "swarm_sim_pkg.tools.join"],
+    "swarm view": ["-m", "swarm_sim_pkg.tools.view"],
     "analyze": ["-m", "swarm_sim_pkg.tools.analyze"],
     "swarm weights": ["-m", "swarm_agent_pkg.tools.weights_cli"],
     "swarm weights-study": ["-m", "swarm_agent_pkg.tools.weights_study"],
@@ -132,6 +133,8 @@ def test_bad_inputs_get_one_line_and_exit_code_2(tmp_path):
          "board: expected COLSxROWS"),
         ("swarm run", ["epuck_experiment", "--camera", "0", "--out", tmp_path / "r2"],
          "--camera: only with --backend epuck"),
+        ("swarm view", [tmp_path, "--speed", "0"], "--speed: expected a factor > 0, got 0.0"),
+        ("swarm view", [tmp_path, "--at", "3"], "--at: only with --png"),
     ]
     for prog, args, needle in cases:
         res = run(prog, *args)

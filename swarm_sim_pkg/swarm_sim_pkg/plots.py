@@ -25,25 +25,28 @@ Units: SI (m, m^2) on every axis.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 
+import matplotlib.patches as mpatches
 import matplotlib.pyplot as plt
 import numpy as np
 import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from swarm_agent_pkg.core import formation
 from swarm_sim_pkg.core import connectivity_metrics as cm
 from swarm_sim_pkg.core import localization_metrics as lm
 from swarm_sim_pkg.core import metrics
 from swarm_sim_pkg.core.connectivity_metrics import BlockSeries, TrueConnectivity
 from swarm_sim_pkg.core.metrics import Estimates, Goals, GroundTruth, Phase, PhaseSummary
+from swarm_sim_pkg.core.scene import moment_ellipse
 
 __all__ = [
     "COMPONENT_LABELS",
@@ -89,22 +92,6 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def moment_ellipse(f: npt.ArrayLike, *, k: float = 2.0, points: int = 90) -> FloatArray | None:
-    """The ``k``-sigma ellipse (``points x 2``, closed) of the moments ``f = [x, y, x^2, xy, y^2]``.
-
-    Centroid and covariance from ``formation.centroid_and_covariance``; ``None`` when the
-    covariance is not positive semi-definite (moments no formation has).
-    """
-    mu, cov = formation.centroid_and_covariance(f)
-    w, v = np.linalg.eigh(cov)
-    if w[0] < -1e-12 * max(1.0, abs(w[1])):
-        return None
-    a = np.linspace(0.0, 2.0 * np.pi, points)
-    circle = np.column_stack([np.cos(a), np.sin(a)])
-    out: FloatArray = mu + k * (circle * np.sqrt(np.clip(w, 0.0, None))) @ v.T
-    return out
-
-
 def _formations(ax: Axes, phases: Sequence[PhaseSummary]) -> None:
     cmap = plt.get_cmap("Dark2")
     for p in phases:
@@ -112,7 +99,7 @@ def _formations(ax: Axes, phases: Sequence[PhaseSummary]) -> None:
         for f, style, mark, what in ((p.f_star, "--", "+", "goal"), (p.final_f, "-", "x", "end")):
             if f is None:
                 continue
-            ell = moment_ellipse(f)
+            ell = moment_ellipse(f, points=90)
             if ell is not None:
                 ax.plot(ell[:, 0], ell[:, 1], style, color=c, linewidth=1.6,
                         label=f"phase {p.index + 1} {what} (2 sigma)")
@@ -412,6 +399,43 @@ def plot_localization_uncertainty(
     ax_err.grid(True, alpha=0.3)
     ax.set_title(f"{cfg.scheme}: the agents' uncertainty against the centralized one")
     return _save(fig, Path(path))
+
+
+def plot_scene(markers: Any, path: Path, *, title: str = "") -> Path:
+    """One ``visualization_msgs/MarkerArray`` of ``/swarm/markers`` drawn from above, as the
+    Foxglove 3D panel shows it in 2D (discs, arrows, spheres, text, line strips and lists; ``z``
+    ignored). ``markers`` is any object with the message's fields (rosbags' or rclpy's)."""
+    fig, ax = plt.subplots(figsize=(7.0, 7.0))
+    for m in markers.markers:
+        if int(m.action) != 0:  # DELETEALL and friends
+            continue
+        c = (m.color.r, m.color.g, m.color.b, m.color.a)
+        x, y = m.pose.position.x, m.pose.position.y
+        yaw = 2.0 * math.atan2(m.pose.orientation.z, m.pose.orientation.w)
+        kind = int(m.type)
+        if kind in (2, 3):  # sphere, cylinder: a disc of the marker's x diameter
+            ax.add_patch(mpatches.Circle((x, y), m.scale.x / 2.0, color=c, zorder=3 if kind == 3 else 4))
+        elif kind == 0:  # arrow along the pose's heading, scale.x long
+            ax.annotate("", xy=(x + m.scale.x * math.cos(yaw), y + m.scale.x * math.sin(yaw)), xytext=(x, y),
+                        arrowprops={"arrowstyle": "-|>", "color": c, "lw": 1.2}, zorder=5)
+        elif kind == 9:  # text
+            ax.text(x, y + 0.045, m.text, ha="center", va="bottom", fontsize=8, zorder=6)
+        elif kind in (4, 5) and len(m.points):  # line strip, line list
+            pts = np.array([[p.x, p.y] for p in m.points])
+            lw = max(0.5, 250.0 * m.scale.x)
+            if kind == 4:
+                ax.plot(pts[:, 0], pts[:, 1], color=c, lw=lw, zorder=2)
+            else:
+                for a, b in zip(pts[0::2], pts[1::2], strict=False):
+                    ax.plot([a[0], b[0]], [a[1], b[1]], color=c, lw=lw, zorder=1)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or "/swarm/markers")
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 def write_all(

@@ -70,8 +70,8 @@ from rclpy.signals import SignalHandlerOptions
 from swarm_common.node_util import EXECUTORS, make_executor
 from swarm_sim_pkg.bagio import COMPRESSIONS, DEFAULT_COMPRESSION, BagError, BagWriter, make_qos
 
-__all__ = ["DEFAULT_EXCLUDE", "LOCKSTEP_TOPICS", "RecorderNode", "is_lockstep_topic", "main",
-           "subscription_policy", "topic_wanted"]
+__all__ = ["DEFAULT_EXCLUDE", "LOCKSTEP_TOPICS", "RecorderNode", "is_lockstep_topic", "main", "message_class",
+           "policy_profile", "regex_param", "subscription_policy", "topic_wanted"]
 
 DEFAULT_EXCLUDE = r"^/rosout$|/parameter_events$|^/camera/image_raw$|^/localizer/annotated$"
 LOCKSTEP_TOPICS = r"/tick$|^/sim/lockstep(?:/|$)"
@@ -112,6 +112,15 @@ def subscription_policy(reliabilities: Iterable[int], durabilities: Iterable[int
     )
 
 
+def policy_profile(policy: Policy, depth: int) -> QoSProfile:
+    """The keep-last ``depth`` subscription profile of ``policy``."""
+    return QoSProfile(
+        history=QoSHistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=QoSReliabilityPolicy.RELIABLE if policy.reliable else QoSReliabilityPolicy.BEST_EFFORT,
+        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if policy.transient_local else QoSDurabilityPolicy.VOLATILE,
+    )
+
+
 def topic_wanted(name: str, include: re.Pattern[str] | None, exclude: re.Pattern[str] | None) -> bool:
     """``include`` (if any) matches somewhere in ``name`` and ``exclude`` (if any) does not."""
     if include is not None and include.search(name) is None:
@@ -124,7 +133,7 @@ def is_lockstep_topic(name: str) -> bool:
     return _LOCKSTEP_RE.search(name) is not None
 
 
-def _message_class(msgtype: str) -> Any:
+def message_class(msgtype: str) -> Any:
     pkg, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
@@ -133,7 +142,7 @@ def _ns(duration: Any) -> int:
     return int(getattr(duration, "nanoseconds", 0))
 
 
-def _regex(name: str, pattern: str) -> re.Pattern[str] | None:
+def regex_param(name: str, pattern: str) -> re.Pattern[str] | None:
     if not pattern:
         return None
     try:
@@ -175,8 +184,8 @@ class RecorderNode(Node):
         output = str(g("output").value)
         if not output:
             raise ValueError("parameter output: expected a bag directory path, got an empty string")
-        self.include = _regex("include", str(g("include").value))
-        self.exclude = _regex("exclude", str(g("exclude").value))
+        self.include = regex_param("include", str(g("include").value))
+        self.exclude = regex_param("exclude", str(g("exclude").value))
         self.record_lockstep = bool(g("record_lockstep").value)
         compression = str(g("compression").value)
         if compression not in COMPRESSIONS:
@@ -232,7 +241,7 @@ class RecorderNode(Node):
                 continue
             msgtype = types[0]
             try:
-                cls = _message_class(msgtype)
+                cls = message_class(msgtype)
             except (ImportError, AttributeError, ValueError) as exc:
                 self._ignore(name, f"type {msgtype} cannot be imported ({exc})")
                 continue
@@ -257,13 +266,8 @@ class RecorderNode(Node):
         )
 
     def _subscribe(self, name: str, msgtype: str, policy: Policy, cls: Any = None) -> None:
-        profile = QoSProfile(
-            history=QoSHistoryPolicy.KEEP_LAST, depth=self.depth,
-            reliability=QoSReliabilityPolicy.RELIABLE if policy.reliable else QoSReliabilityPolicy.BEST_EFFORT,
-            durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if policy.transient_local
-                        else QoSDurabilityPolicy.VOLATILE),
-        )
-        sub = self.create_subscription(cls if cls is not None else _message_class(msgtype), name,
+        profile = policy_profile(policy, self.depth)
+        sub = self.create_subscription(cls if cls is not None else message_class(msgtype), name,
                                        lambda data, topic=name: self._on_message(topic, data), profile, raw=True)
         self._subs[name] = (sub, policy)
         self.get_logger().debug(f"recording {name} ({msgtype}, reliable={policy.reliable}, "

@@ -31,12 +31,16 @@ def _main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="epuck_experiment", help="scenario to run (default epuck_experiment)")
     parser.add_argument("--check", action="store_true", help="exit 1 when a phase misses its thresholds")
     parser.add_argument("--force", action="store_true", help="replace an existing --out holding a previous run")
+    parser.add_argument("--live", action="store_true", help="serve the run to Foxglove while it runs (docs/viewing.md)")
+    parser.add_argument("--port", type=int, default=8765, help="--live: the WebSocket port (default 8765)")
     args = parser.parse_args(argv)
     out = args.out or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
     extra = ["--seed", str(args.seed)] if args.seed is not None else []
     if args.agents_per_process is not None:
         extra += ["--agents-per-process", str(args.agents_per_process)]
-    extra += [flag for flag, on in (("--check", args.check), ("--force", args.force)) if on]
+    extra += [flag for flag, on in (("--check", args.check), ("--force", args.force), ("--live", args.live)) if on]
+    if args.live:
+        extra += ["--port", str(args.port)]
     return runner.main([args.scenario, "--out", str(out), "--speed", str(args.speed),
                         "--seeds", str(args.seeds), *extra], prog="swarm demo")
 

@@ -168,6 +168,7 @@ class Run:
     camera: CameraSource | None = None  # epuck backend: the real localizer the runner starts (--camera)
     remote_ids: list[int] = field(default_factory=list)  # agents another machine runs (swarm join)
     key_file: Path | None = None  # the run's radio key (with remote agents): every agent signs its packets
+    live: tuple[str, int] | None = None  # --live: (host, port) of the Foxglove WebSocket server
     children: list[Child] = field(default_factory=list)
 
     @property
@@ -348,6 +349,9 @@ def launch(run: Run, scenario_file: Path) -> None:
     if run.record_exclude:
         rec["exclude"] = f"{DEFAULT_EXCLUDE}|{run.record_exclude}"
     run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(rec)], essential=True)
+    if run.live is not None:  # a viewer's aid, not the experiment: the run goes on should it fail
+        run.start("live", [executable(PKG, "live_node"), *ros_args(
+            {"use_sim_time": run.sim_time, "host": run.live[0], "port": run.live[1]})], essential=False)
     ids = list(range(sc.n_robots))
     if run.backend != "epuck":
         sim = sc.section("sim")
@@ -394,6 +398,11 @@ def launch(run: Run, scenario_file: Path) -> None:
         tparams = target_sensor_params(sc, run.seed + 3)
         if tparams is not None:  # the sensors read the ground truth: not on real robots
             run.start("target_sensor", [executable(PKG, "target_sensor_node"), *ros_args(tparams)], essential=True)
+        # the scene on /swarm/markers (docs/viewing.md), drawn from the ground truth; not essential:
+        # a viewer's aid, the run goes on without it
+        run.start("scene", [executable(PKG, "scene_node"), *ros_args(
+            {"use_sim_time": True, "robot_ids": robot_ids(sc), "ref_offset": sensor_offset(sc),
+             "rate_hz": float(sc.section("agent")["rate_hz"])})], essential=False)
     if run.backend == "epuck" and run.camera is not None:  # the overhead camera's real localizer, on wall time
         run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(run.camera.params())],
                   essential=True)

@@ -79,7 +79,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    agents_per_process: int | None = None, record_lockstep: bool = False,
                    record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None,
                    plots: bool = True, check: bool = False, camera_source: CameraSource | None = None,
-                   remote: RemoteAgents | None = None) -> int:
+                   remote: RemoteAgents | None = None, live: tuple[str, int] | None = None) -> int:
     """One run into ``out`` (an empty or new directory); returns its exit code (``swarm_common.cli``):
     0, 1 with ``check`` when a threshold is missed (``failures``), 3 when a process died
     (``death``), 130 when interrupted. Bad input raises ``ScenarioError`` before anything starts."""
@@ -129,7 +129,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         camera_source.check()
     run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
               agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude,
-              backend=backend, ports=ports, camera=camera_source, remote_ids=remote.ids if remote else [])
+              backend=backend, ports=ports, camera=camera_source, remote_ids=remote.ids if remote else [],
+              live=live)
     preflight(run, seed)
     for note in sc.notes:
         say(f"note: {note}")
@@ -153,6 +154,9 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     say(f"{sc.name}: {sc.n_robots} {sc.robot_model} robots ({backend} backend), {sc.duration:g} s "
         f"{'sim time' if run.sim_time else 'wall time'} at speed {speed if run.sim_time else 1.0:g}, "
         f"seed {seed}, ROS_DOMAIN_ID {domain}, output {out}")
+    if live is not None:
+        say(f"live view: open ws://{live[0]}:{live[1]} in Foxglove (Open connection > Foxglove WebSocket; "
+            f"layout docs/foxglove/swarm-layout.json)")
     # Ctrl-C and SIGTERM set a flag the loops below check between spins: rclpy's own handler would
     # shut the context down under a running spin (an RCLError at the next one), Python's default
     # raises wherever the main thread is, and a parent that ignores SIGINT leaves it ignored
@@ -579,6 +583,11 @@ def build_parser(prog: str = "swarm run") -> argparse.ArgumentParser:
                          "without multicast")
     ap.add_argument("--join-timeout", type=float, default=300.0, metavar="S",
                     help="--remote-agents: how long to wait for them to join (wall s)")
+    ap.add_argument("--live", action="store_true",
+                    help="serve the run's topics to Foxglove while it runs (WebSocket; docs/viewing.md)")
+    ap.add_argument("--port", type=int, default=8765, help="--live: the WebSocket port (default 8765; 0: any free)")
+    ap.add_argument("--live-host", default="127.0.0.1", metavar="ADDR",
+                    help="--live: the address to listen on (default 127.0.0.1; 0.0.0.0 for other machines)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--no-plots", action="store_true", help="metrics.json only, no PNGs (quicker for many runs)")
     return ap
@@ -612,6 +621,8 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
         ap.error(f"--join-timeout: expected seconds > 0, got {args.join_timeout}")
     if args.camera is None and (args.calibration is not None or args.arena is not None):
         ap.error("--calibration, --arena: only with --camera")
+    if not 0 <= args.port <= 65535:
+        ap.error(f"--port: expected 0-65535, got {args.port}")
     if args.agents_per_process is not None and args.agents_per_process < 0:
         ap.error(f"--agents-per-process: expected K >= 0 (0: all in one process), got {args.agents_per_process}")
     try:
@@ -633,7 +644,7 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
                               "record_lockstep": args.record_lockstep, "record_exclude": args.record_exclude,
                               "backend": args.backend, "robots": args.robots, "plots": not args.no_plots,
                               "check": args.check,
-                              "remote": remote,
+                              "remote": remote, "live": (args.live_host, args.port) if args.live else None,
                               "camera_source": (None if args.camera is None
                                                 else CameraSource(args.camera, args.calibration, args.arena))}
     try:
