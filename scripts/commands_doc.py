@@ -45,6 +45,7 @@ SOURCES = {
     "swarm bench-formation-radio": "scripts/bench_formation_radio.py",
     "swarm bench-camera": "scripts/bench_camera.py",
     "swarm bench-multi-host": "scripts/bench_multi_host.py",
+    "swarm bench-live": "scripts/bench_live.py",
     "swarm compare-backends": "scripts/compare_backends.py",
     "swarm camera locate": "vision_localizer_pkg.camera_cli locate",
     "swarm camera calibrate": "vision_localizer_pkg.camera_cli calibrate",

@@ -40,6 +40,7 @@ COMMANDS = {
     "swarm compare-backends": [str(ROOT / "scripts" / "compare_backends.py")],
     "swarm bench-camera": [str(ROOT / "scripts" / "bench_camera.py")],
     "swarm bench-multi-host": [str(ROOT / "scripts" / "bench_multi_host.py")],
+    "swarm bench-live": [str(ROOT / "scripts" / "bench_live.py")],
     "swarm camera locate": ["-m", "vision_localizer_pkg.camera_cli", "locate"],
     "swarm camera calibrate": ["-m", "vision_localizer_pkg.camera_cli", "calibrate"],
     "swarm profile": [str(ROOT / "scripts" / "profile_run.py")],

@@ -6,9 +6,10 @@ advertises each new one that has a publisher and a type it can describe as a cha
 ``FoxgloveOut`` server (``cdr`` with the ``ros2msg`` schema: the bag's encoding, so a live run
 and its bag look the same in the app). It subscribes to a topic (``raw=True``: the CDR bytes go
 out untouched) only while some client watches it, and drops the subscription when the last one
-leaves: with no viewer the node costs the run its graph queries and ``/clock`` alone.
-``/clock`` is the app's time (``broadcast_time``); each message goes out at its receive time on
-the node clock (sim time in a run), as in the bag.
+leaves; ``/clock``, the app's time (``broadcast_time``), likewise while anything is watched.
+With no viewer the node subscribes to nothing: it costs the run its graph queries (twice a
+second) alone. Each message goes out at its receive time on the node clock (sim time in a run),
+as in the bag.
 
 It takes no part in the lock step and never holds a publisher up: its subscriptions ask for no
 more than the publishers offer (as the recorder's: reliable and transient local only where
@@ -81,7 +82,7 @@ class LiveNode(Node):
         self.subs: dict[str, Any] = {}
         self.ignored: set[str] = set()
         self.forwarded = 0
-        self.create_subscription(ClockMsg, "/clock", self._on_clock, qos.SENSOR)
+        self.clock_sub: Any = None  # /clock, while anything is watched (the app's time)
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # about the graph and the clients, not the run
         self.create_timer(float(g("discovery_period").value), self.discover, clock=steady)
         self.create_timer(0.05, self._apply_requests, clock=steady)
@@ -123,6 +124,11 @@ class LiveNode(Node):
                     policy_profile(self.policies[topic], self.depth), raw=True)
             elif not on and topic in self.subs and not self.out.watched(topic):
                 self.destroy_subscription(self.subs.pop(topic))
+            if self.subs and self.clock_sub is None:
+                self.clock_sub = self.create_subscription(ClockMsg, "/clock", self._on_clock, qos.SENSOR)
+            elif not self.subs and self.clock_sub is not None:
+                self.destroy_subscription(self.clock_sub)
+                self.clock_sub = None
 
     def _forward(self, topic: str, data: bytes) -> None:
         self.out.log(topic, bytes(data), self.get_clock().now().nanoseconds)

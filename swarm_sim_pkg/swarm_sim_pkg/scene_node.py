@@ -15,7 +15,9 @@ Timing: a scene is made at ground-truth instants, in the stamps' time (sim time 
 first instant at or after each multiple of ``1 / rate_hz`` (default 10 Hz, the agents' control
 rate); the MarkerArray is stamped with that instant, so its robots are the ground truth of the
 same stamp. Every array begins with a ``DELETEALL`` marker and then draws the whole scene (a
-switched-off agent's view, an expired link simply is not drawn again). The node runs no timer
+switched-off agent's view, an expired link simply is not drawn again). The array is written
+as CDR bytes by ``marker_cdr`` (a tenth of the CPU of building rclpy messages; byte for byte
+what rclpy would send). The node runs no timer
 and takes no part in the lock step: it never holds the simulation up.
 
 Besides the markers, for plots (the Foxglove layout, docs/viewing.md), at the same instants:
@@ -38,12 +40,11 @@ import struct
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import Point
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from swarm_agent_pkg.core import formation, motion
 from swarm_common import qos
@@ -51,12 +52,11 @@ from swarm_common.node_util import float_param, spin_node, stamp_ns
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 from swarm_sim_pkg.core import scene
 from swarm_sim_pkg.core.metrics import formation_errors
+from swarm_sim_pkg.marker_cdr import encode_markers
 
-__all__ = ["Markers", "SceneNode", "main", "rx_sender"]
+__all__ = ["SceneNode", "main", "rx_sender"]
 
 _NS = 1_000_000_000
-_KINDS = {"disc": Marker.CYLINDER, "arrow": Marker.ARROW, "sphere": Marker.SPHERE, "text": Marker.TEXT_VIEW_FACING,
-          "line_strip": Marker.LINE_STRIP, "line_list": Marker.LINE_LIST}
 
 
 def rx_sender(raw: bytes) -> int:
@@ -72,50 +72,6 @@ def rx_sender(raw: bytes) -> int:
     if pos + 4 > len(raw):
         raise ValueError(f"a RadioPacket with a {n}-byte frame_id is longer than {len(raw)} bytes")
     return int(struct.unpack_from(end + "I", raw, pos)[0])
-
-
-class Markers:
-    """``Shape`` lists as MarkerArrays, reusing one ``Marker`` per (ns, id) from scene to scene:
-    making a Marker costs rclpy about 0.16 ms (its nested messages), setting a field a fraction
-    of a microsecond, and a scene has some forty markers ten times a second."""
-
-    def __init__(self, frame_id: str) -> None:
-        self.frame_id = frame_id
-        self.cache: dict[tuple[str, int], Marker] = {}
-        self.clear = Marker(action=Marker.DELETEALL)
-        self.clear.header.frame_id = frame_id
-
-    def array(self, shapes: list[scene.Shape], stamp: Any) -> MarkerArray:
-        """A DELETEALL, then one marker per shape, all stamped ``stamp``."""
-        self.clear.header.stamp = stamp
-        out = [self.clear]
-        for s in shapes:
-            m = self.cache.get((s.ns, s.id))
-            if m is None:
-                m = self.cache[(s.ns, s.id)] = Marker(ns=s.ns, id=int(s.id), action=Marker.ADD)
-                m.header.frame_id = self.frame_id
-            m.header.stamp = stamp
-            m.type = _KINDS[s.kind]
-            p, q = m.pose.position, m.pose.orientation
-            if s.points is None:
-                x, y, yaw = s.pose
-                p.x, p.y, p.z = float(x), float(y), float(s.z)
-                q.z, q.w = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
-            else:
-                p.x = p.y = p.z = q.z = 0.0
-                q.w = 1.0
-                pts = m.points
-                if len(pts) != len(s.points):
-                    pts = [Point() for _ in range(len(s.points))]
-                for pt, (px, py) in zip(pts, s.points.tolist(), strict=True):
-                    pt.x, pt.y, pt.z = px, py, float(s.z)
-                m.points = pts
-            m.scale.x, m.scale.y, m.scale.z = (float(v) for v in s.scale)
-            c = m.color
-            c.r, c.g, c.b, c.a = (float(v) for v in s.color)
-            m.text = s.text
-            out.append(m)
-        return MarkerArray(markers=out)
 
 
 class SceneNode(Node):
@@ -143,7 +99,7 @@ class SceneNode(Node):
         self.radius = float(g("robot_radius").value)
         self.period_ns = max(1, round(_NS / float(g("rate_hz").value)))
         self.window_ns = round(float(g("link_window").value) * _NS)
-        self.markers = Markers(str(g("frame_id").value))
+        self.frame_id = str(g("frame_id").value)
         self.goal: np.ndarray | None = None
         self.targets: SwarmState | None = None
         self.views: dict[int, np.ndarray] = {}
@@ -237,7 +193,8 @@ class SceneNode(Node):
             views={k: f for k, f in self.views.items() if k in on}, links=list(self.heard),
             targets=targets,
             target_estimates={t: [v for a, v in est.items() if a in on] for t, est in self.target_est.items()})
-        self.pub.publish(self.markers.array(scene.build_scene(inp), gt.header.stamp))
+        st = gt.header.stamp
+        self.pub.publish(encode_markers(scene.build_scene(inp), int(st.sec), int(st.nanosec), self.frame_id))
         self.scenes += 1
         self._publish_errors(poses, np.asarray(active, dtype=bool))
         if self.lambda2:

@@ -435,6 +435,24 @@ def test_lockstep_steps_on_from_a_sensor_instant_once_its_sensor_reports_then_gi
         io.destroy_node()
 
 
+def _lockstep_rig(tmp_path, **params):  # type: ignore[no-untyped-def]
+    """One point robot's simulator in lock step (speed 50) with ``params``, an io node that
+    records each /clock (ns), and their executor: ``(sim, io, clock, executor)``."""
+    path = tmp_path / "lockstep.yaml"
+    path.write_text(TARGETS_YAML.replace("localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}\n", ""))
+    sim = SimulatorNode(parameter_overrides=[
+        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
+        *(Parameter(k, value=v) for k, v in params.items())])
+    io = rclpy.create_node("io")
+    clock: list[int] = []
+    io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                           qos.COMMAND)
+    ex = SingleThreadedExecutor()
+    ex.add_node(sim)
+    ex.add_node(io)
+    return sim, io, clock, ex
+
+
 def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ros_ctx, tmp_path):
     """With radio_lockstep an agent's tick that says ``tx`` counts only once /radio/tick has
     reported that robot's packet of the same stamp; a silent radio is given up after
@@ -442,21 +460,9 @@ def test_lockstep_waits_for_the_radio_to_relay_the_packets_a_cycle_sent(ros_ctx,
     from builtin_interfaces.msg import Time
     from std_msgs.msg import Header
 
-    path = tmp_path / "radio.yaml"
-    path.write_text(TARGETS_YAML.replace("localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}\n", ""))
-    sim = SimulatorNode(parameter_overrides=[
-        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
-        Parameter("lockstep_period", value=0.02), Parameter("radio_lockstep", value=True),
-        Parameter("lockstep_timeout", value=1.5)])
-    io = rclpy.create_node("io")
-    clock: list[int] = []
-    io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
-                           qos.COMMAND)
+    sim, io, clock, ex = _lockstep_rig(tmp_path, lockstep_period=0.02, radio_lockstep=True, lockstep_timeout=1.5)
     agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.LOCKSTEP)
     radio_tick = io.create_publisher(Header, "/radio/tick", qos.LOCKSTEP)
-    ex = SingleThreadedExecutor()
-    ex.add_node(sim)
-    ex.add_node(io)
     radio = {"on": True}
     reported_at: list[tuple[int, bool] | None] = [None]  # (clock, radio on) the stand-ins last reported at
 
@@ -502,24 +508,12 @@ def test_lockstep_asks_a_sim_time_radio_for_its_copies_before_stepping_past_them
     from builtin_interfaces.msg import Time
     from std_msgs.msg import Header
 
-    path = tmp_path / "radio.yaml"
-    path.write_text(TARGETS_YAML.replace("localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}\n", ""))
-    sim = SimulatorNode(parameter_overrides=[
-        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
-        Parameter("lockstep_period", value=0.02), Parameter("radio_lockstep", value=True),
-        Parameter("lockstep_timeout", value=30.0)])
-    io = rclpy.create_node("io")
-    clock: list[int] = []
-    io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
-                           qos.COMMAND)
+    sim, io, clock, ex = _lockstep_rig(tmp_path, lockstep_period=0.02, radio_lockstep=True, lockstep_timeout=30.0)
     flushes: list[int] = []
     io.create_subscription(Header, "/sim/lockstep/radio_flush",
                            lambda m: flushes.append(m.stamp.sec * 10**9 + m.stamp.nanosec), qos.LOCKSTEP)
     agent_tick = io.create_publisher(Header, "/epuck_0/tick", qos.LOCKSTEP)
     radio_tick = io.create_publisher(Header, "/radio/tick", qos.LOCKSTEP)
-    ex = SingleThreadedExecutor()
-    ex.add_node(sim)
-    ex.add_node(io)
     reported: list[int] = [-1]
 
     def spin(seconds: float, until) -> bool:  # type: ignore[no-untyped-def]
@@ -562,25 +556,13 @@ def test_lockstep_waits_for_the_commands_a_tick_counts_and_with_odom_ack_for_the
     from builtin_interfaces.msg import Time
     from std_msgs.msg import Header
 
-    path = tmp_path / "cmds.yaml"
-    path.write_text(TARGETS_YAML.replace("localization: {sensors: {a0: 0.01, a1: 0.3, a2: 0.05}}\n", ""))
-    sim = SimulatorNode(parameter_overrides=[
-        Parameter("scenario", value=str(path)), Parameter("speed", value=50.0), Parameter("lockstep", value=True),
-        Parameter("lockstep_period", value=0.1), Parameter("odom_ack", value=True),
-        Parameter("lockstep_timeout", value=30.0)])
-    io = rclpy.create_node("io")
-    clock: list[int] = []
-    io.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
-                           qos.COMMAND)
+    sim, io, clock, ex = _lockstep_rig(tmp_path, lockstep_period=0.1, odom_ack=True, lockstep_timeout=30.0)
     odom: list[int] = []
     io.create_subscription(Odometry, "/epuck_0/odom",
                            lambda m: odom.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
                            qos.SENSOR_RELIABLE)
     tick = io.create_publisher(Header, "/epuck_0/tick", qos.LOCKSTEP)
     cmd = io.create_publisher(Twist, "/epuck_0/cmd_vel", qos.COMMAND)
-    ex = SingleThreadedExecutor()
-    ex.add_node(sim)
-    ex.add_node(io)
     agent = {"sent": 0, "counted": 0, "ack_odom": True, "cycle": -1, "acked": -1}
 
     def ns(t: int) -> Time:

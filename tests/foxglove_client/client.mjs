@@ -7,6 +7,8 @@
 //
 // --retry: while no connection has opened, try again every 0.2 s for this long (default 0: once),
 // for a server that is still starting.
+// --all: subscribe to every advertised channel (then --topics only names those counted).
+// --stall: a slow viewer: after the first message stop reading the socket (until --timeout).
 //
 // Prints one JSON object per line on stdout:
 //   {"event":"serverInfo","name":..,"capabilities":[..],...}
@@ -36,7 +38,8 @@ const { FoxgloveClient } = wsProtocol;
 const SUBPROTOCOLS = ["foxglove.sdk.v1", FoxgloveClient.SUPPORTED_SUBPROTOCOL];
 
 const USAGE =
-  "usage: node client.mjs --url ws://HOST:PORT --topics /a,/b [--count N] [--timeout SECONDS] [--retry SECONDS]";
+  "usage: node client.mjs --url ws://HOST:PORT --topics /a,/b [--count N] [--timeout SECONDS] [--retry SECONDS] " +
+  "[--all] [--stall]";
 
 function die(message, code = 2) {
   process.stderr.write(`client.mjs: ${message}\n`);
@@ -54,6 +57,8 @@ function parseCli(argv) {
         count: { type: "string", default: "5" },
         timeout: { type: "string", default: "30" },
         retry: { type: "string", default: "0" },
+        all: { type: "boolean", default: false },
+        stall: { type: "boolean", default: false },
         help: { type: "boolean", short: "h", default: false },
       },
       strict: true,
@@ -97,7 +102,8 @@ function parseCli(argv) {
   if (!/^\d+(\.\d+)?$/.test(values.retry)) {
     die(`--retry must be a number of seconds >= 0, got ${values.retry}`);
   }
-  return { url: values.url, topics, count: Number(values.count), timeoutS: timeout, retryS: retry };
+  return { url: values.url, topics, count: Number(values.count), timeoutS: timeout, retryS: retry,
+    all: values.all, stall: values.stall };
 }
 
 /** Convert a decoded message into something JSON.stringify accepts losslessly. */
@@ -159,6 +165,7 @@ function main() {
   const subscribedTopics = new Set();
   let opened = false;
   let finished = false;
+  let stalled = false;
 
   const retryUntil = Date.now() + args.retryS * 1000;
   let ws = null;
@@ -269,7 +276,7 @@ function main() {
         })),
       });
       for (const channel of channels) {
-        if (!wanted.has(channel.topic) || subscribedTopics.has(channel.topic)) continue;
+        if (!(args.all || wanted.has(channel.topic)) || subscribedTopics.has(channel.topic)) continue;
         let decode;
         try {
           decode = makeDecoder(channel);
@@ -295,6 +302,14 @@ function main() {
         emit({ event: "error", topic: channel.topic, error: `decode failed: ${errorText(err)}` });
         return;
       }
+      if (args.stall) {
+        // read nothing more: the server's queue for this client fills while the run goes on
+        if (!stalled) emit({ event: "stalled", topic: channel.topic });
+        stalled = true;
+        ws._socket?.pause();
+        return;
+      }
+      if (!wanted.has(channel.topic)) return;
       emit({
         event: "message",
         topic: channel.topic,

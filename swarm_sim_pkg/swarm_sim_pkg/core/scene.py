@@ -48,6 +48,7 @@ TARGET: RGBA = (0.0, 0.0, 0.0, 1.0)
 ESTIMATE: RGBA = (0.83, 0.15, 0.50, 1.0)
 SIGMA = 2.0  # the ellipses' size in standard deviations
 ELLIPSE_POINTS = 25  # closed: the last point is the first (24 segments: within 0.9 % of the radius)
+VIEW_POINTS = 17  # the agents' views, one per agent: thinner lines, fewer points (16 segments: 2 %)
 
 
 @dataclass(frozen=True)
@@ -186,7 +187,8 @@ def build_scene(s: SceneInput) -> list[Shape]:
         out += _ellipse_shapes("formation", 0, moment_ellipse(f), f[:2], NOW, 0.008)
     for k in sorted(s.views):
         if k in index:
-            out += _ellipse_shapes("agent_view", k * 2, moment_ellipse(s.views[k]), None, colour(index[k]), 0.003)
+            out += _ellipse_shapes("agent_view", k * 2, moment_ellipse(s.views[k], points=VIEW_POINTS), None,
+                                   colour(index[k]), 0.003)
     pairs = sorted({(min(a, b), max(a, b)) for a, b in s.links if a != b and a in index and b in index})
     seg = [poses[index[p], :2] for pair in pairs for p in pair]
     if seg and np.all(np.isfinite(seg)):

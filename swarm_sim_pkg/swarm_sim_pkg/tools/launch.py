@@ -169,6 +169,7 @@ class Run:
     remote_ids: list[int] = field(default_factory=list)  # agents another machine runs (swarm join)
     key_file: Path | None = None  # the run's radio key (with remote agents): every agent signs its packets
     live: tuple[str, int] | None = None  # --live: (host, port) of the Foxglove WebSocket server
+    scene: bool = True  # the scene node (/swarm/markers); --no-scene leaves it out
     children: list[Child] = field(default_factory=list)
 
     @property
@@ -400,9 +401,10 @@ def launch(run: Run, scenario_file: Path) -> None:
             run.start("target_sensor", [executable(PKG, "target_sensor_node"), *ros_args(tparams)], essential=True)
         # the scene on /swarm/markers (docs/viewing.md), drawn from the ground truth; not essential:
         # a viewer's aid, the run goes on without it
-        run.start("scene", [executable(PKG, "scene_node"), *ros_args(
-            {"use_sim_time": True, "robot_ids": robot_ids(sc), "ref_offset": sensor_offset(sc),
-             "rate_hz": float(sc.section("agent")["rate_hz"])})], essential=False)
+        if run.scene:
+            run.start("scene", [executable(PKG, "scene_node"), *ros_args(
+                {"use_sim_time": True, "robot_ids": robot_ids(sc), "ref_offset": sensor_offset(sc),
+                 "rate_hz": float(sc.section("agent")["rate_hz"])})], essential=False)
     if run.backend == "epuck" and run.camera is not None:  # the overhead camera's real localizer, on wall time
         run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(run.camera.params())],
                   essential=True)

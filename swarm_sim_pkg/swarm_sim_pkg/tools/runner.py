@@ -79,7 +79,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
                    agents_per_process: int | None = None, record_lockstep: bool = False,
                    record_exclude: str | None = None, backend: str = "sim", robots: Path | None = None,
                    plots: bool = True, check: bool = False, camera_source: CameraSource | None = None,
-                   remote: RemoteAgents | None = None, live: tuple[str, int] | None = None) -> int:
+                   remote: RemoteAgents | None = None, live: tuple[str, int] | None = None,
+                   scene: bool = True) -> int:
     """One run into ``out`` (an empty or new directory); returns its exit code (``swarm_common.cli``):
     0, 1 with ``check`` when a threshold is missed (``failures``), 3 when a process died
     (``death``), 130 when interrupted. Bad input raises ``ScenarioError`` before anything starts."""
@@ -130,7 +131,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     run = Run(sc=sc, out=out, speed=speed, seed=seed, estimator=estimator, domain=domain,
               agents_per_process=per, record_lockstep=record_lockstep, record_exclude=record_exclude,
               backend=backend, ports=ports, camera=camera_source, remote_ids=remote.ids if remote else [],
-              live=live)
+              live=live, scene=scene)
     preflight(run, seed)
     for note in sc.notes:
         say(f"note: {note}")
@@ -588,6 +589,8 @@ def build_parser(prog: str = "swarm run") -> argparse.ArgumentParser:
     ap.add_argument("--port", type=int, default=8765, help="--live: the WebSocket port (default 8765; 0: any free)")
     ap.add_argument("--live-host", default="127.0.0.1", metavar="ADDR",
                     help="--live: the address to listen on (default 127.0.0.1; 0.0.0.0 for other machines)")
+    ap.add_argument("--no-scene", action="store_true",
+                    help="no /swarm/markers (the scene node costs a demo run about a tenth of its CPU; for batches)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--no-plots", action="store_true", help="metrics.json only, no PNGs (quicker for many runs)")
     return ap
@@ -645,6 +648,7 @@ def _main(argv: Any = None, prog: str = "swarm run") -> int:
                               "backend": args.backend, "robots": args.robots, "plots": not args.no_plots,
                               "check": args.check,
                               "remote": remote, "live": (args.live_host, args.port) if args.live else None,
+                              "scene": not args.no_scene,
                               "camera_source": (None if args.camera is None
                                                 else CameraSource(args.camera, args.calibration, args.arena))}
     try:
