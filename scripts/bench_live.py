@@ -5,8 +5,8 @@ experiment (``epuck_experiment``, 8 e-pucks, lock step, cut to ``--duration`` s 
 four variants, interleaved ``--runs`` times (so a drift of the machine's speed falls on all
 alike):
 
-* ``no scene``: with ``--no-scene`` (no ``/swarm/markers``: what the scene node costs);
-* ``plain``: as ``swarm demo`` (the scene node included: it is part of every run);
+* ``no scene``: with ``--no-scene`` (no ``/swarm/markers``: what the scene costs);
+* ``plain``: as ``swarm demo`` (the scene included: it is part of every run);
 * ``live``: with ``--live`` and no viewer;
 * ``live, stalled viewer``: with ``--live`` and a stock Foxglove client (tests/foxglove_client)
   subscribed to every channel that stops reading its socket after the first message (a viewer
@@ -16,7 +16,8 @@ alike):
 For each run: the real-time factor achieved (``run.json``: sim seconds per wall second; in lock
 step every agent runs every cycle, so this is what the run costs), the same normalized to the
 median machine speed (a fixed Python loop timed before and after each run: this machine's speed
-drifts by up to 40 % within minutes), and the CPU seconds of the live and scene processes.
+drifts by up to 40 % within minutes), and the CPU seconds of the live node and of the recorder
+(which draws the scene).
 Writes ``DIR/bench_live.json`` and ``DIR/bench_live.png`` (the normalized real-time factors)
 and prints a table.
 """
@@ -144,7 +145,7 @@ def _main(argv: list[str] | None = None) -> int:
             rows.append(one_run(sc, out, args.seed, v))
             r = rows[-1]
             print(f"[bench-live]   real-time factor {r['achieved_rtf']:.2f}, live CPU "
-                  f"{r['cpu_s'].get('live', 0.0):.1f} s, scene CPU {r['cpu_s'].get('scene', 0.0):.1f} s",
+                  f"{r['cpu_s'].get('live', 0.0):.1f} s, recorder CPU {r['cpu_s'].get('recorder', 0.0):.1f} s",
                   file=sys.stderr, flush=True)
     ref = statistics.median(r["calibration_s"] for r in rows)
     for r in rows:  # the factor the run would have had at the median machine speed
@@ -159,7 +160,7 @@ def _main(argv: list[str] | None = None) -> int:
     (args.out / "bench_live.json").write_text(json.dumps(doc, indent=2))
     plot(rows, args.out / "bench_live.png")
     lines = ["| variant | real-time factor (runs) | median | vs plain | normalized median, vs plain | live CPU (s) "
-             "| scene CPU (s) |", "|---|---|---|---|---|---|---|"]
+             "| recorder CPU (s) |", "|---|---|---|---|---|---|---|"]
     for v in VARIANTS:
         rs = [r for r in rows if r["variant"] == v]
         rtfs = ", ".join(f"{r['achieved_rtf']:.2f}" for r in rs)
@@ -167,7 +168,7 @@ def _main(argv: list[str] | None = None) -> int:
                      f"{doc['relative_to_plain'][v] * 100:+.1f} % | "
                      f"{nmed[v]:.2f}, {doc['normalized_relative_to_plain'][v] * 100:+.1f} % | "
                      f"{statistics.median(r['cpu_s'].get('live', 0.0) for r in rs):.1f} | "
-                     f"{statistics.median(r['cpu_s'].get('scene', 0.0) for r in rs):.1f} |")
+                     f"{statistics.median(r['cpu_s'].get('recorder', 0.0) for r in rs):.1f} |")
     print("\n".join(lines))
     print(args.out)
     return 0

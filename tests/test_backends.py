@@ -61,7 +61,7 @@ def test_emulated_run_reaches_the_goal_from_its_bag(emulated: Path) -> None:
     10 mm, covariance within 5 %, e within 5 % (measured: about 3 mm, 2 %, 2 %)."""
     info = json.loads((emulated / "run.json").read_text())
     assert info["backend"] == "emulated"
-    assert set(info["exit_codes"]) == {"recorder", "emulator", "radio", "localizer", "scene", "agents_0-3",
+    assert set(info["exit_codes"]) == {"recorder", "emulator", "radio", "localizer", "agents_0-3",
                                        *(f"bridge_{k}" for k in range(4))}
     assert all(code == 0 for code in info["exit_codes"].values()), info["exit_codes"]
     ts, poses, act = truth_arrays(emulated / "bag")

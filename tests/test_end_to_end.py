@@ -114,8 +114,8 @@ def test_every_process_ran_and_stopped_cleanly(e2e_run):
     out, _ = e2e_run
     info = json.loads((out / "run.json").read_text())
     # composition (the default): the four agents share one process, each its own node
-    # (the scene node always; the live view: this run has --live)
-    assert set(info["exit_codes"]) == {"recorder", "simulator", "radio", "localizer", "scene", "live", "agents_0-3"}
+    # (the live view: this run has --live)
+    assert set(info["exit_codes"]) == {"recorder", "simulator", "radio", "localizer", "live", "agents_0-3"}
     assert info["agents_per_process"] == 0
     # the bag statistics against the files themselves, read with Foxglove's mcap reader
     from mcap.reader import make_reader

@@ -101,7 +101,7 @@ def test_the_bag_holds_the_scene_and_foxglove_s_mcap_reader_decodes_it(e2e_run) 
                 scenes.append(msg)
     assert len(scenes) >= 100  # 10 Hz of sim time over 120 s, less the start
     assert len(goals) >= 2  # the scenario changes its goal
-    checked = linked = 0
+    checked = linked = with_goal = 0
     for arr in scenes:
         assert arr.markers[0].action == 3
         by = {(m.ns, m.id): m for m in arr.markers[1:]}
@@ -118,12 +118,15 @@ def test_the_bag_holds_the_scene_and_foxglove_s_mcap_reader_decodes_it(e2e_run) 
         d = pts - ref.mean(axis=0)
         q = np.einsum("ij,jk,ik->i", d, np.linalg.inv(np.cov(ref.T, bias=True)), d)
         np.testing.assert_allclose(q, 4.0, rtol=1e-6)  # the true 2-sigma ellipse
-        gc = by[("goal", 1)].pose.position
-        assert (gc.x, gc.y) in goals  # the goal's centroid, of a goal published
-        assert len(by[("goal", 0)].points) == 25
+        if ("goal", 1) in by:  # from the first scene after the goal reached the recorder
+            gc = by[("goal", 1)].pose.position
+            assert (gc.x, gc.y) in goals  # the goal's centroid, of a goal published
+            assert len(by[("goal", 0)].points) == 25
+            with_goal += 1
         linked += ("links", 0) in by
         checked += 1
     assert checked == len(scenes)
+    assert with_goal >= 0.95 * len(scenes)
     assert linked >= 0.9 * len(scenes)  # links heard within the last second (none before the first packets)
 
 

@@ -41,10 +41,18 @@ SingleThreadedExecutor): on a loaded machine the recorder's CPU per message deci
 its receive times lag behind the publishers (measured here: about 40 us per message against
 110 us; 95-105 us with the machine's two cores loaded by other runs, docs/bags.md).
 
+The scene (``scene_robot_ids`` set; the runner sets it in every simulated run): the recorder
+also feeds the messages it records of the ground truth, the targets, the goal and those robots'
+estimates and radio copies to a ``scene_node.Scene`` and publishes what it makes
+(``/swarm/markers``, ``/swarm/formation_error``, ``/swarm/lambda2``), which it then records
+like any topic. It has every one of those messages anyway, so the scene costs their parsing and
+its drawing, not a second delivery of each (scene_node's docstring has the numbers).
+
 Parameters (all read-only): ``output`` (bag directory, must not exist), ``include``,
 ``exclude``, ``record_lockstep`` (bool, default false), ``compression`` (``zstd`` | ``lz4`` |
 ``none``), ``discovery_period`` (s), ``drain_time`` (s), ``executor``, ``depth``
-(subscription queue).
+(subscription queue), ``scene_robot_ids`` and ``scene_ref_offset``, ``scene_robot_radius``,
+``scene_rate_hz``, ``scene_link_window``, ``scene_frame_id`` (as scene_node's).
 """
 
 from __future__ import annotations
@@ -64,11 +72,13 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from swarm_common.node_util import EXECUTORS, make_executor
 from swarm_sim_pkg.bagio import COMPRESSIONS, DEFAULT_COMPRESSION, BagError, BagWriter, make_qos
+from swarm_sim_pkg.scene_node import Scene, ScenePublishers, declare_scene_params, scene_from, scene_topics
 
 __all__ = ["DEFAULT_EXCLUDE", "LOCKSTEP_TOPICS", "RecorderNode", "is_lockstep_topic", "main", "message_class",
            "policy_profile", "regex_param", "subscription_policy", "topic_wanted"]
@@ -180,6 +190,10 @@ class RecorderNode(Node):
         d("depth", 100, ParameterDescriptor(
             description="subscription queue depth (keep last)", read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        d("scene_robot_ids", Parameter.Type.INTEGER_ARRAY, ParameterDescriptor(
+            description="publish the scene (/swarm/markers, scene_node.Scene) of these robots from the messages "
+                        "recorded; unset: no scene", read_only=True))
+        scene_values = declare_scene_params(self, "scene_")
         g = self.get_parameter
         output = str(g("output").value)
         if not output:
@@ -197,6 +211,16 @@ class RecorderNode(Node):
             raise ValueError(f"parameter executor: expected one of {', '.join(EXECUTORS)}, got {self.executor_kind!r}")
         self.last_message = time.monotonic()
         self.bag = BagWriter(output, compression=compression)
+        scene_ids = [int(v) for v in (self.get_parameter_or("scene_robot_ids").value or [])]
+        self.scene: Scene | None = None
+        self.scene_topics: set[str] = set()
+        if scene_ids:
+            try:
+                self.scene = scene_from(scene_values, scene_ids)
+            except ValueError as exc:
+                raise ValueError(f"parameter scene_{exc}") from None
+            self.scene_topics = scene_topics(scene_ids)
+            self.scene_out = ScenePublishers(self)
         self._subs: dict[str, tuple[Any, Policy]] = {}
         self._n_pubs: dict[str, int] = {}
         self._ignored: set[str] = set()
@@ -277,7 +301,10 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, data: bytes) -> None:
         if self._closed:
             return
-        self.bag.write(topic, max(0, self.get_clock().now().nanoseconds), data)
+        now = max(0, self.get_clock().now().nanoseconds)
+        self.bag.write(topic, now, data)
+        if self.scene is not None and topic in self.scene_topics:
+            self.scene_out.publish(self.scene.raw(topic, data, now))
         self.last_message = time.monotonic()
         if topic not in self._heard:
             self._heard.add(topic)
@@ -295,6 +322,8 @@ class RecorderNode(Node):
             lines = "".join(f"\n  {t}: {n}" for t, n in sorted(counts.items()))
             self.get_logger().info(f"bag {self.bag.path} closed: {sum(counts.values())} messages on "
                                    f"{len(counts)} topics{lines}")
+            if self.scene is not None:
+                self.get_logger().info(f"scene: {self.scene.summary()}")
         return self.bag.counts
 
     def destroy_node(self) -> None:

@@ -60,3 +60,18 @@ def test_the_bytes_are_rclpys_for_random_scenes(seed: int) -> None:
     assert back == deserialize_message(theirs, MarkerArray)  # every field of every marker (colours as float32)
     assert len(back.markers) == len(shapes) + 1 and back.markers[0].action == Marker.DELETEALL
     assert back.markers[-1].text == "robot ü 99"
+
+
+def test_rx_sender_reads_the_sender_of_any_radio_packet() -> None:
+    from swarm_msgs.msg import RadioPacket
+
+    from swarm_sim_pkg.scene_node import rx_sender
+
+    for frame in ("", "a", "ab", "abc", "epuck_3/base_link"):  # every padding before the sender
+        for sender in (0, 7, 2**32 - 2):
+            m = RadioPacket(sender=sender, seq=5, x=1.0, y=2.0)
+            m.header.frame_id = frame
+            m.header.stamp.sec = 12
+            assert rx_sender(serialize_message(m)) == sender
+    with pytest.raises(ValueError, match="at least 20 bytes"):
+        rx_sender(b"\x00\x01\x00\x00")

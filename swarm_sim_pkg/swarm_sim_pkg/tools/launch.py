@@ -169,7 +169,7 @@ class Run:
     remote_ids: list[int] = field(default_factory=list)  # agents another machine runs (swarm join)
     key_file: Path | None = None  # the run's radio key (with remote agents): every agent signs its packets
     live: tuple[str, int] | None = None  # --live: (host, port) of the Foxglove WebSocket server
-    scene: bool = True  # the scene node (/swarm/markers); --no-scene leaves it out
+    scene: bool = True  # the scene (/swarm/markers, drawn by the recorder); --no-scene leaves it out
     children: list[Child] = field(default_factory=list)
 
     @property
@@ -347,6 +347,11 @@ def launch(run: Run, scenario_file: Path) -> None:
     from swarm_sim_pkg.recorder_node import DEFAULT_EXCLUDE
 
     rec: dict[str, Any] = {"output": str(bag), "use_sim_time": run.sim_time, "record_lockstep": run.record_lockstep}
+    if run.scene and run.backend != "epuck":
+        # the scene on /swarm/markers (docs/viewing.md), drawn by the recorder from the ground truth
+        # and the estimates it records anyway (scene_node docstring: a node of its own cost 18 % RTF)
+        rec.update({"scene_robot_ids": robot_ids(sc), "scene_ref_offset": sensor_offset(sc),
+                    "scene_rate_hz": float(sc.section("agent")["rate_hz"])})
     if run.record_exclude:
         rec["exclude"] = f"{DEFAULT_EXCLUDE}|{run.record_exclude}"
     run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(rec)], essential=True)
@@ -399,12 +404,6 @@ def launch(run: Run, scenario_file: Path) -> None:
         tparams = target_sensor_params(sc, run.seed + 3)
         if tparams is not None:  # the sensors read the ground truth: not on real robots
             run.start("target_sensor", [executable(PKG, "target_sensor_node"), *ros_args(tparams)], essential=True)
-        # the scene on /swarm/markers (docs/viewing.md), drawn from the ground truth; not essential:
-        # a viewer's aid, the run goes on without it
-        if run.scene:
-            run.start("scene", [executable(PKG, "scene_node"), *ros_args(
-                {"use_sim_time": True, "robot_ids": robot_ids(sc), "ref_offset": sensor_offset(sc),
-                 "rate_hz": float(sc.section("agent")["rate_hz"])})], essential=False)
     if run.backend == "epuck" and run.camera is not None:  # the overhead camera's real localizer, on wall time
         run.start("localizer", [executable("vision_localizer_pkg", "localizer_node"), *ros_args(run.camera.params())],
                   essential=True)

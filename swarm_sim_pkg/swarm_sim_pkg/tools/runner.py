@@ -590,7 +590,7 @@ def build_parser(prog: str = "swarm run") -> argparse.ArgumentParser:
     ap.add_argument("--live-host", default="127.0.0.1", metavar="ADDR",
                     help="--live: the address to listen on (default 127.0.0.1; 0.0.0.0 for other machines)")
     ap.add_argument("--no-scene", action="store_true",
-                    help="no /swarm/markers (the scene node costs a demo run about a tenth of its CPU; for batches)")
+                    help="no /swarm/markers (the recorder's scene; docs/viewing.md)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--no-plots", action="store_true", help="metrics.json only, no PNGs (quicker for many runs)")
     return ap
