@@ -87,17 +87,30 @@ class _Writer:
             xyz[:, 2] = z
             self.align(8)
             self.b += xyz.tobytes()
-        self.u32(0)  # colors
-        self.string("")  # texture_resource
-        self.header(0, 0, "")  # texture: an empty sensor_msgs/CompressedImage
-        self.string("")
-        self.u32(0)
-        self.u32(0)  # uv_coordinates
+        self.align(4)
+        self.b += _EMPTY_MIDDLE  # colors .. uv_coordinates: the same bytes for every marker
         self.string(text)
         self.string("")  # mesh_resource
         self.string("")  # mesh_file: filename, data
         self.u32(0)
         self.boolean(False)  # mesh_use_embedded_materials
+
+
+def _empty_middle() -> bytes:
+    """The fields from ``colors`` to ``uv_coordinates`` of a marker without them (no colours, no
+    texture, no uv coordinates), written from a 4-aligned position (where they always start: after
+    the point array, 8-aligned, or its count): no float64 in them, so their padding is fixed."""
+    w = _Writer()
+    w.u32(0)  # colors
+    w.string("")  # texture_resource
+    w.header(0, 0, "")  # texture: an empty sensor_msgs/CompressedImage
+    w.string("")
+    w.u32(0)
+    w.u32(0)  # uv_coordinates
+    return bytes(w.b[4:])
+
+
+_EMPTY_MIDDLE = _empty_middle()
 
 
 def encode_markers(shapes: list[Shape], sec: int, nanosec: int, frame_id: str) -> bytes:

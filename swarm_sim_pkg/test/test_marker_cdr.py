@@ -64,7 +64,6 @@ def test_the_bytes_are_rclpys_for_random_scenes(seed: int) -> None:
 
 def test_rx_sender_reads_the_sender_of_any_radio_packet() -> None:
     from swarm_msgs.msg import RadioPacket
-
     from swarm_sim_pkg.scene_node import rx_sender
 
     for frame in ("", "a", "ab", "abc", "epuck_3/base_link"):  # every padding before the sender

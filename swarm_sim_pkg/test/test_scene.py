@@ -75,3 +75,21 @@ def test_no_goal_no_active_robot_and_nan_poses_draw_what_there_is() -> None:
     shapes = scene.build_scene(scene.SceneInput(ids=[0, 1], active=[False, True],
                                                 poses=[[0.0, 0.0, 0.0], [math.nan, 0.0, 0.0]]))
     assert [(s.ns, s.id) for s in shapes] == [("robots", 0), ("heading", 0), ("ids", 0)]
+
+
+def test_the_batched_ellipses_are_the_single_ones() -> None:
+    rng = np.random.default_rng(5)
+    fs = []
+    for _ in range(12):
+        p = rng.normal(size=(6, 2)) * rng.uniform(0.05, 1.0, 2) + rng.normal(size=2)
+        fs.append([p[:, 0].mean(), p[:, 1].mean(), (p[:, 0] ** 2).mean(), (p[:, 0] * p[:, 1]).mean(),
+                   (p[:, 1] ** 2).mean()])
+    fs.append([0.0, 0.0, -1.0, 0.0, 1.0])  # no formation's moments
+    fs.append([0.0, math.nan, 1.0, 0.0, 1.0])
+    batch = scene.moment_ellipses(fs, points=17)
+    for f, b in zip(fs, batch, strict=True):
+        one = scene.moment_ellipse(f, points=17)
+        assert (b is None) == (one is None)
+        if one is not None:
+            np.testing.assert_allclose(b, one, atol=1e-12)
+    assert scene.moment_ellipses(np.zeros((0, 5))) == []

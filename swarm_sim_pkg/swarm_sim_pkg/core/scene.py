@@ -143,6 +143,25 @@ def moment_ellipse(f: npt.ArrayLike, *, k: float = SIGMA, points: int = ELLIPSE_
     return ellipse(mu, cov, k=k, points=points)
 
 
+def moment_ellipses(fs: npt.ArrayLike, *, k: float = SIGMA, points: int = ELLIPSE_POINTS) -> list[FloatArray | None]:
+    """``moment_ellipse`` of each row of ``fs`` (``(n, 5)``) with one batched eigendecomposition
+    (a scene has a dozen: one ``eigh`` call each cost more than the rest of the scene)."""
+    f = np.asarray(fs, dtype=float).reshape(-1, 5)
+    if f.shape[0] == 0:
+        return []
+    mu = f[:, :2]
+    cov = np.empty((f.shape[0], 2, 2))
+    cov[:, 0, 0] = f[:, 2] - mu[:, 0] ** 2
+    cov[:, 0, 1] = cov[:, 1, 0] = f[:, 3] - mu[:, 0] * mu[:, 1]
+    cov[:, 1, 1] = f[:, 4] - mu[:, 1] ** 2
+    finite = np.isfinite(f).all(axis=1)
+    cov[~finite] = 0.0
+    w, v = np.linalg.eigh(cov)
+    ok = finite & (w[:, 0] >= -1e-12 * np.maximum(1.0, np.abs(w[:, 1])))
+    pts = mu[:, None, :] + k * np.einsum("pj,nj,nij->npi", _circle(points), np.sqrt(np.clip(w, 0.0, None)), v)
+    return [pts[i] if ok[i] else None for i in range(f.shape[0])]
+
+
 def colour(index: int) -> RGBA:
     return PALETTE[index % len(PALETTE)]
 
@@ -176,19 +195,18 @@ def build_scene(s: SceneInput) -> list[Shape]:
                          scale=(max(s.radius, s.h) + 0.02, 0.008, 0.016), z=0.035))
         out.append(Shape("ids", k, "text", (0.1, 0.1, 0.1, 1.0), pose=(x, y, 0.0), scale=(0.0, 0.0, 0.04),
                          z=0.08, text=str(k)))
+    big: list[tuple[str, FloatArray, RGBA]] = []  # the goal's and the current ellipse
     if s.goal is not None:
-        g = np.asarray(s.goal, dtype=float).reshape(5)
-        out += _ellipse_shapes("goal", 0, moment_ellipse(g), g[:2] if np.all(np.isfinite(g[:2])) else None,
-                               GOAL, 0.008)
+        big.append(("goal", np.asarray(s.goal, dtype=float).reshape(5), GOAL))
     on = active & np.all(np.isfinite(poses), axis=1)
     if np.any(on):
         ref = motion.reference_point(poses[on], offset=s.h) if s.h > 0.0 else poses[on][:, :2]
-        f = formation.statistics(ref)
-        out += _ellipse_shapes("formation", 0, moment_ellipse(f), f[:2], NOW, 0.008)
-    for k in sorted(s.views):
-        if k in index:
-            out += _ellipse_shapes("agent_view", k * 2, moment_ellipse(s.views[k], points=VIEW_POINTS), None,
-                                   colour(index[k]), 0.003)
+        big.append(("formation", formation.statistics(ref), NOW))
+    for (ns, f, c), pts in zip(big, moment_ellipses([f for _, f, _ in big]), strict=True):
+        out += _ellipse_shapes(ns, 0, pts, f[:2] if np.all(np.isfinite(f[:2])) else None, c, 0.008)
+    views = [k for k in sorted(s.views) if k in index]
+    for k, pts in zip(views, moment_ellipses([s.views[k] for k in views], points=VIEW_POINTS), strict=True):
+        out += _ellipse_shapes("agent_view", k * 2, pts, None, colour(index[k]), 0.003)
     pairs = sorted({(min(a, b), max(a, b)) for a, b in s.links if a != b and a in index and b in index})
     seg = [poses[index[p], :2] for pair in pairs for p in pair]
     if seg and np.all(np.isfinite(seg)):
