@@ -205,7 +205,8 @@ def build_scene(s: SceneInput) -> list[Shape]:
     for (ns, f, c), pts in zip(big, moment_ellipses([f for _, f, _ in big]), strict=True):
         out += _ellipse_shapes(ns, 0, pts, f[:2] if np.all(np.isfinite(f[:2])) else None, c, 0.008)
     views = [k for k in sorted(s.views) if k in index]
-    for k, pts in zip(views, moment_ellipses([s.views[k] for k in views], points=VIEW_POINTS), strict=True):
+    fv = np.array([np.asarray(s.views[k], dtype=float).reshape(5) for k in views]).reshape(len(views), 5)
+    for k, pts in zip(views, moment_ellipses(fv, points=VIEW_POINTS), strict=True):
         out += _ellipse_shapes("agent_view", k * 2, pts, None, colour(index[k]), 0.003)
     pairs = sorted({(min(a, b), max(a, b)) for a, b in s.links if a != b and a in index and b in index})
     seg = [poses[index[p], :2] for pair in pairs for p in pair]
