@@ -61,7 +61,7 @@ def one(job: tuple[Path, float, float, int, bool]) -> dict[str, Any]:
         scen.write_text(text)
         t0 = time.perf_counter()
         proc = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(scen), "--seed", str(seed),
-                               "--out", str(run_dir), "--force", "--quiet", "--no-plots"],
+                               "--out", str(run_dir), "--force", "--quiet", "--no-plots", "--no-scene"],
                               capture_output=True, text=True, check=False)
         row.update(wall_s=round(time.perf_counter() - t0, 1), exit_code=proc.returncode)
         if proc.returncode != 0 or not metrics.exists():

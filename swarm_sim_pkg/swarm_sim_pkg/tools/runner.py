@@ -156,7 +156,9 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
         f"{'sim time' if run.sim_time else 'wall time'} at speed {speed if run.sim_time else 1.0:g}, "
         f"seed {seed}, ROS_DOMAIN_ID {domain}, output {out}")
     if live is not None:
-        say(f"live view: open ws://{live[0]}:{live[1]} in Foxglove (Open connection > Foxglove WebSocket; "
+        where = (f"ws://{live[0]}:{live[1]}" if live[1] else
+                 f"the address {out / 'logs' / 'live.log'} names (port 0: any free one)")
+        say(f"live view: open {where} in Foxglove (Open connection > Foxglove WebSocket; "
             f"layout docs/foxglove/swarm-layout.json)")
     # Ctrl-C and SIGTERM set a flag the loops below check between spins: rclpy's own handler would
     # shut the context down under a running spin (an RCLError at the next one), Python's default
