@@ -157,6 +157,20 @@ def test_view_serves_the_bag_to_a_foxglove_client(e2e_run, tmp_path: Path) -> No
     _check_client_saw_the_bag(_lines(got.read_text()), out / "bag", live=False)
 
 
+def test_view_on_a_taken_port_says_so(e2e_run) -> None:
+    import socket
+
+    out, _ = e2e_run
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.view", str(out), "--port", str(port),
+                              "--exit"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2, res.stderr[-2000:]
+    assert f"swarm view: error: port {port} on 127.0.0.1: cannot serve there" in res.stderr.splitlines()[-1]
+
+
 def test_view_refuses_what_is_not_a_bag(tmp_path: Path) -> None:
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.view", str(tmp_path)], capture_output=True,
                          text=True, timeout=60)

@@ -74,9 +74,12 @@ class FoxgloveOut:
         self.watchers: dict[str, int] = {}
         self.lock = threading.Lock()
         self.on_subscribe, self.on_unsubscribe = on_subscribe, on_unsubscribe
-        self.server = foxglove.start_server(
-            name=name, host=host, port=port, capabilities=[Capability.Time], server_listener=_Listener(self),
-            context=self.context, message_backlog_size=backlog)
+        try:
+            self.server = foxglove.start_server(
+                name=name, host=host, port=port, capabilities=[Capability.Time], server_listener=_Listener(self),
+                context=self.context, message_backlog_size=backlog)
+        except RuntimeError as exc:  # FoxgloveError: e.g. the port is taken
+            raise ValueError(f"port {port} on {host}: cannot serve there ({exc}); pick another with --port") from None
         self.host = host
 
     @property
