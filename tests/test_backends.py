@@ -183,6 +183,20 @@ def test_epuck_backend_against_emulated_robots(tmp_path: Path, ros_domain: int) 
     assert "pose_source:=camera" in info["commands"]["radio"]
     counts = bagio.topic_counts(out / "bag")
     assert "/sim/ground_truth" not in counts, sorted(counts)
+    # the scene from the camera's poses: every robot's disc where the camera saw it in that frame
+    cams = {(int(t.split("/")[1].removeprefix("epuck_")), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec):
+            (m.pose.pose.position.x, m.pose.pose.position.y)
+            for t, _, m in bagio.read_bag(out / "bag", topics=[f"/epuck_{k}/camera_pose" for k in range(4)])}
+    placed = 0
+    scenes = list(bagio.read_bag(out / "bag", topics=["/swarm/markers"]))
+    assert len(scenes) >= 6, sorted(counts)
+    for _, _, arr in scenes:
+        stamp = arr.markers[0].header.stamp.sec * 10**9 + arr.markers[0].header.stamp.nanosec
+        for m in arr.markers[1:]:
+            if m.ns == "robots" and (int(m.id), stamp) in cams:
+                assert (m.pose.position.x, m.pose.position.y) == cams[(int(m.id), stamp)]
+                placed += 1
+    assert placed >= 3 * len(scenes)
     m = json.loads((out / "metrics.json").read_text())
     assert m["run"]["truth_source"] == "camera_pose"
     # the formation closes in on its goal, judged from the camera poses in the bag

@@ -14,7 +14,10 @@ it the same messages:
 
 Stock types only, so rviz and Foxglove show it as it is, live or from the bag.
 
-Inputs: ``/sim/ground_truth`` and ``/sim/targets`` (swarm_msgs/SwarmState), ``/swarm/goal``
+Inputs: ``/sim/ground_truth`` (or, with ``truth: camera_pose`` on real robots, each robot's
+``/epuck_<k>/camera_pose``: where the overhead camera saw it last, unseen for 3 s drawn switched
+off; a frame's scene follows once the next frame's first pose has come, so every robot of the
+frame is in it) and ``/sim/targets`` (swarm_msgs/SwarmState), ``/swarm/goal``
 (swarm_msgs/FormationGoal, latched), ``/epuck_<k>/estimate`` (swarm_msgs/AgentEstimate: ``f_hat``,
 the blocks ``target_<t>`` / ``target_<t>_P`` and ``lambda2``) and ``/epuck_<k>/radio/rx`` (raw:
 only the sender is read from the CDR bytes, ``rx_sender``) for each robot of the ids.
@@ -45,9 +48,11 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -57,7 +62,7 @@ from visualization_msgs.msg import MarkerArray
 
 from swarm_agent_pkg.core import formation, motion
 from swarm_common import qos
-from swarm_common.node_util import float_param, spin_node, stamp_ns
+from swarm_common.node_util import float_param, spin_node, stamp_ns, yaw_of
 from swarm_msgs.msg import AgentEstimate, FormationGoal, RadioPacket, SwarmState
 from swarm_sim_pkg.core import scene
 from swarm_sim_pkg.core.metrics import formation_errors
@@ -74,7 +79,11 @@ SCENE_PARAMS: dict[str, tuple[Any, str]] = {
     "rate_hz": (10.0, "scenes per second of sim time (at ground-truth instants)"),
     "link_window": (1.0, "a radio link is drawn while a packet over it is younger (s)"),
     "frame_id": ("world", "frame of the markers"),
+    "truth": ("ground_truth", "where the robots are: ground_truth (/sim/ground_truth) | camera_pose "
+                              "(/epuck_<k>/camera_pose, real robots: the overhead camera's poses)"),
 }
+TRUTHS = ("ground_truth", "camera_pose")
+CAMERA_STALE_NS = 3 * _NS  # a robot the camera has not seen for this long is drawn switched off
 _RANGES = {"ref_offset": (0.0, 10.0), "robot_radius": (1e-4, 10.0), "rate_hz": (0.01, 1000.0),
            "link_window": (0.0, 3600.0)}
 
@@ -109,7 +118,10 @@ class Scene:
     rate_hz: float = 10.0
     link_window: float = 1.0
     frame_id: str = "world"
+    truth_source: str = "ground_truth"
     goal_f: np.ndarray | None = None
+    camera: dict[int, tuple[int, float, float, float]] = field(default_factory=dict)  # id -> (ns, x, y, yaw)
+    camera_frame: Any = None  # the stamp of the newest camera frame (its scene follows once a newer one begins)
     target_msg: Any = None
     views: dict[int, np.ndarray] = field(default_factory=dict)
     target_est: dict[int, dict[int, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
@@ -123,6 +135,8 @@ class Scene:
     def __post_init__(self) -> None:
         if not self.ids or min(self.ids) < 0 or len(set(self.ids)) != len(self.ids):
             raise ValueError(f"robot_ids: expected distinct robot ids >= 0, got {self.ids}")
+        if self.truth_source not in TRUTHS:
+            raise ValueError(f"truth: expected one of {', '.join(TRUTHS)}, got {self.truth_source!r}")
         self.period_ns = max(1, round(_NS / self.rate_hz))
         self.window_ns = round(self.link_window * _NS)
 
@@ -211,11 +225,39 @@ class Scene:
             out.append(("swarm/lambda2", m))
         return out
 
+    def camera_pose(self, k: int, msg: Any, now_ns: int) -> list[tuple[str, Any]]:
+        """Robot ``k``'s pose from the overhead camera (``PoseWithCovarianceStamped``): with
+        ``truth: camera_pose`` the robots are where the camera saw them last, a robot unseen for
+        ``CAMERA_STALE_NS`` drawn switched off; a frame's scene is made (stamped with the frame)
+        when the first pose of a newer frame comes."""
+        p = msg.pose.pose
+        t = stamp_ns(msg.header.stamp)
+        out: list[tuple[str, Any]] = []
+        if self.camera_frame is not None and t > stamp_ns(self.camera_frame):
+            # a newer frame begins: the one before is complete (every robot its camera saw in it)
+            ids = sorted(self.camera)
+            seen = [self.camera[i] for i in ids]
+            t_frame = stamp_ns(self.camera_frame)
+            gt = SimpleNamespace(header=SimpleNamespace(stamp=self.camera_frame), ids=ids,
+                                 active=[t_frame - c[0] <= CAMERA_STALE_NS for c in seen],
+                                 x=[c[1] for c in seen], y=[c[2] for c in seen], theta=[c[3] for c in seen])
+            out = self.truth(gt, now_ns)
+        if self.camera_frame is None or t >= stamp_ns(self.camera_frame):
+            self.camera_frame = msg.header.stamp
+        self.camera[k] = (t, float(p.position.x), float(p.position.y), yaw_of(p.orientation))
+        return out
+
     def raw(self, topic: str, data: bytes, now_ns: int) -> list[tuple[str, Any]]:
         """Feed one serialized message of ``topic`` (the recorder's path); the outputs due."""
         if topic == "/sim/ground_truth":
-            return self.truth(deserialize_message(data, SwarmState), now_ns)
+            return self.truth(deserialize_message(data, SwarmState), now_ns) if self.truth_source == "ground_truth" \
+                else []
         parts = topic.split("/")
+        if len(parts) == 3 and parts[2] == "camera_pose" and self.truth_source == "camera_pose":
+            k = _robot(parts[1])
+            if k in self.id_set:
+                return self.camera_pose(k, deserialize_message(data, PoseWithCovarianceStamped), now_ns)
+            return []
         if len(parts) == 3 and parts[1].startswith("epuck_") and parts[2] == "estimate":
             k = _robot(parts[1])
             if k in self.id_set:
@@ -259,13 +301,13 @@ def declare_scene_params(node: Node, prefix: str = "") -> dict[str, Any]:
 def scene_from(values: dict[str, Any], ids: list[int]) -> Scene:
     return Scene(ids=ids, h=float(values["ref_offset"]), radius=float(values["robot_radius"]),
                  rate_hz=float(values["rate_hz"]), link_window=float(values["link_window"]),
-                 frame_id=str(values["frame_id"]))
+                 frame_id=str(values["frame_id"]), truth_source=str(values["truth"]))
 
 
 def scene_topics(ids: list[int]) -> set[str]:
     """The topics a ``Scene`` of robots ``ids`` reads."""
     return {"/sim/ground_truth", "/sim/targets", "/swarm/goal", *(f"/epuck_{k}/estimate" for k in ids),
-            *(f"/epuck_{k}/radio/rx" for k in ids)}
+            *(f"/epuck_{k}/radio/rx" for k in ids), *(f"/epuck_{k}/camera_pose" for k in ids)}
 
 
 class ScenePublishers:
@@ -297,11 +339,16 @@ class SceneNode(Node):
             raise ValueError(f"parameter {exc}") from None
         self.out = ScenePublishers(self)
         sc = self.scene
-        self.create_subscription(SwarmState, "sim/ground_truth",
-                                 lambda m: self.out.publish(sc.truth(m, self._now())), qos.SENSOR)
+        if sc.truth_source == "ground_truth":
+            self.create_subscription(SwarmState, "sim/ground_truth",
+                                     lambda m: self.out.publish(sc.truth(m, self._now())), qos.SENSOR)
         self.create_subscription(SwarmState, "sim/targets", sc.targets, qos.SENSOR)
         self.create_subscription(FormationGoal, "swarm/goal", sc.goal, qos.LATCHED)
         for k in ids:
+            if sc.truth_source == "camera_pose":
+                self.create_subscription(PoseWithCovarianceStamped, f"epuck_{k}/camera_pose",
+                                         lambda m, k=k: self.out.publish(sc.camera_pose(k, m, self._now())),
+                                         qos.SENSOR)
             self.create_subscription(AgentEstimate, f"epuck_{k}/estimate", lambda m, k=k: sc.estimate(k, m),
                                      qos.COMMAND)
             self.create_subscription(RadioPacket, f"epuck_{k}/radio/rx", lambda m, k=k: sc.heard(k, m, self._now()),

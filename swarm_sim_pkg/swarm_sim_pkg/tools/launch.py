@@ -347,11 +347,13 @@ def launch(run: Run, scenario_file: Path) -> None:
     from swarm_sim_pkg.recorder_node import DEFAULT_EXCLUDE
 
     rec: dict[str, Any] = {"output": str(bag), "use_sim_time": run.sim_time, "record_lockstep": run.record_lockstep}
-    if run.scene and run.backend != "epuck":
+    if run.scene:
         # the scene on /swarm/markers (docs/viewing.md), drawn by the recorder from the ground truth
-        # and the estimates it records anyway (scene_node docstring: a node of its own cost 18 % RTF)
+        # (real robots: the camera's poses) and the estimates it records anyway (scene_node docstring:
+        # a node of its own cost 18 % RTF)
         rec.update({"scene_robot_ids": robot_ids(sc), "scene_ref_offset": sensor_offset(sc),
-                    "scene_rate_hz": float(sc.section("agent")["rate_hz"])})
+                    "scene_rate_hz": float(sc.section("agent")["rate_hz"]),
+                    "scene_truth": "camera_pose" if run.backend == "epuck" else "ground_truth"})
     if run.record_exclude:
         rec["exclude"] = f"{DEFAULT_EXCLUDE}|{run.record_exclude}"
     run.start("recorder", [executable(PKG, "recorder_node"), *ros_args(rec)], essential=True)
