@@ -32,8 +32,9 @@ RADIUS = 1.0
 def run(tmp_path_factory: pytest.TempPathFactory, ros_domains) -> Path:
     out = tmp_path_factory.mktemp("connectivity")
     env = dict(os.environ, SWARM_DOMAIN_ID=str(ros_domains.take()))
+    # no scene: nothing here reads it (test_live_view.py does, on the end-to-end run); test CPU
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out", str(out),
-                          "--quiet"], capture_output=True, text=True, timeout=900, env=env)
+                          "--quiet", "--no-scene"], capture_output=True, text=True, timeout=900, env=env)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return out
 

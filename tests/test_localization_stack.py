@@ -34,7 +34,8 @@ def run(tmp_path_factory: pytest.TempPathFactory, ros_domains) -> Path:
     out = tmp_path_factory.mktemp("localization")
     env = dict(os.environ, SWARM_DOMAIN_ID=str(ros_domains.take()))
     res = subprocess.run([sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--out", str(out),
-                          "--quiet", "--agents-per-process", "1", "--no-plots"], capture_output=True, text=True,
+                          "--quiet", "--agents-per-process", "1", "--no-plots",
+                          "--no-scene"], capture_output=True, text=True,
                          timeout=900, env=env)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return out

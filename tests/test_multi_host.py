@@ -86,7 +86,7 @@ def in_ns(ns: str, *cmd: str, log: Path, **env_extra: str) -> subprocess.Popen[b
 
 def base(h: Hosts, out: Path, seed: int, *extra: str) -> subprocess.Popen[bytes]:
     return in_ns(h.base_ns, sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(SCENARIO), "--seed", str(seed),
-                 "--out", str(out), "--no-plots", "--quiet", "--join-timeout", "120", *extra,
+                 "--out", str(out), "--no-plots", "--no-scene", "--quiet", "--join-timeout", "120", *extra,
                  log=out.parent / f"{out.name}.log")
 
 
@@ -233,7 +233,8 @@ def _remote_run(h: Hosts, tmp_path: Path, e2e_run: tuple[Path, subprocess.Comple
         link.loss, lost_before = 0.01, link.dropped
     out = tmp_path / "lossy"
     b = in_ns(h.base_ns, sys.executable, "-m", "swarm_sim_pkg.tools.runner", str(LOSSY), "--seed", str(seed),
-              "--out", str(out), "--no-plots", "--quiet", "--join-timeout", "120", "--remote-agents", "2-3",
+              "--out", str(out), "--no-plots", "--no-scene", "--quiet", "--join-timeout", "120",
+              "--remote-agents", "2-3",
               "--peers", h.remote_ip, log=tmp_path / "lossy.log")
     try:
         wait_file(out / "join.json", b)

@@ -120,10 +120,17 @@ def _run(join: JoinFile, ids: list[int], per: int, logs: Path) -> int:
                                                  stderr=subprocess.STDOUT)))
             say(f"started {name} (robots {', '.join(map(str, robots))}); log {log.name}")
         gone: set[str] = set()
+        base_seen = False
         while not stop:
             rclpy.spin_once(node, timeout_sec=0.2)
             if state and state[-1] == "ended":
                 say("the run has ended")
+                break
+            # the base's runner gone from the graph: the run is over even if its "ended" was lost
+            base_up = node.count_publishers(RUN_TOPIC) > 0
+            base_seen = base_seen or base_up
+            if base_seen and not base_up:
+                say("the base's runner has left: the run has ended")
                 break
             for name, proc in procs:
                 if name not in gone and proc.poll() is not None:

@@ -87,6 +87,7 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseWithCovarianceStamped
+    from rclpy.duration import Duration as RclDuration
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
@@ -418,6 +419,8 @@ def run_experiment(scenario: str, out: Path, *, speed: float, seed: int | None,
     finally:
         with contextlib.suppress(Exception):  # the context may be gone already (Ctrl-C)
             pub_run.publish(String(data="ended"))  # the remote parts stop their agents
+            if join is not None:  # over a lossy link a reliable sample needs its writer alive to be resent
+                pub_run.wait_for_all_acked(RclDuration(seconds=5.0))
         resources = run.resources()
         codes = run.stop()
         node.destroy_node()
