@@ -36,9 +36,13 @@ LATCHED = QoSProfile(
 )
 
 #: radio packets between agents and the radio node: loss is the radio model's job, so the
-#: DDS transport itself must not drop them
+#: DDS transport itself must not drop them, also not when a reader falls behind: a keep-last
+#: queue overwrites its oldest unread sample, and 50 deep it could be filled by a stranger's
+#: flood of keyless packets (dropped by the agent, but only once read) while the agent's process
+#: stalled, pushing out a real copy the lock step had counted on (a multi-host test run parted
+#: from its single-host twin that way, once in some ten runs on a loaded machine)
 RADIO = QoSProfile(
-    history=QoSHistoryPolicy.KEEP_LAST, depth=50, reliability=QoSReliabilityPolicy.RELIABLE
+    history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliability=QoSReliabilityPolicy.RELIABLE
 )
 
 #: lock-step reports (``tick`` topics: one per agent cycle, per sensor frame, per radio packet
