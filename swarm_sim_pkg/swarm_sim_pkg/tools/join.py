@@ -44,6 +44,9 @@ PROG = "swarm join"
 ANSWER_TIMEOUT = 60.0
 
 
+
+BASE_GONE_S = 5.0  # the base missing this long (wall s) ends the remote part, as its "ended" would
+
 def say(msg: str) -> None:
     print(f"[join] {msg}", file=sys.stderr, flush=True)
 
@@ -121,16 +124,19 @@ def _run(join: JoinFile, ids: list[int], per: int, logs: Path) -> int:
             say(f"started {name} (robots {', '.join(map(str, robots))}); log {log.name}")
         gone: set[str] = set()
         base_seen = False
+        base_left: float | None = None  # since when the base's runner has been missing from the graph
         while not stop:
             rclpy.spin_once(node, timeout_sec=0.2)
             if state and state[-1] == "ended":
                 say("the run has ended")
                 break
-            # the base's runner gone from the graph: the run is over even if its "ended" was lost
+            # the base's runner gone from the graph for BASE_GONE_S: the run is over even if its
+            # "ended" was lost (a graph query over a lossy link can miss it for a moment: not at once)
             base_up = node.count_publishers(RUN_TOPIC) > 0
             base_seen = base_seen or base_up
-            if base_seen and not base_up:
-                say("the base's runner has left: the run has ended")
+            base_left = None if base_up or not base_seen else (base_left or time.monotonic())
+            if base_left is not None and time.monotonic() - base_left >= BASE_GONE_S:
+                say(f"the base's runner has been gone for {BASE_GONE_S:g} s: the run has ended")
                 break
             for name, proc in procs:
                 if name not in gone and proc.poll() is not None:
