@@ -139,6 +139,7 @@ class Scene:
             raise ValueError(f"truth: expected one of {', '.join(TRUTHS)}, got {self.truth_source!r}")
         self.period_ns = max(1, round(_NS / self.rate_hz))
         self.window_ns = round(self.link_window * _NS)
+        self.id_set = set(self.ids)
 
     # -- inputs -------------------------------------------------------------------------------------
     def goal(self, msg: Any) -> None:
@@ -210,10 +211,8 @@ class Scene:
         out: list[tuple[str, Any]] = [
             ("swarm/markers", encode_markers(scene.build_scene(inp), int(st.sec), int(st.nanosec), self.frame_id))]
         self.scenes += 1
-        ok = active & np.all(np.isfinite(poses), axis=1)
-        if self.goal_f is not None and np.any(ok):
-            ref = motion.reference_point(poses[ok], offset=self.h) if self.h > 0.0 else poses[ok][:, :2]
-            f = formation.statistics(ref)
+        f = scene.current_statistics(poses, active, self.h)
+        if self.goal_f is not None and f is not None:
             centroid, cov = formation_errors(f, self.goal_f)
             m = Float64MultiArray(data=[formation.relative_error(f, self.goal_f), centroid, cov])
             m.layout.dim = [MultiArrayDimension(label="e,centroid_m,covariance", size=3, stride=3)]
@@ -271,10 +270,6 @@ class Scene:
         elif topic == "/sim/targets":
             self.targets(deserialize_message(data, SwarmState))
         return []
-
-    @property
-    def id_set(self) -> set[int]:
-        return set(self.ids)
 
     def summary(self) -> str:
         return f"{self.scenes} scenes ({self.bad_packets} radio packets and {self.bad_truths} ground truths unreadable)"

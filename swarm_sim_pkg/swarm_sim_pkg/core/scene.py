@@ -162,6 +162,17 @@ def moment_ellipses(fs: npt.ArrayLike, *, k: float = SIGMA, points: int = ELLIPS
     return [pts[i] if ok[i] else None for i in range(f.shape[0])]
 
 
+def current_statistics(poses: npt.ArrayLike, active: npt.ArrayLike, h: float) -> FloatArray | None:
+    """``f`` of the active robots' true reference points (``h`` ahead of the centres; 0: the
+    centres), or None when no active robot has a finite pose."""
+    p = np.asarray(poses, dtype=float).reshape(-1, 3)
+    on = np.asarray(active, dtype=bool).reshape(-1) & np.all(np.isfinite(p), axis=1)
+    if not np.any(on):
+        return None
+    ref = motion.reference_point(p[on], offset=h) if h > 0.0 else p[on][:, :2]
+    return formation.statistics(ref)
+
+
 def colour(index: int) -> RGBA:
     return PALETTE[index % len(PALETTE)]
 
@@ -198,10 +209,9 @@ def build_scene(s: SceneInput) -> list[Shape]:
     big: list[tuple[str, FloatArray, RGBA]] = []  # the goal's and the current ellipse
     if s.goal is not None:
         big.append(("goal", np.asarray(s.goal, dtype=float).reshape(5), GOAL))
-    on = active & np.all(np.isfinite(poses), axis=1)
-    if np.any(on):
-        ref = motion.reference_point(poses[on], offset=s.h) if s.h > 0.0 else poses[on][:, :2]
-        big.append(("formation", formation.statistics(ref), NOW))
+    f_now = current_statistics(poses, active, s.h)
+    if f_now is not None:
+        big.append(("formation", f_now, NOW))
     for (ns, f, c), pts in zip(big, moment_ellipses([f for _, f, _ in big]), strict=True):
         out += _ellipse_shapes(ns, 0, pts, f[:2] if np.all(np.isfinite(f[:2])) else None, c, 0.008)
     views = [k for k in sorted(s.views) if k in index]
